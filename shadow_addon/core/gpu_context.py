@@ -1,0 +1,102 @@
+"""Make Blender's ``gpu`` module usable, in the foreground or in background mode.
+
+In background mode (``blender -b`` or ``import bpy``) every ``gpu`` call raises
+``SystemError`` until a GPU context exists.  Blender 5.0 has no public call that
+creates one, but rendering one tiny frame with the Workbench engine does, and the
+context then stays for the life of the process.  Newer Blenders may grow
+``gpu.init()``; it is used first where it exists.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import bpy
+import gpu
+
+_READY = False
+_CTX_SCENE = "__shadow_toolkit_ctx"
+
+
+class GPUContextError(RuntimeError):
+    """No GPU context could be made; the message names what is missing."""
+
+
+def _usable() -> bool:
+    try:
+        gpu.types.Buffer("FLOAT", 1)
+        gpu.platform.renderer_get()
+    except SystemError:
+        return False
+    return True
+
+
+def _diagnose() -> str:
+    """Say which piece of the platform is probably missing."""
+    import ctypes.util
+
+    missing = [
+        lib
+        for lib, pkg in (("EGL", "libegl1 libegl-mesa0"), ("GL", "libgl1-mesa-dri libglx-mesa0"))
+        if ctypes.util.find_library(lib) is None
+    ]
+    if missing:
+        return (
+            "no GPU context: the system libraries "
+            + ", ".join("lib" + m for m in missing)
+            + " are missing (Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libglx-mesa0)"
+        )
+    if shutil.which("nvidia-smi") is None and not _has_mesa_driver():
+        return "no GPU context: no OpenGL driver found (install Mesa: libgl1-mesa-dri)"
+    return "no GPU context: Blender could not create an OpenGL/EGL context on this machine"
+
+
+def _has_mesa_driver() -> bool:
+    import glob
+
+    return bool(glob.glob("/usr/lib/*/dri/*swrast*") or glob.glob("/usr/lib/*/dri/*.so"))
+
+
+def ensure_gpu() -> str:
+    """Make sure ``gpu`` calls work; return the renderer string.
+
+    Idempotent and cheap after the first call.  Raises :class:`GPUContextError`
+    with a one-line reason when no context can be made.
+    """
+    global _READY
+    if _READY or _usable():
+        _READY = True
+        return gpu.platform.renderer_get()
+    init = getattr(gpu, "init", None)
+    if init is not None:
+        try:
+            init()
+        except Exception:  # noqa: BLE001 - fall back to the render trick below
+            pass
+    if not _usable():
+        _render_tiny_frame()
+    if not _usable():
+        raise GPUContextError(_diagnose())
+    _READY = True
+    return gpu.platform.renderer_get()
+
+
+def _render_tiny_frame() -> None:
+    """Render 8x8 pixels with Workbench in a throw-away scene (leaves the user's scenes alone)."""
+    scene = bpy.data.scenes.new(_CTX_SCENE)
+    cam_data = bpy.data.cameras.new(_CTX_SCENE)
+    cam = bpy.data.objects.new(_CTX_SCENE, cam_data)
+    try:
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+        scene.render.engine = "BLENDER_WORKBENCH"
+        scene.render.resolution_x = scene.render.resolution_y = 8
+        scene.render.resolution_percentage = 100
+        try:
+            bpy.ops.render.render(scene=scene.name)
+        except RuntimeError as exc:
+            raise GPUContextError(f"no GPU context: the Workbench render failed ({exc})") from exc
+    finally:
+        bpy.data.objects.remove(cam)
+        bpy.data.cameras.remove(cam_data)
+        bpy.data.scenes.remove(scene)

@@ -1,0 +1,301 @@
+"""The one triangle-mesh form every pass reads, and the ways to build it.
+
+A :class:`TriMesh` holds *welded* positions (vertices that OBJ files split at UV or
+normal seams are merged by position, so adjacency and the manifold report see the
+real surface), int32 triangles, and derived data (face normals, corner normals for
+shading, the manifold report) computed once on demand.  Positions are in the
+mesh's own raw coordinates; the object that places the mesh in the world carries
+the 4x4 matrix.
+
+Sources:
+- OBJ files, parsed by trimesh's OBJ reader (n-gons triangulated) without its
+  texture machinery (that needs Pillow, which Blender does not ship), then welded
+  here in numpy.
+- Blender mesh objects through the evaluated depsgraph (``from_blender_object``),
+  read with ``foreach_get``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+WELD_DECIMALS = 9
+"""Positions equal after rounding to 1e-9 are one vertex (the asset README's convention)."""
+
+SMOOTH_ANGLE_DEG = 30.0
+"""Corners whose face normal is further than this from the smooth vertex normal shade flat.
+
+Keeps CAD edges (fandisk) and platonic solids (the dodecahedron) crisp while scans
+(bunny) shade smooth; it only affects shading normals, never visibility."""
+
+# Blender's OBJ importer default: forward -Z, up Y  ->  (x, y, z)_obj = (x, -z, y)_blender
+Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+
+class MeshError(ValueError):
+    """A mesh file or object cannot be used; ``str()`` is one line naming the file and problem."""
+
+
+@dataclass(frozen=True)
+class ManifoldReport:
+    """Edge statistics of a welded mesh: what the shadow-volume pass needs to know."""
+
+    vertices: int
+    triangles: int
+    edges: int
+    open_edges: int
+    nonmanifold_edges: int
+    degenerate_triangles: int
+
+    @property
+    def closed(self) -> bool:
+        """Every edge has exactly two faces (a closed 2-manifold surface)."""
+        return self.open_edges == 0 and self.nonmanifold_edges == 0
+
+    def as_dict(self) -> dict:
+        return {
+            "vertices": self.vertices,
+            "triangles": self.triangles,
+            "edges": self.edges,
+            "open_edges": self.open_edges,
+            "nonmanifold_edges": self.nonmanifold_edges,
+            "degenerate_triangles": self.degenerate_triangles,
+            "closed": self.closed,
+        }
+
+    def summary(self) -> str:
+        kind = "closed" if self.closed else "open"
+        return (
+            f"{kind}: {self.triangles} triangles, {self.open_edges} open edges, "
+            f"{self.nonmanifold_edges} non-manifold edges, {self.degenerate_triangles} degenerate triangles"
+        )
+
+
+@dataclass(eq=False)
+class TriMesh:
+    """Welded triangle mesh in raw (file or object-local) coordinates."""
+
+    positions: np.ndarray  # (V, 3) float64
+    triangles: np.ndarray  # (T, 3) int32
+    name: str = "mesh"
+    source: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
+        self.triangles = np.ascontiguousarray(self.triangles, dtype=np.int32).reshape(-1, 3)
+
+    # -- identity -------------------------------------------------------------------------
+    @cached_property
+    def key(self) -> str:
+        """Content hash: GPU resources built from this mesh are cached under it."""
+        h = hashlib.blake2b(digest_size=16)
+        h.update(self.positions.tobytes())
+        h.update(self.triangles.tobytes())
+        return h.hexdigest()
+
+    # -- geometry ---------------------------------------------------------------------------
+    @cached_property
+    def face_normals_raw(self) -> np.ndarray:
+        """Unnormalised face normals (length = twice the area), (T, 3)."""
+        p = self.positions[self.triangles]
+        return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        n = self.face_normals_raw
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+    @cached_property
+    def vertex_normals(self) -> np.ndarray:
+        """Area-weighted vertex normals on the welded mesh, (V, 3), unit (zero for isolated vertices)."""
+        acc = np.zeros_like(self.positions)
+        n = self.face_normals_raw
+        for k in range(3):
+            np.add.at(acc, self.triangles[:, k], n)
+        length = np.linalg.norm(acc, axis=1, keepdims=True)
+        return np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
+
+    @cached_property
+    def corner_normals(self) -> np.ndarray:
+        """Shading normal per triangle corner, (T, 3, 3): smooth unless the surface creases."""
+        smooth = self.vertex_normals[self.triangles]
+        flat = np.repeat(self.face_normals[:, None, :], 3, axis=1)
+        cos_limit = np.cos(np.radians(SMOOTH_ANGLE_DEG))
+        use_smooth = np.einsum("tkc,tkc->tk", smooth, flat) >= cos_limit
+        return np.where(use_smooth[..., None], smooth, flat)
+
+    @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        used = self.positions[np.unique(self.triangles)] if len(self.triangles) else self.positions
+        return used.min(axis=0), used.max(axis=0)
+
+    # -- topology ---------------------------------------------------------------------------
+    @cached_property
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unique undirected edges.
+
+        Returns ``(edges (E,2) sorted vertex pairs, edge_of_corner (T*3,), face_count (E,))``
+        where corner ``3*t+k`` is the edge from vertex k to vertex k+1 of triangle t.
+        """
+        t = self.triangles
+        directed = np.stack([t, np.roll(t, -1, axis=1)], axis=2).reshape(-1, 2)
+        undirected = np.sort(directed, axis=1)
+        edges, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
+        return edges.astype(np.int32), inverse.reshape(-1).astype(np.int32), counts
+
+    @cached_property
+    def degenerate_mask(self) -> np.ndarray:
+        """Triangles with a repeated vertex or (near) zero area relative to the mesh size."""
+        t = self.triangles
+        repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 2] == t[:, 0])
+        lo, hi = self.bounds
+        scale2 = float(np.dot(hi - lo, hi - lo)) or 1.0
+        tiny = np.linalg.norm(self.face_normals_raw, axis=1) <= 1e-12 * scale2
+        return repeated | tiny
+
+    @cached_property
+    def report(self) -> ManifoldReport:
+        edges, _, counts = self.edges
+        return ManifoldReport(
+            vertices=int(len(np.unique(self.triangles))) if len(self.triangles) else 0,
+            triangles=int(len(self.triangles)),
+            edges=int(len(edges)),
+            open_edges=int(np.count_nonzero(counts == 1)),
+            nonmanifold_edges=int(np.count_nonzero(counts > 2)),
+            degenerate_triangles=int(np.count_nonzero(self.degenerate_mask)),
+        )
+
+
+# -- construction -----------------------------------------------------------------------------
+
+
+def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices with equal positions (rounded to 1e-9); return ``(positions, triangles)``."""
+    positions = np.asarray(positions, dtype=np.float64)
+    keys = np.round(positions, WELD_DECIMALS) + 0.0  # + 0.0 folds -0.0 into 0.0
+    unique, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # keep the file's vertex order (stable, readable debugging)
+    remap = np.empty_like(order)
+    remap[order] = np.arange(len(order))
+    welded = positions[first[order]]
+    return welded, remap[inverse.reshape(-1)][np.asarray(triangles)].astype(np.int32)
+
+
+def _check_file(path: str) -> bytes:
+    if not os.path.exists(path):
+        raise MeshError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise MeshError(f"{path}: is a directory, not an OBJ file")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except OSError as exc:
+        raise MeshError(f"{path}: cannot read ({exc.strerror})") from exc
+    if not data.strip():
+        raise MeshError(f"{path}: file is empty")
+    if b"\0" in data[:65536]:
+        raise MeshError(f"{path}: binary data, not a text OBJ file")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        try:
+            data.decode("latin-1")
+        except UnicodeDecodeError as exc:  # pragma: no cover - latin-1 decodes anything
+            raise MeshError(f"{path}: not a text file") from exc
+    return data
+
+
+def load_obj(path: str, keep_axes: bool = False) -> tuple[TriMesh, np.ndarray]:
+    """Read an OBJ file into a welded :class:`TriMesh`.
+
+    Returns ``(mesh, axis_matrix)``: the mesh in the file's raw coordinates and the 4x4
+    matrix that converts them to Blender's Z-up frame (identity with ``keep_axes``).
+    Raises :class:`MeshError` with a one-line message for anything unusable.
+    """
+    import io
+    import re
+
+    from trimesh.exchange.obj import load_obj as trimesh_load_obj
+
+    data = _check_file(path)
+    # trimesh's fast path reads a file whose faces all have the same number (> 4) of
+    # corners as if they were triangles (garbage); its per-line path fan-triangulates
+    # n-gons correctly.  A trailing one-vertex-repeated face makes the face lines mixed,
+    # which selects that path; the extra face is dropped below as degenerate.
+    ngon_hack = re.search(rb"^f(?:[ \t]+\S+){5,}", data, flags=re.MULTILINE) is not None
+    if ngon_hack:
+        data = data + b"\nf 1 1 1 1\n"
+    try:
+        parsed = trimesh_load_obj(io.BytesIO(data), skip_materials=True)
+    except IndexError as exc:
+        raise MeshError(f"{path}: a face refers to a vertex index out of range") from exc
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds; all mean "bad file"
+        raise MeshError(f"{path}: cannot parse OBJ ({type(exc).__name__}: {exc})") from exc
+    geometry = parsed.get("geometry", {"": parsed}) if isinstance(parsed, dict) else {}
+    parts_v, parts_f, offset = [], [], 0
+    for part in geometry.values():
+        v = np.asarray(part.get("vertices", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(part.get("faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+        if len(f) and (f.min() < 0 or f.max() >= len(v)):
+            raise MeshError(f"{path}: a face refers to a vertex index out of range")
+        parts_v.append(v)
+        parts_f.append(f + offset)
+        offset += len(v)
+    faces = np.concatenate(parts_f) if parts_f else np.zeros((0, 3), np.int64)
+    if ngon_hack:
+        faces = faces[~((faces[:, 0] == faces[:, 1]) & (faces[:, 1] == faces[:, 2]))]
+    if len(faces) == 0:
+        raise MeshError(f"{path}: no faces")
+    verts = np.concatenate(parts_v)
+    used = verts[np.unique(faces)]
+    if not np.all(np.isfinite(used)):
+        raise MeshError(f"{path}: NaN or infinite vertex coordinates")
+    positions, triangles = weld(verts, faces)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    mesh = TriMesh(positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)})
+    if len(mesh.triangles) == np.count_nonzero(mesh.degenerate_mask):
+        raise MeshError(f"{path}: every face is degenerate (zero area)")
+    axes = np.eye(4) if keep_axes else Y_UP_TO_Z_UP.copy()
+    return mesh, axes
+
+
+def from_blender_object(obj, depsgraph) -> TriMesh | None:
+    """Welded mesh of a Blender object as evaluated (modifiers applied), in object space.
+
+    Reads ``loop_triangles`` with ``foreach_get``; returns None for objects without
+    geometry.  The object's ``matrix_world`` is the caller's to use.
+    """
+    evaluated = obj.evaluated_get(depsgraph)
+    try:
+        me = evaluated.to_mesh()
+    except RuntimeError:
+        return None
+    if me is None:
+        return None
+    try:
+        me.calc_loop_triangles()
+        nv, nt = len(me.vertices), len(me.loop_triangles)
+        if nt == 0:
+            return None
+        co = np.empty(nv * 3, dtype=np.float32)
+        me.vertices.foreach_get("co", co)
+        tri = np.empty(nt * 3, dtype=np.int32)
+        me.loop_triangles.foreach_get("vertices", tri)
+    finally:
+        evaluated.to_mesh_clear()
+    positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
+    return TriMesh(positions, triangles, name=obj.name, source={"type": "blender", "object": obj.name})
+
+
+def floor_mesh(size: float) -> TriMesh:
+    """A square of side ``size`` centred on the origin in the XY plane, facing +Z."""
+    h = size / 2.0
+    positions = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+    triangles = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+    return TriMesh(positions, triangles, name="floor", source={"type": "floor", "size": float(size)})

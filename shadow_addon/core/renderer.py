@@ -1,0 +1,190 @@
+"""The UI-free renderer: Scene + View + technique settings -> image and data passes.
+
+One :class:`Renderer` lives as long as its caller wants its caches: GPU batches (per mesh
+content), render targets (per size) and technique state (shadow-map textures, kernels)
+are kept between frames and rebuilt only when what they depend on changes.  Call
+:meth:`Renderer.free` (or use it as a context manager) to release everything.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import passes as technique_registry
+from ..passes import TechniqueResult, composite, gbuffer
+from . import gpu_util
+from .gpu_context import ensure_gpu
+
+
+@dataclass
+class FrameContext:
+    """What a technique gets for one frame."""
+
+    renderer: Renderer
+    scene: object
+    view: object
+    gbuffer: gbuffer.GBuffer
+    view_ubo: object
+    light_ubo: object
+    timer: gpu_util.Timer
+
+
+@dataclass
+class Frame:
+    """One rendered frame, every array with row 0 at the top."""
+
+    color: np.ndarray  # (H, W, 4) float32 linear RGB, alpha 1 on surfaces, 0 on background
+    technique: str
+    settings: dict
+    timings: dict
+    passes: dict = field(default_factory=dict)  # position, normal, visibility, ao, ...
+    info: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+
+    def srgb8(self) -> np.ndarray:
+        """(H, W, 4) uint8 sRGB image (alpha 255): what the PNG holds."""
+        return to_srgb8(self.color)
+
+
+def to_srgb8(linear_rgba: np.ndarray) -> np.ndarray:
+    """Linear RGB to 8-bit sRGB (IEC 61966-2-1 transfer curve), opaque alpha."""
+    c = np.clip(np.nan_to_num(linear_rgba[..., :3], nan=0.0), 0.0, 1.0)
+    srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+    out = np.empty(linear_rgba.shape[:2] + (4,), np.uint8)
+    out[..., :3] = np.round(srgb * 255.0).astype(np.uint8)
+    out[..., 3] = 255
+    return out
+
+
+class Renderer:
+    """Renders frames with the G-buffer, zero or more techniques and the composite."""
+
+    def __init__(self):
+        from .resources import Resources
+
+        self.renderer_string = ensure_gpu()
+        self.resources = Resources()
+        self._gbuffer: gbuffer.GBuffer | None = None
+        self._target: composite.Target | None = None
+        self._techniques: dict[str, technique_registry.Technique] = {}
+
+    # -- lifetime -----------------------------------------------------------------------------
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.free()
+
+    def free(self) -> None:
+        for tech in self._techniques.values():
+            tech.free()
+        self._techniques.clear()
+        self.resources.free()
+        if self._gbuffer is not None:
+            self._gbuffer.free()
+        self._gbuffer = self._target = None
+
+    # -- helpers ------------------------------------------------------------------------------
+    def technique(self, name: str) -> technique_registry.Technique:
+        tech = self._techniques.get(name)
+        if tech is None:
+            tech = technique_registry.REGISTRY[name](self)
+            self._techniques[name] = tech
+        return tech
+
+    def _targets(self, width: int, height: int):
+        max_size = int(gpu_util.gpu.capabilities.max_texture_size_get())
+        if not (1 <= width <= max_size and 1 <= height <= max_size):
+            raise ValueError(f"image size {width}x{height} is outside 1..{max_size} (the GPU's texture limit)")
+        if self._gbuffer is None or (self._gbuffer.width, self._gbuffer.height) != (width, height):
+            if self._gbuffer is not None:
+                self._gbuffer.free()
+            self._gbuffer = gbuffer.GBuffer(width, height)
+            self._target = composite.Target(width, height)
+            self.resources.stats["targets_built"] += 1
+        return self._gbuffer, self._target
+
+    # -- the frame ----------------------------------------------------------------------------
+    def render(
+        self,
+        scene,
+        view,
+        technique: str | tuple = "none",
+        settings: dict | None = None,
+        passes: bool = False,
+        read_color: bool = True,
+        timings: bool = True,
+    ) -> Frame:
+        """Render one frame.
+
+        ``technique`` is a name or combination (``"ssao+shadow-map"``) or a tuple of names;
+        ``settings`` maps technique name -> its settings (missing keys take defaults).
+        With ``passes`` the frame carries ``position``/``normal`` (world, NaN off-surface)
+        and each technique's ``visibility``/``ao`` arrays.
+        """
+        names = technique_registry.parse_technique(technique) if isinstance(technique, str) else tuple(technique)
+        label = technique_registry.technique_label(names)
+        resolved = {n: technique_registry.REGISTRY[n].resolve((settings or {}).get(n)) for n in names}
+        warnings = []
+        if not scene.lights:
+            warnings.append("the scene has no lights: rendering ambient light only")
+        timer = gpu_util.Timer(enabled=timings)
+        gbuf, target = self._targets(view.width, view.height)
+        view_ubo = gpu_util.view_block(view)
+        light_ubo = gpu_util.light_block(scene.lights, scene.ambient)
+
+        self.resources.begin_frame()
+        with timer.section("gbuffer", gbuf.framebuffer):
+            gbuffer.run(gbuf, self.resources, scene, view_ubo)
+        ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer)
+        results: dict[str, TechniqueResult] = {}
+        for n in names:
+            results[n] = self.technique(n).run(ctx, resolved[n])
+            warnings.extend(results[n].info.pop("warnings", []))
+        visibility = next((r.visibility for r in results.values() if r.visibility is not None), None)
+        ao = next((r.ao for r in results.values() if r.ao is not None), None)
+        if visibility is not None and not scene.lights:
+            visibility = None
+        with timer.section("composite", target.framebuffer):
+            composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
+        self.resources.prune()
+
+        color = gpu_util.read_texture(target.color) if read_color else None
+        frame = Frame(
+            color=color,
+            technique=label,
+            settings=resolved,
+            timings=dict(timer.times),
+            info={n: r.info for n, r in results.items()},
+            warnings=warnings,
+        )
+        if passes:
+            frame.passes.update(self.read_gbuffer_passes(gbuf))
+            for r in results.values():
+                if r.visibility is not None:
+                    frame.passes["visibility"] = read_array(r.visibility, len(scene.lights))
+                if r.ao is not None:
+                    frame.passes["ao"] = gpu_util.read_texture(r.ao)
+                frame.passes.update(r.arrays)
+        frame.timings["total"] = float(sum(v for k, v in frame.timings.items()))
+        return frame
+
+    @staticmethod
+    def read_gbuffer_passes(gbuf) -> dict:
+        pos = gpu_util.read_texture(gbuf.position)
+        nor = gpu_util.read_texture(gbuf.normal)
+        hit = pos[..., 3] > 0.0
+        position = np.where(hit[..., None], pos[..., :3], np.nan).astype(np.float32)
+        n = nor[..., :3]
+        n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+        normal = np.where(hit[..., None], n, np.nan).astype(np.float32)
+        return {"position": position, "normal": normal}
+
+
+def read_array(tex, layers: int) -> np.ndarray:
+    """Read a 2D texture array into ``(L, H, W)`` float32, row 0 at the top."""
+    a = gpu_util.buffer_to_numpy(tex.read()).astype(np.float32)
+    a = a.reshape(layers, tex.height, tex.width, -1)[..., 0]
+    return a[:, ::-1].copy()

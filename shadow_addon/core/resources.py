@@ -1,0 +1,62 @@
+"""GPU resources built from a Scene, cached by content.
+
+Each mesh's vertex buffer is keyed by the mesh's content hash (:attr:`TriMesh.key`), so a
+redraw that changed nothing reuses every batch, and an edited mesh rebuilds only its own.
+``stats`` counts builds; the viewport overlay's tests read it to prove idle redraws
+rebuild nothing.  Techniques keep their own per-mesh data here too (``cache(...)``), so
+one place owns every buffer and one ``free()`` releases them.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import gpu
+import numpy as np
+
+
+class Resources:
+    def __init__(self):
+        self._items: dict[tuple, object] = {}
+        self._used: set[tuple] = set()
+        self.stats: Counter = Counter()
+
+    def cache(self, kind: str, key: str, build):
+        """Return the resource ``(kind, key)``, building it with ``build()`` the first time."""
+        k = (kind, key)
+        item = self._items.get(k)
+        if item is None:
+            item = build()
+            self._items[k] = item
+            self.stats[f"{kind}_built"] += 1
+        self._used.add(k)
+        return item
+
+    def gbuffer_batch(self, shader, mesh) -> gpu.types.GPUBatch:
+        """Non-indexed triangle list with per-corner shading normals (creases stay sharp)."""
+
+        def build():
+            from gpu_extras.batch import batch_for_shader
+
+            corners = mesh.positions[mesh.triangles].reshape(-1, 3).astype(np.float32)
+            normals = mesh.corner_normals.reshape(-1, 3).astype(np.float32)
+            return batch_for_shader(shader, "TRIS", {"pos": corners, "nor": normals})
+
+        return self.cache("gbuffer_batch", mesh.key, build)
+
+    def begin_frame(self):
+        self._used = set()
+
+    def prune(self):
+        """Drop resources no frame used since ``begin_frame`` (objects deleted or edited)."""
+        for k in list(self._items):
+            if k not in self._used:
+                del self._items[k]
+                self.stats[f"{k[0]}_freed"] += 1
+
+    def free(self):
+        self._items.clear()
+        self._used.clear()
+
+    def __len__(self):
+        return len(self._items)

@@ -1,0 +1,349 @@
+"""The scene description every pass reads: plain data, no ``bpy`` types, no GPU.
+
+Units: an OBJ scene is normalised so the mesh's bounding sphere (half its bounding-box
+diagonal) has radius 1, it rests on the floor plane z = 0 and is centred on the origin
+in x and y.  Placement of lights and cameras is given around the centre of the mesh's
+bounding box: elevation above the floor plane, azimuth from +X towards +Y, distance in
+bounding-sphere radii.
+
+Lighting model (shared by every technique, documented in docs/ARCHITECTURE.md):
+``radiance = albedo * ao * (ambient + sum_i color_i * energy_i * max(N.L_i, 0) * falloff_i * visibility_i)``
+where ``falloff`` is 1 for a sun and ``spot_cone / d^2`` for point and spot lights.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .mesh import TriMesh, floor_mesh
+from .view import View, look_at, perspective
+
+LIGHT_TYPES = ("sun", "spot", "point")
+FLOOR_SIZE_RADII = 10.0
+"""Side of the checker floor, in bounding-sphere radii."""
+CHECKER_SIZE_RADII = 0.5
+"""Side of one checker square, in bounding-sphere radii."""
+DEFAULT_IRRADIANCE = 0.7
+"""A default light gives this irradiance at the mesh centre (so N default lights never blow out)."""
+
+RIG_COLORS = (
+    (1.0, 0.45, 0.35),
+    (0.4, 1.0, 0.45),
+    (0.4, 0.55, 1.0),
+    (1.0, 0.9, 0.4),
+    (0.9, 0.45, 1.0),
+    (0.4, 0.95, 1.0),
+    (1.0, 0.7, 0.5),
+    (0.7, 0.7, 0.7),
+)
+
+
+def spherical(elev_deg: float, azim_deg: float) -> np.ndarray:
+    """Unit vector at ``elev`` above the XY plane and ``azim`` from +X towards +Y."""
+    e, a = np.radians(elev_deg), np.radians(azim_deg)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+@dataclass
+class Light:
+    """A light.  ``direction`` is the unit vector it shines along (from the light into the scene)."""
+
+    type: str
+    position: np.ndarray
+    direction: np.ndarray
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    energy: float = 1.0
+    spot_angle: float = np.radians(60.0)  # full cone angle, radians
+    spot_blend: float = 0.15  # share of the cone's half angle that fades out
+    radius: float = 0.0  # light size, for soft shadows
+
+    def __post_init__(self):
+        if self.type not in LIGHT_TYPES:
+            raise ValueError(f"unknown light type {self.type!r} (expected one of {', '.join(LIGHT_TYPES)})")
+        self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
+        d = np.asarray(self.direction, dtype=np.float64).reshape(3)
+        n = np.linalg.norm(d)
+        if not np.isfinite(n) or n < 1e-12:
+            raise ValueError("light direction is zero (light and target coincide)")
+        self.direction = d / n
+        self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+        if not (np.all(np.isfinite(self.position)) and np.all(np.isfinite(self.color))):
+            raise ValueError("light position or colour is not finite")
+        if not np.isfinite(self.energy) or self.energy < 0:
+            raise ValueError(f"light energy must be a finite number >= 0, got {self.energy}")
+        if self.type == "spot" and not (0.0 < self.spot_angle < np.pi):
+            raise ValueError(f"spot angle must be between 0 and 180 degrees, got {np.degrees(self.spot_angle):g}")
+        self.spot_blend = float(np.clip(self.spot_blend, 0.0, 1.0))
+        self.radius = max(float(self.radius), 0.0)
+
+    @property
+    def cos_outer(self) -> float:
+        return float(np.cos(self.spot_angle / 2.0)) if self.type == "spot" else -2.0
+
+    @property
+    def cos_inner(self) -> float:
+        if self.type != "spot":
+            return -1.0
+        inner = float(np.cos(self.spot_angle / 2.0 * (1.0 - self.spot_blend)))
+        return max(inner, self.cos_outer + 1e-5)  # smoothstep needs edge0 < edge1
+
+    def to_dict(self) -> dict:
+        return {
+            "type": self.type,
+            "position": self.position.tolist(),
+            "direction": self.direction.tolist(),
+            "color": self.color.tolist(),
+            "energy": float(self.energy),
+            "spot_angle": float(np.degrees(self.spot_angle)) if self.type == "spot" else None,
+            "spot_blend": float(self.spot_blend) if self.type == "spot" else None,
+            "radius": float(self.radius),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Light:
+        return cls(
+            type=d["type"],
+            position=d["position"],
+            direction=d["direction"],
+            color=d.get("color", (1, 1, 1)),
+            energy=d.get("energy", 1.0),
+            spot_angle=np.radians(d["spot_angle"]) if d.get("spot_angle") is not None else np.radians(60.0),
+            spot_blend=d.get("spot_blend") if d.get("spot_blend") is not None else 0.15,
+            radius=d.get("radius", 0.0),
+        )
+
+
+@dataclass(eq=False)
+class SceneObject:
+    """A mesh placed in the world.  ``checker`` > 0 gives the checker-floor material."""
+
+    mesh: TriMesh
+    matrix: np.ndarray  # raw mesh coordinates -> world
+    color: np.ndarray = field(default_factory=lambda: np.array([0.8, 0.8, 0.8]))
+    checker: float = 0.0  # checker square size in local units; 0 = plain colour
+    checker_colors: tuple = ((0.8, 0.8, 0.8), (0.18, 0.18, 0.2))
+
+    def __post_init__(self):
+        self.matrix = np.asarray(self.matrix, dtype=np.float64).reshape(4, 4)
+        self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+
+    @property
+    def is_floor(self) -> bool:
+        return self.mesh.source.get("type") == "floor"
+
+    def world_positions(self) -> np.ndarray:
+        p = self.mesh.positions
+        return p @ self.matrix[:3, :3].T + self.matrix[:3, 3]
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.mesh.name,
+            "source": dict(self.mesh.source),
+            "matrix": self.matrix.tolist(),
+            "color": self.color.tolist(),
+            "checker": float(self.checker),
+            "report": self.mesh.report.as_dict() if not self.is_floor else None,
+        }
+
+
+@dataclass
+class CameraSpec:
+    """A camera: a world-to-view matrix and a vertical field of view; makes a :class:`View`."""
+
+    view_matrix: np.ndarray
+    fov_y: float = np.radians(40.0)
+    near: float = 0.05
+    far: float = 100.0
+    proj_matrix: np.ndarray | None = None  # explicit projection (from a sidecar); overrides fov
+
+    def view(self, width: int, height: int) -> View:
+        proj = self.proj_matrix
+        if proj is None:
+            proj = perspective(self.fov_y, width / height, self.near, self.far)
+        return View(width, height, self.view_matrix, proj)
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.linalg.inv(self.view_matrix)[:3, 3]
+
+
+@dataclass(eq=False)
+class Scene:
+    objects: list[SceneObject]
+    lights: list[Light]
+    camera: CameraSpec
+    ambient: np.ndarray = field(default_factory=lambda: np.array([0.06, 0.06, 0.07]))
+    background: np.ndarray = field(default_factory=lambda: np.array([0.03, 0.035, 0.045]))
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))  # placement frame centre
+    radius: float = 1.0  # placement frame unit (bounding-sphere radius)
+
+    def world_bounds(self, include_floor: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        pts = [o.world_positions() for o in self.objects if include_floor or not o.is_floor]
+        if not pts:
+            return self.center - self.radius, self.center + self.radius
+        allp = np.concatenate(pts)
+        return allp.min(axis=0), allp.max(axis=0)
+
+    def to_dict(self) -> dict:
+        return {
+            "objects": [o.to_dict() for o in self.objects],
+            "lights": [light.to_dict() for light in self.lights],
+            "ambient": self.ambient.tolist(),
+            "background": self.background.tolist(),
+            "frame": {"center": self.center.tolist(), "radius": float(self.radius)},
+        }
+
+
+# -- building scenes --------------------------------------------------------------------------
+
+
+def normalising_matrix(mesh: TriMesh, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """World matrix that scales the mesh to bounding-sphere radius 1 and stands it on z = 0.
+
+    Returns ``(matrix, center, radius)`` with center/radius of the placed mesh's bounding box.
+    """
+    p = mesh.positions[np.unique(mesh.triangles)] @ axes[:3, :3].T
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    half_diag = float(np.linalg.norm(hi - lo)) / 2.0
+    scale = 1.0 / half_diag if half_diag > 0 else 1.0
+    centre = (lo + hi) / 2.0
+    translate = np.array([-centre[0], -centre[1], -lo[2]]) * scale
+    m = np.eye(4)
+    m[:3, :3] = scale * axes[:3, :3]
+    m[:3, 3] = translate
+    placed_center = np.array([0.0, 0.0, (hi[2] - lo[2]) / 2.0 * scale])
+    return m, placed_center, 1.0
+
+
+def light_from_placement(
+    type: str,
+    center: np.ndarray,
+    radius: float,
+    elev: float = 45.0,
+    azim: float = 30.0,
+    dist: float = 4.0,
+    color=(1.0, 1.0, 1.0),
+    energy: float | None = None,
+    angle: float = 60.0,
+    blend: float = 0.15,
+    light_radius: float = 0.0,
+) -> Light:
+    """A light placed in the scene's frame (degrees, bounding-sphere radii), aimed at the centre."""
+    for name, value in (("elev", elev), ("azim", azim), ("dist", dist)):
+        if not np.isfinite(value):
+            raise ValueError(f"light {name} must be finite, got {value}")
+    if type in ("point", "spot") and dist <= 0:
+        raise ValueError(f"light dist must be > 0 bounding radii, got {dist:g}")
+    d = spherical(elev, azim)
+    position = center + d * dist * radius
+    if energy is None:
+        energy = DEFAULT_IRRADIANCE * (1.0 if type == "sun" else (dist * radius) ** 2)
+    return Light(
+        type=type,
+        position=position,
+        direction=-d,
+        color=color,
+        energy=energy,
+        spot_angle=np.radians(angle),
+        spot_blend=blend,
+        radius=light_radius * radius,
+    )
+
+
+def default_rig(n: int, center: np.ndarray, radius: float, type: str = "spot") -> list[Light]:
+    """The original project's several coloured lights: ``n`` lights spread in azimuth."""
+    lights = []
+    for i in range(n):
+        lights.append(
+            light_from_placement(
+                type,
+                center,
+                radius,
+                elev=50.0 - 10.0 * (i % 2),
+                azim=30.0 + 360.0 * i / max(n, 1),
+                dist=4.0,
+                color=RIG_COLORS[i % len(RIG_COLORS)],
+                energy=None,
+                angle=60.0,
+            )
+        )
+    return lights
+
+
+def camera_from_placement(
+    center: np.ndarray,
+    radius: float,
+    elev: float = 25.0,
+    azim: float = -60.0,
+    dist: float | None = None,
+    fov: float = 40.0,
+    pos=None,
+    target=None,
+) -> CameraSpec:
+    """A camera in the scene's frame; with ``pos`` (and ``target``), in world units instead."""
+    if not (1.0 <= fov <= 170.0):
+        raise ValueError(f"camera fov must be between 1 and 170 degrees, got {fov:g}")
+    fov_y = np.radians(fov)
+    if pos is not None:
+        eye = np.asarray(pos, dtype=np.float64)
+        tgt = np.asarray(target if target is not None else center, dtype=np.float64)
+    else:
+        if dist is None:
+            # fit the bounding sphere with margin, and see some floor around it
+            dist = 1.6 / np.sin(fov_y / 2.0)
+        eye = center + spherical(elev, azim) * dist * radius
+        tgt = center
+    view = look_at(eye, tgt)
+    reach = float(np.linalg.norm(eye - tgt)) + FLOOR_SIZE_RADII * radius
+    return CameraSpec(view_matrix=view, fov_y=fov_y, near=0.02 * radius, far=reach * 1.5)
+
+
+def scene_from_mesh(
+    mesh: TriMesh,
+    axes: np.ndarray,
+    n_lights: int = 3,
+    lights: list[Light] | None = None,
+    camera: CameraSpec | None = None,
+    color=(0.8, 0.8, 0.8),
+) -> Scene:
+    """The original project's scene: the mesh on a checker floor, coloured lights, a framing camera."""
+    matrix, center, radius = normalising_matrix(mesh, axes)
+    floor = floor_mesh(FLOOR_SIZE_RADII * radius)
+    objects = [
+        SceneObject(mesh, matrix, color=color),
+        SceneObject(floor, np.eye(4), checker=CHECKER_SIZE_RADII * radius),
+    ]
+    if lights is None:
+        lights = default_rig(n_lights, center, radius)
+    if camera is None:
+        camera = camera_from_placement(center, radius)
+    return Scene(objects=objects, lights=lights, camera=camera, center=center, radius=radius)
+
+
+def default_mesh_path() -> str:
+    """The dodecahedron shipped with the project (the original's example mesh)."""
+    import os
+
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(__file__))), "assets", "dodecahedron.obj")
+
+
+def light_mask(light: Light, position: np.ndarray, normal: np.ndarray, min_ndotl: float = 0.1) -> np.ndarray:
+    """Pixels a light can light at all: surface, N.L > ``min_ndotl`` and inside a spot's cone.
+
+    ``position``/``normal`` are (..., 3) with NaN where nothing was hit.  This is the set
+    of pixels over which every shadow metric is taken.
+    """
+    valid = np.all(np.isfinite(position), axis=-1)
+    pos = np.where(valid[..., None], position, 0.0)
+    if light.type == "sun":
+        to_light = np.broadcast_to(-light.direction, pos.shape)
+    else:
+        to_light = light.position - pos
+        to_light = to_light / np.maximum(np.linalg.norm(to_light, axis=-1, keepdims=True), 1e-12)
+    ndotl = np.einsum("...c,...c->...", np.nan_to_num(normal), to_light)
+    mask = valid & (ndotl > min_ndotl)
+    if light.type == "spot":
+        mask &= np.einsum("...c,c->...", -to_light, light.direction) > light.cos_outer
+    return mask

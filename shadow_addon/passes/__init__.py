@@ -1,0 +1,114 @@
+"""Render passes: the G-buffer, the techniques, the composite.
+
+A *technique* is one module (``shadow_map``, ``shadow_volume``, ``ssao``) holding a
+:class:`Technique` subclass registered with :func:`register`.  It reads the frame's
+G-buffer and scene resources and returns screen-space results: a ``visibility`` texture
+array (one layer per light, 1 = lit) for shadow techniques, an ``ao`` texture for AO
+techniques.  The composite shades with whatever it gets.  A frame runs at most one
+shadow technique and one AO technique; ``"ssao+shadow-map"`` names such a combination.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+
+TECHNIQUE_MODULES = ("shadow_map", "shadow_volume", "ssao")
+"""Modules of this package that define techniques (imported on first use; absent ones are skipped)."""
+
+REGISTRY: dict[str, type] = {}
+
+
+def register(cls):
+    """Class decorator: make a technique known by its ``name``."""
+    REGISTRY[cls.name] = cls
+    return cls
+
+
+def load_all() -> dict[str, type]:
+    for mod in TECHNIQUE_MODULES:
+        try:
+            importlib.import_module(f"{__name__}.{mod}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{mod}":
+                raise
+    return REGISTRY
+
+
+@dataclass
+class TechniqueResult:
+    visibility: object = None  # GPUTexture array (W, H, layers = lights), R16F/R32F, 1 = lit
+    ao: object = None  # GPUTexture 2D, R16F/R32F, 1 = unoccluded (any resolution; sampled with uv)
+    arrays: dict = field(default_factory=dict)  # extra numpy passes for the NPZ, (H, W) or (L, H, W)
+    info: dict = field(default_factory=dict)  # figures for the sidecar (memory, counts, warnings)
+
+
+class Technique:
+    """Base class of a technique: settings handling and the per-frame ``run``."""
+
+    name = "base"
+    kind = "shadow"  # "shadow" or "ao"
+    defaults: dict = {}
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        """Add this technique's command-line options (``--sm-*``, ``--sv-*``, ``--ao-*``)."""
+
+    @classmethod
+    def settings_from_args(cls, args) -> dict:
+        """The settings the command line asked for (only those given; defaults fill the rest)."""
+        return {}
+
+    @classmethod
+    def resolve(cls, settings: dict | None) -> dict:
+        """Defaults overlaid with ``settings``; unknown keys are an error."""
+        settings = dict(settings or {})
+        unknown = set(settings) - set(cls.defaults)
+        if unknown:
+            raise ValueError(f"{cls.name}: unknown settings {', '.join(sorted(unknown))}")
+        merged = dict(cls.defaults)
+        merged.update(settings)
+        return cls.validate(merged)
+
+    @classmethod
+    def validate(cls, settings: dict) -> dict:
+        return settings
+
+    def run(self, ctx, settings: dict) -> TechniqueResult:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def free(self) -> None:
+        """Release GPU resources this technique holds."""
+
+
+def parse_technique(spec: str) -> tuple[str, ...]:
+    """``"none"`` -> ``()``; ``"ssao+shadow-map"`` -> ``("shadow-map", "ssao")`` (shadow first)."""
+    load_all()
+    if spec in ("", "none"):
+        return ()
+    names = tuple(dict.fromkeys(p.strip() for p in spec.split("+")))
+    for n in names:
+        if n not in REGISTRY:
+            known = ", ".join(["none", *sorted(REGISTRY)])
+            raise ValueError(f"unknown technique {n!r} (known: {known})")
+    kinds = [REGISTRY[n].kind for n in names]
+    if kinds.count("shadow") > 1 or kinds.count("ao") > 1:
+        raise ValueError(f"technique {spec!r}: at most one shadow and one AO technique per frame")
+    return tuple(sorted(names, key=lambda n: (REGISTRY[n].kind != "shadow", n)))
+
+
+def technique_label(names: tuple[str, ...]) -> str:
+    return "+".join(names) if names else "none"
+
+
+def expand_all() -> list[tuple[str, ...]]:
+    """What ``--technique all`` renders: every technique alone, then AO with each shadow technique."""
+    load_all()
+    shadows = sorted(n for n, c in REGISTRY.items() if c.kind == "shadow")
+    aos = sorted(n for n, c in REGISTRY.items() if c.kind == "ao")
+    combos = [(s,) for s in shadows] + [(a,) for a in aos]
+    combos += [(s, a) for a in aos for s in shadows]
+    return combos or [()]

@@ -1,0 +1,90 @@
+"""G-buffer pass: albedo, world position and world normal of every pixel, and depth.
+
+Every technique reads these instead of re-rasterising the scene: shadow maps project
+the world position into each light, shadow volumes test against the depth, SSAO reads
+view-space position and normal, the composite shades from all of it.
+"""
+
+from __future__ import annotations
+
+import gpu
+import mathutils
+
+from ..core import gpu_util
+
+
+def shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.typedef_source(gpu_util.VIEW_BLOCK_GLSL)
+        info.uniform_buf(0, "ViewBlock", "view_data")
+        info.push_constant("MAT4", "model")
+        info.push_constant("VEC4", "color")  # rgb albedo, a = checker square size (0: none)
+        info.push_constant("VEC4", "checker_dark")
+        info.vertex_in(0, "VEC3", "pos")
+        info.vertex_in(1, "VEC3", "nor")
+        info.vertex_out(
+            gpu_util.interface(
+                "gbuffer_iface",
+                ("smooth", "VEC3", "world_pos"),
+                ("smooth", "VEC3", "world_nor"),
+                ("smooth", "VEC3", "local_pos"),
+            )
+        )
+        info.fragment_out(0, "VEC4", "out_albedo")
+        info.fragment_out(1, "VEC4", "out_position")
+        info.fragment_out(2, "VEC4", "out_normal")
+        info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("base/gbuffer_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("gbuffer", build)
+
+
+class GBuffer:
+    """The render targets of one frame size; reused while the size stays the same."""
+
+    def __init__(self, width: int, height: int):
+        self.width, self.height = width, height
+        self.albedo = gpu.types.GPUTexture((width, height), format="RGBA16F")
+        self.position = gpu.types.GPUTexture((width, height), format="RGBA32F")
+        self.normal = gpu.types.GPUTexture((width, height), format="RGBA16F")
+        self.depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
+        self.framebuffer = gpu.types.GPUFrameBuffer(
+            depth_slot=self.depth, color_slots=(self.albedo, self.position, self.normal)
+        )
+
+    def bytes(self) -> int:
+        return sum(gpu_util.texture_bytes(t) for t in (self.albedo, self.position, self.normal, self.depth))
+
+    def free(self):
+        self.framebuffer = self.albedo = self.position = self.normal = self.depth = None
+
+
+def draw_scene(sh, resources, scene) -> None:
+    """Draw every object with ``sh`` (which takes ``model``/``color``/``checker_dark``)."""
+    for obj in scene.objects:
+        batch = resources.gbuffer_batch(sh, obj.mesh)
+        base = obj.checker_colors[0] if obj.checker > 0 else obj.color
+        sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
+        sh.uniform_float("color", (*base, float(obj.checker)))
+        sh.uniform_float("checker_dark", (*obj.checker_colors[1], 1.0))
+        batch.draw(sh)
+
+
+def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
+    sh = shader()
+    with gbuf.framebuffer.bind():
+        gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+        gbuf.framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        gpu.state.depth_test_set("LESS_EQUAL")
+        gpu.state.depth_mask_set(True)
+        gpu.state.face_culling_set("NONE")
+        gpu.state.blend_set("NONE")
+        try:
+            sh.bind()
+            sh.uniform_block("view_data", view_ubo)
+            draw_scene(sh, resources, scene)
+        finally:
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)

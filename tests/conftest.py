@@ -1,0 +1,50 @@
+"""Shared fixtures: one GPU context and one renderer for the whole session.
+
+``bpy`` is imported once per process (it is Blender); the GPU context is made by the
+project's own ``ensure_gpu`` so the tests exercise the same start-up path as users.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHARED_ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+
+def asset(name: str) -> str:
+    """Path of a test mesh in ../shared/assets (the project's own copy for the dodecahedron)."""
+    path = os.path.join(SHARED_ASSETS, name)
+    if not os.path.exists(path) and name == "dodecahedron.obj":
+        path = os.path.join(ROOT, "assets", name)
+    return path
+
+
+@pytest.fixture(scope="session")
+def gpu_ready():
+    from shadow_addon.core.gpu_context import ensure_gpu
+
+    return ensure_gpu()
+
+
+@pytest.fixture(scope="session")
+def renderer(gpu_ready):
+    from shadow_addon.core.renderer import Renderer
+
+    r = Renderer()
+    yield r
+    r.free()
+
+
+def load_scene(name: str, **kwargs):
+    """The default scene built around one test mesh."""
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import scene_from_mesh
+
+    mesh, axes = load_obj(asset(name))
+    return scene_from_mesh(mesh, axes, **kwargs)
