@@ -9,7 +9,11 @@ context then stays for the life of the process.  Newer Blenders may grow
 
 from __future__ import annotations
 
+import os
 import shutil
+import sys
+import tempfile
+from contextlib import contextmanager
 
 import bpy
 import gpu
@@ -74,11 +78,41 @@ def ensure_gpu() -> str:
         except Exception:  # noqa: BLE001 - fall back to the render trick below
             pass
     if not _usable():
-        _render_tiny_frame()
+        with _quiet_egl_probe():
+            _render_tiny_frame()
     if not _usable():
         raise GPUContextError(_diagnose())
     _READY = True
     return gpu.platform.renderer_get()
+
+
+@contextmanager
+def _quiet_egl_probe():
+    """Hold back stderr (file descriptor 2) while the context is made, then replay it.
+
+    Mesa prints ``EGL_BAD_MATCH`` lines while Blender probes EGL configurations: noise
+    that would bury the one-line errors our scripts promise.  Everything else printed
+    meanwhile is passed through.
+    """
+    try:
+        saved = os.dup(2)
+    except OSError:  # no usable stderr: nothing to hide
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        sys.stderr.flush()
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            kept = [line for line in text.splitlines() if "EGL_BAD_MATCH" not in line and line.strip()]
+            if kept:
+                print("\n".join(kept), file=sys.stderr)
 
 
 def _render_tiny_frame() -> None:

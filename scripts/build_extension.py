@@ -1,0 +1,67 @@
+"""Build the extension zip with Blender's own extension CLI (``blender_ext.py build``).
+
+Fetches the trimesh wheel the manifest bundles into ``wheels/`` if it is missing, then
+validates and builds ``build/shadow_toolkit-<version>.zip``.  Prints the zip's path.
+Works with the ``bpy`` wheel's copy of the CLI; with a Blender executable the same is
+``blender --command extension build``.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TRIMESH_WHEEL = "trimesh-5.2.5-py3-none-any.whl"
+
+
+def blender_ext_cli() -> str:
+    import bpy
+
+    scripts = bpy.utils.system_resource("SCRIPTS")
+    cli = os.path.join(scripts, "addons_core", "bl_pkg", "cli", "blender_ext.py")
+    if not os.path.exists(cli):
+        raise SystemExit(f"build_extension: Blender's extension CLI was not found at {cli}")
+    return cli
+
+
+def ensure_wheel() -> None:
+    wheels = os.path.join(ROOT, "wheels")
+    if os.path.exists(os.path.join(wheels, TRIMESH_WHEEL)):
+        return
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "download",
+            "-q",
+            "--no-deps",
+            "--only-binary=:all:",
+            "-d",
+            wheels,
+            "trimesh==5.2.5",
+        ],
+        check=True,
+    )
+
+
+def build(out_dir: str | None = None) -> str:
+    out_dir = out_dir or os.path.join(ROOT, "build")
+    os.makedirs(out_dir, exist_ok=True)
+    ensure_wheel()
+    cli = blender_ext_cli()
+    subprocess.run([sys.executable, cli, "validate", ROOT], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, cli, "build", "--source-dir", ROOT, "--output-dir", out_dir],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    zips = sorted(glob.glob(os.path.join(out_dir, "shadow_toolkit-*.zip")), key=os.path.getmtime)
+    return zips[-1]
+
+
+if __name__ == "__main__":
+    print(build(sys.argv[1] if len(sys.argv) > 1 else None))

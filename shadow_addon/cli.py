@@ -1,0 +1,422 @@
+"""Command-line renders: ``python scripts/render.py ...`` or ``blender -b --python scripts/render.py -- ...``.
+
+Like the original ``bin/shadow -o file.obj``: load OBJ files (or the built-in scene), place
+lights and a camera in the scene's frame, render with a technique and write, per render,
+``<stem>_<technique>.png``, a ``.json`` sidecar that reproduces it, and with ``--passes``
+an ``.npz`` of data passes.  Bad input gets one line on stderr naming the file and the
+problem and exit code 2; the other files of a multi-file call still render.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import passes as technique_registry
+from .core.mesh import MeshError, floor_mesh, load_obj
+from .core.scene import (
+    LIGHT_TYPES,
+    CameraSpec,
+    Light,
+    Scene,
+    SceneObject,
+    camera_from_placement,
+    default_mesh_path,
+    light_from_placement,
+    scene_from_mesh,
+)
+from .output import files
+
+PROG = "render.py"
+VERSION = "0.1.0"
+EXIT_BAD_INPUT = 2
+EXIT_NO_GPU = 3
+
+
+class InputError(ValueError):
+    """Bad input for one render; the message is the one line printed."""
+
+
+# -- argument parsing ---------------------------------------------------------------------------
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 640x480, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
+    return w, h
+
+
+def _floats(text: str, n: int, what: str) -> list[float]:
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(values) != n or not all(np.isfinite(values)):
+        raise InputError(f"{what} must be {n} finite comma-separated numbers, got {text!r}")
+    return values
+
+
+def _keyvalues(text: str, what: str) -> dict[str, str]:
+    out = {}
+    for item in filter(None, text.split(":")):
+        if "=" not in item:
+            raise InputError(f"{what}: expected key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+LIGHT_KEYS = ("elev", "azim", "dist", "color", "energy", "angle", "blend", "radius")
+
+
+def parse_light(spec: str, center, radius) -> Light:
+    """``TYPE[:key=value...]`` (see ``--help``) -> a :class:`Light` in the scene's frame."""
+    type_, _, rest = spec.partition(":")
+    type_ = type_.strip().lower()
+    if type_ not in LIGHT_TYPES:
+        raise InputError(f"--light {spec!r}: type must be one of {', '.join(LIGHT_TYPES)}")
+    kv = _keyvalues(rest, f"--light {spec!r}")
+    unknown = set(kv) - set(LIGHT_KEYS)
+    if unknown:
+        raise InputError(
+            f"--light {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(LIGHT_KEYS)})"
+        )
+    try:
+        num = {k: float(v) for k, v in kv.items() if k != "color"}
+    except ValueError as exc:
+        raise InputError(f"--light {spec!r}: {exc}") from None
+    kwargs = dict(
+        elev=num.get("elev", 45.0),
+        azim=num.get("azim", 30.0),
+        dist=num.get("dist", 4.0),
+        energy=num.get("energy"),
+        angle=num.get("angle", 60.0),
+        blend=num.get("blend", 0.15),
+        light_radius=num.get("radius", 0.0),
+    )
+    if "color" in kv:
+        kwargs["color"] = _floats(kv["color"], 3, f"--light {spec!r} color")
+    try:
+        return light_from_placement(type_, np.asarray(center), radius, **kwargs)
+    except ValueError as exc:
+        raise InputError(f"--light {spec!r}: {exc}") from None
+
+
+CAMERA_KEYS = ("elev", "azim", "dist", "fov", "pos", "target")
+
+
+def parse_camera(spec: str, center, radius) -> CameraSpec:
+    kv = _keyvalues(spec, f"--camera {spec!r}")
+    unknown = set(kv) - set(CAMERA_KEYS)
+    if unknown:
+        raise InputError(
+            f"--camera {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(CAMERA_KEYS)})"
+        )
+    try:
+        kwargs = {k: float(v) for k, v in kv.items() if k in ("elev", "azim", "dist", "fov")}
+    except ValueError as exc:
+        raise InputError(f"--camera {spec!r}: {exc}") from None
+    if "pos" in kv:
+        kwargs["pos"] = _floats(kv["pos"], 3, "--camera pos")
+    if "target" in kv:
+        if "pos" not in kv:
+            raise InputError(f"--camera {spec!r}: target needs pos")
+        kwargs["target"] = _floats(kv["target"], 3, "--camera target")
+    try:
+        return camera_from_placement(np.asarray(center), radius, **kwargs)
+    except ValueError as exc:
+        raise InputError(f"--camera {spec!r}: {exc}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    technique_registry.load_all()
+    names = ["none", *sorted(technique_registry.REGISTRY), "all"]
+    p = argparse.ArgumentParser(
+        prog=PROG,
+        description="Render a scene with shadow maps, shadow volumes or SSAO through Blender's gpu module.",
+        epilog="Combinations: --technique ssao+shadow-map. "
+        "Inside Blender: blender -b --python scripts/render.py -- ARGS",
+    )
+    p.add_argument(
+        "-o",
+        "--obj",
+        action="extend",
+        nargs="+",
+        metavar="PATH",
+        default=[],
+        help="OBJ file(s) or glob(s) to render, each in its own scene (default: the built-in dodecahedron)",
+    )
+    p.add_argument(
+        "--technique",
+        default="none",
+        help=f"one of {', '.join(names)}, or a shadow+AO combination such as ssao+shadow-map",
+    )
+    p.add_argument("--lights", type=int, default=3, metavar="N", help="size of the default light rig (default 3)")
+    p.add_argument(
+        "--light",
+        action="append",
+        default=[],
+        metavar="TYPE[:key=value...]",
+        help="add a light, replacing the default rig: TYPE sun|spot|point; keys elev, azim (degrees around "
+        "the mesh's bounding-box centre), dist (bounding radii), color=R,G,B, energy, angle (spot cone, "
+        "degrees), blend (spot edge softness 0..1), radius (light size, soft shadows)",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="key=value[:key=value...]",
+        help="elev, azim, dist, fov (degrees) in the scene frame, or pos=X,Y,Z:target=X,Y,Z in world units",
+    )
+    p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="image size (default 800x600)")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--passes", action="store_true", help="also write <stem>_<technique>.npz with the data passes")
+    p.add_argument("--scene", metavar="FILE.json", help="re-render the scene of a sidecar written earlier")
+    p.add_argument("--keep-axes", action="store_true", help="use the OBJ's axes as they are (no Y-up to Z-up)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    for name in sorted(technique_registry.REGISTRY):
+        cls = technique_registry.REGISTRY[name]
+        group = p.add_argument_group(f"{name} settings")
+        cls.add_arguments(group)
+    return p
+
+
+# -- scenes -------------------------------------------------------------------------------------
+
+
+def scene_for_obj(path: str, args) -> tuple[Scene, str]:
+    mesh, axes = load_obj(path, keep_axes=args.keep_axes)
+    mesh.source["keep_axes"] = bool(args.keep_axes)
+    scene = scene_from_mesh(mesh, axes, n_lights=args.lights)
+    if args.light:
+        scene.lights = [parse_light(s, scene.center, scene.radius) for s in args.light]
+    if args.camera:
+        scene.camera = parse_camera(args.camera, scene.center, scene.radius)
+    return scene, mesh.name
+
+
+def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
+    """Rebuild the scene, view size and technique of a sidecar written by :func:`sidecar`."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable JSON sidecar ({exc})") from None
+    try:
+        objects = []
+        for o in data["objects"]:
+            src = o["source"]
+            if src["type"] == "floor":
+                mesh = floor_mesh(src["size"])
+            elif src["type"] == "obj":
+                mesh, _ = load_obj(src["path"], keep_axes=src.get("keep_axes", False))
+                mesh.source.update(src)
+            else:
+                mesh = _blender_object_mesh(src, path)
+            objects.append(SceneObject(mesh, o["matrix"], color=o["color"], checker=o.get("checker", 0.0)))
+        cam = data["camera"]
+        camera = CameraSpec(view_matrix=np.array(cam["world_to_view"]), proj_matrix=np.array(cam["view_to_clip"]))
+        scene = Scene(
+            objects=objects,
+            lights=[Light.from_dict(d) for d in data["lights"]],
+            camera=camera,
+            ambient=np.array(data["ambient"]),
+            background=np.array(data["background"]),
+            center=np.array(data["frame"]["center"]),
+            radius=float(data["frame"]["radius"]),
+        )
+    except MeshError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InputError(f"{path}: sidecar is missing or has bad fields ({type(exc).__name__}: {exc})") from None
+    return scene, data
+
+
+def _blender_object_mesh(src: dict, sidecar_path: str):
+    import bpy
+
+    from .core.mesh import from_blender_object
+
+    obj = bpy.data.objects.get(src.get("object", ""))
+    if obj is None:
+        raise InputError(f"{sidecar_path}: Blender object {src.get('object')!r} is not in the open file")
+    mesh = from_blender_object(obj, bpy.context.evaluated_depsgraph_get())
+    if mesh is None:
+        raise InputError(f"{sidecar_path}: Blender object {src.get('object')!r} has no geometry")
+    return mesh
+
+
+# -- outputs ------------------------------------------------------------------------------------
+
+
+def sidecar(scene: Scene, view, frame, stem: str, image: str, npz: str | None, renderer_string: str) -> dict:
+    import bpy
+
+    def degrees_fov(proj):
+        return float(np.degrees(2.0 * np.arctan(1.0 / proj[1, 1]))) if abs(proj[3, 3]) < 0.5 else None
+
+    data = {
+        "format": "shadow-toolkit-render/1",
+        "tool_version": VERSION,
+        "blender_version": bpy.app.version_string,
+        "gpu_renderer": renderer_string,
+        "stem": stem,
+        "image": image,
+        "passes": npz,
+        "width": view.width,
+        "height": view.height,
+        "camera": {
+            "world_to_view": view.view_matrix.tolist(),
+            "view_to_clip": view.proj_matrix.tolist(),
+            "position": view.position.tolist(),
+            "fov_y_degrees": degrees_fov(view.proj_matrix),
+        },
+        "technique": frame.technique,
+        "settings": frame.settings,
+        "timings_ms": {k: round(v, 3) for k, v in frame.timings.items()},
+        "info": frame.info,
+        "warnings": frame.warnings,
+    }
+    data.update(scene.to_dict())
+    return data
+
+
+def render_scene(
+    renderer, scene: Scene, stem: str, out_dir: str, techniques, settings, size, want_passes: bool, log=print
+) -> list[str]:
+    """Render ``scene`` once per technique combination; return the files written."""
+    written = []
+    view = scene.camera.view(*size)
+    for names in techniques:
+        label = technique_registry.technique_label(names)
+        frame = renderer.render(scene, view, names, settings, passes=want_passes)
+        base = os.path.join(out_dir, f"{stem}_{label}")
+        image = base + ".png"
+        npz = base + ".npz" if want_passes else None
+        files.write_png(image, frame.srgb8())
+        if npz:
+            files.write_npz(npz, frame.passes)
+        files.write_json(
+            base + ".json",
+            sidecar(
+                scene,
+                view,
+                frame,
+                stem,
+                os.path.basename(image),
+                os.path.basename(npz) if npz else None,
+                renderer.renderer_string,
+            ),
+        )
+        written += [image, base + ".json"] + ([npz] if npz else [])
+        for w in frame.warnings:
+            log(f"{PROG}: warning: {stem}: {w}")
+        log(f"{image}  {frame.timings['total']:.1f} ms")
+    return written
+
+
+def _expand(patterns: list[str]) -> list[str]:
+    out = []
+    for pat in patterns:
+        matches = sorted(glob.glob(pat)) if any(ch in pat for ch in "*?[") else []
+        out.extend(matches or [pat])
+    return out
+
+
+def _techniques(spec: str) -> list[tuple[str, ...]]:
+    if spec == "all":
+        return technique_registry.expand_all()
+    return [technique_registry.parse_technique(spec)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    err = sys.stderr
+
+    def fail(msg: str) -> None:
+        print(f"{PROG}: error: {msg}", file=err)
+
+    log = (lambda *a, **k: None) if args.quiet else print
+    try:
+        techniques = _techniques(args.technique)
+        settings = {}
+        for name, cls in technique_registry.REGISTRY.items():
+            given = cls.settings_from_args(args)
+            if given:
+                settings[name] = given
+        for names in techniques:  # validate settings before any work
+            for n in names:
+                technique_registry.REGISTRY[n].resolve(settings.get(n))
+    except ValueError as exc:
+        fail(str(exc))
+        return EXIT_BAD_INPUT
+    if args.lights < 0:
+        fail(f"--lights must be >= 0, got {args.lights}")
+        return EXIT_BAD_INPUT
+
+    from .core.gpu_context import GPUContextError
+    from .core.renderer import Renderer
+
+    try:
+        renderer = Renderer()
+    except GPUContextError as exc:
+        fail(str(exc))
+        return EXIT_NO_GPU
+
+    status = 0
+    try:
+        if args.scene:
+            jobs = [("scene", args.scene)]
+        else:
+            jobs = [("obj", p) for p in _expand(args.obj)] or [("default", default_mesh_path())]
+        for kind, path in jobs:
+            start = time.perf_counter()
+            try:
+                if kind == "scene":
+                    scene, data = scene_from_sidecar(path)
+                    stem = data.get("stem", "scene")
+                    size = (int(data["width"]), int(data["height"]))
+                    techs = [technique_registry.parse_technique(data.get("technique", "none"))]
+                    sets = data.get("settings", {})
+                    if args.technique != "none":
+                        techs, sets = techniques, settings
+                else:
+                    scene, stem = scene_for_obj(path, args)
+                    if kind == "default":
+                        stem = "default"
+                    size, techs, sets = args.size, techniques, settings
+                render_scene(renderer, scene, stem, args.out, techs, sets, size, args.passes, log=log)
+            except (MeshError, InputError) as exc:
+                fail(str(exc))
+                status = EXIT_BAD_INPUT
+            except ValueError as exc:
+                fail(f"{path}: {exc}")
+                status = EXIT_BAD_INPUT
+            except OSError as exc:
+                fail(f"{exc.filename or args.out}: cannot write output ({exc.strerror})")
+                status = EXIT_BAD_INPUT
+            else:
+                log(f"{path}: done in {time.perf_counter() - start:.2f} s")
+    finally:
+        renderer.free()
+    return status
+
+
+def blender_argv() -> list[str]:
+    """Script arguments: after ``--`` inside Blender, else ``sys.argv[1:]``."""
+    if "--" in sys.argv:
+        return sys.argv[sys.argv.index("--") + 1 :]
+    return sys.argv[1:]
