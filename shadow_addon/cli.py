@@ -183,9 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-axes", action="store_true", help="use the OBJ's axes as they are (no Y-up to Z-up)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     for name in sorted(technique_registry.REGISTRY):
-        cls = technique_registry.REGISTRY[name]
-        group = p.add_argument_group(f"{name} settings")
-        cls.add_arguments(group)
+        technique_registry.REGISTRY[name].add_arguments(p)  # each adds its own argument group
     return p
 
 

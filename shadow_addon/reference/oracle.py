@@ -113,10 +113,13 @@ class Oracle:
             rows, cols = pixels[keep, 0], pixels[keep, 1]
         p = position[rows, cols].astype(np.float64)
         n = normal[rows, cols].astype(np.float64)
-        rng = np.random.default_rng(seed)
-        # cosine-weighted directions in a local frame: z = sqrt(1 - u), r = sqrt(u)
-        u1 = rng.random((len(p), rays))
-        u2 = rng.random((len(p), rays))
+        # cosine-weighted directions in a local frame: z = sqrt(1 - u), r = sqrt(u); the random
+        # numbers are a hash of (seed, pixel, ray), so a pixel gets the same rays in any subset
+        pixel_id = (rows.astype(np.uint64) * np.uint64(w) + cols.astype(np.uint64))[:, None]
+        ray_id = np.arange(rays, dtype=np.uint64)[None, :]
+        base = (pixel_id * np.uint64(rays) + ray_id) * np.uint64(2) + np.uint64(seed) * np.uint64(0x9E3779B1)
+        u1 = _uniform(base)
+        u2 = _uniform(base + np.uint64(1))
         r = np.sqrt(u1)
         phi = 2.0 * np.pi * u2
         local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, 0.0))], axis=-1)
@@ -136,3 +139,13 @@ class Oracle:
         out = np.full((h, w), np.nan, dtype=np.float32)
         out[rows, cols] = open_.mean(axis=1)
         return out
+
+
+def _uniform(x: np.ndarray) -> np.ndarray:
+    """Uniform [0, 1) floats from uint64 counters (splitmix64 finaliser): reproducible per element."""
+    with np.errstate(over="ignore"):
+        z = x + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)).astype(np.float64) / float(1 << 53)

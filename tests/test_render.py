@@ -1,0 +1,156 @@
+"""Base renderer: real frames through the GPU context, asserting on pixels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import load_scene
+
+from shadow_addon.core.scene import light_from_placement
+
+
+def test_gpu_context_is_idempotent(gpu_ready):
+    from shadow_addon.core.gpu_context import ensure_gpu
+
+    assert ensure_gpu() == gpu_ready
+    assert gpu_ready  # e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
+
+
+def test_texture_readback_keeps_c_order(gpu_ready):
+    """PLATFORM.md: numpy.asarray(Buffer) exposes reversed strides; our reader must not scramble."""
+    import gpu
+
+    from shadow_addon.core.gpu_util import buffer_to_numpy, read_texture
+
+    values = np.arange(2 * 3 * 4, dtype=np.float32)
+    buf = gpu.types.Buffer("FLOAT", (2, 3, 4), values.reshape(2, 3, 4).tolist())
+    np.testing.assert_array_equal(buffer_to_numpy(buf), values.reshape(2, 3, 4))
+    tex = gpu.types.GPUTexture((3, 2), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 24, values.tolist()))
+    img = read_texture(tex, flip=False)
+    np.testing.assert_array_equal(img, values.reshape(2, 3, 4))  # row 0 is the first row uploaded
+
+
+def _sun_scene(**kw):
+    scene = load_scene("dodecahedron.obj", **kw)
+    return scene
+
+
+def test_checker_floor_is_visible(renderer):
+    scene = _sun_scene()
+    scene.lights = [light_from_placement("sun", scene.center, scene.radius, elev=90, azim=0)]
+    frame = renderer.render(scene, scene.camera.view(320, 240), passes=True)
+    pos = frame.passes["position"]
+    floor = np.isfinite(pos[..., 2]) & (np.abs(pos[..., 2]) < 1e-4)
+    cell = np.floor(np.nan_to_num(pos[..., :2]) / scene.objects[1].checker).astype(np.int64)
+    odd = ((cell[..., 0] + cell[..., 1]) & 1) == 1
+    lum = frame.color[..., :3].mean(axis=-1)
+    light_cells, dark_cells = lum[floor & ~odd], lum[floor & odd]
+    assert len(light_cells) > 1000 and len(dark_cells) > 1000
+    assert np.median(light_cells) > 2.5 * np.median(dark_cells)
+
+
+def test_surface_facing_light_is_brighter(renderer):
+    scene = _sun_scene()
+    scene.lights = [light_from_placement("sun", scene.center, scene.radius, elev=20, azim=30)]
+    frame = renderer.render(scene, scene.camera.view(320, 240), passes=True)
+    n = frame.passes["normal"]
+    on_mesh = np.isfinite(n[..., 0]) & (frame.passes["position"][..., 2] > 1e-3)
+    ndotl = np.einsum("hwc,c->hw", np.nan_to_num(n), -scene.lights[0].direction)
+    lum = frame.color[..., :3].mean(axis=-1)
+    facing, away = lum[on_mesh & (ndotl > 0.5)], lum[on_mesh & (ndotl < -0.2)]
+    assert len(facing) > 100 and len(away) > 100
+    assert facing.mean() > 3 * away.mean()
+
+
+@pytest.mark.parametrize("channel", [0, 1, 2])
+def test_each_light_colour_shows(renderer, channel):
+    scene = _sun_scene()
+    color = np.full(3, 0.1)
+    color[channel] = 1.0
+    scene.lights = [light_from_placement("point", scene.center, scene.radius, elev=60, azim=-60, color=color)]
+    frame = renderer.render(scene, scene.camera.view(160, 120), passes=True)
+    lit = frame.color[np.isfinite(frame.passes["position"][..., 0])][:, :3]
+    mean = lit.mean(axis=0)
+    assert np.argmax(mean) == channel and mean[channel] > 2 * np.delete(mean, channel).max()
+
+
+def test_default_rig_has_three_coloured_lights_of_every_placement(renderer):
+    scene = load_scene("dodecahedron.obj")
+    assert len(scene.lights) == 3
+    assert len({tuple(light.color) for light in scene.lights}) == 3
+    frame = renderer.render(scene, scene.camera.view(64, 48))
+    assert frame.color.shape == (48, 64, 4) and np.isfinite(frame.color).all()
+
+
+def test_orientation_row_zero_is_the_top(renderer):
+    scene = load_scene("dodecahedron.obj")
+    frame = renderer.render(scene, scene.camera.view(200, 100), passes=True)
+    pos = frame.passes["position"]
+    assert np.isnan(pos[0]).all(), "the top row looks at the sky above the floor's far edge"
+    assert np.isfinite(pos[-1]).all(), "the bottom row looks at the floor"
+    np.testing.assert_allclose(frame.color[0, :, :3], np.broadcast_to(scene.background, (200, 3)), atol=2e-3)
+
+
+def test_any_mesh_scale_is_framed(renderer, tmp_path):
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import scene_from_mesh
+
+    tiny = tmp_path / "tiny.obj"
+    lines = open(load_scene.__globals__["asset"]("dodecahedron.obj")).read().splitlines()
+    scaled = [
+        "v " + " ".join(f"{float(c) * 1e-3:.9g}" for c in ln.split()[1:]) if ln.startswith("v ") else ln for ln in lines
+    ]
+    tiny.write_text("\n".join(scaled))
+    covered = []
+    for path in (str(tiny), load_scene.__globals__["asset"]("dodecahedron.obj")):
+        mesh, axes = load_obj(path)
+        scene = scene_from_mesh(mesh, axes)
+        frame = renderer.render(scene, scene.camera.view(160, 120), passes=True)
+        covered.append(float((frame.passes["position"][..., 2] > 1e-3).mean()))
+    assert covered[0] == pytest.approx(covered[1], abs=1e-3) and covered[0] > 0.05
+
+
+def test_zero_lights_renders_ambient_and_says_so(renderer):
+    scene = load_scene("dodecahedron.obj")
+    scene.lights = []
+    frame = renderer.render(scene, scene.camera.view(64, 48), passes=True)
+    assert any("no lights" in w for w in frame.warnings)
+    hit = np.isfinite(frame.passes["position"][..., 0])
+    assert np.isfinite(frame.color).all() and frame.color[hit, :3].max() < 0.1
+
+
+def test_idle_frame_rebuilds_nothing(renderer):
+    scene = load_scene("dodecahedron.obj")
+    view = scene.camera.view(64, 48)
+    renderer.render(scene, view)
+    before = dict(renderer.resources.stats)
+    renderer.render(scene, view)
+    assert dict(renderer.resources.stats) == before
+
+
+def test_size_beyond_gpu_limit_is_an_error(renderer):
+    import gpu
+
+    scene = load_scene("dodecahedron.obj")
+    too_big = gpu.capabilities.max_texture_size_get() + 1
+    with pytest.raises(ValueError, match="GPU's texture limit"):
+        renderer.render(scene, scene.camera.view(too_big, 8))
+
+
+def test_scene_from_blender(renderer):
+    import bpy
+
+    from shadow_addon.blender.sync import scene_from_blender
+
+    bpy.ops.wm.read_factory_settings(use_empty=False)  # default cube, light, camera
+    try:
+        bl = bpy.context.scene
+        scene = scene_from_blender(bl, bpy.context.evaluated_depsgraph_get(), 160, 120)
+        assert [o.mesh.name for o in scene.objects] == ["Cube"]
+        assert [light.type for light in scene.lights] == ["point"]
+        np.testing.assert_allclose(scene.lights[0].position, bpy.data.objects["Light"].location, atol=1e-6)
+        frame = renderer.render(scene, scene.camera.view(160, 120), passes=True)
+        hit = np.isfinite(frame.passes["position"][..., 0])
+        assert 0.05 < hit.mean() < 0.8  # the cube is in view, not filling it
+    finally:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
