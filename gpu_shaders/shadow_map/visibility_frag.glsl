@@ -1,0 +1,275 @@
+/* Shadow-map visibility pass: one full-screen draw per light writes that light's layer.
+ *
+ * For every G-buffer pixel (world position p, shading normal n) it finds the light's slot
+ * (the sun's or spot's single map, or the cube face of a point light that p lies in),
+ * projects p into it and compares depths with one of four filters:
+ *   FILTER_HARD     one tap, the nearest texel;
+ *   FILTER_PCF      N x N bilinear percentage-closer filter (the original's 5 x 5 box, smoothed);
+ *   FILTER_POISSON  16 bilinear taps on a Poisson disc of diameter N texels, rotated per pixel;
+ *   FILTER_PCSS     percentage-closer soft shadows: a blocker search, a penumbra estimate from
+ *                   the light radius, then a Poisson filter of that size.
+ * Bias (all sizes in texels of the map at the receiver, so one set of defaults fits any
+ * scene scale, map size and light distance):
+ *   normal offset   the lookup point moves off the surface along n by `normal_offset` texels;
+ *   receiver plane  each tap's reference depth is the receiver's *tangent plane* evaluated
+ *                   at that tap's texel centre (exact for flat receivers: no acne from the
+ *                   kernel's width or from texel quantisation, and no over-biasing either);
+ *   constant/slope  what remains (curvature, shading-normal tilt, rounding) is covered by
+ *                   `bias_constant + bias_slope * tan(theta)` texels along the light axis.
+ * Stored depth is linear in distance along the slot axis (see depth_frag.glsl); the
+ * tangent plane is affine in texel coordinates in that distance for orthographic slots and
+ * in its reciprocal for perspective ones, which is why `h` below switches between the two.
+ * Texels outside a slot's window and empty slots hold no caster: lit.
+ */
+
+#define FILTER_HARD 0
+#define FILTER_PCF 1
+#define FILTER_POISSON 2
+#define FILTER_PCSS 3
+
+#define LAYOUT_SINGLE 0
+#define LAYOUT_CUBE 1
+
+/* steepest receiver slope (tan of the angle between normal and light) the plane bias follows */
+#define MAX_TAN 20.0
+/* most texels a PCSS blocker search or penumbra filter may reach (the map margin covers it) */
+#define PCSS_MAX_RADIUS 16.0
+#define POISSON_TAPS 16
+
+const vec2 POISSON[POISSON_TAPS] = vec2[](
+  vec2(0.4088, -0.7801), vec2(-0.2442, 0.1907), vec2(-0.5219, 0.8805), vec2(0.2785, 0.2222),
+  vec2(0.6061, 0.5075), vec2(-0.4990, -0.2338), vec2(0.4176, -0.1579), vec2(0.0432, 0.6195),
+  vec2(0.7940, -0.3535), vec2(0.0570, -0.3916), vec2(0.8961, 0.0985), vec2(-0.9522, 0.3033),
+  vec2(-0.5662, -0.7359), vec2(-0.9623, -0.2086), vec2(0.3640, 0.8864), vec2(-0.1197, -0.8471));
+
+/* One receiver as seen from one slot: everything a tap needs. */
+struct Receiver {
+  vec2 c;        /* texel coordinates of the lookup point (texel centres at integers) */
+  float h;       /* distance along the axis (orthographic) or its reciprocal (perspective) */
+  vec2 grad;     /* d h / d texel on the receiver's tangent plane */
+  float bias;    /* depth bias, in normalised stored-depth units */
+  float z;       /* distance along the axis of the lookup point */
+  float texel;   /* world size of one texel at the receiver */
+  int layer;
+  bool persp;
+  float near;
+  float inv_range;
+};
+
+int slot_of_light(int light, vec3 p, vec3 light_pos)
+{
+  ivec4 a = shadow_data.faces[2 * light];
+  ivec4 b = shadow_data.faces[2 * light + 1];
+  if (b.z == LAYOUT_SINGLE) {
+    return a.x;
+  }
+  /* cube: faces in the order +X, -X, +Y, -Y, +Z, -Z; the major axis of p - light picks one */
+  vec3 d = p - light_pos;
+  vec3 m = abs(d);
+  if (m.x >= m.y && m.x >= m.z) {
+    return (d.x >= 0.0) ? a.x : a.y;
+  }
+  if (m.y >= m.z) {
+    return (d.y >= 0.0) ? a.z : a.w;
+  }
+  return (d.z >= 0.0) ? b.x : b.y;
+}
+
+/* texel coordinates and h of a world point in a slot */
+vec3 project_slot(SlotData S, vec3 x, float size, bool persp)
+{
+  vec4 clip = S.view_proj * vec4(x, 1.0);
+  vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+  float z = dot(S.axis.xyz, x) + S.axis.w;
+  float h = persp ? 1.0 / max(z, 1e-12) : z;
+  return vec3(uv * size - 0.5, h);
+}
+
+float h_to_depth(Receiver R, float h)
+{
+  float z = R.persp ? 1.0 / h : h;
+  return (z - R.near) * R.inv_range;
+}
+
+/* 1 = lit, 0 = shadowed, for one texel against the receiver plane */
+float tap(Receiver R, ivec2 texel, int size)
+{
+  if (any(lessThan(texel, ivec2(0))) || any(greaterThanEqual(texel, ivec2(size)))) {
+    return 1.0;
+  }
+  float stored = texelFetch(shadow_depth, ivec3(texel, R.layer), 0).r;
+  vec2 delta = vec2(texel) - R.c;
+  float h = R.h + dot(R.grad, delta);
+  if (R.persp) {
+    h = max(h, 0.1 * R.h);
+  }
+  float ref = min(h_to_depth(R, h) - R.bias, 1.0);
+  return (stored < ref) ? 0.0 : 1.0;
+}
+
+/* bilinear percentage-closer tap at a fractional texel position */
+float tap_bilinear(Receiver R, vec2 c, int size)
+{
+  vec2 base = floor(c);
+  vec2 f = c - base;
+  ivec2 b = ivec2(base);
+  float t00 = tap(R, b, size);
+  float t10 = tap(R, b + ivec2(1, 0), size);
+  float t01 = tap(R, b + ivec2(0, 1), size);
+  float t11 = tap(R, b + ivec2(1, 1), size);
+  return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);
+}
+
+/* N x N bilinear samples one texel apart = an (N+1)^2 texel footprint with tent edge weights */
+float filter_pcf(Receiver R, int n, int size)
+{
+  vec2 lo = R.c - 0.5 * float(n - 1);
+  vec2 base = floor(lo);
+  vec2 f = lo - base;
+  ivec2 b = ivec2(base);
+  float sum = 0.0;
+  for (int j = 0; j <= n; j++) {
+    float wy = (j == 0) ? 1.0 - f.y : ((j == n) ? f.y : 1.0);
+    for (int i = 0; i <= n; i++) {
+      float wx = (i == 0) ? 1.0 - f.x : ((i == n) ? f.x : 1.0);
+      sum += wx * wy * tap(R, b + ivec2(i, j), size);
+    }
+  }
+  return sum / float(n * n);
+}
+
+mat2 pixel_rotation()
+{
+  /* interleaved gradient noise: a per-pixel angle, stable from frame to frame */
+  float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+  float s = sin(a), c = cos(a);
+  return mat2(c, s, -s, c);
+}
+
+float filter_poisson(Receiver R, float radius, int size)
+{
+  mat2 rot = pixel_rotation();
+  float sum = 0.0;
+  for (int k = 0; k < POISSON_TAPS; k++) {
+    sum += tap_bilinear(R, R.c + rot * POISSON[k] * radius, size);
+  }
+  return sum / float(POISSON_TAPS);
+}
+
+float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, int size)
+{
+  /* blocker search: the region of the map the light's disc covers as seen from the receiver */
+  float search;
+  if (sun) {
+    search = light_radius * (R.z - R.near) / R.texel;
+  }
+  else {
+    search = light_radius * (R.z - R.near) / max(R.z, 1e-6) / (R.texel / max(R.z, 1e-6) * R.near);
+  }
+  search = clamp(search, min_radius, PCSS_MAX_RADIUS);
+  mat2 rot = pixel_rotation();
+  float blocker_sum = 0.0;
+  float blockers = 0.0;
+  for (int k = 0; k < POISSON_TAPS; k++) {
+    ivec2 t = ivec2(floor(R.c + rot * POISSON[k] * search + 0.5));
+    if (tap(R, t, size) < 0.5) {
+      float stored = texelFetch(shadow_depth, ivec3(t, R.layer), 0).r;
+      blocker_sum += R.near + stored / R.inv_range;
+      blockers += 1.0;
+    }
+  }
+  if (blockers == 0.0) {
+    return 1.0;
+  }
+  float zb = blocker_sum / blockers;
+  /* similar triangles: penumbra width at the receiver, world units, then texels */
+  float penumbra = sun ? 2.0 * light_radius * (R.z - zb) : 2.0 * light_radius * (R.z - zb) / max(zb, 1e-6);
+  float radius = clamp(0.5 * penumbra / R.texel, min_radius, PCSS_MAX_RADIUS);
+  return filter_poisson(R, radius, size);
+}
+
+void main()
+{
+  ivec2 px = ivec2(gl_FragCoord.xy);
+  vec4 p = texelFetch(g_position, px, 0);
+  if (p.w == 0.0) {
+    out_vis = 1.0;
+    return;
+  }
+  int light = params_i.x;
+  int filter_kind = params_i.y;
+  int kernel = params_i.z;
+  int size = params_i.w;
+  LightData L = light_data.lights[light];
+  bool sun = (L.position.w == 0.0);
+
+  vec3 n = normalize(texelFetch(g_normal, px, 0).xyz);
+  vec3 to_light = sun ? -L.direction.xyz : normalize(L.position.xyz - p.xyz);
+  float ndotl = dot(n, to_light);
+  if (ndotl <= 0.0) {
+    out_vis = 0.0; /* facing away: Lambert is zero there anyway */
+    return;
+  }
+  float sin_t = sqrt(max(1.0 - ndotl * ndotl, 0.0));
+  float tan_t = min(sin_t / ndotl, MAX_TAN);
+
+  int slot = slot_of_light(light, p.xyz, L.position.xyz);
+  if (slot < 0) {
+    out_vis = 1.0; /* no caster in this slot */
+    return;
+  }
+  SlotData S = shadow_data.slots[slot];
+  Receiver R;
+  R.persp = (S.depth.z != 0.0);
+  R.near = S.depth.x;
+  R.inv_range = S.depth.y;
+  R.layer = int(S.depth.w);
+  float fsize = float(size);
+
+  /* world size of one texel at the receiver, then the normal-offset lookup point */
+  float z0 = dot(S.axis.xyz, p.xyz) + S.axis.w;
+  float texel = S.texel.x + S.texel.y * max(z0, 0.0);
+  vec3 q = p.xyz + n * (params_f.z * texel);
+  R.z = dot(S.axis.xyz, q) + S.axis.w;
+  R.texel = S.texel.x + S.texel.y * max(R.z, 0.0);
+
+  /* receiver plane: h is affine in texel coordinates on the tangent plane through q */
+  vec3 helper = (abs(n.z) < 0.9) ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+  vec3 t1 = normalize(cross(n, helper));
+  vec3 t2 = cross(n, t1);
+  vec3 a0 = project_slot(S, q, fsize, R.persp);
+  vec3 a1 = project_slot(S, q + t1 * R.texel, fsize, R.persp);
+  vec3 a2 = project_slot(S, q + t2 * R.texel, fsize, R.persp);
+  mat2 J = mat2(a1.xy - a0.xy, a2.xy - a0.xy);
+  vec2 dh = vec2(a1.z - a0.z, a2.z - a0.z);
+  float det = determinant(J);
+  vec2 grad = vec2(0.0);
+  if (abs(det) > 1e-8) {
+    grad = inverse(transpose(J)) * dh;
+  }
+  /* a receiver seen edge-on by the light: follow the plane only up to MAX_TAN */
+  float gmax = MAX_TAN * R.texel * (R.persp ? a0.z * a0.z : 1.0);
+  float glen = length(grad);
+  if (glen > gmax) {
+    grad *= gmax / glen;
+  }
+  R.c = a0.xy;
+  R.h = a0.z;
+  R.grad = grad;
+  R.bias = R.texel * (params_f.x + params_f.y * tan_t) * R.inv_range;
+
+  float v;
+  if (filter_kind == FILTER_HARD) {
+    v = tap(R, ivec2(floor(R.c + 0.5)), size);
+  }
+  else if (filter_kind == FILTER_PCF) {
+    v = filter_pcf(R, kernel, size);
+  }
+  else if (filter_kind == FILTER_POISSON) {
+    v = filter_poisson(R, 0.5 * float(kernel), size);
+  }
+  else {
+    v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size);
+  }
+  out_vis = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
+}

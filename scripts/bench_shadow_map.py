@@ -1,0 +1,167 @@
+"""Benchmark of the shadow-map technique: frame times against a bare lit render, and fidelity.
+
+    .venv/bin/python scripts/bench_shadow_map.py [--quick] [--json PATH] [--no-fidelity] [--no-speed]
+
+Speed: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
+lights) and maps of 1024, 2048 and 4096 texels.  Each configuration is warmed up, then the
+median of several frames is taken of every GPU-synced section (``Frame.timings``): the
+depth passes (``sm_depth``, re-rendered every frame here, as when lights or objects move)
+and the visibility pass (``sm_visibility``) separately, and the whole frame.  Ratios are to
+technique ``none`` (the bare lit render) measured in the same run on the same scene; the
+``static`` column is a frame whose maps were reused (nothing moved), the viewport's idle case.
+
+Fidelity: every mesh in ``../shared/assets``, sun / spot / point lights at elevations 15, 45
+and 75 degrees, 640x480, against the exact ray-cast oracle: the worst mismatch and interior
+mismatch per mesh and light type, with default settings (2048^2) and with hard 4096^2 maps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+
+TECH = "shadow-map"
+
+
+def median_timings(renderer, scene, view, technique, settings, frames, warmup):
+    """Median of each timing section over ``frames`` frames after ``warmup`` frames."""
+    runs = []
+    for i in range(warmup + frames):
+        frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
+        if i >= warmup:
+            runs.append(frame.timings)
+    keys = sorted({k for r in runs for k in r})
+    return {k: statistics.median(r.get(k, 0.0) for r in runs) for k in keys}
+
+
+def speed(renderer, light_counts, sizes, frames, warmup, width, height):
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import scene_from_mesh
+
+    mesh, axes = load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))
+    rows = []
+    for n in light_counts:
+        scene = scene_from_mesh(mesh, axes, n_lights=n)
+        view = scene.camera.view(width, height)
+        base = median_timings(renderer, scene, view, "none", {}, frames, warmup)
+        for size in sizes:
+            moving = {TECH: {"size": size, "reuse_depth": False}}
+            t = median_timings(renderer, scene, view, TECH, moving, frames, warmup)
+            static = median_timings(renderer, scene, view, TECH, {TECH: {"size": size}}, frames, warmup)
+            info = renderer.render(scene, view, technique=TECH, settings=moving, read_color=False).info[TECH]
+            row = {
+                "lights": n,
+                "size": size,
+                "none_ms": base["total"],
+                "depth_ms": t.get("sm_depth", 0.0),
+                "visibility_ms": t.get("sm_visibility", 0.0),
+                "total_ms": t["total"],
+                "static_total_ms": static["total"],
+                "ratio": t["total"] / base["total"],
+                "static_ratio": static["total"] / base["total"],
+                "depth_ratio": t.get("sm_depth", 0.0) / base["total"],
+                "visibility_ratio": t.get("sm_visibility", 0.0) / base["total"],
+                "layers": info["layers"],
+                "depth_MiB": info["depth_bytes"] / 2**20,
+            }
+            rows.append(row)
+            print(
+                f"  {n} lights {size:5d}^2: none {base['total']:7.1f} ms | depth {row['depth_ms']:7.1f} ms "
+                f"visibility {row['visibility_ms']:7.1f} ms total {row['total_ms']:7.1f} ms "
+                f"(x{row['ratio']:.2f}, static x{row['static_ratio']:.2f})",
+                flush=True,
+            )
+    return rows
+
+
+def fidelity(renderer, meshes, types, elevs, width, height):
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import light_from_placement, light_mask, normalising_matrix, scene_from_mesh
+    from shadow_addon.reference.metrics import shadow_metrics
+    from shadow_addon.reference.oracle import Oracle
+
+    configs = {"default 2048": {}, "hard 4096": {"filter": "hard", "size": 4096}}
+    rows = []
+    for name in meshes:
+        mesh, axes = load_obj(os.path.join(ASSETS, f"{name}.obj"))
+        _, center, radius = normalising_matrix(mesh, axes)
+        for light_type in types:
+            worst = {c: {"mismatch": 0.0, "interior_mismatch": 0.0} for c in configs}
+            for elev in elevs:
+                light = light_from_placement(light_type, center, radius, elev=elev, azim=30.0 + elev, dist=4.0)
+                scene = scene_from_mesh(mesh, axes, lights=[light])
+                view = scene.camera.view(width, height)
+                oracle = Oracle(scene)
+                exact = mask = None
+                for cname, settings in configs.items():
+                    frame = renderer.render(scene, view, technique=TECH, settings={TECH: settings}, passes=True)
+                    pos, nor = frame.passes["position"], frame.passes["normal"]
+                    if exact is None:
+                        mask = light_mask(light, pos, nor, 0.1)
+                        exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
+                    m = shadow_metrics(frame.passes["visibility"][0], exact, mask)
+                    for k in ("mismatch", "interior_mismatch"):
+                        worst[cname][k] = max(worst[cname][k], m[k])
+            row = {"mesh": name, "light": light_type, "elevations": list(elevs), "worst": worst}
+            rows.append(row)
+            d, h = worst["default 2048"], worst["hard 4096"]
+            print(
+                f"  {name:16s} {light_type:5s}: default mismatch {100 * d['mismatch']:.3f} % interior "
+                f"{100 * d['interior_mismatch']:.3f} % | hard 4096 interior {100 * h['interior_mismatch']:.3f} %",
+                flush=True,
+            )
+    return rows
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="bench_shadow_map.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
+    p.add_argument("--frames", type=int, default=5, help="timed frames per configuration (median)")
+    p.add_argument("--warmup", type=int, default=2, help="untimed frames before each configuration")
+    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    p.add_argument("--no-speed", action="store_true")
+    p.add_argument("--no-fidelity", action="store_true")
+    args = p.parse_args(argv)
+
+    from shadow_addon.core.renderer import Renderer
+
+    start = time.perf_counter()
+    results = {"technique": TECH, "python": platform.python_version(), "machine": platform.machine()}
+    with Renderer() as renderer:
+        results["renderer"] = renderer.renderer_string
+        print(f"GPU: {renderer.renderer_string}")
+        if not args.no_speed:
+            print("speed (bunny, 1280x720, spot-light rig):")
+            counts, sizes = ((1, 4), (1024, 2048)) if args.quick else ((1, 4, 8), (1024, 2048, 4096))
+            frames = min(args.frames, 3) if args.quick else args.frames
+            results["speed"] = speed(renderer, counts, sizes, frames, args.warmup, 1280, 720)
+        if not args.no_fidelity:
+            print("fidelity (640x480, worst over elevations, vs the ray-cast oracle):")
+            if args.quick:
+                meshes, elevs = ("dodecahedron", "fandisk", "stanford-bunny"), (15.0, 60.0)
+            else:
+                meshes = tuple(sorted(f[:-4] for f in os.listdir(ASSETS) if f.endswith(".obj")))
+                elevs = (15.0, 45.0, 75.0)
+            results["fidelity"] = fidelity(renderer, meshes, ("sun", "spot", "point"), elevs, 640, 480)
+    results["duration_s"] = time.perf_counter() - start
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(results, fh, indent=1)
+        print(f"wrote {args.json}")
+    print(f"done in {results['duration_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

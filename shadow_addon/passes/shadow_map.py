@@ -1,0 +1,529 @@
+"""Shadow maps: one depth texture array for every light, filtered lookups from the G-buffer.
+
+Per frame:
+
+1. **Light slots** (numpy, :func:`light_slots`).  A sun gets one orthographic slot, fitted
+   tightly around the shadow casters as seen along its direction; a spot light (cone up to
+   120 degrees) one perspective slot whose window is the cone narrowed to the casters; a
+   point light (or a wider spot) up to six cube faces, each narrowed to the casters it sees,
+   and faces that see no caster get no layer at all.  Every window is square and padded by
+   the filter's reach, so a kernel never runs off the map next to a caster.  The floor of
+   the scene is a caster only for a light below its plane (a plane cannot shadow anything
+   on the side the light is on), so it costs no texels and can have no acne.
+2. **Depth pass**: one ``DEPTH_COMPONENT32F`` 2D texture array, one framebuffer per layer;
+   the casters are drawn into each slot storing *linear* distance along the slot axis
+   (uniform precision from near to far).  Optional front-face culling for closed meshes.
+   When nothing the maps depend on changed since the last frame the pass is skipped.
+3. **Visibility pass**: one full-screen draw per light reads the G-buffer position and normal
+   and writes one layer of an ``R16F`` texture array (1 = lit), the technique's result.
+   Filters: ``hard``, ``pcf`` (N x N), ``poisson`` (rotated Poisson disc) and ``pcss``
+   (soft shadows from the light's ``radius``).  Bias: normal offset, an exact receiver-plane
+   depth per tap, and a constant + slope-scaled remainder, all measured in texels of the map
+   at the receiver (see ``gpu_shaders/shadow_map/visibility_frag.glsl``).
+
+GPU resources: the depth and visibility arrays and their framebuffers live on this
+technique instance (rebuilt only when size or layer count change), caster batches in the
+renderer's :class:`~shadow_addon.core.resources.Resources` keyed by mesh content.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import gpu
+import mathutils
+import numpy as np
+
+from ..core import gpu_util
+from ..core.view import look_at, orthographic
+from . import Technique, TechniqueResult, register
+
+FILTERS = ("hard", "pcf", "poisson", "pcss")
+FILTER_CODE = {name: i for i, name in enumerate(FILTERS)}
+MIN_SIZE, MAX_SIZE = 512, 8192
+MAX_KERNEL = 15
+MAX_SLOTS = 128
+"""Shadow-map layers one frame may use (the slot uniform block is sized for this many)."""
+CUBE_SPOT_ANGLE = math.radians(120.0)
+"""Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
+PCSS_MAX_RADIUS = 16
+"""Texels a PCSS search or filter may reach; matches the shader constant of the same name."""
+NEAR_EPS = 1e-3
+"""Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
+DEPTH_PAD = 0.01
+"""Share of the depth range added before near and after far."""
+
+# cube faces in the shader's order +X, -X, +Y, -Y, +Z, -Z, with an up vector each
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+)
+
+SLOT_FLOATS = 28  # mat4 view_proj, vec4 axis, vec4 depth, vec4 texel
+SLOT_BLOCK_GLSL = f"""
+#define MAX_SLOTS {MAX_SLOTS}
+struct SlotData {{
+  mat4 view_proj;  /* world -> clip of this slot */
+  vec4 axis;       /* distance along the slot axis: dot(axis.xyz, p) + axis.w */
+  vec4 depth;      /* x = near, y = 1 / (far - near), z = 1 perspective / 0 orthographic, w = layer */
+  vec4 texel;      /* world size of a texel: x + y * distance along the axis */
+}};
+struct ShadowBlock {{
+  SlotData slots[MAX_SLOTS];
+  ivec4 faces[2 * MAX_LIGHTS];  /* per light: slots of +X -X +Y -Y | +Z -Z, layout, 0 (-1 = none) */
+}};
+"""
+
+
+def frustum(left, right, bottom, top, near, far) -> np.ndarray:
+    """OpenGL off-centre perspective projection (``glFrustum``), window given at ``near``."""
+    m = np.zeros((4, 4))
+    m[0, 0] = 2.0 * near / (right - left)
+    m[1, 1] = 2.0 * near / (top - bottom)
+    m[0, 2] = (right + left) / (right - left)
+    m[1, 2] = (top + bottom) / (top - bottom)
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+@dataclass
+class Slot:
+    """One shadow-map layer's view of the scene from a light."""
+
+    view: np.ndarray  # world -> light view (looks down -Z)
+    proj: np.ndarray  # light view -> clip
+    near: float  # linear depth range along the axis
+    far: float
+    perspective: bool
+    texel_const: float  # world size of one texel: texel_const + texel_per_dist * distance
+    texel_per_dist: float
+    face: int = 0
+    layer: int = -1
+
+    @property
+    def view_proj(self) -> np.ndarray:
+        return self.proj @ self.view
+
+    @property
+    def axis(self) -> np.ndarray:
+        """(a, w) with distance along the axis = a . p + w (the view's -Z row)."""
+        return -self.view[2]
+
+
+def _square_window(lo: np.ndarray, hi: np.ndarray, margin_texels: int, size: int) -> tuple[float, float, float]:
+    """Centre and half-width of a square window around ``lo..hi`` padded by ``margin_texels`` texels."""
+    cx, cy = (lo + hi) / 2.0
+    half = max(float(np.max(hi - lo)) / 2.0, 1e-9)
+    half *= size / (size - 2.0 * margin_texels)
+    return float(cx), float(cy), half
+
+
+def _perspective_slot(eye, forward, up, points, far, limit, margin, size, radius, face=0) -> Slot | None:
+    """A perspective slot from ``eye`` along ``forward``, its window ``[-limit, limit]^2`` (tangent
+    units) narrowed to the casters ``points``; ``None`` when no caster is inside the window."""
+    view = look_at(eye, eye + np.asarray(forward), up)
+    v = points @ view[:3, :3].T + view[:3, 3]
+    dist = -v[:, 2]
+    eps = NEAR_EPS * radius
+    front = dist > eps
+    if not np.any(front):
+        return None
+    if np.all(front):
+        tan = v[:, :2] / dist[:, None]
+        lo = np.maximum(tan.min(axis=0), -limit)
+        hi = np.minimum(tan.max(axis=0), limit)
+        if np.any(lo > hi):
+            return None
+        near = float(dist.min()) * (1.0 - DEPTH_PAD)
+    else:  # casters around the light: the whole window, near the light
+        lo, hi = np.array([-limit, -limit]), np.array([limit, limit])
+        near = eps
+    cx, cy, half = _square_window(lo, hi, margin, size)
+    far = max(far, float(dist.max())) * (1.0 + DEPTH_PAD) + eps
+    proj = frustum((cx - half) * near, (cx + half) * near, (cy - half) * near, (cy + half) * near, near, far)
+    return Slot(view, proj, near, far, True, 0.0, 2.0 * half / size, face=face)
+
+
+def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float) -> tuple:
+    """The slots of one light: ``(layout, [Slot | None, ...])``.
+
+    ``casters`` are world points whose hull holds every shadow caster (mesh vertices),
+    ``receivers`` the corners of the whole scene's bounds (they only extend the far plane).
+    ``layout`` is ``"single"`` (one slot) or ``"cube"`` (six faces, ``None`` where empty).
+    """
+    if len(casters) == 0:
+        return ("single", [None])
+    if light.type == "sun":
+        d = light.direction
+        centre = casters.mean(axis=0)
+        view = look_at(centre, centre + d)
+        v = casters @ view[:3, :3].T + view[:3, 3]
+        r = receivers @ view[:3, :3].T + view[:3, 3]
+        lo, hi = v[:, :2].min(axis=0), v[:, :2].max(axis=0)
+        cx, cy, half = _square_window(lo, hi, margin, size)
+        near = float((-v[:, 2]).min())
+        far = float(max((-v[:, 2]).max(), (-r[:, 2]).max()))
+        pad = DEPTH_PAD * (far - near) + 1e-4 * radius
+        near, far = near - pad, far + pad
+        proj = orthographic(cx - half, cx + half, cy - half, cy + half, near, far)
+        return ("single", [Slot(view, proj, near, far, False, 2.0 * half / size, 0.0)])
+    far = float(np.linalg.norm(receivers - light.position, axis=1).max())
+    if light.type == "spot" and light.spot_angle <= CUBE_SPOT_ANGLE:
+        limit = max(math.tan(light.spot_angle / 2.0), 1e-5)
+        d = light.direction
+        up = (0.0, 0.0, 1.0) if abs(d[2]) < 0.99 else (0.0, 1.0, 0.0)
+        slot = _perspective_slot(light.position, d, up, casters, far, limit, margin, size, radius)
+        return ("single", [slot])
+    faces = []
+    for i, (forward, up) in enumerate(CUBE_FACES):
+        faces.append(_perspective_slot(light.position, forward, up, casters, far, 1.0, margin, size, radius, face=i))
+    return ("cube", faces)
+
+
+def light_below_plane(light, obj) -> bool:
+    """Whether ``light`` is on the back side of a planar object (the floor), so the plane can occlude."""
+    normal = obj.matrix[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    origin = obj.matrix[:3, 3]
+    if light.type == "sun":
+        return float(np.dot(-light.direction, normal)) < 0.0
+    return float(np.dot(light.position - origin, normal)) < 0.0
+
+
+def depth_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.push_constant("MAT4", "mvp")
+        info.push_constant("VEC4", "axis")
+        info.push_constant("VEC4", "depth_map")
+        info.vertex_in(0, "VEC3", "pos")
+        info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
+        info.depth_write("ANY")
+        info.fragment_out(0, "VEC4", "out_unused")
+        info.vertex_source(gpu_util.shader_source("shadow_map/depth_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_map/depth_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_map_depth", build)
+
+
+def visibility_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.typedef_source(gpu_util.LIGHT_BLOCK_GLSL + SLOT_BLOCK_GLSL)
+        info.uniform_buf(0, "LightBlock", "light_data")
+        info.uniform_buf(1, "ShadowBlock", "shadow_data")
+        info.push_constant("IVEC4", "params_i")  # light, filter, kernel, map size
+        info.push_constant("VEC4", "params_f")  # bias constant, bias slope, normal offset, 0
+        info.sampler(0, "FLOAT_2D", "g_position")
+        info.sampler(1, "FLOAT_2D", "g_normal")
+        info.sampler(2, "DEPTH_2D_ARRAY", "shadow_depth")
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(gpu_util.interface("sm_fullscreen_iface", ("smooth", "VEC2", "uv")))
+        info.fragment_out(0, "FLOAT", "out_vis")
+        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_map/visibility_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_map_visibility", build)
+
+
+MARGIN_TEXELS = PCSS_MAX_RADIUS + 2
+"""Padding of every slot window (texels): the widest filter's reach plus the bilinear footprint.
+
+The same for every filter and kernel, so changing those re-runs only the visibility pass."""
+
+
+@register
+class ShadowMap(Technique):
+    """Shadow maps for sun, spot and point lights (see the module docstring)."""
+
+    name = "shadow-map"
+    kind = "shadow"
+    defaults = {
+        "size": 2048,
+        "filter": "pcf",
+        "kernel": 5,
+        "bias_constant": 0.5,
+        "bias_slope": 0.5,
+        "normal_offset": 1.0,
+        "cull_front": False,
+        "reuse_depth": True,
+    }
+
+    def __init__(self, renderer):
+        super().__init__(renderer)
+        self._depth = None  # (size, layers, texture, [framebuffers])
+        self._vis = None  # (width, height, layers, texture, [framebuffers])
+        self._ubo = None
+        self._ubo_bytes = None
+        self._depth_key = None
+        self.counters = {"depth_arrays_built": 0, "visibility_arrays_built": 0, "depth_passes": 0, "depth_reused": 0}
+
+    # -- settings -------------------------------------------------------------------------------
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        g = parser.add_argument_group("shadow-map")
+        g.add_argument("--sm-size", type=int, help=f"shadow map resolution, {MIN_SIZE}..{MAX_SIZE} (default 2048)")
+        g.add_argument("--sm-filter", choices=FILTERS, help="shadow map filter (default pcf)")
+        g.add_argument("--sm-kernel", type=int, help="filter width in texels: PCF N x N, Poisson disc diameter")
+        g.add_argument("--sm-bias-constant", type=float, help="constant depth bias, texels (default 0.5)")
+        g.add_argument("--sm-bias-slope", type=float, help="slope-scaled depth bias, texels per tan (default 0.5)")
+        g.add_argument("--sm-normal-offset", type=float, help="lookup offset along the normal, texels (default 1)")
+        g.add_argument(
+            "--sm-cull-front",
+            action="store_const",
+            const=True,
+            default=None,
+            help="cull front faces of closed meshes in the depth pass",
+        )
+
+    @classmethod
+    def settings_from_args(cls, args) -> dict:
+        mapping = {
+            "sm_size": "size",
+            "sm_filter": "filter",
+            "sm_kernel": "kernel",
+            "sm_bias_constant": "bias_constant",
+            "sm_bias_slope": "bias_slope",
+            "sm_normal_offset": "normal_offset",
+            "sm_cull_front": "cull_front",
+        }
+        out = {}
+        for arg, key in mapping.items():
+            value = getattr(args, arg, None)
+            if value is not None:
+                out[key] = value
+        return out
+
+    @classmethod
+    def validate(cls, settings: dict) -> dict:
+        s = dict(settings)
+        size = s["size"]
+        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not MIN_SIZE <= size <= MAX_SIZE:
+            raise ValueError(f"shadow-map size must be an integer from {MIN_SIZE} to {MAX_SIZE}, got {size!r}")
+        s["size"] = int(size)
+        if s["filter"] not in FILTERS:
+            raise ValueError(f"shadow-map filter must be one of {', '.join(FILTERS)}, got {s['filter']!r}")
+        k = s["kernel"]
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= MAX_KERNEL:
+            raise ValueError(f"shadow-map kernel must be an integer from 1 to {MAX_KERNEL} texels, got {k!r}")
+        s["kernel"] = int(k)
+        for key in ("bias_constant", "bias_slope", "normal_offset"):
+            v = s[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
+                raise ValueError(f"shadow-map {key} must be a finite number, got {v!r}")
+            if not 0.0 <= v <= 100.0:
+                raise ValueError(f"shadow-map {key} must be between 0 and 100 texels, got {v:g}")
+            s[key] = float(v)
+        s["cull_front"] = bool(s["cull_front"])
+        s["reuse_depth"] = bool(s["reuse_depth"])
+        return s
+
+    # -- GPU resources ----------------------------------------------------------------------------
+    def _depth_array(self, size: int, layers: int):
+        if self._depth is None or self._depth[0] != size or self._depth[1] != layers:
+            tex = gpu.types.GPUTexture((size, size), layers=layers, format="DEPTH_COMPONENT32F")
+            fbs = [gpu.types.GPUFrameBuffer(depth_slot={"texture": tex, "layer": i}) for i in range(layers)]
+            self._depth = (size, layers, tex, fbs)
+            self._depth_key = None
+            self.counters["depth_arrays_built"] += 1
+        return self._depth[2], self._depth[3]
+
+    def _visibility_array(self, width: int, height: int, layers: int):
+        if self._vis is None or self._vis[:3] != (width, height, layers):
+            tex = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
+            fbs = [gpu.types.GPUFrameBuffer(color_slots={"texture": tex, "layer": i}) for i in range(layers)]
+            self._vis = (width, height, layers, tex, fbs)
+            self.counters["visibility_arrays_built"] += 1
+        return self._vis[3], self._vis[4]
+
+    def _slot_ubo(self, data: bytes):
+        if self._ubo is None:
+            self._ubo = gpu.types.GPUUniformBuf(data)
+        elif data != self._ubo_bytes:
+            self._ubo.update(data)
+        self._ubo_bytes = data
+        return self._ubo
+
+    def _caster_batch(self, sh, mesh):
+        def build():
+            from gpu_extras.batch import batch_for_shader
+
+            return batch_for_shader(
+                sh, "TRIS", {"pos": mesh.positions.astype(np.float32)}, indices=mesh.triangles.astype(np.int32)
+            )
+
+        return self.renderer.resources.cache("shadow_map_caster", mesh.key, build)
+
+    def free(self) -> None:
+        self._depth = self._vis = self._ubo = None
+        self._ubo_bytes = self._depth_key = None
+
+    # -- the frame --------------------------------------------------------------------------------
+    def plan(self, scene, settings: dict) -> tuple[list, list, list]:
+        """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only)."""
+        size = settings["size"]
+        margin = MARGIN_TEXELS
+        lo, hi = scene.world_bounds(include_floor=True)
+        receivers = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        points = {}
+        for obj in scene.objects:
+            used = np.unique(obj.mesh.triangles)
+            points[id(obj)] = obj.mesh.positions[used] @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
+        layouts, slots, casters = [], [], []
+        layer = 0
+        for light in scene.lights:
+            objs = [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
+            pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
+            layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
+            for s in light_slots_:
+                if s is not None:
+                    s.layer = layer
+                    layer += 1
+            layouts.append(layout)
+            slots.append(light_slots_)
+            casters.append(objs)
+        return layouts, slots, casters
+
+    def run(self, ctx, settings: dict) -> TechniqueResult:
+        scene = ctx.scene
+        info = {"warnings": []}
+        if not scene.lights:
+            info.update(layers=0, map_size=settings["size"])
+            return TechniqueResult(visibility=None, info=info)
+        size = settings["size"]
+        gpu_max = int(gpu.capabilities.max_texture_size_get())
+        if size > gpu_max:
+            info["warnings"].append(f"shadow-map size {size} exceeds the GPU limit: clamped to {gpu_max}")
+            size = gpu_max
+            settings = dict(settings, size=size)
+        layouts, slots, casters = self.plan(scene, settings)
+        n_layers = sum(s is not None for ls in slots for s in ls)
+        max_layers = int(gpu.capabilities.max_texture_layers_get())
+        if n_layers > min(MAX_SLOTS, max_layers):
+            raise ValueError(
+                f"these lights need {n_layers} shadow-map layers, more than the {min(MAX_SLOTS, max_layers)} "
+                "supported: use fewer point lights"
+            )
+        depth_tex, depth_fbs = self._depth_array(size, max(n_layers, 1))
+        dsh = depth_shader()
+        batches = {id(o): self._caster_batch(dsh, o.mesh) for objs in casters for o in objs}
+
+        # depth passes (skipped when the maps would come out the same)
+        key = (
+            size,
+            settings["cull_front"],
+            tuple(
+                (s.layer, s.view_proj.tobytes(), s.near, s.far, tuple((o.mesh.key, o.matrix.tobytes()) for o in objs))
+                for ls, objs in zip(slots, casters)
+                for s in ls
+                if s is not None
+            ),
+        )
+        reused = settings["reuse_depth"] and key == self._depth_key
+        if reused:
+            self.counters["depth_reused"] += 1
+        else:
+            with ctx.timer.section("sm_depth", depth_fbs[0]):
+                self._depth_pass(dsh, slots, casters, batches, depth_fbs, size, settings["cull_front"])
+            self._depth_key = key
+            self.counters["depth_passes"] += 1
+
+        # slot uniform block
+        data = np.zeros(MAX_SLOTS * SLOT_FLOATS, np.float32)
+        faces = np.full((gpu_util.MAX_LIGHTS * 2, 4), -1, np.int32)
+        index = 0
+        for li, (layout, ls) in enumerate(zip(layouts, slots)):
+            faces[2 * li + 1, 2:] = (1 if layout == "cube" else 0, 0)
+            for fi, s in enumerate(ls):
+                if s is None:
+                    continue
+                rec = data[index * SLOT_FLOATS : (index + 1) * SLOT_FLOATS]
+                rec[:16] = gpu_util.mat_std140(s.view_proj)
+                rec[16:20] = s.axis
+                rec[20:24] = (s.near, 1.0 / (s.far - s.near), 1.0 if s.perspective else 0.0, s.layer)
+                rec[24:28] = (s.texel_const, s.texel_per_dist, 0.0, 0.0)
+                faces[2 * li + fi // 4, fi % 4] = index
+                index += 1
+        ubo = self._slot_ubo(data.tobytes() + faces.tobytes())
+
+        # visibility pass, one layer per light
+        width, height = ctx.view.width, ctx.view.height
+        vis_tex, vis_fbs = self._visibility_array(width, height, len(scene.lights))
+        vsh = visibility_shader()
+        with ctx.timer.section("sm_visibility", vis_fbs[-1]):
+            vsh.bind()
+            vsh.uniform_block("light_data", ctx.light_ubo)
+            vsh.uniform_block("shadow_data", ubo)
+            vsh.uniform_sampler("g_position", ctx.gbuffer.position)
+            vsh.uniform_sampler("g_normal", ctx.gbuffer.normal)
+            vsh.uniform_sampler("shadow_depth", depth_tex)
+            vsh.uniform_float(
+                "params_f", (settings["bias_constant"], settings["bias_slope"], settings["normal_offset"], 0.0)
+            )
+            batch = gpu_util.fullscreen_batch(vsh)
+            for li, fb in enumerate(vis_fbs):
+                with fb.bind():
+                    gpu.state.viewport_set(0, 0, width, height)
+                    gpu.state.depth_test_set("NONE")
+                    gpu.state.blend_set("NONE")
+                    vsh.uniform_int("params_i", (li, FILTER_CODE[settings["filter"]], settings["kernel"], size))
+                    batch.draw(vsh)
+
+        if settings["cull_front"] and any(not o.mesh.report.closed for objs in casters for o in objs if not o.is_floor):
+            info["warnings"].append("shadow-map: front-face culling applies to closed meshes only; open ones cull none")
+        info.update(
+            layers=n_layers,
+            map_size=size,
+            layouts=layouts,
+            depth_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1)),
+            visibility_bytes=gpu_util.texture_bytes(vis_tex, len(scene.lights)),
+            depth_reused=bool(reused),
+            texel_world=[
+                [None if s is None else round(s.texel_const + s.texel_per_dist * 1.0, 6) for s in ls] for ls in slots
+            ],
+        )
+        return TechniqueResult(visibility=vis_tex, info=info)
+
+    def _depth_pass(self, dsh, slots, casters, batches, fbs, size, cull_front) -> None:
+        dsh.bind()
+        for ls, objs in zip(slots, casters):
+            for s in ls:
+                if s is None:
+                    continue
+                fb = fbs[s.layer]
+                with fb.bind():
+                    gpu.state.viewport_set(0, 0, size, size)
+                    fb.clear(depth=1.0)
+                    gpu.state.depth_test_set("LESS")
+                    gpu.state.depth_mask_set(True)
+                    gpu.state.blend_set("NONE")
+                    gpu.state.color_mask_set(False, False, False, False)
+                    vp = s.view_proj
+                    axis = s.axis
+                    try:
+                        for o in objs:
+                            m = o.matrix
+                            cull = cull_front and not o.is_floor and o.mesh.report.closed
+                            flip = np.linalg.det(m[:3, :3]) < 0.0  # a mirroring model matrix turns windings
+                            gpu.state.face_culling_set("FRONT" if cull else "NONE")
+                            gpu.state.front_facing_set(bool(flip))
+                            a = axis[:3] @ m[:3, :3]
+                            w = float(axis[:3] @ m[:3, 3] + axis[3])
+                            dsh.uniform_float("mvp", mathutils.Matrix((vp @ m).tolist()))
+                            dsh.uniform_float("axis", (*a, w))
+                            dsh.uniform_float("depth_map", (s.near, 1.0 / (s.far - s.near), 0.0, 0.0))
+                            batches[id(o)].draw(dsh)
+                    finally:
+                        gpu.state.face_culling_set("NONE")
+                        gpu.state.front_facing_set(False)
+                        gpu.state.color_mask_set(True, True, True, True)
+                        gpu.state.depth_test_set("NONE")
+                        gpu.state.depth_mask_set(False)

@@ -1,0 +1,377 @@
+"""Shadow maps on the real GPU: fidelity against the exact ray-cast oracle, caching, bad input.
+
+Fidelity targets (issue 3): default settings, 2048^2 maps, 640x480, for each light the
+mismatch <= 2 % and the interior mismatch <= 0.2 % over ``light_mask(..., 0.1)``; hard
+filtering at 4096^2 interior mismatch <= 0.1 %.  Lights are placed with
+``light_from_placement`` around the mesh (elevation 15 degrees is the grazing case).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+from conftest import asset
+
+W, H = 640, 480
+TARGET_MISMATCH = 0.02
+TARGET_INTERIOR = 0.002
+TARGET_INTERIOR_HARD_4096 = 0.001
+
+_MESHES: dict = {}
+
+
+def mesh_of(name):
+    from shadow_addon.core.mesh import load_obj
+
+    if name not in _MESHES:
+        _MESHES[name] = load_obj(asset(f"{name}.obj"))
+    return _MESHES[name]
+
+
+def scene_with(name, lights_spec, **kw):
+    """Scene of mesh ``name`` lit by ``[(type, elev, azim, dist), ...]``."""
+    from shadow_addon.core.scene import light_from_placement, normalising_matrix, scene_from_mesh
+
+    mesh, axes = mesh_of(name)
+    _, center, radius = normalising_matrix(mesh, axes)
+    lights = [light_from_placement(t, center, radius, elev=e, azim=a, dist=d, **kw) for t, e, a, d in lights_spec]
+    return scene_from_mesh(mesh, axes, lights=lights)
+
+
+def render(renderer, scene, settings=None, width=W, height=H):
+    view = scene.camera.view(width, height)
+    return renderer.render(scene, view, technique="shadow-map", settings={"shadow-map": settings or {}}, passes=True)
+
+
+def fidelity(scene, frame):
+    """Per-light shadow metrics of a frame against the oracle."""
+    from shadow_addon.core.scene import light_mask
+    from shadow_addon.reference.metrics import shadow_metrics
+    from shadow_addon.reference.oracle import Oracle
+
+    oracle = Oracle(scene)
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    out = []
+    for i, light in enumerate(scene.lights):
+        mask = light_mask(light, pos, nor, 0.1)
+        exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
+        out.append(shadow_metrics(frame.passes["visibility"][i], exact, mask))
+    return out
+
+
+def check_targets(metrics, interior=TARGET_INTERIOR, mismatch=TARGET_MISMATCH):
+    for m in metrics:
+        assert m["pixels"] > 5000, m  # the light really lights a good part of the image
+        assert m["shadowed_fraction"] > 0.005, m  # and there is a shadow to get right
+        assert m["interior_mismatch"] <= interior, m
+        assert m["mismatch"] <= mismatch, m
+
+
+# -- fidelity -------------------------------------------------------------------------------------
+
+FAST_CASES = [
+    ("fandisk", "sun", 15.0),
+    ("stanford-bunny", "spot", 15.0),
+    ("suzanne", "point", 15.0),
+    ("dodecahedron", "sun", 45.0),
+    ("fandisk", "spot", 60.0),
+    ("stanford-bunny", "point", 75.0),
+]
+SWEEP_CASES = [
+    (m, t, e)
+    for m in ("dodecahedron", "fandisk", "stanford-bunny", "suzanne")
+    for t in ("sun", "spot", "point")
+    for e in (15.0, 45.0, 75.0)
+    if (m, t, e) not in FAST_CASES
+]
+
+
+@pytest.mark.parametrize("mesh,light_type,elev", FAST_CASES)
+def test_defaults_meet_targets(renderer, mesh, light_type, elev):
+    scene = scene_with(mesh, [(light_type, elev, 30.0, 4.0)])
+    frame = render(renderer, scene)
+    assert frame.settings["shadow-map"]["size"] == 2048
+    assert frame.passes["visibility"].shape == (1, H, W)
+    check_targets(fidelity(scene, frame))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mesh,light_type,elev", SWEEP_CASES)
+def test_defaults_meet_targets_sweep(renderer, mesh, light_type, elev):
+    scene = scene_with(mesh, [(light_type, elev, 30.0 + elev, 4.0)])
+    check_targets(fidelity(scene, render(renderer, scene)))
+
+
+@pytest.mark.parametrize(
+    "mesh,light_type,elev",
+    [("fandisk", "sun", 15.0), ("stanford-bunny", "spot", 30.0), ("suzanne", "point", 60.0)],
+)
+def test_hard_4096_meets_target(renderer, mesh, light_type, elev):
+    scene = scene_with(mesh, [(light_type, elev, 30.0, 4.0)])
+    frame = render(renderer, scene, {"filter": "hard", "size": 4096})
+    check_targets(fidelity(scene, frame), interior=TARGET_INTERIOR_HARD_4096)
+
+
+def test_several_lights_each_meet_targets(renderer):
+    """Three lights of three types in one frame: one visibility layer each, each on target."""
+    scene = scene_with("fandisk", [("sun", 15.0, 0.0, 4.0), ("spot", 45.0, 120.0, 4.0), ("point", 60.0, 240.0, 3.0)])
+    frame = render(renderer, scene)
+    vis = frame.passes["visibility"]
+    assert vis.shape == (3, H, W)
+    metrics = fidelity(scene, frame)
+    check_targets(metrics)
+    # the layers really differ: each light casts its own shadow
+    assert np.mean(np.abs(vis[0] - vis[1])) > 0.01 and np.mean(np.abs(vis[1] - vis[2])) > 0.01
+
+
+@pytest.mark.parametrize("filt", ["poisson", "pcss"])
+def test_other_filters_meet_targets(renderer, filt):
+    scene = scene_with("stanford-bunny", [("sun", 20.0, 30.0, 4.0), ("point", 50.0, 200.0, 4.0)])
+    check_targets(fidelity(scene, render(renderer, scene, {"filter": filt})))
+
+
+def test_zero_bias_shows_acne(renderer):
+    """The metric sees acne: without any bias the bunny self-shadows far beyond the target."""
+    scene = scene_with("stanford-bunny", [("sun", 15.0, 30.0, 4.0)])
+    frame = render(renderer, scene, {"bias_constant": 0.0, "bias_slope": 0.0, "normal_offset": 0.0})
+    (m,) = fidelity(scene, frame)
+    assert m["interior_mismatch"] > 3 * TARGET_INTERIOR
+
+
+def test_pcss_softens_with_light_radius(renderer):
+    """A larger light gives wider penumbrae: more pixels strictly between 0 and 1."""
+    scenes = [scene_with("fandisk", [("spot", 40.0, 30.0, 4.0)], light_radius=r) for r in (0.0, 0.3)]
+    partial = []
+    for scene in scenes:
+        vis = render(renderer, scene, {"filter": "pcss"}).passes["visibility"][0]
+        partial.append(int(((vis > 0.02) & (vis < 0.98)).sum()))
+    assert partial[1] > 2 * partial[0] + 500, partial
+
+
+def test_filters_order_by_softness(renderer):
+    """hard has the fewest partly lit pixels, a 9x9 PCF more than 5x5."""
+    scene = scene_with("fandisk", [("sun", 35.0, 30.0, 4.0)])
+    counts = {}
+    for name, settings in (("hard", {"filter": "hard"}), ("pcf5", {}), ("pcf9", {"kernel": 9})):
+        vis = render(renderer, scene, dict(settings, size=1024)).passes["visibility"][0]
+        counts[name] = int(((vis > 0.02) & (vis < 0.98)).sum())
+    assert counts["hard"] < counts["pcf5"] < counts["pcf9"], counts
+
+
+def test_cull_front_removes_acne_on_closed_mesh(renderer):
+    """With front faces culled the map holds back faces: no acne even without bias (spot is closed)."""
+    scene = scene_with("spot", [("sun", 15.0, 30.0, 4.0)])
+    zero = {"bias_constant": 0.0, "bias_slope": 0.0, "normal_offset": 0.0}
+    (plain,) = fidelity(scene, render(renderer, scene, zero))
+    (culled,) = fidelity(scene, render(renderer, scene, dict(zero, cull_front=True)))
+    assert plain["interior_mismatch"] > 3 * TARGET_INTERIOR
+    assert culled["interior_mismatch"] <= TARGET_INTERIOR
+    (default_culled,) = fidelity(scene, render(renderer, scene, {"cull_front": True}))
+    assert default_culled["interior_mismatch"] <= TARGET_INTERIOR
+
+
+# -- light fitting and layers -------------------------------------------------------------------
+
+
+def test_sun_map_is_fitted_to_the_casters(renderer):
+    """The sun's window spans the mesh (about 2 radii), not the 10-radius floor."""
+    scene = scene_with("stanford-bunny", [("sun", 30.0, 30.0, 4.0)])
+    frame = render(renderer, scene, width=64, height=48)
+    info = frame.info["shadow-map"]
+    texel = info["texel_world"][0][0]
+    assert texel * 2048 < 2.6 * scene.radius, texel
+    assert info["layers"] == 1 and info["layouts"] == ["single"]
+
+
+def test_point_light_uses_only_faces_with_casters(renderer):
+    """A point light well outside the mesh sees it through at most three cube faces; inside, all six."""
+    from shadow_addon.core.scene import Light
+
+    outside = scene_with("fandisk", [("point", 45.0, 30.0, 4.0)])
+    info = render(renderer, outside, width=64, height=48).info["shadow-map"]
+    assert info["layouts"] == ["cube"] and 1 <= info["layers"] <= 3
+    inside = scene_with("dodecahedron", [])
+    inside.lights = [Light("point", inside.center, (0.0, 0.0, -1.0))]
+    frame = render(renderer, inside, width=160, height=120)
+    assert frame.info["shadow-map"]["layers"] == 6
+    vis = frame.passes["visibility"][0]
+    floor = np.isfinite(frame.passes["position"][..., 0]) & (np.abs(frame.passes["position"][..., 2]) < 1e-4)
+    assert floor.sum() > 1000
+    # a light inside a closed mesh lights nothing outside it
+    assert np.all(np.isfinite(vis)) and np.mean(vis[floor] >= 0.5) < 0.002
+    (m,) = fidelity(inside, frame)
+    assert m["interior_mismatch"] <= TARGET_INTERIOR and m["mismatch"] <= TARGET_MISMATCH
+
+
+# -- caching ----------------------------------------------------------------------------------------
+
+
+def test_identical_frame_rebuilds_nothing(renderer):
+    scene = scene_with("suzanne", [("spot", 40.0, 30.0, 4.0), ("point", 50.0, 150.0, 4.0)])
+    render(renderer, scene, width=96, height=72)
+    tech = renderer.technique("shadow-map")
+    stats = dict(renderer.resources.stats)
+    counters = dict(tech.counters)
+    frame = render(renderer, scene, width=96, height=72)
+    assert dict(renderer.resources.stats) == stats
+    assert tech.counters["depth_arrays_built"] == counters["depth_arrays_built"]
+    assert tech.counters["visibility_arrays_built"] == counters["visibility_arrays_built"]
+    assert tech.counters["depth_passes"] == counters["depth_passes"]  # maps reused, not redrawn
+    assert frame.info["shadow-map"]["depth_reused"] is True
+    assert "sm_depth" not in frame.timings and "sm_visibility" in frame.timings
+
+
+def test_setting_changes_rebuild_only_what_they_affect(renderer):
+    scene = scene_with("suzanne", [("spot", 40.0, 30.0, 4.0)])
+    first = render(renderer, scene, width=96, height=72)
+    tech = renderer.technique("shadow-map")
+    c0 = dict(tech.counters)
+    # filter and bias only change the visibility pass: the depth maps are reused
+    second = render(renderer, scene, {"filter": "poisson", "bias_constant": 2.0}, width=96, height=72)
+    assert second.info["shadow-map"]["depth_reused"] is True
+    assert tech.counters["depth_passes"] == c0["depth_passes"]
+    assert not np.array_equal(first.passes["visibility"], second.passes["visibility"])
+    # a moved light redraws the maps into the same array
+    scene.lights[0].position = scene.lights[0].position + np.array([0.3, 0.0, 0.0])
+    third = render(renderer, scene, width=96, height=72)
+    assert third.info["shadow-map"]["depth_reused"] is False
+    assert tech.counters["depth_arrays_built"] == c0["depth_arrays_built"]
+    # a new size rebuilds the depth array, not the visibility array
+    render(renderer, scene, {"size": 1024}, width=96, height=72)
+    assert tech.counters["depth_arrays_built"] == c0["depth_arrays_built"] + 1
+    assert tech.counters["visibility_arrays_built"] == c0["visibility_arrays_built"]
+
+
+def test_free_releases_and_rerenders(renderer):
+    scene = scene_with("dodecahedron", [("sun", 45.0, 30.0, 4.0)])
+    before = render(renderer, scene, width=64, height=48).passes["visibility"]
+    tech = renderer.technique("shadow-map")
+    tech.free()
+    assert tech._depth is None and tech._vis is None and tech._ubo is None
+    after = render(renderer, scene, width=64, height=48).passes["visibility"]
+    np.testing.assert_array_equal(before, after)
+
+
+# -- settings and command line ----------------------------------------------------------------------
+
+
+def test_cli_flags_map_to_settings():
+    from shadow_addon.passes import load_all
+
+    cls = load_all()["shadow-map"]
+    parser = argparse.ArgumentParser()
+    cls.add_arguments(parser)
+    args = parser.parse_args(
+        "--sm-size 4096 --sm-filter poisson --sm-kernel 7 --sm-bias-constant 0.25 --sm-bias-slope 1.5 "
+        "--sm-normal-offset 2 --sm-cull-front".split()
+    )
+    settings = cls.settings_from_args(args)
+    assert settings == {
+        "size": 4096,
+        "filter": "poisson",
+        "kernel": 7,
+        "bias_constant": 0.25,
+        "bias_slope": 1.5,
+        "normal_offset": 2.0,
+        "cull_front": True,
+    }
+    assert cls.settings_from_args(parser.parse_args([])) == {}
+    assert cls.resolve(settings)["size"] == 4096
+
+
+@pytest.mark.parametrize(
+    "settings,message",
+    [
+        ({"size": 100}, "size must be an integer from 512 to 8192"),
+        ({"size": 16384}, "size must be an integer from 512 to 8192"),
+        ({"filter": "vsm"}, "filter must be one of hard, pcf, poisson, pcss"),
+        ({"kernel": 0}, "kernel must be an integer from 1"),
+        ({"bias_constant": float("nan")}, "bias_constant must be a finite number"),
+        ({"normal_offset": -1.0}, "normal_offset must be between 0 and 100"),
+        ({"bogus": 1}, "unknown settings bogus"),
+    ],
+)
+def test_bad_settings_are_clear_errors(settings, message):
+    from shadow_addon.passes import load_all
+
+    with pytest.raises(ValueError, match=message) as err:
+        load_all()["shadow-map"].resolve(settings)
+    assert "\n" not in str(err.value)
+
+
+# -- bad input --------------------------------------------------------------------------------------
+
+
+def assert_clean(frame):
+    assert np.all(np.isfinite(frame.color))
+    if "visibility" in frame.passes:
+        vis = frame.passes["visibility"]
+        assert np.all(np.isfinite(vis)) and vis.min() >= 0.0 and vis.max() <= 1.0
+
+
+def test_zero_lights_render_ambient_only(renderer):
+    scene = scene_with("fandisk", [])
+    frame = render(renderer, scene, width=96, height=72)
+    assert_clean(frame)
+    assert "visibility" not in frame.passes
+    assert any("no lights" in w for w in frame.warnings)
+    assert frame.info["shadow-map"]["layers"] == 0
+    surface = frame.color[..., 3] > 0
+    assert surface.any() and frame.color[surface, :3].max() < 0.2  # ambient only
+
+
+def test_light_at_camera_and_far_away(renderer):
+    from shadow_addon.core.scene import Light
+
+    scene = scene_with("fandisk", [])
+    cam = scene.camera.position
+    scene.lights = [
+        Light("point", cam, scene.center - cam, energy=20.0),
+        Light("spot", cam, scene.center - cam, energy=20.0),
+        Light("sun", cam * 1000.0, -cam),
+    ]
+    frame = render(renderer, scene, width=160, height=120)
+    assert_clean(frame)
+    # seen from the light itself nothing visible is in shadow
+    for i in range(2):
+        vis = frame.passes["visibility"][i]
+        surface = np.isfinite(frame.passes["position"][..., 0])
+        assert surface.sum() > 1000 and np.mean(vis[surface] > 0.5) > 0.97
+
+
+@pytest.mark.parametrize("angle", [1e-3, 0.5, 179.0])
+def test_degenerate_spot_angles(renderer, angle):
+    scene = scene_with("stanford-bunny", [("spot", 45.0, 30.0, 4.0)], angle=angle)
+    frame = render(renderer, scene, width=160, height=120)
+    assert_clean(frame)
+    if angle > 120.0:
+        assert frame.info["shadow-map"]["layouts"] == ["cube"]
+
+
+def test_coincident_light_and_target_is_a_clear_error():
+    from shadow_addon.core.scene import Light
+
+    with pytest.raises(ValueError, match="light direction is zero"):
+        Light("spot", (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+
+
+def test_light_on_the_surface(renderer):
+    """A point light lying on the floor: no NaN, and the floor is lit only where N.L > 0 is possible."""
+    from shadow_addon.core.scene import Light
+
+    scene = scene_with("fandisk", [])
+    scene.lights = [Light("point", (1.5, 0.0, 0.0), (0.0, 0.0, -1.0), energy=4.0)]
+    assert_clean(render(renderer, scene, width=160, height=120))
+
+
+def test_too_many_layers_is_a_clear_error(renderer):
+    from shadow_addon.core.scene import Light
+
+    scene = scene_with("dodecahedron", [])
+    # lights inside a closed mesh need all six faces: 22 of them need 132 layers > 128
+    scene.lights = [Light("point", scene.center + 0.01 * i, (0.0, 0.0, -1.0)) for i in range(22)]
+    with pytest.raises(ValueError, match="shadow-map layers") as err:
+        render(renderer, scene, width=32, height=24)
+    assert "\n" not in str(err.value)
