@@ -12,9 +12,11 @@ radiometric units to the core's lighting model (``docs/ARCHITECTURE.md``):
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 
-from ..core.mesh import from_blender_object
+from ..core.mesh import TriMesh, from_blender_object
 from ..core.scene import CameraSpec, Light, Scene, SceneObject
 
 
@@ -55,33 +57,169 @@ def camera_from_blender(cam_obj, depsgraph, width: int, height: int) -> CameraSp
     return CameraSpec(view_matrix=view, proj_matrix=proj)
 
 
-def scene_from_blender(bl_scene, depsgraph, width: int | None = None, height: int | None = None, objects=None) -> Scene:
+def _is_floor_mesh(mesh: TriMesh) -> float:
+    """Side of the square if ``mesh`` is the toolkit's floor (two triangles, flat square at z = 0), else 0."""
+    if len(mesh.triangles) != 2 or len(mesh.positions) != 4:
+        return 0.0
+    lo, hi = mesh.bounds
+    side = hi - lo
+    if abs(side[2]) > 1e-9 or abs(side[0] - side[1]) > 1e-6 * max(side[0], 1e-9):
+        return 0.0
+    if np.abs((lo + hi)[:2]).max() > 1e-6 * max(side[0], 1e-9):
+        return 0.0
+    return float(side[0])
+
+
+def read_mesh(obj, depsgraph) -> TriMesh | None:
+    """The object's evaluated mesh; a checker-floor plane is marked as the floor (``is_floor``)."""
+    mesh = from_blender_object(obj, depsgraph)
+    if mesh is not None and getattr(obj, "shadow_toolkit_checker", 0.0) > 0.0:
+        size = _is_floor_mesh(mesh)
+        if size > 0.0:
+            mesh.source.update(type="floor", size=size)
+    return mesh
+
+
+class SceneSync:
+    """Meshes read from Blender, kept until the depsgraph says their object changed.
+
+    The overlay redraws on every mouse move; reading, welding and hashing an unchanged
+    mesh each time would dominate the frame.  ``mark`` (from a ``depsgraph_update_post``
+    handler) flags objects whose geometry changed; :meth:`mesh` re-reads only those.  A
+    mesh kept here keeps its ``TriMesh`` identity, so its content key and every GPU batch
+    built from it stay cached too.  ``stats['mesh_reads']`` counts reads.
+    """
+
+    def __init__(self):
+        self._meshes: dict[str, TriMesh | None] = {}
+        self._dirty: set[str] = set()
+        self._all_dirty = False
+        self.stats: Counter = Counter()
+
+    def mark(self, names) -> None:
+        self._dirty.update(names)
+
+    def mark_all(self) -> None:
+        self._all_dirty = True
+
+    def clear(self) -> None:
+        self._meshes.clear()
+        self._dirty.clear()
+        self._all_dirty = False
+
+    def mesh(self, obj, depsgraph) -> TriMesh | None:
+        name = obj.name
+        if self._all_dirty:
+            self._meshes.clear()
+            self._dirty.clear()
+            self._all_dirty = False
+        if name in self._dirty or name not in self._meshes:
+            self._dirty.discard(name)
+            self._meshes[name] = read_mesh(obj, depsgraph)
+            self.stats["mesh_reads"] += 1
+        return self._meshes[name]
+
+    def prune(self, keep: set[str]) -> None:
+        """Forget objects not seen in the last scene (deleted, hidden, renamed)."""
+        for name in list(self._meshes):
+            if name not in keep:
+                del self._meshes[name]
+
+    def __len__(self):
+        return len(self._meshes)
+
+
+def _uses(obj) -> bool:
+    return bool(getattr(obj, "shadow_toolkit_use", True))
+
+
+def _evaluated(obj, depsgraph):
+    return obj if obj.is_evaluated else obj.evaluated_get(depsgraph)
+
+
+def scene_from_blender(
+    bl_scene, depsgraph, width: int | None = None, height: int | None = None, objects=None, cache=None
+) -> Scene:
     """A core Scene of ``bl_scene``'s visible mesh objects, lights and active camera.
 
-    ``objects`` restricts the meshes (default: every visible mesh object).  The placement
-    frame (center, radius) is the bounding box of the meshes, for the techniques' defaults.
+    Everything is read from the depsgraph's evaluated objects (modifiers, animation and
+    drivers applied: a render depsgraph of frame 2 gives frame 2's placement).
+    ``objects`` restricts the objects (default: every object the depsgraph shows);
+    ``cache`` (a :class:`SceneSync`) reuses meshes that did not change.  Lights whose
+    ``shadow_toolkit_use`` is off are left out.  The placement frame (center, radius) is
+    the bounding box of the meshes, for the techniques' defaults.
     """
     r = bl_scene.render
     width = width or int(r.resolution_x * r.resolution_percentage / 100)
     height = height or int(r.resolution_y * r.resolution_percentage / 100)
-    scene_objects, lights = [], []
-    pool = objects if objects is not None else [o for o in bl_scene.objects if o.visible_get()]
+    scene_objects_, lights, seen = [], [], set()
+    pool = [_evaluated(o, depsgraph) for o in objects] if objects is not None else list(depsgraph.objects)
     for obj in pool:
         if obj.type == "MESH":
-            mesh = from_blender_object(obj, depsgraph)
+            mesh = cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
+            seen.add(obj.name)
             if mesh is not None:
                 color = np.array(obj.color[:3]) if tuple(obj.color[:3]) != (1.0, 1.0, 1.0) else np.array([0.8] * 3)
-                scene_objects.append(SceneObject(mesh, _matrix(obj.matrix_world), color=color))
-        elif obj.type == "LIGHT":
+                checker = float(getattr(obj, "shadow_toolkit_checker", 0.0))
+                scene_objects_.append(SceneObject(mesh, _matrix(obj.matrix_world), color=color, checker=checker))
+        elif obj.type == "LIGHT" and _uses(obj):
             light = light_from_blender(obj)
             if light is not None:
                 lights.append(light)
+    if cache is not None and objects is None:
+        cache.prune(seen)
     camera = None
     if bl_scene.camera is not None:
-        camera = camera_from_blender(bl_scene.camera, depsgraph, width, height)
-    scene = Scene(objects=scene_objects, lights=lights, camera=camera)
-    if scene_objects:
-        lo, hi = scene.world_bounds()
+        camera = camera_from_blender(_evaluated(bl_scene.camera, depsgraph), depsgraph, width, height)
+    scene = Scene(objects=scene_objects_, lights=lights, camera=camera)
+    if scene_objects_:
+        # frame the meshes, not the floor (as the command line's scenes are framed)
+        lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene_objects_))
         scene.center = (lo + hi) / 2.0
         scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
     return scene
+
+
+def triangle_count(scene: Scene) -> int:
+    return int(sum(len(o.mesh.triangles) for o in scene.objects))
+
+
+class ReportCache:
+    """Manifold reports of objects, kept until the depsgraph says the object's geometry changed.
+
+    The panel shows the active object's report; computing it (welding, edge sort) in
+    every ``draw()`` would stall the interface on big meshes, so it is computed once per
+    change and, above the triangle limit, only on request (``Compute Mesh Report``).
+    """
+
+    def __init__(self):
+        self._reports: dict[str, object] = {}
+        self.stats: Counter = Counter()
+
+    def mark(self, names) -> None:
+        for name in names:
+            self._reports.pop(name, None)
+
+    def forget(self, name: str) -> None:
+        self._reports.pop(name, None)
+
+    def clear(self) -> None:
+        self._reports.clear()
+
+    def cached(self, name: str):
+        """The cached report, or ``...`` (Ellipsis) when there is none yet."""
+        return self._reports.get(name, ...)
+
+    def get(self, obj, depsgraph, compute: bool = True):
+        """The object's report (None: no triangles); computed now if missing and ``compute``."""
+        report = self._reports.get(obj.name, ...)
+        if report is ... and compute:
+            mesh = read_mesh(obj, depsgraph)
+            report = mesh.report if mesh is not None else None
+            self._reports[obj.name] = report
+            self.stats["reports_computed"] += 1
+        return None if report is ... else report
+
+
+REPORTS = ReportCache()
+"""The add-on's one report cache (marked by the overlay's depsgraph handler)."""

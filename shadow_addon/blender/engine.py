@@ -1,0 +1,92 @@
+"""Render engine entry: F12, ``render.render(animation=True)`` and ``blender -b -E SHADOW_TOOLKIT -a``.
+
+Blender calls :meth:`SHADOWTK_RenderEngine.render` once per frame with the frame's
+evaluated depsgraph and, because ``bl_use_gpu_context`` is set, a GPU context current (in
+background mode too).  The frame is rendered with the scene's technique and settings at
+the scene's resolution and written into the ``Combined`` pass as scene-linear RGBA, so
+Blender's colour management and file output apply as for any engine.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import properties, sync
+
+
+class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
+    bl_idname = "SHADOW_TOOLKIT"
+    bl_label = "Shadow Toolkit"
+    bl_use_gpu_context = True
+    bl_use_preview = False
+    bl_use_postprocess = True
+
+    def render(self, depsgraph):
+        bl_scene = depsgraph.scene
+        r = bl_scene.render
+        width = int(r.resolution_x * r.resolution_percentage / 100)
+        height = int(r.resolution_y * r.resolution_percentage / 100)
+        result = self.begin_result(0, 0, width, height)
+        try:
+            self._render(depsgraph, bl_scene, width, height, result)
+        finally:
+            self.end_result(result)
+
+    def _render(self, depsgraph, bl_scene, width, height, result) -> None:
+        settings = bl_scene.shadow_toolkit
+        self.update_stats("Shadow Toolkit", "Syncing scene")
+        if bl_scene.camera is None:
+            self.report({"ERROR"}, "no active camera: the Shadow Toolkit engine renders the scene camera")
+            return
+        try:
+            names = properties.current_technique(settings)
+            tech_settings = properties.technique_settings(settings, names)
+            scene = sync.scene_from_blender(bl_scene, depsgraph, width, height)
+            if sync.triangle_count(scene) > settings.max_triangles:
+                raise ValueError(
+                    f"{sync.triangle_count(scene):,} triangles is above the triangle limit "
+                    f"({settings.max_triangles:,}): raise it in the Shadows panel"
+                )
+            view = scene.camera.view(width, height)
+            self.update_progress(0.2)
+            self.update_stats("Shadow Toolkit", f"Rendering {settings.technique} at {width}x{height}")
+            from ..core.renderer import Renderer
+
+            with Renderer() as renderer:
+                frame = renderer.render(scene, view, names, tech_settings)
+        except Exception as exc:  # noqa: BLE001 - reported in the render window / console, no traceback
+            self.report({"ERROR"}, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+            return
+        self.update_progress(0.9)
+        rgba = np.nan_to_num(frame.color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
+        rgba[:, 3] = 1.0
+        result.layers[0].passes["Combined"].rect = rgba
+        for w in frame.warnings:
+            self.report({"WARNING"}, w)
+        self.update_stats("Shadow Toolkit", f"{frame.technique}: {frame.timings.get('total', 0.0):.0f} ms")
+        self.update_progress(1.0)
+
+
+classes = (SHADOWTK_RenderEngine,)
+
+
+def _compat_panels():
+    """Blender's own panels that make sense for this engine (dimensions and output are engine-agnostic)."""
+    return [
+        getattr(bpy.types, name)
+        for name in ("RENDER_PT_color_management", "DATA_PT_lens", "DATA_PT_camera", "DATA_PT_light")
+        if hasattr(bpy.types, name)
+    ]
+
+
+def register() -> None:
+    for panel in _compat_panels():
+        if hasattr(panel, "COMPAT_ENGINES"):
+            panel.COMPAT_ENGINES.add(SHADOWTK_RenderEngine.bl_idname)
+
+
+def unregister() -> None:
+    for panel in _compat_panels():
+        if hasattr(panel, "COMPAT_ENGINES"):
+            panel.COMPAT_ENGINES.discard(SHADOWTK_RenderEngine.bl_idname)

@@ -1,0 +1,636 @@
+"""Operators (``SHADOWTK_OT_*``) and their menu entries.
+
+Each operator checks its input in ``execute`` and answers bad input with one
+``report({'ERROR'}, ...)`` line and ``CANCELLED`` before it changes anything, so the scene
+stays as it was and the console shows a message, not a traceback.  Operators that change
+data carry ``UNDO``; the renders only add Image datablocks and do not.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import bpy
+import numpy as np
+from bpy_extras.io_utils import ImportHelper
+from mathutils import Matrix, Vector
+
+from ..core.mesh import MeshError, floor_mesh, load_obj
+from ..core.scene import CHECKER_SIZE_RADII, FLOOR_SIZE_RADII, default_mesh_path, default_rig, scene_from_mesh
+from . import properties, sync
+
+RENDER_IMAGE = "Shadow Toolkit Render"
+ERROR_IMAGE = "Shadow Toolkit Error"
+CHECKER_DARK = (0.18, 0.18, 0.2)
+CHECKER_LIGHT = (0.8, 0.8, 0.8)
+
+
+# -- building Blender data from core data --------------------------------------------------------
+
+
+def mesh_datablock(name: str, positions: np.ndarray, triangles: np.ndarray) -> bpy.types.Mesh:
+    """A Mesh from welded arrays, written with ``foreach_set`` (no Python loop per vertex)."""
+    me = bpy.data.meshes.new(name)
+    n = len(triangles)
+    me.vertices.add(len(positions))
+    me.vertices.foreach_set("co", np.ascontiguousarray(positions, dtype=np.float32).ravel())
+    me.loops.add(3 * n)
+    me.loops.foreach_set("vertex_index", np.ascontiguousarray(triangles, dtype=np.int32).ravel())
+    me.polygons.add(n)
+    me.polygons.foreach_set("loop_start", np.arange(0, 3 * n, 3, dtype=np.int32))
+    me.update(calc_edges=True)
+    me.validate(clean_customdata=False)
+    return me
+
+
+def _link(context, obj) -> None:
+    collection = context.collection or context.scene.collection
+    collection.objects.link(obj)
+
+
+def checker_material(square: float) -> bpy.types.Material:
+    """Checker material for EEVEE/Cycles/Workbench matching the toolkit's floor (squares of ``square``)."""
+    mat = bpy.data.materials.new("ShadowTK Checker")
+    mat.diffuse_color = (*CHECKER_LIGHT, 1.0)
+    try:
+        if not mat.use_nodes:
+            mat.use_nodes = True
+    except AttributeError:  # Blender 5+: materials always have nodes
+        pass
+    tree = mat.node_tree
+    if tree is None:
+        return mat
+    bsdf = next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
+    if bsdf is None:
+        return mat
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Scale"].default_value = 1.0 / max(square, 1e-6)  # one square = 1 / scale units
+    checker.inputs["Color1"].default_value = (*CHECKER_LIGHT, 1.0)
+    checker.inputs["Color2"].default_value = (*CHECKER_DARK, 1.0)
+    tree.links.new(coords.outputs["Object"], checker.inputs["Vector"])
+    tree.links.new(checker.outputs["Color"], bsdf.inputs["Base Color"])
+    return mat
+
+
+def add_floor(context, size: float, square: float, name: str = "ShadowTK Floor") -> bpy.types.Object:
+    fm = floor_mesh(size)
+    obj = bpy.data.objects.new(name, mesh_datablock(name, fm.positions, fm.triangles))
+    obj.shadow_toolkit_checker = square
+    obj.data.materials.append(checker_material(square))
+    _link(context, obj)
+    return obj
+
+
+def add_light(context, light, name: str) -> bpy.types.Object:
+    """A Blender light from a core Light (inverse of :func:`sync.light_from_blender`)."""
+    kind = {"sun": "SUN", "spot": "SPOT", "point": "POINT"}[light.type]
+    data = bpy.data.lights.new(name, kind)
+    data.color = tuple(float(c) for c in light.color)
+    if light.type == "sun":
+        data.energy = float(light.energy * np.pi)
+        data.angle = float(2.0 * np.arctan(light.radius))
+    else:
+        data.energy = float(light.energy * 4.0 * np.pi**2)
+        data.shadow_soft_size = float(light.radius)
+        if light.type == "spot":
+            data.spot_size = float(light.spot_angle)
+            data.spot_blend = float(light.spot_blend)
+    obj = bpy.data.objects.new(name, data)
+    rot = Vector(light.direction.tolist()).to_track_quat("-Z", "Y").to_matrix().to_4x4()
+    obj.matrix_world = Matrix.Translation(Vector(light.position.tolist())) @ rot
+    _link(context, obj)
+    return obj
+
+
+def add_camera(context, spec, name: str = "ShadowTK Camera") -> bpy.types.Object:
+    data = bpy.data.cameras.new(name)
+    data.sensor_fit = "VERTICAL"  # the core's fov is vertical whatever the aspect
+    data.angle_y = float(spec.fov_y)
+    data.clip_start = float(spec.near)
+    data.clip_end = float(spec.far)
+    obj = bpy.data.objects.new(name, data)
+    obj.matrix_world = Matrix(np.linalg.inv(spec.view_matrix).tolist())
+    _link(context, obj)
+    return obj
+
+
+def _select_only(context, objs) -> None:
+    for o in context.view_layer.objects:
+        o.select_set(False)
+    for o in objs:
+        o.select_set(True)
+    if objs:
+        context.view_layer.objects.active = objs[0]
+
+
+def _object_mode(context) -> bool:
+    return context.mode == "OBJECT"
+
+
+# -- import ---------------------------------------------------------------------------------------
+
+
+class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
+    """Import an OBJ file through the toolkit's loader (trimesh, vertices welded at seams)"""
+
+    bl_idname = "shadowtk.import_obj"
+    bl_label = "Import OBJ (Shadow Toolkit)"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    filename_ext = ".obj"
+    filter_glob: bpy.props.StringProperty(default="*.obj", options={"HIDDEN"})
+    keep_axes: bpy.props.BoolProperty(
+        name="Keep Axes", description="Use the file's axes as they are (no Y-up to Z-up conversion)", default=False
+    )
+    normalize: bpy.props.BoolProperty(
+        name="Normalise",
+        description="Scale to bounding-sphere radius 1 and stand on z = 0, as the command line's scenes do",
+        default=False,
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return _object_mode(context)
+
+    def execute(self, context):
+        path = bpy.path.abspath(self.filepath)
+        try:
+            mesh, axes = load_obj(path, keep_axes=self.keep_axes)
+        except MeshError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if self.normalize:
+            from ..core.scene import normalising_matrix
+
+            matrix = normalising_matrix(mesh, axes)[0]
+        else:
+            matrix = axes
+        positions = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
+        obj = bpy.data.objects.new(mesh.name, mesh_datablock(mesh.name, positions, mesh.triangles))
+        _link(context, obj)
+        _select_only(context, [obj])
+        self.report({"INFO"}, f"Imported {mesh.name}: {mesh.report.summary()}")
+        return {"FINISHED"}
+
+
+# -- adding things --------------------------------------------------------------------------------
+
+
+class SHADOWTK_OT_add_checker_floor(bpy.types.Operator):
+    """Add the toolkit's checker floor: a square at z = 0 whose checker pattern shows shadow edges"""
+
+    bl_idname = "shadowtk.add_checker_floor"
+    bl_label = "Checker Floor"
+    bl_options = {"REGISTER", "UNDO"}
+
+    size: bpy.props.FloatProperty(name="Size", description="Side of the floor", default=10.0, min=1e-3)
+    square: bpy.props.FloatProperty(
+        name="Checker Size", description="Side of one checker square", default=0.5, min=1e-3
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return _object_mode(context)
+
+    def execute(self, context):
+        obj = add_floor(context, self.size, self.square)
+        _select_only(context, [obj])
+        self.report({"INFO"}, f"Added {obj.name} ({self.size:g} x {self.size:g}, squares of {self.square:g})")
+        return {"FINISHED"}
+
+
+class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
+    """Add the original project's scene: a dodecahedron on a checker floor, three coloured lights and a camera"""
+
+    bl_idname = "shadowtk.add_demo_scene"
+    bl_label = "Shadow Demo Scene"
+    bl_options = {"REGISTER", "UNDO"}
+
+    light_type: bpy.props.EnumProperty(
+        name="Lights",
+        items=(("spot", "Spot", "Spot lights"), ("point", "Point", "Point lights"), ("sun", "Sun", "Sun lights")),
+        default="spot",
+    )
+    lights: bpy.props.IntProperty(name="Count", description="Number of coloured lights", default=3, min=0, max=8)
+
+    @classmethod
+    def poll(cls, context):
+        return _object_mode(context)
+
+    def execute(self, context):
+        try:
+            mesh, axes = load_obj(default_mesh_path())
+        except MeshError as exc:
+            self.report({"ERROR"}, f"the demo mesh is missing: {exc}")
+            return {"CANCELLED"}
+        demo = scene_from_mesh(mesh, axes, n_lights=self.lights)
+        demo.lights = default_rig(self.lights, demo.center, demo.radius, type=self.light_type)
+        made = []
+        shape = demo.objects[0]
+        obj = bpy.data.objects.new(
+            "ShadowTK Dodecahedron", mesh_datablock("Dodecahedron", mesh.positions, mesh.triangles)
+        )
+        obj.matrix_world = Matrix(shape.matrix.tolist())
+        _link(context, obj)
+        made.append(obj)
+        made.append(add_floor(context, FLOOR_SIZE_RADII * demo.radius, CHECKER_SIZE_RADII * demo.radius))
+        for i, light in enumerate(demo.lights):
+            made.append(add_light(context, light, f"ShadowTK Light {i + 1}"))
+        cam = add_camera(context, demo.camera)
+        made.append(cam)
+        context.scene.camera = cam
+        _select_only(context, made[:1])
+        self.report({"INFO"}, f"Added the demo scene: dodecahedron, checker floor, {len(demo.lights)} lights, camera")
+        return {"FINISHED"}
+
+
+# -- checking meshes ------------------------------------------------------------------------------
+
+
+def edge_face_counts(me: bpy.types.Mesh) -> np.ndarray:
+    """Faces per Blender edge, counted on the welded surface (seam duplicates merged), (E,)."""
+    from ..core.mesh import WELD_DECIMALS
+
+    me.calc_loop_triangles()
+    co = np.empty(len(me.vertices) * 3, np.float64)
+    me.vertices.foreach_get("co", co)
+    _, weld = np.unique(np.round(co.reshape(-1, 3), WELD_DECIMALS) + 0.0, axis=0, return_inverse=True)
+    weld = weld.reshape(-1).astype(np.int64)
+    nv = int(weld.max()) + 1 if len(weld) else 0
+    tri = np.empty(len(me.loop_triangles) * 3, np.int32)
+    me.loop_triangles.foreach_get("vertices", tri)
+    tri = weld[tri.reshape(-1, 3)]
+    directed = np.stack([tri, np.roll(tri, -1, axis=1)], axis=2).reshape(-1, 2)
+    codes = np.sort(directed, axis=1) @ np.array([nv, 1], np.int64)
+    uniq, counts = np.unique(codes, return_counts=True)
+    ev = np.empty(len(me.edges) * 2, np.int32)
+    me.edges.foreach_get("vertices", ev)
+    ecodes = np.sort(weld[ev.reshape(-1, 2)], axis=1) @ np.array([nv, 1], np.int64)
+    pos = np.clip(np.searchsorted(uniq, ecodes), 0, max(len(uniq) - 1, 0))
+    found = (uniq[pos] == ecodes) if len(uniq) else np.zeros(len(ecodes), bool)
+    # an edge inside an n-gon fan is not a Blender edge; a Blender edge no triangle uses (wire) has 0 faces
+    return np.where(found, counts[pos] if len(uniq) else 0, 0)
+
+
+def select_edges(obj, edges: np.ndarray) -> None:
+    """Enter Edit Mode with exactly the flagged edges (and their vertices) selected.
+
+    Written through bmesh: ``MeshEdge.select`` via ``foreach_set`` crashes Blender 5.0 on
+    meshes whose selection attributes do not exist yet (any mesh built from arrays).
+    """
+    import bmesh
+
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.context.tool_settings.mesh_select_mode = (False, True, False)
+    bm = bmesh.from_edit_mesh(obj.data)
+    for f in bm.faces:
+        f.select_set(False)
+    for e in bm.edges:
+        e.select_set(False)
+    bm.edges.ensure_lookup_table()
+    for i in np.flatnonzero(edges).tolist():
+        bm.edges[i].select_set(True)
+    bm.select_flush_mode()
+    bmesh.update_edit_mesh(obj.data, loop_triangles=False, destructive=False)
+
+
+class SHADOWTK_OT_check_mesh(bpy.types.Operator):
+    """Select the open edges (one face) and non-manifold edges (three or more faces) of the active mesh, in Edit Mode"""
+
+    bl_idname = "shadowtk.check_mesh"
+    bl_label = "Check Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode in ("OBJECT", "EDIT_MESH")
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj is None:
+            self.report({"ERROR"}, "Check Mesh: no active object (select a mesh object)")
+            return {"CANCELLED"}
+        if obj.type != "MESH":
+            self.report({"ERROR"}, f"Check Mesh: the active object {obj.name!r} is a {obj.type.lower()}, not a mesh")
+            return {"CANCELLED"}
+        if context.mode == "EDIT_MESH":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        me = obj.data
+        counts = edge_face_counts(me)
+        bad = (counts == 1) | (counts > 2)
+        select_edges(obj, bad)
+        n_open, n_nm = int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
+        sync.REPORTS.forget(obj.name)
+        if n_open or n_nm:
+            self.report({"WARNING"}, f"{obj.name}: {n_open} open and {n_nm} non-manifold edges selected")
+        else:
+            self.report({"INFO"}, f"{obj.name}: closed, nothing selected")
+        return {"FINISHED"}
+
+
+class SHADOWTK_OT_mesh_report(bpy.types.Operator):
+    """Compute the manifold report of the active object now (large meshes are not reported automatically)"""
+
+    bl_idname = "shadowtk.mesh_report"
+    bl_label = "Compute Mesh Report"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.active_object is not None
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj.type != "MESH":
+            self.report({"ERROR"}, f"the active object {obj.name!r} is not a mesh")
+            return {"CANCELLED"}
+        report = sync.REPORTS.get(obj, context.evaluated_depsgraph_get(), compute=True)
+        if report is None:
+            self.report({"ERROR"}, f"{obj.name}: no triangles")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{obj.name}: {report.summary()}")
+        return {"FINISHED"}
+
+
+# -- renders ----------------------------------------------------------------------------------------
+
+
+def prepare_render(op, context, scale: float = 1.0):
+    """(core scene, view, technique names, settings) of the active camera, or None after an error report."""
+    bl_scene = context.scene
+    settings = bl_scene.shadow_toolkit
+    if bl_scene.camera is None:
+        op.report({"ERROR"}, "no active camera: add one (or the demo scene) and make it the scene camera")
+        return None
+    try:
+        names = properties.current_technique(settings)
+        tech_settings = properties.technique_settings(settings, names)
+        from .. import passes as technique_registry
+
+        for n in names:
+            technique_registry.REGISTRY[n].resolve(tech_settings.get(n))
+    except ValueError as exc:
+        op.report({"ERROR"}, str(exc))
+        return None
+    r = bl_scene.render
+    width = max(1, int(round(r.resolution_x * r.resolution_percentage / 100 * scale)))
+    height = max(1, int(round(r.resolution_y * r.resolution_percentage / 100 * scale)))
+    depsgraph = context.evaluated_depsgraph_get()
+    scene = sync.scene_from_blender(bl_scene, depsgraph, width, height)
+    if not scene.objects:
+        op.report({"ERROR"}, "nothing to render: the scene has no visible mesh objects")
+        return None
+    tris = sync.triangle_count(scene)
+    if tris > settings.max_triangles:
+        op.report(
+            {"ERROR"},
+            f"{tris:,} triangles is above the triangle limit ({settings.max_triangles:,}): raise it in the panel",
+        )
+        return None
+    view = scene.camera.view(width, height)
+    return scene, view, names, tech_settings
+
+
+def _renderer():
+    from ..core.renderer import Renderer
+
+    return Renderer()
+
+
+def image_from_rgba(name: str, rgba: np.ndarray, linear: bool = True) -> bpy.types.Image:
+    """Write (H, W, 4) float (row 0 at the top) into an Image datablock, made or resized as needed."""
+    h, w = rgba.shape[:2]
+    img = bpy.data.images.get(name)
+    if img is not None and (tuple(img.size) != (w, h) or not img.is_float):
+        bpy.data.images.remove(img)
+        img = None
+    if img is None:
+        img = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
+    if linear:
+        for cs in ("Linear Rec.709", "Linear"):
+            try:
+                img.colorspace_settings.name = cs
+                break
+            except TypeError:
+                continue
+    else:
+        img.colorspace_settings.name = "sRGB"
+    img.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+    img.update()
+    return img
+
+
+def show_image(context, img) -> None:
+    """Show ``img`` in the first Image Editor of the window (none headless: nothing to do)."""
+    screen = getattr(context, "screen", None)
+    if screen is None:
+        return
+    for area in screen.areas:
+        if area.type == "IMAGE_EDITOR":
+            area.spaces.active.image = img
+            area.tag_redraw()
+            return
+
+
+class SHADOWTK_OT_render_image(bpy.types.Operator):
+    """Render the active camera at the scene's resolution with the current technique into an Image"""
+
+    bl_idname = "shadowtk.render_image"
+    bl_label = "Render Image"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        prepared = prepare_render(self, context)
+        if prepared is None:
+            return {"CANCELLED"}
+        scene, view, names, tech_settings = prepared
+        settings = context.scene.shadow_toolkit
+        try:
+            with _renderer() as renderer:
+                frame = renderer.render(scene, view, names, tech_settings)
+        except Exception as exc:  # noqa: BLE001 - a failed GPU render is reported, not raised
+            self.report({"ERROR"}, f"render failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+            return {"CANCELLED"}
+        img = image_from_rgba(RENDER_IMAGE, frame.color)
+        img["shadow_toolkit"] = json.dumps(
+            {"technique": frame.technique, "timings_ms": frame.timings, "warnings": frame.warnings}
+        )
+        show_image(context, img)
+        for w in frame.warnings:
+            self.report({"WARNING"}, w)
+        message = f"Rendered {view.width}x{view.height} with {frame.technique} in {frame.timings['total']:.0f} ms"
+        if settings.save_render:
+            from ..output.files import write_png
+
+            path = bpy.path.abspath(settings.render_path)
+            try:
+                os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+                write_png(path, frame.srgb8())
+            except OSError as exc:
+                self.report({"ERROR"}, f"{path}: cannot write the PNG ({exc.strerror})")
+                return {"CANCELLED"}
+            message += f", saved {path}"
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+
+def heat_map(error: np.ndarray, hit: np.ndarray, shaded: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 4) linear colours: signed error in [-1, 1] as blue (too lit) .. red (too dark) over grey."""
+    h, w = error.shape
+    out = np.zeros((h, w, 4), np.float32)
+    base = 0.25 * (shaded[..., :3].mean(axis=-1) if shaded is not None else np.ones((h, w)))
+    out[..., :3] = np.where(hit, base, 0.0)[..., None]
+    e = np.nan_to_num(error)
+    red, blue = np.clip(e, 0, 1), np.clip(-e, 0, 1)
+    out[..., 0] += red
+    out[..., 1] += 0.15 * (red + blue)
+    out[..., 2] += blue
+    out[..., 3] = 1.0
+    return np.clip(out, 0.0, 1.0)
+
+
+class SHADOWTK_OT_compare_reference(bpy.types.Operator):
+    """Render the current technique and the ray-traced ground truth; report error figures and make a heat map"""
+
+    bl_idname = "shadowtk.compare_reference"
+    bl_label = "Compare with Reference"
+    bl_options = {"REGISTER"}
+
+    scale: bpy.props.FloatProperty(
+        name="Scale",
+        description="Share of the scene resolution to compare at (the reference casts rays on the CPU)",
+        default=0.5,
+        min=0.05,
+        max=1.0,
+        subtype="FACTOR",
+    )
+
+    def execute(self, context):
+        settings = context.scene.shadow_toolkit
+        if settings.technique == "none":
+            self.report({"ERROR"}, "technique None has no shadows or AO to compare: pick a technique")
+            return {"CANCELLED"}
+        prepared = prepare_render(self, context, self.scale)
+        if prepared is None:
+            return {"CANCELLED"}
+        scene, view, names, tech_settings = prepared
+        from .. import passes as technique_registry
+        from ..core.scene import light_mask
+        from ..reference.metrics import continuous_metrics, shadow_metrics
+        from ..reference.oracle import Oracle
+
+        try:
+            with _renderer() as renderer:
+                frame = renderer.render(scene, view, names, tech_settings, passes=True)
+        except Exception as exc:  # noqa: BLE001
+            self.report({"ERROR"}, f"render failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+            return {"CANCELLED"}
+        pos, nor = frame.passes["position"], frame.passes["normal"]
+        hit = np.all(np.isfinite(pos), axis=-1)
+        oracle = Oracle(scene)
+        figures = {"technique": frame.technique, "width": view.width, "height": view.height, "lights": []}
+        error = np.zeros(hit.shape, np.float32)
+        kinds = {technique_registry.REGISTRY[n].kind for n in names}
+        lines = []
+        if "shadow" in kinds and scene.lights and "visibility" in frame.passes:
+            vis = frame.passes["visibility"]
+            for i, light in enumerate(scene.lights):
+                mask = light_mask(light, pos, nor)
+                exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
+                m = shadow_metrics(vis[i], exact, mask)
+                figures["lights"].append({"type": light.type, **m})
+                lines.append(
+                    f"light {i + 1}: {100 * m['mismatch']:.2f}% ({100 * m['interior_mismatch']:.2f}% interior)"
+                )
+                diff = np.where(mask & np.isfinite(exact), (exact >= 0.5).astype(np.float32) - (vis[i] >= 0.5), 0.0)
+                error += diff.astype(np.float32)  # +1: shadowed but should be lit (too dark)
+            error = np.clip(error, -1.0, 1.0)
+        if "ao" in kinds and "ao" in frame.passes:
+            ao = frame.passes["ao"]
+            if ao.shape != hit.shape:
+                self.report({"WARNING"}, "AO pass is not at the frame's resolution: AO not compared")
+            else:
+                ao_name = next(n for n in names if technique_registry.REGISTRY[n].kind == "ao")
+                radius = float(frame.settings[ao_name].get("radius", 0.5))
+                rows, cols = np.nonzero(hit)
+                step = max(1, int(np.ceil(len(rows) / 20000)))  # at most ~20k pixels of rays
+                pixels = np.stack([rows[::step], cols[::step]], axis=1)
+                ref = oracle.ambient_occlusion(pos, nor, radius, rays=settings.compare_ao_rays, pixels=pixels)
+                m = continuous_metrics(ao, ref)
+                figures["ao"] = m
+                lines.append(f"AO: MAE {m['mae']:.3f}, correlation {m['correlation']:.3f}")
+                ao_err = np.where(np.isfinite(ref), ref - ao, 0.0)  # > 0: too dark
+                error = np.where(np.isfinite(ref), np.clip(error + ao_err, -1, 1), error)
+        img = image_from_rgba(ERROR_IMAGE, heat_map(error, hit, frame.color))
+        img["figures"] = json.dumps(figures)
+        show_image(context, img)
+        if not lines:
+            self.report({"WARNING"}, "nothing to compare: the scene has no lights and the technique makes no AO")
+            return {"FINISHED"}
+        self.report({"INFO"}, f"{frame.technique} vs ray-traced reference: " + "; ".join(lines))
+        return {"FINISHED"}
+
+
+def last_figures() -> dict | None:
+    img = bpy.data.images.get(ERROR_IMAGE)
+    if img is None or "figures" not in img:
+        return None
+    try:
+        return json.loads(img["figures"])
+    except (TypeError, ValueError):
+        return None
+
+
+# -- menus ------------------------------------------------------------------------------------------
+
+
+def menu_import(self, context):
+    self.layout.operator(SHADOWTK_OT_import_obj.bl_idname, text="OBJ (Shadow Toolkit) (.obj)")
+
+
+def menu_add(self, context):
+    self.layout.separator()
+    self.layout.operator(SHADOWTK_OT_add_checker_floor.bl_idname, icon="MESH_GRID")
+    self.layout.operator(SHADOWTK_OT_add_demo_scene.bl_idname, icon="LIGHT_SPOT")
+
+
+def menu_check(self, context):
+    self.layout.separator()
+    self.layout.operator(SHADOWTK_OT_check_mesh.bl_idname, text="Open && Non-Manifold Edges (Shadow Toolkit)")
+
+
+def menu_render(self, context):
+    self.layout.separator()
+    self.layout.operator(SHADOWTK_OT_render_image.bl_idname, text="Render Image (Shadow Toolkit)")
+    self.layout.operator(SHADOWTK_OT_compare_reference.bl_idname, text="Compare with Reference (Shadow Toolkit)")
+
+
+MENUS = (
+    ("TOPBAR_MT_file_import", menu_import),
+    ("VIEW3D_MT_add", menu_add),
+    ("VIEW3D_MT_edit_mesh_select_by_trait", menu_check),
+    ("VIEW3D_MT_object", menu_check),
+    ("TOPBAR_MT_render", menu_render),
+)
+
+classes = (
+    SHADOWTK_OT_import_obj,
+    SHADOWTK_OT_add_checker_floor,
+    SHADOWTK_OT_add_demo_scene,
+    SHADOWTK_OT_check_mesh,
+    SHADOWTK_OT_mesh_report,
+    SHADOWTK_OT_render_image,
+    SHADOWTK_OT_compare_reference,
+)
+
+
+def register_menus() -> None:
+    for menu, fn in MENUS:
+        getattr(bpy.types, menu).append(fn)
+
+
+def unregister_menus() -> None:
+    for menu, fn in reversed(MENUS):
+        getattr(bpy.types, menu).remove(fn)

@@ -1,0 +1,277 @@
+"""Live viewport overlay: each 3D view renders the scene through the toolkit's renderer.
+
+A ``SpaceView3D`` draw handler (``POST_PIXEL``) takes the region's own view and
+projection matrices and pixel size, renders a frame with the scene's technique and
+settings, and blits the linear result into the region with sRGB encoding (see
+``gpu_shaders/overlay/blit_frag.glsl``), so the viewport shows the same bytes the PNG of
+``scripts/render.py`` holds for the same view.
+
+Caching, so an idle redraw rebuilds nothing:
+- meshes: a :class:`~.sync.SceneSync` keeps each object's welded mesh until the
+  ``depsgraph_update_post`` handler reports that object's geometry changed;
+- GPU batches: one :class:`~shadow_addon.core.resources.Resources` shared by every view,
+  keyed by mesh content (``renderer.resources.stats`` counts builds);
+- render targets and technique state: one :class:`Renderer` per region (several 3D views
+  at once each keep their own size).
+
+Lifetime: every handler lives in :data:`_HANDLES` / :data:`_APP_HANDLERS` and is removed
+by :func:`disarm` on unregister; :func:`arm` is idempotent and re-run by the ``load_post``
+handler (as Screencast Keys does).  Nothing here touches the GPU before the first draw.
+"""
+
+from __future__ import annotations
+
+import bpy
+import gpu
+from bpy.app.handlers import persistent
+
+from ..core import gpu_util
+from ..core.view import View
+from . import properties, sync
+
+MAX_RENDERERS = 8
+"""Renderers kept for regions; the least recently drawn ones are freed beyond this."""
+
+_HANDLES: dict[str, object] = {}
+"""Draw handlers added to ``SpaceView3D``, by name."""
+
+
+class OverlayState:
+    """Everything the overlay caches between redraws."""
+
+    def __init__(self):
+        self.sync = sync.SceneSync()
+        self.resources = None  # shared Resources, made with the first renderer
+        self.renderers: dict[int, object] = {}  # region pointer -> Renderer (insertion order = LRU)
+        self.error: str | None = None  # last problem, shown in the panel instead of a traceback
+        self.frames = 0
+        self.last_info: dict = {}
+
+    def renderer(self, key: int):
+        from ..core.renderer import Renderer
+
+        r = self.renderers.pop(key, None)
+        if r is None:
+            r = Renderer()
+            if self.resources is None:
+                self.resources = r.resources
+            else:
+                r.resources = self.resources  # batches shared by every view of the scene
+            while len(self.renderers) >= MAX_RENDERERS:
+                old_key = next(iter(self.renderers))
+                self._free_renderer(self.renderers.pop(old_key))
+        self.renderers[key] = r
+        return r
+
+    def _free_renderer(self, r) -> None:
+        shared = r.resources
+        r.resources = type(shared)()  # free the renderer's own targets, not the shared batches
+        r.free()
+        r.resources = shared
+
+    def free(self) -> None:
+        for r in self.renderers.values():
+            self._free_renderer(r)
+        self.renderers.clear()
+        if self.resources is not None:
+            self.resources.free()
+        self.resources = None
+        self.sync.clear()
+        self.error = None
+
+
+STATE = OverlayState()
+
+
+# -- the blit ---------------------------------------------------------------------------------------
+
+
+def blit_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.push_constant("BOOL", "srgbTarget")  # set by Blender from the bound framebuffer
+        info.push_constant("FLOAT", "opacity")
+        info.sampler(0, "FLOAT_2D", "image")
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(gpu_util.interface("overlay_blit_iface", ("smooth", "VEC2", "uv")))
+        info.fragment_out(0, "VEC4", "out_color")
+        info.vertex_source(gpu_util.shader_source("overlay/blit_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("overlay/blit_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("overlay_blit", build)
+
+
+def blit(texture, opacity: float = 1.0) -> None:
+    """Draw ``texture`` over the whole current viewport."""
+    sh = blit_shader()
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.blend_set("ALPHA" if opacity < 1.0 else "NONE")
+    sh.bind()
+    sh.uniform_float("opacity", float(opacity))
+    sh.uniform_sampler("image", texture)
+    gpu_util.fullscreen_batch(sh).draw(sh)
+    gpu.state.blend_set("NONE")
+
+
+# -- one view -----------------------------------------------------------------------------------------
+
+
+def _numpy(m):
+    import numpy as np
+
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0):
+    """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
+
+    ``view_matrix`` (world -> view) and ``proj_matrix`` (view -> clip, OpenGL) are what
+    ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  Raises
+    ValueError with a one-line message for a scene the overlay refuses.
+    """
+    settings = bl_scene.shadow_toolkit
+    names = properties.current_technique(settings)
+    scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, cache=STATE.sync)
+    tris = sync.triangle_count(scene)
+    if tris > settings.max_triangles:
+        raise ValueError(
+            f"{tris:,} triangles is above the triangle limit ({settings.max_triangles:,}): "
+            "raise it in the panel to draw this scene"
+        )
+    view = View(width, height, _numpy(view_matrix), _numpy(proj_matrix))
+    renderer = STATE.renderer(key)
+    frame = renderer.render(
+        scene, view, names, properties.technique_settings(settings, names), read_color=False, timings=False
+    )
+    STATE.frames += 1
+    STATE.last_info = {"technique": frame.technique, "warnings": frame.warnings, "triangles": tris}
+    return renderer, frame
+
+
+def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0) -> bool:
+    """Render and blit one view into the framebuffer bound now; False (and ``STATE.error``) on failure.
+
+    This is the whole draw handler minus reading ``bpy.context``, so tests call it with
+    an offscreen and a camera's matrices.  GPU state the render changes is restored.
+    """
+    settings = bl_scene.shadow_toolkit
+    viewport = gpu.state.viewport_get()  # the renderer's passes bind their own targets and viewports
+    try:
+        renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
+    except Exception as exc:  # noqa: BLE001 - a draw handler must never raise into Blender's drawing
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if message != STATE.error:
+            print(f"Shadow Toolkit overlay: {message}")
+        STATE.error = message
+        return False
+    finally:
+        gpu.state.viewport_set(*viewport)
+    STATE.error = None
+    blit(renderer._target.color, settings.overlay_opacity)
+    return True
+
+
+def _draw_callback() -> None:
+    context = bpy.context
+    scene = context.scene
+    settings = getattr(scene, "shadow_toolkit", None)
+    if settings is None or not settings.overlay:
+        return
+    region, rv3d = context.region, context.region_data
+    if region is None or rv3d is None or region.width < 1 or region.height < 1:
+        return
+    draw_view(
+        scene,
+        context.evaluated_depsgraph_get(),
+        region.width,
+        region.height,
+        rv3d.view_matrix,
+        rv3d.window_matrix,
+        key=region.as_pointer(),
+    )
+
+
+def tag_redraw() -> None:
+    """Redraw every 3D view (settings changed)."""
+    wm = getattr(bpy.context, "window_manager", None)
+    if wm is None:
+        return
+    for window in wm.windows:
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
+
+# -- app handlers ---------------------------------------------------------------------------------------
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph) -> None:
+    """Mark the objects whose geometry changed (a Mesh datablock edit marks its users)."""
+    changed, meshes = set(), set()
+    for update in depsgraph.updates:
+        ident = update.id
+        if isinstance(ident, bpy.types.Object):
+            if update.is_updated_geometry:
+                changed.add(ident.original.name)
+        elif isinstance(ident, bpy.types.Mesh):
+            meshes.add(ident.original.name)
+    if meshes:
+        for obj in scene.objects:
+            if obj.type == "MESH" and obj.data is not None and obj.data.name in meshes:
+                changed.add(obj.name)
+    if changed:
+        STATE.sync.mark(changed)
+        sync.REPORTS.mark(changed)
+
+
+@persistent
+def on_load_post(*_args) -> None:
+    """A new file: forget every mesh of the old one and make sure the draw handler is armed."""
+    STATE.sync.clear()
+    sync.REPORTS.clear()
+    STATE.error = None
+    arm()
+
+
+@persistent
+def on_undo(*_args) -> None:
+    """Undo/redo swaps datablocks under unchanged names: re-read every mesh on the next draw."""
+    STATE.sync.mark_all()
+    sync.REPORTS.clear()
+
+
+_APP_HANDLERS = (
+    ("depsgraph_update_post", on_depsgraph_update),
+    ("load_post", on_load_post),
+    ("undo_post", on_undo),
+    ("redo_post", on_undo),
+)
+
+
+def arm() -> None:
+    """Add the draw handler (once)."""
+    if "draw" not in _HANDLES:
+        _HANDLES["draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw_callback, (), "WINDOW", "POST_PIXEL")
+
+
+def register() -> None:
+    arm()
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def unregister() -> None:
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+    handle = _HANDLES.pop("draw", None)
+    if handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
+    STATE.free()
+    sync.REPORTS.clear()

@@ -1,0 +1,507 @@
+"""The Blender extension as a user gets it: built zip, installed in an isolated user folder, then driven.
+
+Blender reads ``BLENDER_USER_RESOURCES`` when ``bpy`` starts, so the checks run in one
+child process (this file run as a script with ``--child``; a bpy start costs seconds on
+this machine, so every check shares it).  The child installs the zip with
+``extensions.package_install_files`` (the Preferences > Install from Disk path), drives
+the add-on through ``bpy.ops`` and its installed modules, and writes what it saw to a
+JSON file; the tests below assert on that record.  Images are small (160x120).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import traceback
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+W, H = 160, 120
+PKG = "bl_ext.user_default.shadow_toolkit"
+
+
+# -- the child process ------------------------------------------------------------------------------
+
+
+def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - one scripted session
+    import importlib
+
+    import bpy
+
+    rec: dict = {"errors": {}}
+
+    def check(name):
+        def deco(fn):
+            try:
+                fn()
+            except Exception:  # noqa: BLE001 - recorded for the test to show
+                rec["errors"][name] = traceback.format_exc()
+            return fn
+
+        return deco
+
+    def run_op(op, **kw):
+        """Call an operator; ``(result, error message or None)``."""
+        try:
+            return op(**kw), None
+        except RuntimeError as exc:
+            return None, str(exc)
+
+    window = bpy.context.window_manager.windows[0]
+
+    def undo_ctx():
+        return bpy.context.temp_override(window=window, screen=window.screen)
+
+    def counts():
+        return {"objects": len(bpy.data.objects), "meshes": len(bpy.data.meshes), "lights": len(bpy.data.lights)}
+
+    assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True) == {
+        "FINISHED"
+    }
+    rec["enabled"] = PKG in bpy.context.preferences.addons
+    blender = importlib.import_module(PKG + ".shadow_addon.blender")
+    props = importlib.import_module(PKG + ".shadow_addon.blender.properties")
+    overlay = importlib.import_module(PKG + ".shadow_addon.blender.overlay")
+    registry = importlib.import_module(PKG + ".shadow_addon.passes").load_all()
+    files = importlib.import_module(PKG + ".shadow_addon.output.files")
+    rec["from_install"] = blender.__file__.startswith(os.environ["BLENDER_USER_RESOURCES"])
+
+    def S():  # noqa: N802 - undo and re-enabling replace the scene's Python object: fetch it each time
+        return bpy.context.scene
+
+    def ST():  # noqa: N802
+        return bpy.context.scene.shadow_toolkit
+
+    @check("properties")
+    def _():
+        rec["technique_items"] = [i.identifier for i in ST().bl_rna.properties["technique"].enum_items]
+        missing = []
+        for name, cls in registry.items():
+            group = props.technique_group(ST(), name)
+            for key in cls.defaults:
+                spec = props.technique_specs(name).get(key)
+                if group is None or spec is None or not hasattr(group, spec["prop"]):
+                    missing.append(f"{name}.{key}")
+        rec["missing_settings"] = missing
+        rec["settings_equal_defaults"] = {
+            name: props.technique_settings(ST())[name] == {k: v for k, v in cls.defaults.items() if v is not None}
+            for name, cls in registry.items()
+        }
+        tips = []
+        for name in registry:
+            group = props.technique_group(ST(), name)
+            for p in group.bl_rna.properties:
+                if p.identifier not in ("rna_type", "name") and len(p.description) < 10:
+                    tips.append(f"{name}.{p.identifier}")
+        rec["short_tooltips"] = tips
+
+    for o in list(bpy.data.objects):
+        bpy.data.objects.remove(o)
+    S().render.resolution_x, S().render.resolution_y, S().render.resolution_percentage = W, H, 100
+
+    @check("bad_input_empty")
+    def _():
+        before = counts()
+        rec["no_camera"] = run_op(bpy.ops.shadowtk.render_image)[1]
+        cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+        S().collection.objects.link(cam)
+        S().camera = cam
+        rec["empty_scene"] = run_op(bpy.ops.shadowtk.render_image)[1]
+        bpy.context.view_layer.objects.active = cam
+        rec["non_mesh"] = run_op(bpy.ops.shadowtk.check_mesh)[1]
+        bad = os.path.join(out_dir, "broken.obj")
+        with open(bad, "w") as fh:
+            fh.write("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+        rec["broken_obj"] = run_op(bpy.ops.shadowtk.import_obj, filepath=bad)[1]
+        bpy.data.objects.remove(cam)
+        bpy.data.cameras.remove(bpy.data.cameras["cam"])
+        rec["unchanged_after_bad_input"] = counts() == before
+        rec["no_render_image"] = "Shadow Toolkit Render" not in bpy.data.images
+
+    @check("undo")
+    def _():
+        # Background Blender pushes no undo step after an operator (the UI does, for UNDO
+        # operators): push them by hand the way the UI would, then undo through ed.undo.
+        ops_mod = importlib.import_module(PKG + ".shadow_addon.blender.operators")
+        rec["undo_flags"] = {
+            n: "UNDO" in getattr(ops_mod, n).bl_options
+            for n in ("SHADOWTK_OT_add_checker_floor", "SHADOWTK_OT_add_demo_scene", "SHADOWTK_OT_import_obj")
+        }
+        with undo_ctx():
+            bpy.ops.ed.undo_push(message="start")
+            base = counts()
+            bpy.ops.shadowtk.add_checker_floor()
+            bpy.ops.ed.undo_push(message="Checker Floor")
+            rec["floor_added"] = counts()["objects"] - base["objects"]
+            rec["floor_checker"] = bpy.context.active_object.shadow_toolkit_checker
+            bpy.ops.shadowtk.add_demo_scene()
+            bpy.ops.ed.undo_push(message="Demo Scene")
+            rec["demo_added"] = counts()["objects"] - base["objects"] - 1
+            rec["demo_camera"] = S().camera.name if S().camera else None
+            bpy.ops.ed.undo()
+            rec["after_one_undo"] = counts()["objects"] - base["objects"]
+            rec["camera_after_undo"] = bpy.context.scene.camera.name if bpy.context.scene.camera else None
+            bpy.ops.ed.undo()
+            rec["after_two_undos"] = counts()["objects"] - base["objects"]
+
+    @check("import")
+    def _():
+        before = len(bpy.data.objects)
+        res, err = run_op(bpy.ops.shadowtk.import_obj, filepath=os.path.join(assets, "spot.obj"))
+        obj = bpy.context.active_object
+        rec["import"] = {"result": list(res or []), "error": err, "added": len(bpy.data.objects) - before}
+        rec["import_triangles"] = len(obj.data.polygons)
+        rec["import_dims"] = [float(v) for v in obj.dimensions]
+        raw = importlib.import_module(PKG + ".shadow_addon.core.mesh").load_obj(
+            os.path.join(assets, "spot.obj"), keep_axes=True
+        )[0]
+        lo, hi = raw.bounds
+        rec["raw_extent"] = [float(v) for v in hi - lo]
+        # Check Mesh on a closed mesh selects nothing; on a cube with a face removed, its 4 rim edges
+        bpy.ops.shadowtk.check_mesh()
+        bpy.ops.object.mode_set(mode="OBJECT")
+        rec["closed_selected"] = sum(e.select for e in obj.data.edges)
+        bpy.data.objects.remove(obj)
+        bpy.ops.mesh.primitive_cube_add()
+        cube = bpy.context.active_object
+        import bmesh
+
+        bm = bmesh.new()
+        bm.from_mesh(cube.data)
+        bm.faces.ensure_lookup_table()
+        bmesh.ops.delete(bm, geom=[bm.faces[0]], context="FACES_ONLY")
+        bm.to_mesh(cube.data)
+        bm.free()
+        res, err = run_op(bpy.ops.shadowtk.check_mesh)
+        rec["open_mode"] = bpy.context.mode
+        bpy.ops.object.mode_set(mode="OBJECT")
+        rec["open_selected"] = sum(e.select for e in cube.data.edges)
+        rec["open_report"] = err
+        bpy.data.objects.remove(cube)
+
+    # the demo scene the rest of the session renders
+    for o in list(bpy.data.objects):
+        bpy.data.objects.remove(o)
+    bpy.ops.shadowtk.add_demo_scene()
+    ST().technique = "shadow-map"
+
+    @check("cli_reference")
+    def _():
+        cli = importlib.import_module(PKG + ".shadow_addon.cli")
+        for tech in ("none", "shadow-map"):
+            code = cli.main(["--size", f"{W}x{H}", "--technique", tech, "--out", out_dir, "--quiet"])
+            rec[f"cli_{tech}"] = code
+
+    @check("render_image")
+    def _():
+        ST().save_render = True
+        ST().render_path = os.path.join(out_dir, "render_image.png")
+        res, err = run_op(bpy.ops.shadowtk.render_image)
+        rec["render_image"] = {"result": list(res or []), "error": err}
+        img = bpy.data.images["Shadow Toolkit Render"]
+        px = np.empty(W * H * 4, np.float32)
+        img.pixels.foreach_get(px)
+        np.save(os.path.join(out_dir, "render_image_pixels.npy"), px.reshape(H, W, 4)[::-1])
+        ST().technique = "none"
+        ST().render_path = os.path.join(out_dir, "render_image_none.png")
+        run_op(bpy.ops.shadowtk.render_image)
+        ST().technique = "shadow-map"
+        ST().save_render = False
+
+    @check("compare")
+    def _():
+        res, err = run_op(bpy.ops.shadowtk.compare_reference, scale=1.0)
+        rec["compare"] = {"result": list(res or []), "error": err}
+        img = bpy.data.images["Shadow Toolkit Error"]
+        rec["compare_figures"] = json.loads(img["figures"])
+        rec["heat_size"] = list(img.size)
+
+    @check("overlay")
+    def _():
+        import gpu
+
+        dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
+
+        def draw(tag):
+            cam = S().camera
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            view = [list(r) for r in cam.matrix_world.inverted()]
+            proj = [list(r) for r in cam.calc_matrix_camera(depsgraph, x=W, y=H)]
+            off = gpu.types.GPUOffScreen(W, H)
+            with off.bind():
+                ok = overlay.draw_view(S(), depsgraph, W, H, view, proj, key=1)
+            buf = off.texture_color.read()
+            img = np.asarray(buf).ravel(order="F").reshape(buf.dimensions).copy()[::-1]  # row 0 at the top
+            off.free()
+            np.save(os.path.join(out_dir, f"overlay_{tag}.npy"), img)
+            stats = dict(overlay.STATE.resources.stats) if overlay.STATE.resources else {}
+            return {
+                "ok": ok,
+                "error": overlay.STATE.error,
+                "stats": stats,
+                "reads": overlay.STATE.sync.stats["mesh_reads"],
+            }
+
+        ST().overlay = True
+        rec["overlay_first"] = draw("first")
+        rec["overlay_idle"] = draw("idle")
+        dodeca.data.vertices[0].co.z += 0.3  # an edit: one vertex of the dodecahedron moves
+        dodeca.data.update()
+        bpy.context.view_layer.update()
+        rec["overlay_edit"] = draw("edit")
+        rec["overlay_edit_idle"] = draw("edit_idle")
+        dodeca.location.x += 0.2  # a transform: no mesh is re-read, the image changes
+        bpy.context.view_layer.update()
+        rec["overlay_move"] = draw("move")
+        dodeca.location.x -= 0.2
+        dodeca.data.vertices[0].co.z -= 0.3
+        dodeca.data.update()
+        bpy.context.view_layer.update()
+        # deleting an object while the overlay is on, then a huge mesh: a clear message, no exception
+        floor = bpy.data.objects["ShadowTK Floor"]
+        bpy.data.objects.remove(floor)
+        rec["overlay_deleted"] = draw("deleted")
+        bpy.ops.mesh.primitive_grid_add(x_subdivisions=710, y_subdivisions=710, size=2)
+        rec["overlay_huge"] = draw("huge")
+        rec["huge_render"] = run_op(bpy.ops.shadowtk.render_image)[1]
+        bpy.data.objects.remove(bpy.context.active_object)
+        with undo_ctx():
+            bpy.ops.ed.undo_push(message="x")
+            bpy.ops.shadowtk.add_checker_floor()
+            bpy.ops.ed.undo_push(message="y")
+            bpy.ops.ed.undo()
+        rec["overlay_after_undo"] = draw("after_undo")
+        ST().overlay = False
+
+    @check("engine")
+    def _():
+        bpy.ops.shadowtk.add_checker_floor()
+        dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
+        S().frame_start, S().frame_end = 1, 2
+        dodeca.location = (0, 0, 0)
+        dodeca.keyframe_insert("location", frame=1)
+        dodeca.location = (0.6, 0, 0)
+        dodeca.keyframe_insert("location", frame=2)
+        S().render.engine = "SHADOW_TOOLKIT"
+        S().render.image_settings.file_format = "PNG"
+        S().render.filepath = os.path.join(out_dir, "anim_")
+        bpy.ops.render.render(animation=True)
+        rec["anim_files"] = sorted(f for f in os.listdir(out_dir) if f.startswith("anim_"))
+
+    @check("cycles")
+    def _():
+        import addon_utils
+
+        leftovers = []
+        for _i in range(20):
+            addon_utils.disable(PKG, default_set=True)
+            mod = sys.modules.get(PKG + ".shadow_addon.blender.overlay")
+            left = [n for n in dir(bpy.types) if n.startswith("SHADOWTK")]
+            left += [
+                f"{h}:{f.__name__}"
+                for h in ("depsgraph_update_post", "load_post", "undo_post", "redo_post")
+                for f in getattr(bpy.app.handlers, h)
+                if "shadow_toolkit" in getattr(f, "__module__", "")
+            ]
+            left += [f"draw:{k}" for k in (mod._HANDLES if mod else {})]
+            left += ["Scene.shadow_toolkit"] if hasattr(bpy.types.Scene, "shadow_toolkit") else []
+            left += [
+                f"menu:{m}"
+                for m in ("TOPBAR_MT_file_import", "VIEW3D_MT_add", "TOPBAR_MT_render", "VIEW3D_MT_object")
+                for f in getattr(bpy.types, m)._dyn_ui_initialize()
+                if "shadow_toolkit" in getattr(f, "__module__", "")
+            ]
+            leftovers += left
+            addon_utils.enable(PKG, default_set=True)
+            if not hasattr(bpy.types.Scene, "shadow_toolkit"):
+                leftovers.append("not re-enabled")
+        rec["cycle_leftovers"] = leftovers
+        rec["engine_listed"] = "SHADOW_TOOLKIT" in [
+            getattr(e, "bl_idname", None) for e in bpy.types.RenderEngine.__subclasses__()
+        ]
+
+    repos = [r.module for r in bpy.context.preferences.extensions.repos]
+    bpy.ops.preferences.addon_disable(module=PKG)
+    bpy.ops.extensions.package_uninstall(repo_index=repos.index("user_default"), pkg_id="shadow_toolkit")
+    rec["uninstalled"] = not os.path.exists(
+        os.path.join(os.environ["BLENDER_USER_RESOURCES"], "extensions", "user_default", "shadow_toolkit")
+    )
+    rec["files"] = files.__name__
+    with open(os.path.join(out_dir, "record.json"), "w") as fh:
+        json.dump(rec, fh, indent=1, default=str)
+
+
+# -- the tests ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """Build the zip, run the child once, return (record, out_dir)."""
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    try:
+        import build_extension
+    finally:
+        sys.path.pop(0)
+    base = tmp_path_factory.mktemp("addon")
+    zip_path = build_extension.build(str(base / "zip"))
+    out = base / "out"
+    out.mkdir()
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
+    assets = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+    proc = subprocess.run(
+        [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out), assets],
+        env=env,
+        cwd=str(base),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    record_path = out / "record.json"
+    assert proc.returncode == 0 and record_path.exists(), proc.stdout[-4000:] + proc.stderr[-4000:]
+    rec = json.loads(record_path.read_text())
+    rec["stderr"] = proc.stderr
+    return rec, str(out)
+
+
+def _no_error(rec, name):
+    assert name not in rec["errors"], rec["errors"].get(name)
+
+
+def _png(path):
+    from shadow_addon.output.files import read_png
+
+    return read_png(path).astype(np.int16)
+
+
+def test_installs_from_the_zip_and_exposes_every_setting(session):
+    rec, _ = session
+    _no_error(rec, "properties")
+    assert rec["enabled"] and rec["from_install"]
+    assert "none" in rec["technique_items"] and "shadow-map" in rec["technique_items"]
+    assert rec["missing_settings"] == []
+    assert all(rec["settings_equal_defaults"].values()), rec["settings_equal_defaults"]
+    assert rec["short_tooltips"] == []
+
+
+def test_bad_input_reports_and_leaves_the_scene_alone(session):
+    rec, _ = session
+    _no_error(rec, "bad_input_empty")
+    assert "no active camera" in rec["no_camera"]
+    assert "no visible mesh" in rec["empty_scene"]
+    assert "not a mesh" in rec["non_mesh"]
+    assert "broken.obj" in rec["broken_obj"] and "out of range" in rec["broken_obj"]
+    assert rec["unchanged_after_bad_input"] and rec["no_render_image"]
+    assert "Traceback" not in rec["stderr"]
+
+
+def test_add_operators_create_objects_and_undo_restores(session):
+    rec, _ = session
+    _no_error(rec, "undo")
+    assert rec["floor_added"] == 1 and rec["floor_checker"] == pytest.approx(0.5)
+    assert rec["demo_added"] == 6 and rec["demo_camera"] == "ShadowTK Camera"
+    assert all(rec["undo_flags"].values())
+    assert rec["after_one_undo"] == 1 and rec["camera_after_undo"] is None  # the demo is gone, the floor stays
+    assert rec["after_two_undos"] == 0
+
+
+def test_import_obj_and_check_mesh(session):
+    rec, _ = session
+    _no_error(rec, "import")
+    assert rec["import"]["result"] == ["FINISHED"] and rec["import"]["added"] == 1
+    assert rec["import_triangles"] == 5856  # spot.obj, welded (the asset README)
+    dims, raw = rec["import_dims"], rec["raw_extent"]
+    assert dims == pytest.approx([raw[0], raw[2], raw[1]], rel=1e-5)  # the file's Y (up) is Blender's Z
+    assert rec["closed_selected"] == 0
+    assert rec["open_mode"] == "EDIT_MESH" and rec["open_selected"] == 4
+    assert rec["open_report"] is None  # a warning, not an error
+
+
+def test_render_image_matches_the_command_line_and_shows_shadows(session):
+    rec, out = session
+    _no_error(rec, "cli_reference")
+    _no_error(rec, "render_image")
+    assert rec["cli_none"] == 0 and rec["cli_shadow-map"] == 0
+    assert rec["render_image"]["result"] == ["FINISHED"]
+    ours = _png(os.path.join(out, "render_image.png"))
+    cli = _png(os.path.join(out, "default_shadow-map.png"))
+    assert ours.shape == cli.shape == (H, W, 4)
+    diff = np.abs(ours - cli)[..., :3]
+    assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.01
+    lit = _png(os.path.join(out, "render_image_none.png"))
+    darker = (lit - ours)[..., :3].sum(axis=-1)
+    assert np.mean(darker > 30) > 0.03  # shadows: a visible share of pixels is clearly darker
+    assert np.mean(darker < -6) < 0.002  # and nothing gets brighter
+    pixels = np.load(os.path.join(out, "render_image_pixels.npy"))  # the Image datablock, linear
+    from shadow_addon.core.renderer import to_srgb8
+
+    assert np.abs(to_srgb8(pixels).astype(np.int16) - ours).max() <= 1
+
+
+def test_compare_with_reference_figures(session):
+    rec, _ = session
+    _no_error(rec, "compare")
+    assert rec["compare"]["result"] == ["FINISHED"]
+    fig = rec["compare_figures"]
+    assert fig["technique"] == "shadow-map" and len(fig["lights"]) == 3
+    for m in fig["lights"]:
+        assert m["pixels"] > 1000 and m["mismatch"] < 0.05
+    assert rec["heat_size"] == [W, H]
+
+
+def test_overlay_matches_the_command_line_and_caches(session):
+    rec, out = session
+    _no_error(rec, "overlay")
+    first, idle = rec["overlay_first"], rec["overlay_idle"]
+    assert first["ok"] and idle["ok"]
+    img = np.load(os.path.join(out, "overlay_first.npy"))
+    cli = _png(os.path.join(out, "default_shadow-map.png"))
+    ours = np.round(img * 255.0).astype(np.int16) if img.dtype.kind == "f" else img.astype(np.int16)
+    diff = np.abs(ours[..., :3] - cli[..., :3])
+    assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.01
+    # an idle redraw rebuilds nothing and reads no mesh
+    assert idle["stats"] == first["stats"] and idle["reads"] == first["reads"]
+    assert np.array_equal(np.load(os.path.join(out, "overlay_idle.npy")), img)
+    # an edit re-reads that one mesh, rebuilds its batch, and changes the image
+    edit, edit_idle, move = rec["overlay_edit"], rec["overlay_edit_idle"], rec["overlay_move"]
+    assert edit["reads"] == first["reads"] + 1
+    assert edit["stats"].get("gbuffer_batch_built", 0) == first["stats"].get("gbuffer_batch_built", 0) + 1
+    assert not np.array_equal(np.load(os.path.join(out, "overlay_edit.npy")), img)
+    assert edit_idle["stats"] == edit["stats"] and edit_idle["reads"] == edit["reads"]
+    assert move["reads"] == edit["reads"]
+    assert not np.array_equal(
+        np.load(os.path.join(out, "overlay_move.npy")), np.load(os.path.join(out, "overlay_edit.npy"))
+    )
+
+
+def test_overlay_survives_deletes_huge_meshes_and_undo(session):
+    rec, _ = session
+    _no_error(rec, "overlay")
+    assert rec["overlay_deleted"]["ok"]
+    assert not rec["overlay_huge"]["ok"] and "triangle limit" in rec["overlay_huge"]["error"]
+    assert "triangle limit" in rec["huge_render"]
+    assert rec["overlay_after_undo"]["ok"]
+
+
+def test_render_engine_renders_an_animation(session):
+    rec, out = session
+    _no_error(rec, "engine")
+    assert rec["anim_files"] == ["anim_0001.png", "anim_0002.png"]
+    a, b = (_png(os.path.join(out, f)) for f in rec["anim_files"])
+    assert a.shape == (H, W, 4)
+    assert np.abs(a - b).max() > 50  # the dodecahedron moved between the frames
+
+
+def test_enable_disable_cycles_leave_nothing_behind(session):
+    rec, _ = session
+    _no_error(rec, "cycles")
+    assert rec["cycle_leftovers"] == []
+    assert rec["uninstalled"]
+
+
+if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "--child":
+    _child(*sys.argv[2:5])
