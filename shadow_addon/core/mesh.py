@@ -143,11 +143,14 @@ class TriMesh:
         Returns ``(edges (E,2) sorted vertex pairs, edge_of_corner (T*3,), face_count (E,))``
         where corner ``3*t+k`` is the edge from vertex k to vertex k+1 of triangle t.
         """
-        t = self.triangles
-        directed = np.stack([t, np.roll(t, -1, axis=1)], axis=2).reshape(-1, 2)
-        undirected = np.sort(directed, axis=1)
-        edges, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
-        return edges.astype(np.int32), inverse.reshape(-1).astype(np.int32), counts
+        t = self.triangles.astype(np.int64)
+        a, b = t.reshape(-1), np.roll(t, -1, axis=1).reshape(-1)
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        n = max(int(len(self.positions)), 1)
+        # one int64 key per edge: 1-D unique is several times faster than unique(axis=0)
+        keys, inverse, counts = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
+        edges = np.stack([keys // n, keys % n], axis=1).astype(np.int32)
+        return edges, inverse.reshape(-1).astype(np.int32), counts
 
     @cached_property
     def degenerate_mask(self) -> np.ndarray:
@@ -177,9 +180,11 @@ class TriMesh:
 
 def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Merge vertices with equal positions (rounded to 1e-9); return ``(positions, triangles)``."""
-    positions = np.asarray(positions, dtype=np.float64)
-    keys = np.round(positions, WELD_DECIMALS) + 0.0  # + 0.0 folds -0.0 into 0.0
-    unique, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    keys = np.ascontiguousarray(np.round(positions, WELD_DECIMALS) + 0.0)  # + 0.0 folds -0.0 into 0.0
+    # view each row's 24 bytes as one opaque item: 1-D unique, much faster than unique(axis=0)
+    rows = keys.view(np.dtype((np.void, keys.dtype.itemsize * 3))).reshape(-1)
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
     order = np.argsort(first)  # keep the file's vertex order (stable, readable debugging)
     remap = np.empty_like(order)
     remap[order] = np.arange(len(order))

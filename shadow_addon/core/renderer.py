@@ -106,6 +106,12 @@ class Renderer:
             self.resources.stats["targets_built"] += 1
         return self._gbuffer, self._target
 
+    def target_bytes(self) -> int:
+        """GPU bytes of the frame-size targets (G-buffer and composite colour)."""
+        if self._gbuffer is None:
+            return 0
+        return self._gbuffer.bytes() + gpu_util.texture_bytes(self._target.color)
+
     # -- the frame ----------------------------------------------------------------------------
     def render(
         self,
@@ -184,7 +190,13 @@ class Renderer:
 
 
 def read_array(tex, layers: int) -> np.ndarray:
-    """Read a 2D texture array into ``(L, H, W)`` float32, row 0 at the top."""
-    a = gpu_util.buffer_to_numpy(tex.read()).astype(np.float32)
-    a = a.reshape(layers, tex.height, tex.width, -1)[..., 0]
-    return a[:, ::-1].copy()
+    """Read a 2D texture array into ``(L, H, W)`` float32, row 0 at the top.
+
+    ``GPUTexture.read()`` on an array returns only layer 0 in Blender 5.0.1, so each layer
+    is read through a framebuffer attached to that layer.
+    """
+    out = np.empty((layers, tex.height, tex.width), np.float32)
+    for i in range(layers):
+        fb = gpu_util.gpu.types.GPUFrameBuffer(color_slots=({"texture": tex, "layer": i},))
+        out[i] = gpu_util.read_framebuffer_layer(fb, tex.width, tex.height)
+    return out

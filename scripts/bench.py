@@ -1,0 +1,41 @@
+"""Benchmark every technique against the bare render, Blender's engines and ground truth.
+
+    .venv/bin/python scripts/bench.py [--quick] [--no-peers]
+
+Writes ``bench/results.json`` (machine, renderer, Blender version, every figure) and
+``docs/benchmarks.md`` (tables), and prints a short table last.  ``--quick`` is the CI
+smoke mode (under two minutes); the full run records its duration in both files.
+The work is in :mod:`shadow_addon.reference.bench`.
+"""
+
+import argparse
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from shadow_addon.output import files  # noqa: E402
+from shadow_addon.reference import bench  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="bench.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="small plan for CI smoke runs (under two minutes)")
+    p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
+    p.add_argument("--json", default=os.path.join(ROOT, "bench", "results.json"), help="results file")
+    p.add_argument("--markdown", default=os.path.join(ROOT, "docs", "benchmarks.md"), help="tables file")
+    args = p.parse_args(argv)
+    results = bench.run(args.quick, peers=not args.no_peers)
+    files.write_json(args.json, results)
+    with files.atomic_path(args.markdown) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(bench.markdown(results))
+    print(f"wrote {args.json} and {args.markdown} ({results['duration_s']:.0f} s)")
+    print(bench.short_table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else None))

@@ -1,0 +1,79 @@
+"""Render one scene with every technique, Blender's engines and the reference; write a contact sheet.
+
+    .venv/bin/python scripts/compare.py [-o mesh.obj] [--light ...] [--size 320x240] [--out DIR] [--no-peers]
+
+Writes ``<stem>_sheet.png`` (labelled tiles: images, visibility and AO passes, error heat
+maps against the ray-cast reference) and ``<stem>_sheet.json`` (every figure, and each
+tile's box in the sheet).  The work is in :mod:`shadow_addon.reference.compare`.
+"""
+
+import argparse
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from shadow_addon import cli  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="compare.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("-o", "--obj", help="OBJ file (default: the built-in dodecahedron)")
+    p.add_argument("--light", action="append", default=[], help="as in render.py; the first light is compared")
+    p.add_argument("--lights", type=int, default=1, help="size of the default rig (default 1)")
+    p.add_argument("--camera", help="as in render.py")
+    p.add_argument("--size", type=cli._size, default=(320, 240), metavar="WxH", help="tile size (default 320x240)")
+    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
+    p.add_argument("--samples", type=int, default=16, help="samples for EEVEE and Cycles (default 16)")
+    p.add_argument("--ao-radius", type=float, help="AO radius in world units (default 0.5 bounding radii)")
+    args = p.parse_args(argv)
+
+    from shadow_addon.core.mesh import MeshError
+    from shadow_addon.core.renderer import Renderer
+    from shadow_addon.core.scene import default_mesh_path, default_rig
+    from shadow_addon.output import files
+    from shadow_addon.reference import compare
+
+    path = args.obj or default_mesh_path()
+    ns = argparse.Namespace(keep_axes=False, lights=args.lights, light=args.light, camera=args.camera)
+    try:
+        scene, stem = cli.scene_for_obj(path, ns)
+    except (MeshError, cli.InputError) as exc:
+        print(f"compare.py: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.light:
+        scene.lights = default_rig(args.lights, scene.center, scene.radius, type="point")
+    stem = stem if args.obj else "default"
+    with Renderer() as renderer:
+        tiles, figures = compare.build_tiles(
+            renderer,
+            scene,
+            *args.size,
+            peers=() if args.no_peers else ("workbench", "eevee", "cycles"),
+            ao_radius=args.ao_radius,
+            samples=args.samples,
+        )
+        sheet, boxes = compare.contact_sheet(tiles, *args.size, title=f"{stem}: techniques vs Blender vs ray cast")
+    figures["tiles"] = boxes
+    figures["scene"] = scene.to_dict()
+    base = os.path.join(args.out, f"{stem}_sheet")
+    rgba = sheet_rgba(sheet)
+    files.write_png(base + ".png", rgba)
+    files.write_json(base + ".json", figures)
+    print(base + ".png")
+    return 0
+
+
+def sheet_rgba(sheet):
+    import numpy as np
+
+    out = np.empty(sheet.shape[:2] + (4,), np.uint8)
+    out[..., :3], out[..., 3] = sheet, 255
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else None))

@@ -1,0 +1,202 @@
+"""Comparison sheets: one scene through every technique, Blender's engines and the reference.
+
+A sheet is a grid of labelled tiles, one row per method:
+
+    image | visibility (light 1) | visibility error | AO | AO error
+
+Error maps are drawn against the oracle: for visibility, red where a method lights what is
+exactly shadowed, blue where it shadows what is lit, the surface in grey elsewhere; for
+AO, the absolute difference to ray-traced AO (black 0, white >= 0.5).  Labels are drawn
+with Blender's ``blf`` into an offscreen, in a strip above each tile, so tile pixels are
+exactly the renders' pixels (the tests check this).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import passes as technique_registry
+from ..core.renderer import to_srgb8
+from ..core.scene import light_mask
+from . import metrics
+
+LABEL_HEIGHT = 22
+GAP = 4
+BACKGROUND = (24, 24, 28)
+
+
+@dataclass
+class Tile:
+    label: str
+    pixels: np.ndarray  # (H, W, 3) uint8, row 0 at the top
+    row: int
+    col: int
+    source: str = ""
+
+
+def gray(a: np.ndarray, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    v = np.clip((np.nan_to_num(a, nan=0.0) - lo) / (hi - lo), 0.0, 1.0)
+    return np.repeat(np.round(v * 255).astype(np.uint8)[..., None], 3, axis=-1)
+
+
+def visibility_error_map(est: np.ndarray, exact: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    out = np.zeros(exact.shape + (3,), np.uint8)
+    out[np.isfinite(exact)] = (70, 70, 70)
+    e, x = np.nan_to_num(est, nan=1.0) >= 0.5, np.nan_to_num(exact, nan=1.0) >= 0.5
+    out[mask & e & ~x] = (255, 40, 40)  # lit but exactly shadowed: light leak / peter-panning
+    out[mask & ~e & x] = (60, 120, 255)  # shadowed but exactly lit: acne / over-darkening
+    return out
+
+
+def ao_error_map(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return gray(np.abs(est - ref), 0.0, 0.5)
+
+
+def build_tiles(
+    renderer,
+    scene,
+    width: int,
+    height: int,
+    peers=("workbench", "eevee", "cycles"),
+    ao_radius: float | None = None,
+    samples: int = 16,
+    log=print,
+) -> tuple[list[Tile], dict]:
+    """Render everything and return the tiles and a metrics dict (also what the JSON holds)."""
+    from .oracle import Oracle
+
+    view = scene.camera.view(width, height)
+    ao_radius = ao_radius if ao_radius is not None else 0.5 * scene.radius
+    base = renderer.render(scene, view, "none", passes=True)
+    pos, nor = base.passes["position"], base.passes["normal"]
+    oracle = Oracle(scene)
+    has_light = bool(scene.lights)
+    exact = oracle.shadow_visibility(pos, nor, scene.lights[0]) if has_light else None
+    mask = light_mask(scene.lights[0], pos, nor) if has_light else None
+    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=32)
+    tiles: list[Tile] = []
+    figures: dict = {"width": width, "height": height, "ao_radius": ao_radius, "methods": {}}
+
+    def add_row(name, image, vis=None, ao=None):
+        row = len({t.row for t in tiles})
+        entry: dict = {}
+        tiles.append(Tile(f"{name}", image, row, 0, source=name))
+        if vis is not None and has_light:
+            m = metrics.shadow_metrics(vis, exact, mask)
+            entry["shadow_light0"] = m
+            tiles.append(Tile(f"{name}: visibility (light 1)", gray(vis), row, 1, source=name))
+            tiles.append(
+                Tile(
+                    f"mismatch {100 * m['mismatch']:.2f}%, interior {100 * m['interior_mismatch']:.3f}%",
+                    visibility_error_map(vis, exact, mask),
+                    row,
+                    2,
+                    source=name,
+                )
+            )
+        if ao is not None:
+            m = metrics.continuous_metrics(ao, ao_ref)
+            entry["ao"] = m
+            tiles.append(Tile(f"{name}: AO", gray(ao), row, 3, source=name))
+            tiles.append(
+                Tile(
+                    f"AO error: MAE {m['mae']:.3f}, r {m['correlation']:.2f}",
+                    ao_error_map(ao, ao_ref),
+                    row,
+                    4,
+                    source=name,
+                )
+            )
+        figures["methods"][name] = entry
+
+    # row 0: the bare render and the ground truth the error maps are drawn against
+    tiles.append(Tile("none: bare lit render", base.srgb8()[..., :3], 0, 0, source="none"))
+    if has_light:
+        tiles.append(Tile("exact visibility (light 1, ray cast)", gray(exact), 0, 1, source="reference"))
+    tiles.append(Tile(f"ray-traced AO (radius {ao_radius:.2f})", gray(ao_ref), 0, 3, source="reference"))
+    figures["methods"]["none"] = {"frame_ms": base.timings["total"]}
+    figures["reference"] = {
+        "shadowed_fraction_light0": metrics.shadow_metrics(exact, exact, mask)["shadowed_fraction"]
+        if has_light
+        else None,
+        "oracle_build_s": oracle.build_seconds,
+    }
+    for names in technique_registry.expand_all():
+        label = technique_registry.technique_label(names)
+        frame = renderer.render(scene, view, names, passes=True)
+        vis = frame.passes["visibility"][0] if "visibility" in frame.passes and has_light else None
+        add_row(label, frame.srgb8()[..., :3], vis=vis, ao=frame.passes.get("ao"))
+        figures["methods"][label]["frame_ms"] = frame.timings["total"]
+        log(f"  {label}")
+    if peers:
+        from .peers import PeerScene
+
+        with PeerScene(scene, width, height) as peer:
+            for engine in peers:
+                img, secs = peer.frame(engine, samples)
+                vis = peer.visibility(engine, 0, samples) if has_light else None
+                ao = peer.ambient_occlusion(engine, ao_radius, samples * 4) if engine != "workbench" else None
+                add_row(engine, to_srgb8(img)[..., :3], vis=vis, ao=ao)
+                figures["methods"][engine]["frame_ms"] = secs * 1000.0
+                log(f"  {engine}")
+    return tiles, figures
+
+
+def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -> tuple[np.ndarray, list[dict]]:
+    """Lay tiles out on a grid with a label strip above each; return the sheet and tile boxes."""
+    import blf
+    import gpu
+    from mathutils import Matrix
+
+    from ..core.gpu_util import buffer_to_numpy
+
+    rows = max(t.row for t in tiles) + 1
+    cols = max(t.col for t in tiles) + 1
+    top = LABEL_HEIGHT + GAP if title else 0
+    cell_w, cell_h = width + GAP, height + LABEL_HEIGHT + GAP
+    sheet_w, sheet_h = cols * cell_w + GAP, top + rows * cell_h + GAP
+    sheet = np.empty((sheet_h, sheet_w, 3), np.uint8)
+    sheet[:] = BACKGROUND
+    boxes = []
+    for t in tiles:
+        x = GAP + t.col * cell_w
+        y = top + GAP + t.row * cell_h + LABEL_HEIGHT
+        sheet[y : y + height, x : x + width] = t.pixels
+        boxes.append(
+            {"label": t.label, "source": t.source, "x": x, "y": y, "w": width, "h": height, "row": t.row, "col": t.col}
+        )
+    # labels: draw text with blf into an offscreen the size of the sheet, then keep only the label strips
+    off = gpu.types.GPUOffScreen(sheet_w, sheet_h, format="RGBA8")
+    try:
+        with off.bind():
+            fb = gpu.state.active_framebuffer_get()
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+                gpu.matrix.load_matrix(Matrix.Identity(4))
+                proj = Matrix.Identity(4)
+                proj[0][0], proj[1][1], proj[0][3], proj[1][3] = 2.0 / sheet_w, 2.0 / sheet_h, -1.0, -1.0
+                gpu.matrix.load_projection_matrix(proj)
+                blf.size(0, 13)
+                blf.color(0, 0.92, 0.92, 0.92, 1.0)
+                texts = [(b["x"] + 2, b["y"] - LABEL_HEIGHT + 6, b["label"]) for b in boxes]
+                if title:
+                    texts.append((GAP + 2, GAP + 6, title))
+                for x, y, text in texts:
+                    # framebuffer rows count from the bottom
+                    blf.position(0, x, sheet_h - y - 14, 0)
+                    blf.draw(0, text)
+            buf = fb.read_color(0, 0, sheet_w, sheet_h, 4, 0, "UBYTE")
+        text = buffer_to_numpy(buf).reshape(sheet_h, sheet_w, 4)[::-1]
+    finally:
+        off.free()
+    alpha = text[..., 3:4].astype(np.float32) / 255.0
+    strips = np.zeros((sheet_h, sheet_w, 1), bool)
+    for b in boxes:
+        strips[b["y"] - LABEL_HEIGHT : b["y"], b["x"] : b["x"] + width] = True
+    if title:
+        strips[:top] = True
+    blended = sheet * (1 - alpha) + text[..., :3] * alpha
+    sheet = np.where(strips, np.round(blended), sheet).astype(np.uint8)
+    return sheet, boxes

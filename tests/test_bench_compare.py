@@ -1,0 +1,105 @@
+"""scripts/bench.py --quick and scripts/compare.py: their files, fields and tiles."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT, asset
+
+from shadow_addon import cli
+from shadow_addon.output.files import read_png
+
+
+@pytest.mark.slow
+def test_bench_quick_writes_every_field(tmp_path):
+    out_json, out_md = tmp_path / "results.json", tmp_path / "benchmarks.md"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            os.path.join(ROOT, "scripts", "bench.py"),
+            "--quick",
+            "--json",
+            out_json,
+            "--markdown",
+            out_md,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads(out_json.read_text())
+    assert {"machine", "frames", "mesh_prep", "memory", "peers", "duration_s", "techniques"} <= set(r)
+    assert {"gpu_renderer", "blender_version", "cpus", "platform"} <= set(r["machine"])
+    techniques = set(r["techniques"])
+    assert "none" in techniques
+    for row in r["frames"]:
+        assert row["frame_ms"] > 0 and row["ratio_to_none"] > 0 and "gbuffer" in row["passes_ms"]
+    assert {row["technique"] for row in r["frames"]} == techniques
+    assert {row["lights"] for row in r["frames"]} == {1, 4}
+    assert {p["engine"] for p in r["peers"]} == {"workbench", "eevee", "cycles"}
+    for p in r["peers"]:
+        assert 0.0 <= p["shadow"]["mismatch"] <= 1.0 and p["frame_ms"] > 0
+        assert set(p["ratio_to_ours"]) == techniques
+    # Cycles is the ground truth's peer: its hard shadows agree with the ray-cast oracle
+    cycles = next(p for p in r["peers"] if p["engine"] == "cycles")
+    assert cycles["shadow"]["interior_mismatch"] < 0.005 and cycles["ao"]["correlation"] > 0.8
+    assert [p["triangles"] for p in r["mesh_prep"]] == sorted(p["triangles"] for p in r["mesh_prep"])
+    md = out_md.read_text()
+    assert "## Frame time by technique" in md and "## Blender's engines" in md
+    assert "x" in proc.stdout.strip().splitlines()[-1]  # the short table comes last
+
+
+def test_compare_sheet_tiles_match_individual_renders(tmp_path, capsys, gpu_ready):
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    try:
+        import compare as compare_script
+    finally:
+        sys.path.pop(0)
+    mesh = asset("suzanne.obj")
+    light = "point:elev=50:azim=30:dist=4:color=1,0.45,0.35"
+    assert (
+        compare_script.main(["-o", mesh, "--light", light, "--size", "160x120", "--out", str(tmp_path), "--no-peers"])
+        == 0
+    )
+    sheet = read_png(str(tmp_path / "suzanne_sheet.png"))
+    figures = json.loads((tmp_path / "suzanne_sheet.json").read_text())
+    boxes = {(b["source"], b["col"]): b for b in figures["tiles"]}
+
+    def crop(b):
+        return sheet[b["y"] : b["y"] + b["h"], b["x"] : b["x"] + b["w"], :3]
+
+    techniques = ["none"] + [s for s, c in boxes if c == 0 and s != "none"]
+    for tech in techniques:
+        code = cli.main(
+            [
+                "-o",
+                mesh,
+                "--light",
+                light,
+                "--size",
+                "160x120",
+                "--out",
+                str(tmp_path / "r"),
+                "--technique",
+                tech,
+                "--quiet",
+            ]
+        )
+        assert code == 0
+        single = read_png(str(tmp_path / "r" / f"suzanne_{tech}.png"))[..., :3]
+        np.testing.assert_array_equal(crop(boxes[(tech, 0)]), single, err_msg=tech)
+    # every shadow technique has a visibility tile and an error tile with its figures in the JSON
+    for tech, entry in figures["methods"].items():
+        if "shadow_light0" in entry:
+            assert (tech, 1) in boxes and (tech, 2) in boxes
+            assert 0.0 <= entry["shadow_light0"]["mismatch"] <= 1.0
+    # labels are drawn in the strips above the tiles: the strip has light text pixels
+    b = boxes[("none", 0)]
+    strip = sheet[b["y"] - 20 : b["y"], b["x"] : b["x"] + b["w"], :3]
+    assert (strip.max(axis=-1) > 150).sum() > 30
