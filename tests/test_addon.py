@@ -227,14 +227,14 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
         dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
 
-        def draw(tag):
+        def draw(tag, key=1, w=W, h=H):
             cam = S().camera
             depsgraph = bpy.context.evaluated_depsgraph_get()
             view = [list(r) for r in cam.matrix_world.inverted()]
-            proj = [list(r) for r in cam.calc_matrix_camera(depsgraph, x=W, y=H)]
-            off = gpu.types.GPUOffScreen(W, H)
+            proj = [list(r) for r in cam.calc_matrix_camera(depsgraph, x=w, y=h)]
+            off = gpu.types.GPUOffScreen(w, h)
             with off.bind():
-                ok = overlay.draw_view(S(), depsgraph, W, H, view, proj, key=1)
+                ok = overlay.draw_view(S(), depsgraph, w, h, view, proj, key=key)
             buf = off.texture_color.read()
             img = np.asarray(buf).ravel(order="F").reshape(buf.dimensions).copy()[::-1]  # row 0 at the top
             off.free()
@@ -250,6 +250,9 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         ST().overlay = True
         rec["overlay_first"] = draw("first")
         rec["overlay_idle"] = draw("idle")
+        rec["overlay_second_view"] = draw("second_view", key=2, w=96, h=72)  # another 3D view, another size
+        rec["overlay_first_again"] = draw("first_again")
+        rec["overlay_renderers"] = len(overlay.STATE.renderers)
         dodeca.data.vertices[0].co.z += 0.3  # an edit: one vertex of the dodecahedron moves
         dodeca.data.update()
         bpy.context.view_layer.update()
@@ -278,29 +281,102 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         rec["overlay_after_undo"] = draw("after_undo")
         ST().overlay = False
 
+    @check("panels")
+    def _():
+        # the panels' draw() with a layout that records calls: nothing raises, and the mesh
+        # report is computed once per geometry change, not on every redraw
+        class Layout:
+            def __init__(self, calls):
+                self.calls = calls
+
+            def __getattr__(self, name):
+                def call(*args, **kwargs):
+                    self.calls.append((name, args, kwargs))
+                    return Layout(self.calls)
+
+                return call
+
+        sync_mod = importlib.import_module(PKG + ".shadow_addon.blender.sync")
+        panel_mod = importlib.import_module(PKG + ".shadow_addon.blender.panels")
+
+        def draw_all():
+            calls = []
+            for cls in panel_mod.build_classes():
+                holder = type("Holder", (), {})()
+                holder.layout = Layout(calls)
+                cls.draw(holder, bpy.context)
+            return calls
+
+        dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
+        bpy.context.view_layer.objects.active = dodeca
+        sync_mod.REPORTS.clear()
+        start = sync_mod.REPORTS.stats["reports_computed"]
+        calls = draw_all()
+        draw_all()
+        rec["panel_reports_idle"] = sync_mod.REPORTS.stats["reports_computed"] - start
+        rec["panel_labels"] = [k.get("text") for n, a, k in calls if n == "label"]
+        rec["panel_props"] = sorted({a[1] for n, a, k in calls if n == "prop" and len(a) > 1})
+        dodeca.data.vertices[0].co.z += 0.01
+        dodeca.data.update()
+        bpy.context.view_layer.update()
+        draw_all()
+        rec["panel_reports_after_edit"] = sync_mod.REPORTS.stats["reports_computed"] - start
+        dodeca.data.vertices[0].co.z -= 0.01
+        dodeca.data.update()
+        bpy.context.view_layer.update()
+
     @check("engine")
     def _():
         bpy.ops.shadowtk.add_checker_floor()
         dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
         S().frame_start, S().frame_end = 1, 2
-        dodeca.location = (0, 0, 0)
+        start = dodeca.location.copy()
         dodeca.keyframe_insert("location", frame=1)
-        dodeca.location = (0.6, 0, 0)
+        dodeca.location.x += 0.6
         dodeca.keyframe_insert("location", frame=2)
+        S().frame_set(1)
+        ST().save_render = True
+        ST().render_path = os.path.join(out_dir, "engine_reference.png")
+        bpy.ops.shadowtk.render_image()
+        ST().save_render = False
         S().render.engine = "SHADOW_TOOLKIT"
+        S().view_settings.view_transform = "Standard"  # plain sRGB, as the PNGs of render.py
+        S().render.dither_intensity = 0.0
         S().render.image_settings.file_format = "PNG"
         S().render.filepath = os.path.join(out_dir, "anim_")
         bpy.ops.render.render(animation=True)
         rec["anim_files"] = sorted(f for f in os.listdir(out_dir) if f.startswith("anim_"))
+        rec["anim_start"] = list(start)
+
+    @check("file_load")
+    def _():
+        ST().overlay = True
+        path = os.path.join(out_dir, "scene.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+        rec["load_armed"] = "draw" in overlay._HANDLES
+        rec["load_sync_cleared"] = len(overlay.STATE.sync) == 0
+        import gpu
+
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        cam = S().camera
+        view = [list(r) for r in cam.matrix_world.inverted()]
+        proj = [list(r) for r in cam.calc_matrix_camera(depsgraph, x=W, y=H)]
+        off = gpu.types.GPUOffScreen(W, H)
+        with off.bind():
+            rec["load_draw_ok"] = overlay.draw_view(S(), depsgraph, W, H, view, proj, key=1)
+        off.free()
+        ST().overlay = False
 
     @check("cycles")
     def _():
         import addon_utils
 
-        leftovers = []
+        leftovers, seen, armed = [], [], []
         for _i in range(20):
             addon_utils.disable(PKG, default_set=True)
             mod = sys.modules.get(PKG + ".shadow_addon.blender.overlay")
+            seen.append(mod is not None)
             left = [n for n in dir(bpy.types) if n.startswith("SHADOWTK")]
             left += [
                 f"{h}:{f.__name__}"
@@ -320,7 +396,11 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
             addon_utils.enable(PKG, default_set=True)
             if not hasattr(bpy.types.Scene, "shadow_toolkit"):
                 leftovers.append("not re-enabled")
+            mod = sys.modules.get(PKG + ".shadow_addon.blender.overlay")
+            armed.append(bool(mod and "draw" in mod._HANDLES))
         rec["cycle_leftovers"] = leftovers
+        rec["cycle_module_seen"] = all(seen) and len(seen) == 20
+        rec["cycle_rearmed"] = all(armed) and len(armed) == 20
         rec["engine_listed"] = "SHADOW_TOOLKIT" in [
             getattr(e, "bl_idname", None) for e in bpy.types.RenderEngine.__subclasses__()
         ]
@@ -431,7 +511,7 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     cli = _png(os.path.join(out, "default_shadow-map.png"))
     assert ours.shape == cli.shape == (H, W, 4)
     diff = np.abs(ours - cli)[..., :3]
-    assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.01
+    assert diff.mean() < 0.05 and np.mean(diff.max(axis=-1) > 2) < 0.001
     lit = _png(os.path.join(out, "render_image_none.png"))
     darker = (lit - ours)[..., :3].sum(axis=-1)
     assert np.mean(darker > 30) > 0.03  # shadows: a visible share of pixels is clearly darker
@@ -449,7 +529,7 @@ def test_compare_with_reference_figures(session):
     fig = rec["compare_figures"]
     assert fig["technique"] == "shadow-map" and len(fig["lights"]) == 3
     for m in fig["lights"]:
-        assert m["pixels"] > 1000 and m["mismatch"] < 0.05
+        assert m["pixels"] > 1000 and m["mismatch"] < 0.02 and m["interior_mismatch"] < 0.002
     assert rec["heat_size"] == [W, H]
 
 
@@ -462,7 +542,7 @@ def test_overlay_matches_the_command_line_and_caches(session):
     cli = _png(os.path.join(out, "default_shadow-map.png"))
     ours = np.round(img * 255.0).astype(np.int16) if img.dtype.kind == "f" else img.astype(np.int16)
     diff = np.abs(ours[..., :3] - cli[..., :3])
-    assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.01
+    assert diff.mean() < 0.05 and np.mean(diff.max(axis=-1) > 2) < 0.001  # measured: max 1 level, 0.01 %
     # an idle redraw rebuilds nothing and reads no mesh
     assert idle["stats"] == first["stats"] and idle["reads"] == first["reads"]
     assert np.array_equal(np.load(os.path.join(out, "overlay_idle.npy")), img)
@@ -476,6 +556,31 @@ def test_overlay_matches_the_command_line_and_caches(session):
     assert not np.array_equal(
         np.load(os.path.join(out, "overlay_move.npy")), np.load(os.path.join(out, "overlay_edit.npy"))
     )
+
+
+def test_overlay_several_views_share_batches(session):
+    rec, _ = session
+    first, idle = rec["overlay_first"], rec["overlay_idle"]
+    second, again = rec["overlay_second_view"], rec["overlay_first_again"]
+    assert second["ok"] and again["ok"] and rec["overlay_renderers"] == 2
+    built = {k: v for k, v in second["stats"].items() if k != "targets_built"}
+    assert built == {k: v for k, v in idle["stats"].items() if k != "targets_built"}  # no batch rebuilt
+    assert second["stats"]["targets_built"] == idle["stats"]["targets_built"] + 1  # its own size
+    assert again["stats"] == second["stats"] and second["reads"] == first["reads"]
+
+
+def test_panels_draw_and_cache_the_mesh_report(session):
+    rec, _ = session
+    _no_error(rec, "panels")
+    assert rec["panel_reports_idle"] == 1 and rec["panel_reports_after_edit"] == 2
+    assert "Open edges: 0" in rec["panel_labels"] and "Closed (2-manifold)" in rec["panel_labels"]
+    assert {"technique", "overlay", "shadow_toolkit_use", "shadow_toolkit_checker"} <= set(rec["panel_props"])
+
+
+def test_file_load_rearms_the_overlay(session):
+    rec, _ = session
+    _no_error(rec, "file_load")
+    assert rec["load_armed"] and rec["load_sync_cleared"] and rec["load_draw_ok"]
 
 
 def test_overlay_survives_deletes_huge_meshes_and_undo(session):
@@ -494,12 +599,18 @@ def test_render_engine_renders_an_animation(session):
     a, b = (_png(os.path.join(out, f)) for f in rec["anim_files"])
     assert a.shape == (H, W, 4)
     assert np.abs(a - b).max() > 50  # the dodecahedron moved between the frames
+    ref = _png(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
+    assert np.abs(a - ref)[..., :3].max() <= 2
+    ref = _png(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
+    assert np.abs(a - ref)[..., :3].max() <= 2
 
 
 def test_enable_disable_cycles_leave_nothing_behind(session):
     rec, _ = session
     _no_error(rec, "cycles")
     assert rec["cycle_leftovers"] == []
+    assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
+    assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
     assert rec["uninstalled"]
 
 
