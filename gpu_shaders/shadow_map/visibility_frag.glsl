@@ -22,6 +22,7 @@
  * Texels outside a slot's window and empty slots hold no caster: lit.
  */
 
+/* values of the FILTER define (set per shader variant from Python) */
 #define FILTER_HARD 0
 #define FILTER_PCF 1
 #define FILTER_POISSON 2
@@ -197,7 +198,6 @@ void main()
     return;
   }
   int light = params_i.x;
-  int filter_kind = params_i.y;
   int kernel = params_i.z;
   int size = params_i.w;
   LightData L = light_data.lights[light];
@@ -258,18 +258,16 @@ void main()
   R.grad = grad;
   R.bias = R.texel * (params_f.x + params_f.y * tan_t) * R.inv_range;
 
-  float v;
-  if (filter_kind == FILTER_HARD) {
-    v = tap(R, ivec2(floor(R.c + 0.5)), size);
-  }
-  else if (filter_kind == FILTER_PCF) {
-    v = filter_pcf(R, kernel, size);
-  }
-  else if (filter_kind == FILTER_POISSON) {
-    v = filter_poisson(R, 0.5 * float(kernel), size);
-  }
-  else {
-    v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size);
-  }
+  /* FILTER is a compile-time define: one shader per filter (a software rasteriser runs both
+   * sides of a branch, so unused filters would cost as much as the used one) */
+#if FILTER == FILTER_HARD
+  float v = tap(R, ivec2(floor(R.c + 0.5)), size);
+#elif FILTER == FILTER_PCF
+  float v = filter_pcf(R, kernel, size);
+#elif FILTER == FILTER_POISSON
+  float v = filter_poisson(R, 0.5 * float(kernel), size);
+#else
+  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size);
+#endif
   out_vis = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
 }

@@ -213,13 +213,16 @@ def depth_shader() -> gpu.types.GPUShader:
     return gpu_util.cached_shader("shadow_map_depth", build)
 
 
-def visibility_shader() -> gpu.types.GPUShader:
+def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
+    """The visibility shader of one filter (compiled per filter: see the shader's FILTER define)."""
+
     def build():
         info = gpu.types.GPUShaderCreateInfo()
+        info.define("FILTER", str(FILTER_CODE[filter_name]))
         info.typedef_source(gpu_util.LIGHT_BLOCK_GLSL + SLOT_BLOCK_GLSL)
         info.uniform_buf(0, "LightBlock", "light_data")
         info.uniform_buf(1, "ShadowBlock", "shadow_data")
-        info.push_constant("IVEC4", "params_i")  # light, filter, kernel, map size
+        info.push_constant("IVEC4", "params_i")  # light, 0, kernel, map size
         info.push_constant("VEC4", "params_f")  # bias constant, bias slope, normal offset, 0
         info.sampler(0, "FLOAT_2D", "g_position")
         info.sampler(1, "FLOAT_2D", "g_normal")
@@ -231,7 +234,7 @@ def visibility_shader() -> gpu.types.GPUShader:
         info.fragment_source(gpu_util.shader_source("shadow_map/visibility_frag.glsl"))
         return info
 
-    return gpu_util.cached_shader("shadow_map_visibility", build)
+    return gpu_util.cached_shader(f"shadow_map_visibility_{filter_name}", build)
 
 
 MARGIN_TEXELS = PCSS_MAX_RADIUS + 2
@@ -457,7 +460,7 @@ class ShadowMap(Technique):
         # visibility pass, one layer per light
         width, height = ctx.view.width, ctx.view.height
         vis_tex, vis_fbs = self._visibility_array(width, height, len(scene.lights))
-        vsh = visibility_shader()
+        vsh = visibility_shader(settings["filter"])
         with ctx.timer.section("sm_visibility", vis_fbs[-1]):
             vsh.bind()
             vsh.uniform_block("light_data", ctx.light_ubo)
@@ -474,7 +477,7 @@ class ShadowMap(Technique):
                     gpu.state.viewport_set(0, 0, width, height)
                     gpu.state.depth_test_set("NONE")
                     gpu.state.blend_set("NONE")
-                    vsh.uniform_int("params_i", (li, FILTER_CODE[settings["filter"]], settings["kernel"], size))
+                    vsh.uniform_int("params_i", (li, 0, settings["kernel"], size))
                     batch.draw(vsh)
 
         if settings["cull_front"] and any(not o.mesh.report.closed for objs in casters for o in objs if not o.is_floor):
