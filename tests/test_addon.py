@@ -70,6 +70,9 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
     registry = importlib.import_module(PKG + ".shadow_addon.passes").load_all()
     files = importlib.import_module(PKG + ".shadow_addon.output.files")
     rec["from_install"] = blender.__file__.startswith(os.environ["BLENDER_USER_RESOURCES"])
+    # register() made no GPU context and no renderer (the overlay's first draw does)
+    rec["gpu_after_register"] = importlib.import_module(PKG + ".shadow_addon.core.gpu_context")._READY
+    rec["renderers_after_register"] = len(overlay.STATE.renderers)
 
     def S():  # noqa: N802 - undo and re-enabling replace the scene's Python object: fetch it each time
         return bpy.context.scene
@@ -220,6 +223,19 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         img = bpy.data.images["Shadow Toolkit Error"]
         rec["compare_figures"] = json.loads(img["figures"])
         rec["heat_size"] = list(img.size)
+
+    @check("compare_ao_and_lights")
+    def _():
+        ST().technique = "ssao"
+        res, err = run_op(bpy.ops.shadowtk.compare_reference, scale=0.5)
+        rec["compare_ao"] = {"error": err, "figures": json.loads(bpy.data.images["Shadow Toolkit Error"]["figures"])}
+        ST().technique = "shadow-map"
+        sync_mod = importlib.import_module(PKG + ".shadow_addon.blender.sync")
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        rec["lights_all"] = len(sync_mod.scene_from_blender(S(), depsgraph).lights)
+        bpy.data.objects["ShadowTK Light 2"].shadow_toolkit_use = False
+        rec["lights_one_off"] = len(sync_mod.scene_from_blender(S(), depsgraph).lights)
+        bpy.data.objects["ShadowTK Light 2"].shadow_toolkit_use = True
 
     @check("overlay")
     def _():
@@ -466,6 +482,20 @@ def test_installs_from_the_zip_and_exposes_every_setting(session):
     assert rec["missing_settings"] == []
     assert all(rec["settings_equal_defaults"].values()), rec["settings_equal_defaults"]
     assert rec["short_tooltips"] == []
+
+
+def test_register_does_no_gpu_work(session):
+    rec, _ = session
+    assert rec["gpu_after_register"] is False and rec["renderers_after_register"] == 0
+
+
+def test_compare_ao_and_light_selection(session):
+    rec, _ = session
+    _no_error(rec, "compare_ao_and_lights")
+    ao = rec["compare_ao"]
+    assert ao["error"] is None and ao["figures"]["technique"] == "ssao"
+    assert ao["figures"]["ao"]["pixels"] > 500 and ao["figures"]["ao"]["mae"] < 0.15
+    assert rec["lights_all"] == 3 and rec["lights_one_off"] == 2
 
 
 def test_bad_input_reports_and_leaves_the_scene_alone(session):

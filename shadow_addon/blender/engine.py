@@ -42,12 +42,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
         try:
             names = properties.current_technique(settings)
             tech_settings = properties.technique_settings(settings, names)
-            scene = sync.scene_from_blender(bl_scene, depsgraph, width, height)
-            if sync.triangle_count(scene) > settings.max_triangles:
-                raise ValueError(
-                    f"{sync.triangle_count(scene):,} triangles is above the triangle limit "
-                    f"({settings.max_triangles:,}): raise it in the Shadows panel"
-                )
+            scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, max_triangles=settings.max_triangles)
             view = scene.camera.view(width, height)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {settings.technique} at {width}x{height}")

@@ -378,16 +378,13 @@ def prepare_render(op, context, scale: float = 1.0):
     width = max(1, int(round(r.resolution_x * r.resolution_percentage / 100 * scale)))
     height = max(1, int(round(r.resolution_y * r.resolution_percentage / 100 * scale)))
     depsgraph = context.evaluated_depsgraph_get()
-    scene = sync.scene_from_blender(bl_scene, depsgraph, width, height)
+    try:
+        scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, max_triangles=settings.max_triangles)
+    except sync.SceneTooLarge as exc:
+        op.report({"ERROR"}, f"{exc}: raise it in the panel")
+        return None
     if not scene.objects:
         op.report({"ERROR"}, "nothing to render: the scene has no visible mesh objects")
-        return None
-    tris = sync.triangle_count(scene)
-    if tris > settings.max_triangles:
-        op.report(
-            {"ERROR"},
-            f"{tris:,} triangles is above the triangle limit ({settings.max_triangles:,}): raise it in the panel",
-        )
         return None
     view = scene.camera.view(width, height)
     return scene, view, names, tech_settings
@@ -423,15 +420,24 @@ def image_from_rgba(name: str, rgba: np.ndarray, linear: bool = True) -> bpy.typ
 
 
 def show_image(context, img) -> None:
-    """Show ``img`` in the first Image Editor of the window (none headless: nothing to do)."""
-    screen = getattr(context, "screen", None)
-    if screen is None:
+    """Show ``img`` in an Image Editor: the window's first one, else a new window (not headless)."""
+    if bpy.app.background:
         return
-    for area in screen.areas:
+    screen = getattr(context, "screen", None)
+    for area in screen.areas if screen is not None else ():
         if area.type == "IMAGE_EDITOR":
             area.spaces.active.image = img
             area.tag_redraw()
             return
+    try:  # as Blender's own render view does: a new window holding an Image Editor
+        before = set(w.as_pointer() for w in context.window_manager.windows)
+        bpy.ops.wm.window_new()
+        window = next(w for w in context.window_manager.windows if w.as_pointer() not in before)
+        area = window.screen.areas[0]
+        area.type = "IMAGE_EDITOR"
+        area.spaces.active.image = img
+    except (RuntimeError, StopIteration):
+        pass  # no window to open (a script context): the image is in bpy.data all the same
 
 
 class SHADOWTK_OT_render_image(bpy.types.Operator):

@@ -133,13 +133,13 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     """
     settings = bl_scene.shadow_toolkit
     names = properties.current_technique(settings)
-    scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, cache=STATE.sync)
-    tris = sync.triangle_count(scene)
-    if tris > settings.max_triangles:
-        raise ValueError(
-            f"{tris:,} triangles is above the triangle limit ({settings.max_triangles:,}): "
-            "raise it in the panel to draw this scene"
+    try:
+        scene = sync.scene_from_blender(
+            bl_scene, depsgraph, width, height, cache=STATE.sync, max_triangles=settings.max_triangles
         )
+    except sync.SceneTooLarge as exc:
+        raise ValueError(f"{exc}: raise it in the panel to draw this scene") from None
+    tris = sync.triangle_count(scene)
     view = View(width, height, _numpy(view_matrix), _numpy(proj_matrix))
     renderer = STATE.renderer(key)
     frame = renderer.render(

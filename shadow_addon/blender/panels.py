@@ -135,6 +135,26 @@ class SHADOWTK_PT_output(_Sidebar, bpy.types.Panel):
                 box.label(text=f"AO: MAE {figures['ao']['mae']:.3f}, r {figures['ao']['correlation']:.3f}")
 
 
+class SHADOWTK_PT_render_engine(bpy.types.Panel):
+    """Render Properties when the Shadow Toolkit engine is selected: what F12 will use."""
+
+    bl_label = "Shadow Toolkit"
+    bl_idname = "SHADOWTK_PT_render_engine"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene.render.engine == "SHADOW_TOOLKIT"
+
+    def draw(self, context):
+        settings = context.scene.shadow_toolkit
+        self.layout.prop(settings, "technique")
+        self.layout.prop(settings, "max_triangles")
+        self.layout.label(text="Technique settings: 3D View > Sidebar > Shadows", icon="INFO")
+
+
 def _technique_panel(name: str) -> type:
     """A collapsible sub-panel with every setting of technique ``name``."""
 
@@ -173,4 +193,11 @@ def _technique_panel(name: str) -> type:
 def build_classes() -> tuple[type, ...]:
     """Main panel, one sub-panel per registered technique, then lights, mesh and output."""
     techniques = tuple(_technique_panel(n) for n in sorted(properties._SPECS))
-    return (SHADOWTK_PT_main, *techniques, SHADOWTK_PT_lights, SHADOWTK_PT_mesh, SHADOWTK_PT_output)
+    return (
+        SHADOWTK_PT_main,
+        *techniques,
+        SHADOWTK_PT_lights,
+        SHADOWTK_PT_mesh,
+        SHADOWTK_PT_output,
+        SHADOWTK_PT_render_engine,
+    )

@@ -45,6 +45,7 @@ TRADEOFFS = {
     "mode": "Horizon-based is more accurate per sample; hemisphere is the original method",
     "seed": "Random seed of the kernel and noise: same seed, same image",
     "debug": "Shows the method's internals instead of the shaded image",
+    "reuse_depth": "Keep the lights' depth maps while nothing that casts shadows moved: faster redraws, the same image",
 }
 """What a setting trades, by key: appended to the technique's own help text in the tooltip."""
 
@@ -120,25 +121,26 @@ def _description(cls, key: str, action) -> str:
 def _property_for(cls, key: str, default, action):
     """(annotation, kind) for one setting; ``kind`` says how to convert back to the settings dict."""
     name, desc = _label(key), _description(cls, key, action)
+    upd = {"update": _update_overlay}
     choices = list(action.choices) if action is not None and action.choices else None
     if isinstance(default, bool):
-        return bpy.props.BoolProperty(name=name, description=desc, default=default), "bool"
+        return bpy.props.BoolProperty(**upd, name=name, description=desc, default=default), "bool"
     if isinstance(default, str) and choices and default in [str(c) for c in choices]:
         items = [(str(c), str(c).replace("_", " ").capitalize(), desc) for c in choices]
-        return bpy.props.EnumProperty(name=name, description=desc, items=items, default=default), "enum"
+        return bpy.props.EnumProperty(**upd, name=name, description=desc, items=items, default=default), "enum"
     if isinstance(default, str):
-        return bpy.props.StringProperty(name=name, description=desc, default=default), "str"
+        return bpy.props.StringProperty(**upd, name=name, description=desc, default=default), "str"
     if isinstance(default, int):
         low = 0 if default >= 0 else -(2**31) + 1
         soft_max = max(4 * default, 16) if default >= 0 else 2**31 - 1
         return (
-            bpy.props.IntProperty(name=name, description=desc, default=default, min=low, soft_max=soft_max),
+            bpy.props.IntProperty(**upd, name=name, description=desc, default=default, min=low, soft_max=soft_max),
             "int",
         )
     if isinstance(default, float):
         kwargs = {"min": 0.0, "soft_max": max(4.0 * default, 1.0)} if default >= 0 else {}
         return (
-            bpy.props.FloatProperty(name=name, description=desc, default=default, precision=4, step=1, **kwargs),
+            bpy.props.FloatProperty(**upd, name=name, description=desc, default=default, precision=4, step=1, **kwargs),
             "float",
         )
     if (
@@ -147,18 +149,22 @@ def _property_for(cls, key: str, default, action):
         and all(isinstance(v, (int, float)) for v in default)
     ):
         if all(isinstance(v, int) and not isinstance(v, bool) for v in default):
-            return bpy.props.IntVectorProperty(name=name, description=desc, default=default, size=len(default)), "ivec"
-        return bpy.props.FloatVectorProperty(name=name, description=desc, default=default, size=len(default)), "fvec"
+            return bpy.props.IntVectorProperty(
+                **upd, name=name, description=desc, default=default, size=len(default)
+            ), "ivec"
+        return bpy.props.FloatVectorProperty(
+            **upd, name=name, description=desc, default=default, size=len(default)
+        ), "fvec"
     if default is None:  # "automatic" unless the user overrides: a value plus a use_ toggle
         typ = action.type if action is not None else None
         if choices:
             items = [(str(c), str(c), desc) for c in choices]
-            return bpy.props.EnumProperty(name=name, description=desc, items=items), "enum"
+            return bpy.props.EnumProperty(**upd, name=name, description=desc, items=items), "enum"
         if typ is int:
-            return bpy.props.IntProperty(name=name, description=desc, default=0), "int"
+            return bpy.props.IntProperty(**upd, name=name, description=desc, default=0), "int"
         if typ is float:
-            return bpy.props.FloatProperty(name=name, description=desc, default=0.0), "float"
-        return bpy.props.StringProperty(name=name, description=desc), "str"
+            return bpy.props.FloatProperty(**upd, name=name, description=desc, default=0.0), "float"
+        return bpy.props.StringProperty(**upd, name=name, description=desc), "str"
     return None, None
 
 
@@ -176,7 +182,10 @@ def _group_class(tech_cls) -> type:
         if default is None:
             use = f"use_{prop_name}"
             annotations[use] = bpy.props.BoolProperty(
-                name=f"Set {_label(key)}", description=f"Override the automatic {_label(key).lower()}", default=False
+                update=_update_overlay,
+                name=f"Set {_label(key)}",
+                description=f"Override the automatic {_label(key).lower()}",
+                default=False,
             )
         spec[key] = {"prop": prop_name, "kind": kind, "use": use}
     ident = re.sub(r"\W", "_", tech_cls.name)
@@ -210,6 +219,14 @@ def available_techniques() -> list[tuple[str, str, str]]:
 def _update_overlay(self, context):
     from . import overlay
 
+    overlay.tag_redraw()
+
+
+def _update_object(self, context):
+    """A checker size change can turn a plane into the floor: re-read that object's mesh."""
+    from . import overlay
+
+    overlay.STATE.sync.mark({self.name})
     overlay.tag_redraw()
 
 
@@ -342,7 +359,7 @@ def register_props():
         default=0.0,
         min=0.0,
         soft_max=10.0,
-        update=_update_overlay,
+        update=_update_object,
     )
 
 

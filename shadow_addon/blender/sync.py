@@ -73,7 +73,7 @@ def _is_floor_mesh(mesh: TriMesh) -> float:
 def read_mesh(obj, depsgraph) -> TriMesh | None:
     """The object's evaluated mesh; a checker-floor plane is marked as the floor (``is_floor``)."""
     mesh = from_blender_object(obj, depsgraph)
-    if mesh is not None and getattr(obj, "shadow_toolkit_checker", 0.0) > 0.0:
+    if mesh is not None and getattr(obj.original, "shadow_toolkit_checker", 0.0) > 0.0:
         size = _is_floor_mesh(mesh)
         if size > 0.0:
             mesh.source.update(type="floor", size=size)
@@ -130,15 +130,32 @@ class SceneSync:
 
 
 def _uses(obj) -> bool:
-    return bool(getattr(obj, "shadow_toolkit_use", True))
+    """The light's "take part" switch, read on the original (the user's data, current even before re-evaluation)."""
+    return bool(getattr(obj.original, "shadow_toolkit_use", True))
 
 
 def _evaluated(obj, depsgraph):
     return obj if obj.is_evaluated else obj.evaluated_get(depsgraph)
 
 
+class SceneTooLarge(ValueError):
+    """The scene has more triangles than the caller's limit (checked before any mesh is read)."""
+
+
+def evaluated_triangles(obj) -> int:
+    """Triangles of an evaluated mesh object without triangulating: loops - 2 * polygons."""
+    me = obj.data
+    return len(me.loops) - 2 * len(me.polygons) if me is not None else 0
+
+
 def scene_from_blender(
-    bl_scene, depsgraph, width: int | None = None, height: int | None = None, objects=None, cache=None
+    bl_scene,
+    depsgraph,
+    width: int | None = None,
+    height: int | None = None,
+    objects=None,
+    cache=None,
+    max_triangles: int | None = None,
 ) -> Scene:
     """A core Scene of ``bl_scene``'s visible mesh objects, lights and active camera.
 
@@ -146,21 +163,27 @@ def scene_from_blender(
     drivers applied: a render depsgraph of frame 2 gives frame 2's placement).
     ``objects`` restricts the objects (default: every object the depsgraph shows);
     ``cache`` (a :class:`SceneSync`) reuses meshes that did not change.  Lights whose
-    ``shadow_toolkit_use`` is off are left out.  The placement frame (center, radius) is
-    the bounding box of the meshes, for the techniques' defaults.
+    ``shadow_toolkit_use`` is off are left out.  With ``max_triangles``, a scene above it
+    raises :class:`SceneTooLarge` before any mesh is read (so a million-triangle mesh
+    costs nothing).  The placement frame (center, radius) is the bounding box of the
+    meshes, for the techniques' defaults.
     """
     r = bl_scene.render
     width = width or int(r.resolution_x * r.resolution_percentage / 100)
     height = height or int(r.resolution_y * r.resolution_percentage / 100)
     scene_objects_, lights, seen = [], [], set()
     pool = [_evaluated(o, depsgraph) for o in objects] if objects is not None else list(depsgraph.objects)
+    if max_triangles is not None:
+        total = sum(evaluated_triangles(o) for o in pool if o.type == "MESH")
+        if total > max_triangles:
+            raise SceneTooLarge(f"{total:,} triangles is above the triangle limit ({max_triangles:,})")
     for obj in pool:
         if obj.type == "MESH":
             mesh = cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
             seen.add(obj.name)
             if mesh is not None:
                 color = np.array(obj.color[:3]) if tuple(obj.color[:3]) != (1.0, 1.0, 1.0) else np.array([0.8] * 3)
-                checker = float(getattr(obj, "shadow_toolkit_checker", 0.0))
+                checker = float(getattr(obj.original, "shadow_toolkit_checker", 0.0))
                 scene_objects_.append(SceneObject(mesh, _matrix(obj.matrix_world), color=color, checker=checker))
         elif obj.type == "LIGHT" and _uses(obj):
             light = light_from_blender(obj)
