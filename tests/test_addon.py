@@ -337,6 +337,12 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         bpy.context.view_layer.update()
         draw_all()
         rec["panel_reports_after_edit"] = sync_mod.REPORTS.stats["reports_computed"] - start
+        ST().max_triangles = 10  # the dodecahedron's 36 triangles are now "large": a button, no work
+        sync_mod.REPORTS.clear()
+        calls = draw_all()
+        rec["panel_large_computed"] = sync_mod.REPORTS.stats["reports_computed"] - start - 2
+        rec["panel_large_button"] = any(n == "operator" and a and a[0] == "shadowtk.mesh_report" for n, a, k in calls)
+        ST().max_triangles = 500_000
         dodeca.data.vertices[0].co.z -= 0.01
         dodeca.data.update()
         bpy.context.view_layer.update()
@@ -603,6 +609,7 @@ def test_panels_draw_and_cache_the_mesh_report(session):
     rec, _ = session
     _no_error(rec, "panels")
     assert rec["panel_reports_idle"] == 1 and rec["panel_reports_after_edit"] == 2
+    assert rec["panel_large_computed"] == 0 and rec["panel_large_button"]
     assert "Open edges: 0" in rec["panel_labels"] and "Closed (2-manifold)" in rec["panel_labels"]
     assert {"technique", "overlay", "shadow_toolkit_use", "shadow_toolkit_checker"} <= set(rec["panel_props"])
 
