@@ -4,7 +4,8 @@
 
 Speed: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
 lights) and maps of 1024, 2048 and 4096 texels.  Each configuration is warmed up, then the
-median of several frames is taken of every GPU-synced section (``Frame.timings``): the
+median of several frames (interleaved with the baseline's, so a shared machine's load
+weighs on both alike) is taken of every GPU-synced section (``Frame.timings``): the
 depth passes (``sm_depth``, re-rendered every frame here, as when lights or objects move)
 and the visibility pass (``sm_visibility``) separately, and the whole frame.  Ratios are to
 technique ``none`` (the bare lit render) measured in the same run on the same scene; the
@@ -33,15 +34,23 @@ ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 TECH = "shadow-map"
 
 
-def median_timings(renderer, scene, view, technique, settings, frames, warmup):
-    """Median of each timing section over ``frames`` frames after ``warmup`` frames."""
-    runs = []
+def interleaved_timings(renderer, scene, view, configs, frames, warmup):
+    """Median timing sections of each ``(technique, settings)`` in ``configs``.
+
+    Frames of the configurations alternate (none, moving, static, none, ...) so that load
+    from other processes on a shared machine weighs on every configuration alike.
+    """
+    runs = [[] for _ in configs]
     for i in range(warmup + frames):
-        frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
-        if i >= warmup:
-            runs.append(frame.timings)
-    keys = sorted({k for r in runs for k in r})
-    return {k: statistics.median(r.get(k, 0.0) for r in runs) for k in keys}
+        for j, (technique, settings) in enumerate(configs):
+            frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
+            if i >= warmup:
+                runs[j].append(frame.timings)
+    out = []
+    for r in runs:
+        keys = sorted({k for t in r for k in t})
+        out.append({k: statistics.median(t.get(k, 0.0) for t in r) for k in keys})
+    return out
 
 
 def speed(renderer, light_counts, sizes, frames, warmup, width, height):
@@ -53,11 +62,12 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
     for n in light_counts:
         scene = scene_from_mesh(mesh, axes, n_lights=n)
         view = scene.camera.view(width, height)
-        base = median_timings(renderer, scene, view, "none", {}, frames, warmup)
         for size in sizes:
             moving = {TECH: {"size": size, "reuse_depth": False}}
-            t = median_timings(renderer, scene, view, TECH, moving, frames, warmup)
-            static = median_timings(renderer, scene, view, TECH, {TECH: {"size": size}}, frames, warmup)
+            static = {TECH: {"size": size}}
+            base, t, st = interleaved_timings(
+                renderer, scene, view, [("none", {}), (TECH, moving), (TECH, static)], frames, warmup
+            )
             info = renderer.render(scene, view, technique=TECH, settings=moving, read_color=False).info[TECH]
             row = {
                 "lights": n,
@@ -66,9 +76,9 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
                 "depth_ms": t.get("sm_depth", 0.0),
                 "visibility_ms": t.get("sm_visibility", 0.0),
                 "total_ms": t["total"],
-                "static_total_ms": static["total"],
+                "static_total_ms": st["total"],
                 "ratio": t["total"] / base["total"],
-                "static_ratio": static["total"] / base["total"],
+                "static_ratio": st["total"] / base["total"],
                 "depth_ratio": t.get("sm_depth", 0.0) / base["total"],
                 "visibility_ratio": t.get("sm_visibility", 0.0) / base["total"],
                 "layers": info["layers"],
@@ -77,8 +87,8 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
             rows.append(row)
             print(
                 f"  {n} lights {size:5d}^2: none {base['total']:7.1f} ms | depth {row['depth_ms']:7.1f} ms "
-                f"visibility {row['visibility_ms']:7.1f} ms total {row['total_ms']:7.1f} ms "
-                f"(x{row['ratio']:.2f}, static x{row['static_ratio']:.2f})",
+                f"(x{row['depth_ratio']:.2f}) visibility {row['visibility_ms']:7.1f} ms "
+                f"(x{row['visibility_ratio']:.2f}) | frame x{row['ratio']:.2f}, static x{row['static_ratio']:.2f}",
                 flush=True,
             )
     return rows

@@ -205,6 +205,22 @@ def test_point_light_uses_only_faces_with_casters(renderer):
     assert m["interior_mismatch"] <= TARGET_INTERIOR and m["mismatch"] <= TARGET_MISMATCH
 
 
+def test_per_light_resolution(renderer):
+    """``light_sizes`` sets a light's own resolution: half the texels, twice the texel size, same array."""
+    scene = scene_with("fandisk", [("sun", 30.0, 30.0, 4.0), ("spot", 45.0, 150.0, 4.0)])
+    plain = render(renderer, scene)
+    mixed = render(renderer, scene, {"light_sizes": [1024, None]})
+    a, b = plain.info["shadow-map"], mixed.info["shadow-map"]
+    assert b["light_sizes"] == [1024, 2048] and b["map_size"] == 2048
+    assert b["texel_world"][0][0] == pytest.approx(2.0 * a["texel_world"][0][0], rel=0.02)
+    assert b["texel_world"][1][0] == pytest.approx(a["texel_world"][1][0], rel=1e-6)
+    np.testing.assert_array_equal(plain.passes["visibility"][1], mixed.passes["visibility"][1])
+    assert not np.array_equal(plain.passes["visibility"][0], mixed.passes["visibility"][0])
+    check_targets(fidelity(scene, mixed))
+    small = render(renderer, scene, {"light_sizes": [512, 1024]}, width=64, height=48)
+    assert small.info["shadow-map"]["map_size"] == 1024
+
+
 # -- caching ----------------------------------------------------------------------------------------
 
 
@@ -291,6 +307,8 @@ def test_cli_flags_map_to_settings():
         ({"bias_constant": float("nan")}, "bias_constant must be a finite number"),
         ({"normal_offset": -1.0}, "normal_offset must be between 0 and 100"),
         ({"bogus": 1}, "unknown settings bogus"),
+        ({"light_sizes": "big"}, "light_sizes must be a list"),
+        ({"light_sizes": [2048, 100]}, "light_sizes entries must be integers from 512 to 8192"),
     ],
 )
 def test_bad_settings_are_clear_errors(settings, message):

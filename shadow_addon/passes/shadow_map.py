@@ -106,10 +106,22 @@ class Slot:
     texel_per_dist: float
     face: int = 0
     layer: int = -1
+    resolution: int = 0  # texels across the window (the light's own size; <= the array's)
+    texel_at_casters: float = 0.0  # world size of a texel at the casters' mean distance (a report figure)
 
     @property
     def view_proj(self) -> np.ndarray:
+        """World -> clip of the slot's own ``resolution``^2 viewport (what the depth pass draws with)."""
         return self.proj @ self.view
+
+    def lookup_matrix(self, array_size: int) -> np.ndarray:
+        """World -> clip of the whole layer: the slot's viewport is the centred ``resolution``^2 square."""
+        k = self.resolution / array_size
+        return np.diag([k, k, 1.0, 1.0]) @ self.view_proj
+
+    def viewport(self, array_size: int) -> tuple[int, int, int, int]:
+        o = (array_size - self.resolution) // 2
+        return (o, o, self.resolution, self.resolution)
 
     @property
     def axis(self) -> np.ndarray:
@@ -148,7 +160,9 @@ def _perspective_slot(eye, forward, up, points, far, limit, margin, size, radius
     cx, cy, half = _square_window(lo, hi, margin, size)
     far = max(far, float(dist.max())) * (1.0 + DEPTH_PAD) + eps
     proj = frustum((cx - half) * near, (cx + half) * near, (cy - half) * near, (cy + half) * near, near, far)
-    return Slot(view, proj, near, far, True, 0.0, 2.0 * half / size, face=face)
+    per_dist = 2.0 * half / size
+    at = per_dist * float(dist[front].mean())
+    return Slot(view, proj, near, far, True, 0.0, per_dist, face=face, resolution=size, texel_at_casters=at)
 
 
 def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float) -> tuple:
@@ -173,7 +187,8 @@ def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, ma
         pad = DEPTH_PAD * (far - near) + 1e-4 * radius
         near, far = near - pad, far + pad
         proj = orthographic(cx - half, cx + half, cy - half, cy + half, near, far)
-        return ("single", [Slot(view, proj, near, far, False, 2.0 * half / size, 0.0)])
+        texel = 2.0 * half / size
+        return ("single", [Slot(view, proj, near, far, False, texel, 0.0, resolution=size, texel_at_casters=texel)])
     far = float(np.linalg.norm(receivers - light.position, axis=1).max())
     if light.type == "spot" and light.spot_angle <= CUBE_SPOT_ANGLE:
         limit = max(math.tan(light.spot_angle / 2.0), 1e-5)
@@ -258,7 +273,12 @@ class ShadowMap(Technique):
         "normal_offset": 1.0,
         "cull_front": False,
         "reuse_depth": True,
+        "light_sizes": None,
     }
+    """``size`` is the map resolution of every light; ``light_sizes`` (a list, one entry per light,
+    ``None`` entries take ``size``) overrides it per light: the array is as large as the largest,
+    a smaller light draws into the centred square of its layer.  ``reuse_depth`` skips the depth
+    passes when nothing they depend on changed (benchmarks turn it off to time them)."""
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -325,6 +345,19 @@ class ShadowMap(Technique):
             if not 0.0 <= v <= 100.0:
                 raise ValueError(f"shadow-map {key} must be between 0 and 100 texels, got {v:g}")
             s[key] = float(v)
+        sizes = s["light_sizes"]
+        if sizes is not None:
+            if isinstance(sizes, (str, bytes)) or not hasattr(sizes, "__iter__"):
+                raise ValueError(f"shadow-map light_sizes must be a list of sizes (one per light), got {sizes!r}")
+            checked = []
+            for v in sizes:
+                ok = v is None or (
+                    not isinstance(v, bool) and isinstance(v, (int, np.integer)) and MIN_SIZE <= v <= MAX_SIZE
+                )
+                if not ok:
+                    raise ValueError(f"shadow-map light_sizes entries must be integers from {MIN_SIZE} to {MAX_SIZE}")
+                checked.append(None if v is None else int(v))
+            s["light_sizes"] = checked
         s["cull_front"] = bool(s["cull_front"])
         s["reuse_depth"] = bool(s["reuse_depth"])
         return s
@@ -372,7 +405,6 @@ class ShadowMap(Technique):
     # -- the frame --------------------------------------------------------------------------------
     def plan(self, scene, settings: dict) -> tuple[list, list, list]:
         """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only)."""
-        size = settings["size"]
         margin = MARGIN_TEXELS
         lo, hi = scene.world_bounds(include_floor=True)
         receivers = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
@@ -382,7 +414,8 @@ class ShadowMap(Technique):
             points[id(obj)] = obj.mesh.positions[used] @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
         layouts, slots, casters = [], [], []
         layer = 0
-        for light in scene.lights:
+        for li, light in enumerate(scene.lights):
+            size = self.light_size(settings, li)
             objs = [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
             pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
             layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
@@ -395,18 +428,27 @@ class ShadowMap(Technique):
             casters.append(objs)
         return layouts, slots, casters
 
+    @staticmethod
+    def light_size(settings: dict, index: int) -> int:
+        """Map resolution of light ``index``: its ``light_sizes`` entry, else ``size``."""
+        sizes = settings.get("light_sizes") or []
+        size = sizes[index] if index < len(sizes) and sizes[index] is not None else settings["size"]
+        return min(size, settings["size_limit"]) if "size_limit" in settings else size
+
     def run(self, ctx, settings: dict) -> TechniqueResult:
         scene = ctx.scene
         info = {"warnings": []}
         if not scene.lights:
             info.update(layers=0, map_size=settings["size"])
             return TechniqueResult(visibility=None, info=info)
-        size = settings["size"]
         gpu_max = int(gpu.capabilities.max_texture_size_get())
-        if size > gpu_max:
-            info["warnings"].append(f"shadow-map size {size} exceeds the GPU limit: clamped to {gpu_max}")
-            size = gpu_max
-            settings = dict(settings, size=size)
+        wanted = max(self.light_size(settings, i) for i in range(len(scene.lights)))
+        if wanted > gpu_max:
+            info["warnings"].append(f"shadow-map size {wanted} exceeds the GPU limit: clamped to {gpu_max}")
+            settings = dict(settings, size_limit=gpu_max)
+        size = min(wanted, gpu_max)
+        if len(settings.get("light_sizes") or []) > len(scene.lights):
+            info["warnings"].append("shadow-map: more light_sizes than lights; the extra ones are ignored")
         layouts, slots, casters = self.plan(scene, settings)
         n_layers = sum(s is not None for ls in slots for s in ls)
         max_layers = int(gpu.capabilities.max_texture_layers_get())
@@ -424,7 +466,8 @@ class ShadowMap(Technique):
             size,
             settings["cull_front"],
             tuple(
-                (s.layer, s.view_proj.tobytes(), s.near, s.far, tuple((o.mesh.key, o.matrix.tobytes()) for o in objs))
+                (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
+                + tuple((o.mesh.key, o.matrix.tobytes()) for o in objs)
                 for ls, objs in zip(slots, casters)
                 for s in ls
                 if s is not None
@@ -449,7 +492,7 @@ class ShadowMap(Technique):
                 if s is None:
                     continue
                 rec = data[index * SLOT_FLOATS : (index + 1) * SLOT_FLOATS]
-                rec[:16] = gpu_util.mat_std140(s.view_proj)
+                rec[:16] = gpu_util.mat_std140(s.lookup_matrix(size))
                 rec[16:20] = s.axis
                 rec[20:24] = (s.near, 1.0 / (s.far - s.near), 1.0 if s.perspective else 0.0, s.layer)
                 rec[24:28] = (s.texel_const, s.texel_per_dist, 0.0, 0.0)
@@ -489,9 +532,8 @@ class ShadowMap(Technique):
             depth_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1)),
             visibility_bytes=gpu_util.texture_bytes(vis_tex, len(scene.lights)),
             depth_reused=bool(reused),
-            texel_world=[
-                [None if s is None else round(s.texel_const + s.texel_per_dist * 1.0, 6) for s in ls] for ls in slots
-            ],
+            light_sizes=[self.light_size(settings, i) for i in range(len(scene.lights))],
+            texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in slots],
         )
         return TechniqueResult(visibility=vis_tex, info=info)
 
@@ -505,6 +547,7 @@ class ShadowMap(Technique):
                 with fb.bind():
                     gpu.state.viewport_set(0, 0, size, size)
                     fb.clear(depth=1.0)
+                    gpu.state.viewport_set(*s.viewport(size))
                     gpu.state.depth_test_set("LESS")
                     gpu.state.depth_mask_set(True)
                     gpu.state.blend_set("NONE")
