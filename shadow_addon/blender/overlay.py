@@ -157,9 +157,13 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
     an offscreen and a camera's matrices.  GPU state the render changes is restored.
     """
     settings = bl_scene.shadow_toolkit
-    viewport = gpu.state.viewport_get()  # the renderer's passes bind their own targets and viewports
+    # the renderer's passes bind their own targets and change viewport, depth and blend state
+    saved = (gpu.state.viewport_get(), gpu.state.depth_test_get(), gpu.state.depth_mask_get(), gpu.state.blend_get())
     try:
         renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
+        gpu.state.viewport_set(*saved[0])
+        gpu.state.face_culling_set("NONE")
+        blit(renderer._target.color, settings.overlay_opacity)
     except Exception as exc:  # noqa: BLE001 - a draw handler must never raise into Blender's drawing
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if message != STATE.error:
@@ -167,9 +171,12 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
         STATE.error = message
         return False
     finally:
-        gpu.state.viewport_set(*viewport)
+        gpu.state.viewport_set(*saved[0])
+        gpu.state.face_culling_set("NONE")
+        gpu.state.depth_test_set(saved[1])
+        gpu.state.depth_mask_set(saved[2])
+        gpu.state.blend_set(saved[3])
     STATE.error = None
-    blit(renderer._target.color, settings.overlay_opacity)
     return True
 
 
