@@ -484,7 +484,9 @@ def test_installs_from_the_zip_and_exposes_every_setting(session):
     rec, _ = session
     _no_error(rec, "properties")
     assert rec["enabled"] and rec["from_install"]
-    assert "none" in rec["technique_items"] and "shadow-map" in rec["technique_items"]
+    items = rec["technique_items"]
+    assert items[0] == "none" and "shadow-map" in items and "ssao" in items and "ssao+shadow-map" in items
+    assert len({frozenset(i.split("+")) for i in items}) == len(items)  # no combination twice
     assert rec["missing_settings"] == []
     assert all(rec["settings_equal_defaults"].values()), rec["settings_equal_defaults"]
     assert rec["short_tooltips"] == []

@@ -137,7 +137,7 @@ class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
 
     bl_idname = "shadowtk.import_obj"
     bl_label = "Import OBJ (Shadow Toolkit)"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}
+    bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".obj"
     filter_glob: bpy.props.StringProperty(default="*.obj", options={"HIDDEN"})

@@ -32,6 +32,8 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.overlay
         sub.prop(settings, "overlay_opacity", text="")
+        for mod, err in properties.LOAD_ERRORS.items():
+            layout.label(text=f"{mod} not loaded: {err}", icon="ERROR")
         if settings.overlay and overlay.STATE.error:
             box = layout.box()
             box.alert = True

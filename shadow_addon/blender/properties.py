@@ -13,6 +13,7 @@ back into the ``settings={name: {...}}`` dict that :meth:`Renderer.render` takes
 from __future__ import annotations
 
 import argparse
+import importlib
 import re
 
 import bpy
@@ -57,6 +58,27 @@ _PROPERTY_GROUPS: dict[str, type] = {}
 
 _SPECS: dict[str, dict[str, dict]] = {}
 """technique name -> setting key -> spec (``prop`` name, ``kind``, ``use`` toggle name or None)."""
+
+
+LOAD_ERRORS: dict[str, str] = {}
+"""technique module -> why it could not be imported (shown in the panel; the others still work)."""
+
+
+def load_techniques() -> dict[str, type]:
+    """``passes.load_all()`` module by module: one broken technique module does not break the add-on."""
+    LOAD_ERRORS.clear()
+    for mod in technique_registry.TECHNIQUE_MODULES:
+        name = f"{technique_registry.__name__}.{mod}"
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                LOAD_ERRORS[mod] = f"{type(exc).__name__}: {exc}"
+        except Exception as exc:  # noqa: BLE001 - reported in the panel and the console
+            LOAD_ERRORS[mod] = f"{type(exc).__name__}: {exc}"
+    for mod, err in LOAD_ERRORS.items():
+        print(f"Shadow Toolkit: technique module {mod!r} not loaded ({err})")
+    return technique_registry.REGISTRY
 
 
 def _cli_actions(cls) -> dict[str, argparse.Action]:
@@ -201,18 +223,22 @@ def _enum_identifier(name: str) -> str:
 
 def available_techniques() -> list[tuple[str, str, str]]:
     """Technique enum items: every known combination whose techniques are registered."""
-    registry = technique_registry.load_all()
+    registry = technique_registry.REGISTRY
     items = [TECHNIQUE_ITEMS[0]]
-    seen = {"none"}
+    seen = {frozenset()}  # a combination is the same whatever order its names are written in
     for ident, label, desc in TECHNIQUE_ITEMS[1:]:
-        if all(n in registry for n in ident.split("+")):
+        names = frozenset(ident.split("+"))
+        if all(n in registry for n in names):
             items.append((ident, label, desc))
-            seen.add(ident)
-    for names in technique_registry.expand_all():  # techniques we have no label for yet
-        ident = technique_registry.technique_label(names)
-        if ident not in seen and all(n in registry for n in names):
-            items.append((ident, ident.replace("-", " ").title(), f"Technique {ident}"))
-            seen.add(ident)
+            seen.add(names)
+    shadows = sorted(n for n, c in registry.items() if c.kind == "shadow")
+    aos = sorted(n for n, c in registry.items() if c.kind == "ao")
+    combos = [(n,) for n in shadows + aos] + [(a, s) for a in aos for s in shadows]
+    for names in combos:  # techniques we have no label for yet
+        if frozenset(names) not in seen:
+            ident = "+".join(names)
+            items.append((ident, ident.replace("-", " ").replace("+", " + ").title(), f"Technique {ident}"))
+            seen.add(frozenset(names))
     return items
 
 
@@ -293,7 +319,7 @@ def _settings_class(technique_groups: dict[str, type]) -> type:
 
 def build_classes() -> tuple[type, ...]:
     """Generate the property groups from the technique registry (called on every register)."""
-    registry = technique_registry.load_all()
+    registry = load_techniques()
     _PROPERTY_GROUPS.clear()
     _SPECS.clear()
     for name in sorted(registry):
