@@ -231,6 +231,9 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         res, err = run_op(bpy.ops.shadowtk.compare_reference, scale=0.5)
         rec["compare_ao"] = {"error": err, "figures": json.loads(bpy.data.images["Shadow Toolkit Error"]["figures"])}
         ST().technique = "shadow-map"
+
+    @check("lights")
+    def _():
         sync_mod = importlib.import_module(PKG + ".shadow_addon.blender.sync")
         depsgraph = bpy.context.evaluated_depsgraph_get()
         rec["lights_all"] = len(sync_mod.scene_from_blender(S(), depsgraph).lights)
@@ -500,7 +503,13 @@ def test_register_does_no_gpu_work(session):
     assert rec["gpu_after_register"] is False and rec["renderers_after_register"] == 0
 
 
-def test_compare_ao_and_light_selection(session):
+def test_light_selection(session):
+    rec, _ = session
+    _no_error(rec, "lights")
+    assert rec["lights_all"] == 3 and rec["lights_one_off"] == 2
+
+
+def test_compare_ao(session):
     rec, _ = session
     if "ssao" not in rec["registry"]:
         pytest.skip("the ssao technique is not in this checkout")
@@ -508,7 +517,6 @@ def test_compare_ao_and_light_selection(session):
     ao = rec["compare_ao"]
     assert ao["error"] is None and ao["figures"]["technique"] == "ssao"
     assert ao["figures"]["ao"]["pixels"] > 500 and ao["figures"]["ao"]["mae"] < 0.15
-    assert rec["lights_all"] == 3 and rec["lights_one_off"] == 2
 
 
 def test_bad_input_reports_and_leaves_the_scene_alone(session):
