@@ -240,6 +240,16 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         bpy.data.objects["ShadowTK Light 2"].shadow_toolkit_use = False
         rec["lights_one_off"] = len(sync_mod.scene_from_blender(S(), depsgraph).lights)
         bpy.data.objects["ShadowTK Light 2"].shadow_toolkit_use = True
+        for i in (1, 2, 3):  # no light takes part: an ambient-only image and a warning, not an error
+            bpy.data.objects[f"ShadowTK Light {i}"].shadow_toolkit_use = False
+        res, err = run_op(bpy.ops.shadowtk.render_image)
+        rec["no_lights"] = {
+            "result": list(res or []),
+            "error": err,
+            "warnings": json.loads(bpy.data.images["Shadow Toolkit Render"]["shadow_toolkit"])["warnings"],
+        }
+        for i in (1, 2, 3):
+            bpy.data.objects[f"ShadowTK Light {i}"].shadow_toolkit_use = True
 
     @check("overlay")
     def _():
@@ -281,6 +291,11 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         dodeca.location.x += 0.2  # a transform: no mesh is re-read, the image changes
         bpy.context.view_layer.update()
         rec["overlay_move"] = draw("move")
+        light = bpy.data.objects["ShadowTK Light 1"]
+        light.data.color = (0.2, 0.2, 1.0)  # a light edit: new pixels, nothing rebuilt or re-read
+        bpy.context.view_layer.update()
+        rec["overlay_light"] = draw("light")
+        light.data.color = (1.0, 0.45, 0.35)
         dodeca.location.x -= 0.2
         dodeca.data.vertices[0].co.z -= 0.3
         dodeca.data.update()
@@ -507,6 +522,8 @@ def test_light_selection(session):
     rec, _ = session
     _no_error(rec, "lights")
     assert rec["lights_all"] == 3 and rec["lights_one_off"] == 2
+    nl = rec["no_lights"]
+    assert nl["result"] == ["FINISHED"] and nl["error"] is None and any("no lights" in w for w in nl["warnings"])
 
 
 def test_compare_ao(session):
@@ -604,6 +621,14 @@ def test_overlay_matches_the_command_line_and_caches(session):
     assert not np.array_equal(np.load(os.path.join(out, "overlay_edit.npy")), img)
     assert edit_idle["stats"] == edit["stats"] and edit_idle["reads"] == edit["reads"]
     assert move["reads"] == edit["reads"]
+    light = rec["overlay_light"]
+    assert light["reads"] == move["reads"]
+    assert {k: v for k, v in light["stats"].items() if "gbuffer" in k} == {
+        k: v for k, v in move["stats"].items() if "gbuffer" in k
+    }
+    assert not np.array_equal(
+        np.load(os.path.join(out, "overlay_light.npy")), np.load(os.path.join(out, "overlay_move.npy"))
+    )
     assert not np.array_equal(
         np.load(os.path.join(out, "overlay_move.npy")), np.load(os.path.join(out, "overlay_edit.npy"))
     )
