@@ -24,9 +24,7 @@ def build_classes() -> tuple[type, ...]:
 
 
 def register():
-    classes = build_classes()
-    properties._registered[:] = classes
-    for cls in classes:
+    for cls in build_classes():
         bpy.utils.register_class(cls)
         _registered.append(cls)
     properties.register_props()
@@ -43,4 +41,3 @@ def unregister():
     for cls in reversed(_registered):
         bpy.utils.unregister_class(cls)
     _registered.clear()
-    properties._registered.clear()

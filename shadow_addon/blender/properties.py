@@ -56,6 +56,9 @@ RESERVED = {"name", "rna_type", "bl_rna", "id_data"}
 _PROPERTY_GROUPS: dict[str, type] = {}
 """technique name -> its generated PropertyGroup class (filled by :func:`build_classes`)."""
 
+_settings_cls: type | None = None
+"""The generated ``SHADOWTK_PG_settings`` (made by :func:`build_classes`, registered by the package)."""
+
 _SPECS: dict[str, dict[str, dict]] = {}
 """technique name -> setting key -> spec (``prop`` name, ``kind``, ``use`` toggle name or None)."""
 
@@ -324,7 +327,9 @@ def build_classes() -> tuple[type, ...]:
     _SPECS.clear()
     for name in sorted(registry):
         _PROPERTY_GROUPS[name] = _group_class(registry[name])
-    return (*_PROPERTY_GROUPS.values(), _settings_class(dict(_PROPERTY_GROUPS)))
+    global _settings_cls
+    _settings_cls = _settings_class(dict(_PROPERTY_GROUPS))
+    return (*_PROPERTY_GROUPS.values(), _settings_cls)
 
 
 def technique_group(settings, name: str):
@@ -371,8 +376,7 @@ def current_technique(settings) -> tuple[str, ...]:
 
 
 def register_props():
-    cls = next(c for c in _registered if c.__name__ == "SHADOWTK_PG_settings")
-    bpy.types.Scene.shadow_toolkit = bpy.props.PointerProperty(type=cls)
+    bpy.types.Scene.shadow_toolkit = bpy.props.PointerProperty(type=_settings_cls)
     bpy.types.Object.shadow_toolkit_use = bpy.props.BoolProperty(
         name="Use in Shadow Toolkit",
         description="Lights: this light takes part in the toolkit's renders (unchecked: ignored)",
@@ -393,8 +397,3 @@ def unregister_props():
     del bpy.types.Object.shadow_toolkit_checker
     del bpy.types.Object.shadow_toolkit_use
     del bpy.types.Scene.shadow_toolkit
-
-
-_registered: list[type] = []
-classes: tuple[type, ...] = ()
-"""Filled by :func:`build_classes` at register time (the technique registry may grow between loads)."""
