@@ -216,6 +216,17 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         run_op(bpy.ops.shadowtk.render_image)
         ST().technique = "shadow-map"
         ST().save_render = False
+        # an "automatic" (None-default) setting typed as a list, then as nonsense
+        spec = props.technique_specs("shadow-map").get("light_sizes")
+        if spec is not None:
+            group = props.technique_group(ST(), "shadow-map")
+            setattr(group, spec["use"], True)
+            setattr(group, spec["prop"], "1024, 512, 1024")
+            rec["auto_list"] = props.technique_settings(ST(), ("shadow-map",))["shadow-map"]["light_sizes"]
+            rec["auto_list_render"] = run_op(bpy.ops.shadowtk.render_image)[1]
+            setattr(group, spec["prop"], "lots")
+            rec["auto_bad_render"] = run_op(bpy.ops.shadowtk.render_image)[1]
+            setattr(group, spec["use"], False)
 
     @check("compare")
     def _():
@@ -584,6 +595,9 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     darker = (lit - ours)[..., :3].sum(axis=-1)
     assert np.mean(darker > 30) > 0.03  # shadows: a visible share of pixels is clearly darker
     assert np.mean(darker < -6) < 0.002  # and nothing gets brighter
+    if "auto_list" in rec:  # a list typed into an automatic setting reaches the technique as a list
+        assert rec["auto_list"] == [1024, 512, 1024] and rec["auto_list_render"] is None
+        assert "light_sizes" in rec["auto_bad_render"]
     pixels = np.load(os.path.join(out, "render_image_pixels.npy"))  # the Image datablock, linear
     from shadow_addon.core.renderer import to_srgb8
 

@@ -189,8 +189,26 @@ def _property_for(cls, key: str, default, action):
             return bpy.props.IntProperty(**upd, name=name, description=desc, default=0), "int"
         if typ is float:
             return bpy.props.FloatProperty(**upd, name=name, description=desc, default=0.0), "float"
-        return bpy.props.StringProperty(**upd, name=name, description=desc), "str"
+        return (
+            bpy.props.StringProperty(
+                **upd, name=name, description=desc + " Numbers separated by commas give a list (one per light)."
+            ),
+            "auto",
+        )
     return None, None
+
+
+def _parse_auto(text: str):
+    """An "automatic" setting typed as text: ``"1024, 2048"`` -> ``[1024, 2048]``; other text stays text."""
+    parts = [p for p in re.split(r"[,\s]+", text.strip()) if p]
+    try:
+        return [int(p) for p in parts]
+    except ValueError:
+        pass
+    try:
+        return [float(p) for p in parts]
+    except ValueError:
+        return text
 
 
 def _group_class(tech_cls) -> type:
@@ -365,6 +383,8 @@ def technique_settings(settings, names=None) -> dict:
                 value = float(f"{value:.7g}")  # the property is float32: 0.025, not 0.02500000037
             elif kind == "bool":
                 value = bool(value)
+            elif kind == "auto":
+                value = _parse_auto(value)
             values[key] = value
         out[name] = values
     return out
