@@ -1,0 +1,449 @@
+"""Shadow volumes: exact hard shadows on closed, open and non-manifold meshes.
+
+Method (docs/shadow_volume.md has the derivation):
+
+1. **Adjacency, once per mesh** (:mod:`..core.adjacency`, numpy): edge records (an edge's
+   vertices and up to two of its faces with their walking direction) and face planes,
+   uploaded as float32 data textures and cached in ``Resources`` under ``mesh.key``.
+2. **Volumes on the GPU, per light**: one instanced draw per mesh.  The vertex shader
+   evaluates, for the light, each face's sign ``s`` (faces it / away / edge-on) and each
+   edge's multiplicity ``m = sum d * s``; silhouette quads and caps are extruded to
+   infinity (w = 0) and drawn with an infinite-far projection (same near plane), so
+   nothing is clipped at the far end.  Non-silhouette edges collapse to nothing.  The CPU
+   sets one uniform block per mesh and light: its work does not grow with triangles.
+   Every triangle is its own occluder, so the count is the number of triangles between a
+   point and the light - exact on any mesh.  Closed, consistently oriented meshes with
+   the light outside their bounds take the classic path (light-facing triangles only),
+   which is exact there and draws half the caps.
+3. **Counting without a stencil** (z-fail): volume faces add +-weight by facing into an
+   R32F target with additive blending, only where they lie behind the G-buffer surface
+   (compared in the fragment stage against the G-buffer world position, so the infinite
+   projection needs no depth pre-pass).  A resolve pass turns "count != 0" into the
+   visibility layer of the light (R16F array, 1 = lit) that the composite reads.
+
+Only mesh objects cast; the floor receives.  ``debug`` also returns the counts
+(``arrays['sv_count']``, (L, H, W)) and a colour image of the volumes
+(``arrays['sv_debug']``, (H, W, 3) linear RGB: each light's colour where its volumes are
+in front of the surface, brighter where the surface is in shadow).
+
+Cached on the technique: the count target and the visibility array (per frame size and
+light count), one uniform block per mesh and light.  Settings are uniforms: changing
+them rebuilds nothing.
+"""
+
+from __future__ import annotations
+
+import gpu
+import numpy as np
+
+from ..core import gpu_util
+from ..core.adjacency import build_adjacency
+from . import Technique, TechniqueResult, register
+
+DATA_SHIFT = 12
+DATA_WIDTH = 1 << DATA_SHIFT
+"""Width of the mesh data textures (index i sits at (i % width, i // width))."""
+
+FAR_EPSILON = 1e-3
+"""The volume projection maps z to (1 - eps) w - (2 - eps) near: points at infinity (w = 0 in
+the world) land strictly inside the far plane while the near plane stays where it was."""
+
+PLANE_TOLERANCE = 1e-5
+"""A face whose plane passes within this fraction of (light distance + mesh size) of a point
+light, or at this angle (radians) to a sun's direction, is edge-on: it casts nothing."""
+
+CASTER_MODES = ("auto", "front", "both")
+
+VOLUME_BLOCK_GLSL = """
+struct VolumeBlock {
+  mat4 mvp;          /* raw mesh coordinates -> clip, infinite far plane */
+  vec4 depth_obj;    /* row: mesh point (homogeneous) -> view depth (distance along the view axis) */
+  vec4 depth_world;  /* row: world point -> view depth */
+  vec4 light;        /* light in mesh coordinates: (position, 1) or (direction towards the sun, 0) */
+  vec4 params;       /* x plane tolerance, y orientation sign (det of the model), z depth bias, w mode */
+  ivec4 counts;      /* x edge records (instances below are edges), y front-only casting */
+};
+"""
+
+
+# -- matrices -----------------------------------------------------------------------------------
+
+
+def volume_projection(proj: np.ndarray) -> np.ndarray:
+    """The view's projection with the far plane at infinity (perspective) or no depth range (ortho).
+
+    Perspective: row 2 becomes ``(1 - eps) * row3 - (2 - eps) * near * e_w``: the near plane
+    is unchanged (z >= -w <=> w >= near) and z < w for every point in front, finite or
+    not.  Orthographic: z = 0, nothing is clipped in depth; the fragment stage decides
+    what is behind the surface.
+    """
+    p = np.array(proj, dtype=np.float64)
+    out = p.copy()
+    if abs(p[3, 3]) < 0.5:
+        a, b = p[2, 2], p[2, 3]
+        near = b / (a - 1.0)
+        out[2] = (1.0 - FAR_EPSILON) * p[3]
+        out[2, 3] -= (2.0 - FAR_EPSILON) * near
+    else:
+        out[2] = 0.0
+    return out
+
+
+def light_in_object(light, matrix: np.ndarray) -> np.ndarray:
+    """Homogeneous light in the mesh's raw coordinates: (position, 1) or (unit direction to the sun, 0)."""
+    inv = np.linalg.inv(matrix)
+    if light.type == "sun":
+        d = inv[:3, :3] @ (-np.asarray(light.direction, dtype=np.float64))
+        return np.append(d / max(np.linalg.norm(d), 1e-30), 0.0)
+    return inv @ np.append(np.asarray(light.position, dtype=np.float64), 1.0)
+
+
+# -- per-mesh GPU data ------------------------------------------------------------------------------
+
+
+def data_texture(rows: np.ndarray) -> gpu.types.GPUTexture:
+    """(N, 4) values as an RGBA32F texture DATA_WIDTH wide (at least one row)."""
+    n = len(rows)
+    height = max(1, -(-n // DATA_WIDTH))
+    data = np.zeros((height * DATA_WIDTH, 4), np.float32)
+    data[:n] = rows
+    buf = gpu.types.Buffer("FLOAT", data.size, data.reshape(-1))
+    return gpu.types.GPUTexture((DATA_WIDTH, height), format="RGBA32F", data=buf)
+
+
+class VolumeMesh:
+    """One mesh's adjacency on the GPU: vertex, plane, caster-triangle and edge-record textures."""
+
+    def __init__(self, mesh):
+        adj = build_adjacency(mesh)
+        self.adjacency = adj
+        self.name = mesh.name
+        verts = np.zeros((len(mesh.positions), 4), np.float32)
+        verts[:, :3] = np.nan_to_num(mesh.positions, nan=0.0, posinf=0.0, neginf=0.0)
+        tris = np.zeros((len(adj.caster_faces), 4), np.float32)
+        tris[:, :3] = mesh.triangles[adj.caster_faces]
+        tris[:, 3] = adj.caster_faces
+        recs = np.zeros((adj.records, 4), np.float32)
+        recs[:, :2] = adj.record_vertices
+        recs[:, 2:] = adj.record_dirs * (adj.record_faces + 1.0)
+        self.vertices = data_texture(verts)
+        self.planes = data_texture(adj.planes.astype(np.float32))
+        self.triangles = data_texture(tris)
+        self.records = data_texture(recs)
+        self.n_records = adj.records
+        self.n_instances = adj.records + len(adj.caster_faces)
+        two = adj.record_faces[:, 1] >= 0
+        consistent = bool(np.all(adj.record_dirs[two, 0] + adj.record_dirs[two, 1] == 0))
+        self.closed = adj.open_edges == 0 and adj.nonmanifold_edges == 0 and consistent
+        used = mesh.positions[mesh.triangles[adj.caster_faces]].reshape(-1, 3)
+        if len(used):
+            self.lo, self.hi = used.min(axis=0), used.max(axis=0)
+        else:
+            self.lo = self.hi = np.zeros(3)
+        self.size = float(np.linalg.norm(self.hi - self.lo)) or 1.0
+        self.bytes = sum(gpu_util.texture_bytes(t) for t in (self.vertices, self.planes, self.triangles, self.records))
+
+    def light_inside_bounds(self, light_obj: np.ndarray) -> bool:
+        if light_obj[3] == 0.0:
+            return False
+        margin = 1e-3 * self.size
+        return bool(np.all(light_obj[:3] >= self.lo - margin) and np.all(light_obj[:3] <= self.hi + margin))
+
+
+# -- shaders ----------------------------------------------------------------------------------------
+
+
+def volume_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.define("DATA_SHIFT", str(DATA_SHIFT))
+        info.typedef_source(VOLUME_BLOCK_GLSL)
+        info.uniform_buf(0, "VolumeBlock", "vol")
+        info.sampler(0, "FLOAT_2D", "vertices")
+        info.sampler(1, "FLOAT_2D", "planes")
+        info.sampler(2, "FLOAT_2D", "triangles")
+        info.sampler(3, "FLOAT_2D", "records")
+        info.sampler(4, "FLOAT_2D", "g_position")
+        info.vertex_in(0, "FLOAT", "corner")
+        info.vertex_out(
+            gpu_util.interface("sv_volume_iface", ("smooth", "VEC2", "depth_h"), ("flat", "FLOAT", "weight"))
+        )
+        info.fragment_out(0, "VEC4", "out_count")
+        info.vertex_source(gpu_util.shader_source("shadow_volume/volume_lib.glsl", "shadow_volume/volume_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_volume", build)
+
+
+def resolve_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.sampler(0, "FLOAT_2D", "counts")
+        info.sampler(1, "FLOAT_2D", "g_position")
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(gpu_util.interface("sv_fullscreen_iface", ("smooth", "VEC2", "uv")))
+        info.fragment_out(0, "VEC4", "out_visibility")
+        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_volume/resolve_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_volume_resolve", build)
+
+
+def volume_block_data(
+    mvp, depth_obj, depth_world, light_obj, tolerance, orientation, bias, mode, records, front
+) -> bytes:
+    floats = np.concatenate(
+        [
+            gpu_util.mat_std140(mvp),
+            np.asarray(depth_obj, np.float32),
+            np.asarray(depth_world, np.float32),
+            np.asarray(light_obj, np.float32),
+            np.array([tolerance, orientation, bias, mode], np.float32),
+        ]
+    ).astype(np.float32)
+    return floats.tobytes() + np.array([records, int(front), 0, 0], np.int32).tobytes()
+
+
+# -- the technique ------------------------------------------------------------------------------------
+
+
+@register
+class ShadowVolume(Technique):
+    name = "shadow-volume"
+    kind = "shadow"
+    defaults = {"bias": 1e-4, "casters": "auto", "debug": False}
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        g = parser.add_argument_group("shadow volumes (--technique shadow-volume)")
+        g.add_argument(
+            "--sv-bias",
+            type=float,
+            default=None,
+            help="depth offset towards the camera for the z-fail test, in bounding-sphere radii (default 1e-4)",
+        )
+        g.add_argument(
+            "--sv-casters",
+            choices=CASTER_MODES,
+            default=None,
+            help="which triangles cast: 'both' (exact on any mesh), 'front' (light-facing only: closed meshes), "
+            "'auto' (front where the mesh is closed and the light outside it; default)",
+        )
+        g.add_argument(
+            "--sv-debug",
+            action="store_true",
+            default=None,
+            help="also return the volume counts and a colour image of the volumes (sv_count, sv_debug)",
+        )
+
+    @classmethod
+    def settings_from_args(cls, args) -> dict:
+        out = {}
+        for key in ("bias", "casters", "debug"):
+            value = getattr(args, f"sv_{key}", None)
+            if value is not None:
+                out[key] = value
+        return out
+
+    @classmethod
+    def validate(cls, settings: dict) -> dict:
+        bias = settings["bias"]
+        if isinstance(bias, bool) or not isinstance(bias, (int, float)) or not np.isfinite(bias):
+            raise ValueError(f"shadow-volume: bias must be a finite number, got {bias!r}")
+        if not 0.0 <= bias <= 0.1:
+            raise ValueError(f"shadow-volume: bias must be between 0 and 0.1 bounding radii, got {bias:g}")
+        if settings["casters"] not in CASTER_MODES:
+            raise ValueError(
+                f"shadow-volume: casters must be one of {', '.join(CASTER_MODES)}, got {settings['casters']!r}"
+            )
+        if not isinstance(settings["debug"], (bool, np.bool_)):
+            raise ValueError(f"shadow-volume: debug must be true or false, got {settings['debug']!r}")
+        out = dict(settings)
+        out["bias"] = float(bias)
+        out["debug"] = bool(settings["debug"])
+        return out
+
+    def __init__(self, renderer):
+        super().__init__(renderer)
+        self._size = None
+        self._counts = self._count_fb = None
+        self._layers_tex = self._layers_fb = None
+        self._visibility = None
+        self._layer_fbs: list = []
+        self._ubos: dict = {}
+        self._template = None
+
+    # -- resources ------------------------------------------------------------------------------
+    def _targets(self, width: int, height: int, layers: int):
+        if self._size != (width, height, layers):
+            self._counts = gpu.types.GPUTexture((width, height), format="R32F")
+            self._count_fb = gpu.types.GPUFrameBuffer(color_slots=(self._counts,))
+            self._layers_tex = self._layers_fb = None
+            self._visibility = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
+            self._layer_fbs = [
+                gpu.types.GPUFrameBuffer(color_slots=({"texture": self._visibility, "layer": i},))
+                for i in range(layers)
+            ]
+            self._size = (width, height, layers)
+        return self._visibility
+
+    def _debug_target(self):
+        if self._layers_tex is None:
+            w, h, _ = self._size
+            self._layers_tex = gpu.types.GPUTexture((w, h), format="R32F")
+            self._layers_fb = gpu.types.GPUFrameBuffer(color_slots=(self._layers_tex,))
+        return self._layers_fb
+
+    def _ubo(self, key, data: bytes):
+        ubo = self._ubos.get(key)
+        if ubo is None:
+            ubo = gpu.types.GPUUniformBuf(data)
+            self._ubos[key] = ubo
+        else:
+            ubo.update(data)
+        return ubo
+
+    def _template_batch(self, shader):
+        if self._template is None:
+            from gpu_extras.batch import batch_for_shader
+
+            self._template = batch_for_shader(shader, "TRIS", {"corner": [float(k) for k in range(6)]})
+        return self._template
+
+    def free(self) -> None:
+        self._counts = self._count_fb = self._layers_tex = self._layers_fb = self._visibility = None
+        self._layer_fbs = []
+        self._ubos = {}
+        self._template = None
+        self._size = None
+
+    # -- the frame ----------------------------------------------------------------------------------
+    def run(self, ctx, settings: dict) -> TechniqueResult:
+        scene, view, gbuf = ctx.scene, ctx.view, ctx.gbuffer
+        lights = scene.lights
+        n_lights = max(len(lights), 1)
+        resources = ctx.renderer.resources
+        casters = [
+            (index, obj, resources.cache("sv_mesh", obj.mesh.key, lambda m=obj.mesh: VolumeMesh(m)))
+            for index, obj in enumerate(scene.objects)
+            if not obj.is_floor
+        ]
+        visibility = self._targets(gbuf.width, gbuf.height, n_lights)
+        sh = volume_shader()
+        resolve = resolve_shader()
+        template = self._template_batch(sh)
+        vp = volume_projection(view.proj_matrix) @ view.view_matrix
+        depth_world = -view.view_matrix[2]
+        bias = settings["bias"] * scene.radius
+        debug = settings["debug"]
+        modes = set()
+        counts_np, layers_np = [], []
+
+        def draw_volumes(light_index, light, mode_value):
+            for index, obj, vm in casters:
+                if vm.n_instances == 0:
+                    continue
+                light_obj = light_in_object(light, obj.matrix)
+                if settings["casters"] == "auto":
+                    front = vm.closed and not vm.light_inside_bounds(light_obj)
+                else:
+                    front = settings["casters"] == "front"
+                modes.add("front" if front else "both")
+                if light_obj[3] == 0.0:
+                    tolerance = PLANE_TOLERANCE
+                else:
+                    tolerance = PLANE_TOLERANCE * (float(np.linalg.norm(light_obj[:3])) + vm.size)
+                orientation = 1.0 if np.linalg.det(obj.matrix[:3, :3]) >= 0 else -1.0
+                data = volume_block_data(
+                    vp @ obj.matrix,
+                    -(view.view_matrix @ obj.matrix)[2],
+                    depth_world,
+                    light_obj,
+                    tolerance,
+                    orientation,
+                    bias,
+                    mode_value,
+                    vm.n_records,
+                    front,
+                )
+                sh.uniform_block("vol", self._ubo((index, light_index, mode_value), data))
+                sh.uniform_sampler("vertices", vm.vertices)
+                sh.uniform_sampler("planes", vm.planes)
+                sh.uniform_sampler("triangles", vm.triangles)
+                sh.uniform_sampler("records", vm.records)
+                sh.uniform_sampler("g_position", gbuf.position)
+                template.draw_instanced(sh, instance_start=0, instance_count=vm.n_instances)
+
+        with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+            gpu.state.face_culling_set("NONE")
+            for i, light in enumerate(lights):
+                with self._count_fb.bind():
+                    gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                    self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                    gpu.state.blend_set("ADDITIVE_PREMULT")
+                    sh.bind()
+                    draw_volumes(i, light, 0.0)
+                    gpu.state.blend_set("NONE")
+                with self._layer_fbs[i].bind():
+                    gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                    resolve.bind()
+                    resolve.uniform_sampler("counts", self._counts)
+                    resolve.uniform_sampler("g_position", gbuf.position)
+                    gpu_util.fullscreen_batch(resolve).draw(resolve)
+                if debug:
+                    counts_np.append(gpu_util.read_framebuffer_layer(self._count_fb, gbuf.width, gbuf.height))
+                    fb = self._debug_target()
+                    with fb.bind():
+                        gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                        gpu.state.blend_set("ADDITIVE_PREMULT")
+                        sh.bind()
+                        draw_volumes(i, light, 1.0)
+                        gpu.state.blend_set("NONE")
+                    layers_np.append(gpu_util.read_framebuffer_layer(fb, gbuf.width, gbuf.height))
+            if not lights:
+                with self._layer_fbs[0].bind():
+                    self._layer_fbs[0].clear(color=(1.0, 1.0, 1.0, 1.0))
+
+        info = {
+            "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for _, _, vm in casters],
+            "caster_modes": sorted(modes),
+            "instances_per_light": int(sum(vm.n_instances for _, _, vm in casters)),
+            "draw_calls_per_light": len(casters),
+            "memory_bytes": int(
+                sum(vm.bytes for _, _, vm in casters)
+                + gpu_util.texture_bytes(self._counts)
+                + gpu_util.texture_bytes(visibility, n_lights)
+            ),
+            "warnings": [
+                f"shadow-volume: {vm.name}: {vm.adjacency.dropped_faces} degenerate or non-finite triangles cast "
+                "no shadow"
+                for _, _, vm in casters
+                if vm.adjacency.dropped_faces
+            ],
+        }
+        arrays = {}
+        if debug and lights:
+            arrays["sv_count"] = np.stack(counts_np).astype(np.float32)
+            arrays["sv_debug"] = debug_image(np.stack(counts_np), np.stack(layers_np), lights)
+        return TechniqueResult(visibility=visibility, arrays=arrays, info=info)
+
+
+def debug_image(counts: np.ndarray, layers: np.ndarray, lights) -> np.ndarray:
+    """(H, W, 3) linear RGB: each light's volumes as coloured fog, its shadowed surface brighter.
+
+    ``layers`` is, per light, the number of volume faces in front of the surface (or the
+    background); ``counts`` the z-fail count (non-zero: shadowed).
+    """
+    img = np.zeros(counts.shape[1:] + (3,), np.float32)
+    for i, light in enumerate(lights):
+        tint = np.asarray(light.color, np.float32)
+        tint = tint / max(float(tint.max()), 1e-6)
+        fog = 1.0 - np.exp(-0.15 * layers[i])
+        shadowed = (np.abs(counts[i]) > 0.5).astype(np.float32)
+        img += tint * (0.5 * fog + 0.35 * shadowed)[..., None]
+    return np.clip(img, 0.0, 1.0)
