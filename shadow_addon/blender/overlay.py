@@ -163,7 +163,7 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
         renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")
-        blit(renderer._target.color, settings.overlay_opacity)
+        blit(renderer.color_texture, settings.overlay_opacity)
     except Exception as exc:  # noqa: BLE001 - a draw handler must never raise into Blender's drawing
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if message != STATE.error:

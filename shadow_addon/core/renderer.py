@@ -106,6 +106,11 @@ class Renderer:
             self.resources.stats["targets_built"] += 1
         return self._gbuffer, self._target
 
+    @property
+    def color_texture(self):
+        """The last frame's linear colour (RGBA16F GPUTexture), e.g. for drawing into a viewport."""
+        return None if self._target is None else self._target.color
+
     def target_bytes(self) -> int:
         """GPU bytes of the frame-size targets (G-buffer and composite colour)."""
         if self._gbuffer is None:
