@@ -36,6 +36,14 @@
 /* most texels a PCSS blocker search or penumbra filter may reach (the map margin covers it) */
 #define PCSS_MAX_RADIUS 16.0
 #define POISSON_TAPS 16
+/* how far (texels) the filter reaches from the lookup point */
+#if FILTER == FILTER_PCSS
+#define FILTER_REACH PCSS_MAX_RADIUS
+#elif FILTER == FILTER_HARD
+#define FILTER_REACH 1.0
+#else
+#define FILTER_REACH (0.5 * float(params_i.z) + 1.0)
+#endif
 
 const vec2 POISSON[POISSON_TAPS] = vec2[](
   vec2(0.4088, -0.7801), vec2(-0.2442, 0.1907), vec2(-0.5219, 0.8805), vec2(0.2785, 0.2222),
@@ -122,21 +130,29 @@ float tap_bilinear(Receiver R, vec2 c, int size)
 }
 
 /* N x N bilinear samples one texel apart = an (N+1)^2 texel footprint with tent edge weights */
-float filter_pcf(Receiver R, int n, int size)
+/* The filters take `run_filter`: a pixel with nothing to compare runs zero loop iterations, so a
+ * block of such pixels skips the loop entirely (a software rasteriser masks branches but
+ * leaves a loop as soon as no pixel of the block needs another iteration). */
+
+float filter_pcf(Receiver R, int n, int size, bool run_filter)
 {
+  if (n < 1) {
+    return 1.0;
+  }
+  int last = run_filter ? n : -1;
   vec2 lo = R.c - 0.5 * float(n - 1);
   vec2 base = floor(lo);
   vec2 f = lo - base;
   ivec2 b = ivec2(base);
   float sum = 0.0;
-  for (int j = 0; j <= n; j++) {
+  for (int j = 0; j <= last; j++) {
     float wy = (j == 0) ? 1.0 - f.y : ((j == n) ? f.y : 1.0);
-    for (int i = 0; i <= n; i++) {
+    for (int i = 0; i <= last; i++) {
       float wx = (i == 0) ? 1.0 - f.x : ((i == n) ? f.x : 1.0);
       sum += wx * wy * tap(R, b + ivec2(i, j), size);
     }
   }
-  return sum / float(n * n);
+  return run_filter ? sum / float(n * n) : 1.0;
 }
 
 mat2 pixel_rotation()
@@ -147,17 +163,18 @@ mat2 pixel_rotation()
   return mat2(c, s, -s, c);
 }
 
-float filter_poisson(Receiver R, float radius, int size)
+float filter_poisson(Receiver R, float radius, int size, bool run_filter)
 {
   mat2 rot = pixel_rotation();
   float sum = 0.0;
-  for (int k = 0; k < POISSON_TAPS; k++) {
+  int taps = run_filter ? POISSON_TAPS : 0;
+  for (int k = 0; k < taps; k++) {
     sum += tap_bilinear(R, R.c + rot * POISSON[k] * radius, size);
   }
-  return sum / float(POISSON_TAPS);
+  return run_filter ? sum / float(POISSON_TAPS) : 1.0;
 }
 
-float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, int size)
+float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, int size, bool run_filter)
 {
   /* blocker search: the region of the map the light's disc covers as seen from the receiver */
   float search;
@@ -171,7 +188,8 @@ float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, in
   mat2 rot = pixel_rotation();
   float blocker_sum = 0.0;
   float blockers = 0.0;
-  for (int k = 0; k < POISSON_TAPS; k++) {
+  int taps = run_filter ? POISSON_TAPS : 0;
+  for (int k = 0; k < taps; k++) {
     ivec2 t = ivec2(floor(R.c + rot * POISSON[k] * search + 0.5));
     if (tap(R, t, size) < 0.5) {
       float stored = texelFetch(shadow_depth, ivec3(t, R.layer), 0).r;
@@ -182,43 +200,38 @@ float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, in
   if (blockers == 0.0) {
     return 1.0;
   }
+  run_filter = run_filter && blockers > 0.0;
   float zb = blocker_sum / blockers;
   /* similar triangles: penumbra width at the receiver, world units, then texels */
   float penumbra = sun ? 2.0 * light_radius * (R.z - zb) : 2.0 * light_radius * (R.z - zb) / max(zb, 1e-6);
   float radius = clamp(0.5 * penumbra / R.texel, min_radius, PCSS_MAX_RADIUS);
-  return filter_poisson(R, radius, size);
+  return filter_poisson(R, radius, size, run_filter);
 }
 
 void main()
 {
+  /* No early returns: every pixel runs the set-up, and `run_filter` says whether it filters.  The
+   * result is chosen at the end: background 1, facing away 0, no caster in the slot 1. */
   ivec2 px = ivec2(gl_FragCoord.xy);
   vec4 p = texelFetch(g_position, px, 0);
-  if (p.w == 0.0) {
-    out_vis = 1.0;
-    return;
-  }
+  bool surface = (p.w != 0.0);
   int light = params_i.x;
   int kernel = params_i.z;
   int size = params_i.w;
   LightData L = light_data.lights[light];
   bool sun = (L.position.w == 0.0);
 
-  vec3 n = normalize(texelFetch(g_normal, px, 0).xyz);
-  vec3 to_light = sun ? -L.direction.xyz : normalize(L.position.xyz - p.xyz);
+  vec3 n_raw = texelFetch(g_normal, px, 0).xyz;
+  vec3 n = (dot(n_raw, n_raw) > 0.0) ? normalize(n_raw) : vec3(0.0, 0.0, 1.0);
+  vec3 d_light = L.position.xyz - p.xyz;
+  vec3 to_light = sun ? -L.direction.xyz : d_light * inversesqrt(max(dot(d_light, d_light), 1e-24));
   float ndotl = dot(n, to_light);
-  if (ndotl <= 0.0) {
-    out_vis = 0.0; /* facing away: Lambert is zero there anyway */
-    return;
-  }
-  float sin_t = sqrt(max(1.0 - ndotl * ndotl, 0.0));
-  float tan_t = min(sin_t / ndotl, MAX_TAN);
+  float cos_t = max(ndotl, 1e-4);
+  float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
+  float tan_t = min(sin_t / cos_t, MAX_TAN);
 
   int slot = slot_of_light(light, p.xyz, L.position.xyz);
-  if (slot < 0) {
-    out_vis = 1.0; /* no caster in this slot */
-    return;
-  }
-  SlotData S = shadow_data.slots[slot];
+  SlotData S = shadow_data.slots[max(slot, 0)];
   Receiver R;
   R.persp = (S.depth.z != 0.0);
   R.near = S.depth.x;
@@ -231,7 +244,7 @@ void main()
   float texel = S.texel.x + S.texel.y * max(z0, 0.0);
   vec3 q = p.xyz + n * (params_f.z * texel);
   R.z = dot(S.axis.xyz, q) + S.axis.w;
-  R.texel = S.texel.x + S.texel.y * max(R.z, 0.0);
+  R.texel = max(S.texel.x + S.texel.y * max(R.z, 0.0), 1e-12);
 
   /* receiver plane: h is affine in texel coordinates on the tangent plane through q */
   vec3 helper = (abs(n.z) < 0.9) ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
@@ -243,31 +256,38 @@ void main()
   mat2 J = mat2(a1.xy - a0.xy, a2.xy - a0.xy);
   vec2 dh = vec2(a1.z - a0.z, a2.z - a0.z);
   float det = determinant(J);
-  vec2 grad = vec2(0.0);
-  if (abs(det) > 1e-8) {
-    grad = inverse(transpose(J)) * dh;
-  }
+  vec2 grad = (abs(det) > 1e-8) ? inverse(transpose(J)) * dh : vec2(0.0);
   /* a receiver seen edge-on by the light: follow the plane only up to MAX_TAN */
   float gmax = MAX_TAN * R.texel * (R.persp ? a0.z * a0.z : 1.0);
   float glen = length(grad);
-  if (glen > gmax) {
-    grad *= gmax / glen;
-  }
+  grad *= (glen > gmax) ? gmax / glen : 1.0;
   R.c = a0.xy;
   R.h = a0.z;
   R.grad = grad;
   R.bias = R.texel * (params_f.x + params_f.y * tan_t) * R.inv_range;
+
+  /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
+  float reach = FILTER_REACH + 2.0;
+  bool on_map = all(greaterThan(R.c, vec2(-reach))) && all(lessThan(R.c, vec2(fsize + reach)));
+  bool run_filter = surface && ndotl > 0.0 && slot >= 0 && on_map;
 
   /* FILTER is a compile-time define: one shader per filter (a software rasteriser runs both
    * sides of a branch, so unused filters would cost as much as the used one) */
 #if FILTER == FILTER_HARD
   float v = tap(R, ivec2(floor(R.c + 0.5)), size);
 #elif FILTER == FILTER_PCF
-  float v = filter_pcf(R, kernel, size);
+  float v = filter_pcf(R, kernel, size, run_filter);
 #elif FILTER == FILTER_POISSON
-  float v = filter_poisson(R, 0.5 * float(kernel), size);
+  float v = filter_poisson(R, 0.5 * float(kernel), size, run_filter);
 #else
-  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size);
+  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size, run_filter);
 #endif
-  out_vis = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
+  v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
+  if (!surface || slot < 0 || !on_map) {
+    v = 1.0;
+  }
+  else if (ndotl <= 0.0) {
+    v = 0.0; /* facing away: Lambert is zero there anyway */
+  }
+  out_vis = v;
 }
