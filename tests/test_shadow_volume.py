@@ -1,0 +1,340 @@
+"""Shadow volumes: adjacency, exactness against the ray-cast oracle, caching, bad input.
+
+Fidelity targets (issue 4), 640x480, per light, over ``light_mask(..., 0.1)``:
+interior mismatch <= 0.05 % and mismatch <= 0.5 %, on closed (dodecahedron, fandisk),
+open (teapot, bunny) and non-manifold (suzanne) meshes, sun / spot / point lights at
+elevations from 15 to 75 degrees, and with the camera on the floor inside the mesh's
+shadow looking out.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+from conftest import asset, load_scene
+
+from shadow_addon.core.adjacency import build_adjacency, build_adjacency_bmesh, caster_mask
+from shadow_addon.core.mesh import TriMesh, load_obj
+from shadow_addon.core.scene import Light, SceneObject, camera_from_placement, light_from_placement, light_mask
+from shadow_addon.core.view import View, orthographic
+from shadow_addon.reference.metrics import shadow_metrics
+from shadow_addon.reference.oracle import Oracle
+
+TECH = "shadow-volume"
+W, H = 640, 480
+MAX_INTERIOR = 0.0005
+MAX_MISMATCH = 0.005
+
+
+def metrics_per_light(scene, frame):
+    """Shadow metrics of every light of a rendered frame against the oracle."""
+    oracle = Oracle(scene)
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    out = []
+    for i, light in enumerate(scene.lights):
+        exact = oracle.shadow_visibility(pos, nor, light)
+        out.append(shadow_metrics(frame.passes["visibility"][i], exact, light_mask(light, pos, nor, 0.1)))
+    return out
+
+
+def assert_exact(scene, frame, min_shadow=0.005, label=""):
+    for i, m in enumerate(metrics_per_light(scene, frame)):
+        tag = f"{label} light {i} ({scene.lights[i].type}): {m}"
+        assert m["pixels"] > 2000, tag
+        assert m["shadowed_fraction"] > min_shadow, tag  # a shadow is really tested
+        assert m["interior_mismatch"] <= MAX_INTERIOR, tag
+        assert m["mismatch"] <= MAX_MISMATCH, tag
+
+
+def render(renderer, scene, width=W, height=H, **settings):
+    return renderer.render(
+        scene, scene.camera.view(width, height), technique=TECH, settings={TECH: settings}, passes=True
+    )
+
+
+# -- adjacency ----------------------------------------------------------------------------------------
+
+
+def _face_count_per_edge(adj):
+    """Faces per unique edge from the records (records of one edge are consecutive)."""
+    keys = adj.record_vertices[:, 0].astype(np.int64) * (1 << 32) + adj.record_vertices[:, 1]
+    filled = (adj.record_faces >= 0).sum(axis=1)
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    return uniq, np.bincount(inverse, weights=filled).astype(int)
+
+
+@pytest.mark.parametrize("name", ["suzanne.obj", "teapot.obj", "dodecahedron.obj"])
+def test_adjacency_matches_mesh_edges_and_bmesh(gpu_ready, name):
+    mesh, _ = load_obj(asset(name))
+    adj = build_adjacency(mesh)
+    rep = mesh.report
+    assert (adj.open_edges, adj.nonmanifold_edges) == (rep.open_edges, rep.nonmanifold_edges)
+    assert adj.edges == rep.edges
+    _, counts = _face_count_per_edge(adj)
+    assert counts.sum() == 3 * len(adj.caster_faces)  # every corner sits in exactly one record slot
+    pairs, bm_counts, _ = build_adjacency_bmesh(mesh)
+    edges, _, face_count = mesh.edges
+    assert np.array_equal(pairs, edges)
+    differ = bm_counts != face_count
+    # suzanne holds one face twice (opposite windings): bmesh refuses the copy, so its three
+    # edges have one face fewer there; everywhere else the incidence is identical
+    assert differ.sum() == (3 if name == "suzanne.obj" else 0)
+    assert np.all(face_count[differ] - bm_counts[differ] == 1)
+
+
+def test_adjacency_directions_and_records():
+    # two triangles sharing edge (1, 2) consistently, a third one on it too (non-manifold), one open
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.5, 1.0]], float)
+    tris = np.array([[0, 1, 2], [2, 1, 3], [1, 2, 4]], np.int32)
+    adj = build_adjacency(TriMesh(pos, tris))
+    sel = np.all(adj.record_vertices == [1, 2], axis=1)
+    assert sel.sum() == 2  # three faces -> two records
+    faces = adj.record_faces[sel]
+    dirs = adj.record_dirs[sel]
+    got = {int(f): int(d) for f, d in zip(faces.ravel(), dirs.ravel()) if f >= 0}
+    assert got == {0: 1, 1: -1, 2: 1}  # face 0 walks 1 -> 2, face 1 walks 2 -> 1, face 2 walks 1 -> 2
+    assert adj.nonmanifold_edges == 1 and adj.open_edges == 6
+
+
+def test_degenerate_and_nan_triangles_are_not_casters():
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0], [np.nan, 0, 0]], float)
+    tris = np.array([[0, 1, 2], [0, 0, 1], [0, 1, 3], [0, 1, 4]], np.int32)
+    mesh = TriMesh(pos, tris)
+    assert caster_mask(mesh).tolist() == [True, False, False, False]
+    adj = build_adjacency(mesh)
+    assert adj.dropped_faces == 3 and adj.records == 3 and np.all(np.isfinite(adj.planes))
+
+
+# -- fidelity ------------------------------------------------------------------------------------------
+
+ELEVATIONS = {
+    "dodecahedron.obj": (15.0, 45.0, 75.0),
+    "teapot.obj": (45.0, 75.0, 15.0),
+    "suzanne.obj": (75.0, 15.0, 45.0),
+    "fandisk.obj": (30.0, 60.0, 20.0),
+    "stanford-bunny.obj": (60.0, 30.0, 70.0),
+}
+
+
+def three_light_scene(name):
+    scene = load_scene(name, n_lights=1)
+    elev = ELEVATIONS[name]
+    scene.lights = [
+        light_from_placement("sun", scene.center, scene.radius, elev=elev[0], azim=30.0),
+        light_from_placement("spot", scene.center, scene.radius, elev=elev[1], azim=150.0, dist=4.0),
+        light_from_placement("point", scene.center, scene.radius, elev=elev[2], azim=260.0, dist=3.5),
+    ]
+    return scene
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "dodecahedron.obj",
+        "teapot.obj",
+        "suzanne.obj",
+        pytest.param("fandisk.obj", marks=pytest.mark.slow),
+        pytest.param("stanford-bunny.obj", marks=pytest.mark.slow),
+    ],
+)
+def test_matches_oracle_sun_spot_point(renderer, name):
+    scene = three_light_scene(name)
+    frame = render(renderer, scene)
+    assert not np.isnan(frame.color).any()
+    assert_exact(scene, frame, label=name)
+    modes = frame.info[TECH]["caster_modes"]
+    assert modes == (["front"] if name in ("dodecahedron.obj", "fandisk.obj") else ["both"])
+
+
+def umbra_camera(scene, light):
+    """A camera on the floor inside the mesh's shadow of ``light``, looking out along the shadow."""
+    from mathutils import Vector
+
+    oracle = Oracle(scene)
+    away = light.direction if light.type == "sun" else scene.center - light.position
+    h = np.array([away[0], away[1], 0.0])
+    h /= np.linalg.norm(h)
+    for dist in (0.9, 1.1, 0.7, 1.3, 0.5):
+        pos = scene.center + h * dist * scene.radius
+        pos[2] = 0.08 * scene.radius
+        to_light = -light.direction if light.type == "sun" else light.position - pos
+        to_light = to_light / np.linalg.norm(to_light)
+        if oracle.tree.ray_cast(Vector(pos), Vector(to_light))[0] is not None:
+            target = pos + h * 3.0 * scene.radius - np.array([0.0, 0.0, 0.5 * scene.radius])
+            return camera_from_placement(scene.center, scene.radius, pos=pos, target=target, fov=70.0)
+    raise AssertionError("no floor point in the umbra found")
+
+
+@pytest.mark.parametrize(
+    "name,light_type,elev",
+    [
+        ("dodecahedron.obj", "sun", 40.0),
+        ("teapot.obj", "point", 30.0),
+        ("suzanne.obj", "spot", 55.0),
+        pytest.param("dodecahedron.obj", "point", 60.0, marks=pytest.mark.slow),
+        pytest.param("teapot.obj", "spot", 45.0, marks=pytest.mark.slow),
+        pytest.param("suzanne.obj", "sun", 25.0, marks=pytest.mark.slow),
+    ],
+)
+def test_camera_inside_shadow(renderer, name, light_type, elev):
+    scene = load_scene(name, n_lights=1)
+    light = light_from_placement(light_type, scene.center, scene.radius, elev=elev, azim=40.0, dist=4.0, angle=80.0)
+    scene.lights = [light]
+    scene.camera = umbra_camera(scene, light)
+    frame = render(renderer, scene)
+    # the floor right in front of the camera is in shadow: the count starts inside a volume
+    assert_exact(scene, frame, min_shadow=0.05, label=f"{name} camera in umbra")
+
+
+def test_orthographic_and_mirrored_object(renderer):
+    scene = three_light_scene("suzanne.obj")
+    obj = scene.objects[0]
+    mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
+    obj.matrix = mirror @ obj.matrix  # negative determinant: winding flips in the world
+    cam = scene.camera.view(320, 240)
+    view = View(320, 240, cam.view_matrix, orthographic(-2.2, 2.2, -1.65, 1.65, 0.1, 40.0))
+    frame = renderer.render(scene, view, technique=TECH, passes=True)
+    for i, m in enumerate(metrics_per_light(scene, frame)):
+        assert m["shadowed_fraction"] > 0.005 and m["interior_mismatch"] <= MAX_INTERIOR, (i, m)
+        assert m["mismatch"] <= MAX_MISMATCH, (i, m)
+
+
+def test_front_and_both_agree_on_closed_mesh(renderer):
+    scene = three_light_scene("dodecahedron.obj")
+    a = render(renderer, scene, 320, 240, casters="front").passes["visibility"]
+    b = render(renderer, scene, 320, 240, casters="both").passes["visibility"]
+    assert np.array_equal(a, b)
+    assert (a < 0.5).mean() > 0.01
+
+
+def test_degenerate_triangles_do_not_flip_counts(renderer):
+    scene = three_light_scene("suzanne.obj")
+    clean = render(renderer, scene, 320, 240, debug=True)
+    mesh = scene.objects[0].mesh
+    nv = len(mesh.positions)
+    t = mesh.triangles
+    # repeated vertices, a collinear sliver (midpoint of an edge) and a NaN vertex, glued onto real edges
+    mid = (mesh.positions[t[:50, 0]] + mesh.positions[t[:50, 1]]) / 2.0
+    positions = np.vstack([mesh.positions, mid, [[np.nan, np.nan, np.nan]]])
+    extra = np.concatenate(
+        [
+            np.stack([t[:50, 0], t[:50, 0], t[:50, 1]], axis=1),
+            np.stack([t[:50, 0], t[:50, 1], nv + np.arange(50)], axis=1),
+            np.stack([t[:50, 1], t[:50, 2], np.full(50, nv + 50)], axis=1),
+        ]
+    )
+    dirty = TriMesh(positions, np.vstack([t, extra]), name="dirty")
+    scene.objects[0] = SceneObject(dirty, scene.objects[0].matrix)
+    frame = render(renderer, scene, 320, 240, debug=True)
+    assert not np.isnan(frame.color).any()
+    assert np.array_equal(frame.passes["sv_count"], clean.passes["sv_count"])
+    assert any("150 degenerate or non-finite" in w for w in frame.warnings)
+
+
+# -- caching and settings ---------------------------------------------------------------------------------
+
+
+def test_second_frame_rebuilds_nothing_and_settings_are_uniforms(renderer):
+    scene = three_light_scene("teapot.obj")
+    render(renderer, scene, 160, 120)
+    before = dict(renderer.resources.stats)
+    render(renderer, scene, 160, 120)
+    render(renderer, scene, 160, 120, bias=5e-4, casters="both")
+    after = dict(renderer.resources.stats)
+    assert after.get("sv_mesh_built", 0) == before.get("sv_mesh_built", 0) > 0
+
+
+def test_many_lights_layers_are_independent(renderer):
+    scene = load_scene(
+        "teapot.obj",
+        n_lights=8,
+    )
+    frame = render(renderer, scene, 160, 120)
+    vis = frame.passes["visibility"]
+    assert vis.shape == (8, 120, 160) and set(np.unique(vis)) <= {0.0, 1.0}
+    shadow_masks = [(v < 0.5) for v in vis]
+    assert all(m.mean() > 0.002 for m in shadow_masks)
+    assert len({m.tobytes() for m in shadow_masks}) == 8  # every light has its own shadow
+
+
+def test_debug_outputs(renderer):
+    scene = three_light_scene("dodecahedron.obj")
+    frame = render(renderer, scene, 160, 120, debug=True)
+    counts, img = frame.passes["sv_count"], frame.passes["sv_debug"]
+    assert counts.shape == (3, 120, 160) and img.shape == (120, 160, 3)
+    assert np.array_equal(counts, np.round(counts))  # exact integer counts
+    assert np.array_equal(np.abs(counts) > 0.5, frame.passes["visibility"] < 0.5)
+    assert np.isfinite(img).all() and img.max() > 0.2
+
+
+def test_cli_arguments_and_validation():
+    from shadow_addon.passes import REGISTRY, load_all
+
+    load_all()
+    cls = REGISTRY[TECH]
+    parser = argparse.ArgumentParser()
+    cls.add_arguments(parser)
+    assert cls.settings_from_args(parser.parse_args([])) == {}
+    args = parser.parse_args(["--sv-bias", "0.001", "--sv-casters", "both", "--sv-debug"])
+    assert cls.settings_from_args(args) == {"bias": 0.001, "casters": "both", "debug": True}
+    assert cls.resolve({})["casters"] == "auto"
+    for bad, word in (({"bias": -1.0}, "bias"), ({"bias": float("nan")}, "bias"), ({"casters": "x"}, "casters")):
+        with pytest.raises(ValueError, match=word) as exc:
+            cls.resolve(bad)
+        assert "\n" not in str(exc.value)
+    with pytest.raises(ValueError, match="unknown settings"):
+        cls.resolve({"samples": 4})
+
+
+# -- bad input ----------------------------------------------------------------------------------------------
+
+
+def test_point_light_at_a_vertex_and_on_the_surface(renderer):
+    scene = load_scene("dodecahedron.obj", n_lights=1)
+    obj = scene.objects[0]
+    wp = obj.world_positions()
+    top = wp[np.argmax(wp[:, 2])]
+    face = wp[obj.mesh.triangles[0]].mean(axis=0)
+    scene.lights = [Light("point", top, scene.center - top, energy=2.0)]
+    frame = render(renderer, scene, 320, 240)
+    assert not np.isnan(frame.color).any() and not np.isnan(frame.passes["visibility"]).any()
+    m = metrics_per_light(scene, frame)[0]
+    assert m["interior_mismatch"] <= MAX_INTERIOR and m["mismatch"] <= MAX_MISMATCH, m
+    # exactly on a face: the oracle's grazing rays are unreliable there, so check the two sides instead
+    scene.lights = [Light("point", face, scene.center - face, energy=2.0)]
+    frame = render(renderer, scene, 320, 240)
+    vis = frame.passes["visibility"][0]
+    assert not np.isnan(frame.color).any() and set(np.unique(vis)) <= {0.0, 1.0}
+    pos = frame.passes["position"]
+    n = obj.matrix[:3, :3] @ obj.mesh.face_normals[0]
+    n /= np.linalg.norm(n)
+    side = np.einsum("hwc,c->hw", np.nan_to_num(pos - face), n)
+    floor = np.isfinite(pos[..., 0]) & (np.abs(pos[..., 2]) < 1e-4)
+    dist = np.linalg.norm(np.nan_to_num(pos - face), axis=-1)
+    outer, inner = floor & (side > 0.2 * dist), floor & (side < -0.2 * dist)
+    assert outer.sum() > 100 and inner.sum() > 100
+    assert vis[outer].min() == 1.0 and vis[inner].max() == 0.0
+
+
+@pytest.mark.parametrize("name", ["dodecahedron.obj", "teapot.obj"])
+def test_light_inside_the_mesh(renderer, name):
+    scene = load_scene(name, n_lights=1)
+    scene.lights = [Light("point", scene.center, (0.0, 0.0, -1.0), energy=2.0)]
+    frame = render(renderer, scene, 320, 240)
+    assert frame.info[TECH]["caster_modes"] == ["both"]  # auto leaves the closed-mesh path
+    assert not np.isnan(frame.color).any()
+    m = metrics_per_light(scene, frame)[0]
+    assert m["pixels"] > 1000 and m["mismatch"] <= MAX_MISMATCH, m
+
+
+def test_nan_mesh_renders(renderer):
+    scene = load_scene("dodecahedron.obj", n_lights=2)
+    mesh = scene.objects[0].mesh
+    positions = mesh.positions.copy()
+    positions[0] = np.nan
+    scene.objects[0] = SceneObject(TriMesh(positions, mesh.triangles, name="nan"), scene.objects[0].matrix)
+    frame = render(renderer, scene, 160, 120)
+    assert not np.isnan(frame.color).any() and not np.isnan(frame.passes["visibility"]).any()
+    assert frame.warnings
