@@ -185,6 +185,16 @@ def test_sun_map_is_fitted_to_the_casters(renderer):
     assert info["layers"] == 1 and info["layouts"] == ["single"]
 
 
+def test_spot_map_is_narrowed_to_the_casters(renderer):
+    """A 60 degree spot 4 radii away: its window spans the mesh, not the 4.6-radius-wide cone."""
+    scene = scene_with("fandisk", [("spot", 45.0, 30.0, 4.0)])
+    info = render(renderer, scene, width=64, height=48).info["shadow-map"]
+    light = scene.lights[0]
+    dist = float(np.linalg.norm(light.position - scene.center))
+    cone_texel = 2.0 * np.tan(light.spot_angle / 2.0) * dist / 2048
+    assert info["texel_world"][0][0] < 0.7 * cone_texel, (info["texel_world"], cone_texel)
+
+
 def test_point_light_uses_only_faces_with_casters(renderer):
     """A point light well outside the mesh sees it through at most three cube faces; inside, all six."""
     from shadow_addon.core.scene import Light
