@@ -249,6 +249,19 @@ def test_identical_frame_rebuilds_nothing(renderer):
     assert "sm_depth" not in frame.timings and "sm_visibility" in frame.timings
 
 
+def test_views_of_several_sizes_keep_their_arrays(renderer):
+    """Two viewports of different sizes drawing in turn rebuild nothing after their first frames."""
+    scene = scene_with("suzanne", [("sun", 40.0, 30.0, 4.0)])
+    for w, h in ((80, 60), (64, 64)):
+        render(renderer, scene, width=w, height=h)
+    tech = renderer.technique("shadow-map")
+    before = dict(tech.counters)
+    for w, h in ((80, 60), (64, 64), (80, 60)):
+        assert render(renderer, scene, width=w, height=h).passes["visibility"].shape == (1, h, w)
+    assert tech.counters["visibility_arrays_built"] == before["visibility_arrays_built"]
+    assert tech.counters["depth_passes"] == before["depth_passes"]
+
+
 def test_setting_changes_rebuild_only_what_they_affect(renderer):
     scene = scene_with("suzanne", [("spot", 40.0, 30.0, 4.0)])
     first = render(renderer, scene, width=96, height=72)
@@ -275,7 +288,7 @@ def test_free_releases_and_rerenders(renderer):
     before = render(renderer, scene, width=64, height=48).passes["visibility"]
     tech = renderer.technique("shadow-map")
     tech.free()
-    assert tech._depth is None and tech._vis is None and tech._ubo is None
+    assert tech._depth is None and not tech._vis and tech._ubo is None
     after = render(renderer, scene, width=64, height=48).passes["visibility"]
     np.testing.assert_array_equal(before, after)
 

@@ -29,6 +29,7 @@ renderer's :class:`~shadow_addon.core.resources.Resources` keyed by mesh content
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import gpu
@@ -51,6 +52,8 @@ PCSS_MAX_RADIUS = 16
 """Texels a PCSS search or filter may reach; matches the shader constant of the same name."""
 NEAR_EPS = 1e-3
 """Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
+VISIBILITY_ARRAYS_KEPT = 4
+"""Visibility arrays kept for different frame sizes (viewports of several sizes redraw in turn)."""
 DEPTH_PAD = 0.01
 """Share of the depth range added before near and after far."""
 
@@ -283,7 +286,7 @@ class ShadowMap(Technique):
     def __init__(self, renderer):
         super().__init__(renderer)
         self._depth = None  # (size, layers, texture, [framebuffers])
-        self._vis = None  # (width, height, layers, texture, [framebuffers])
+        self._vis = OrderedDict()  # (width, height, layers) -> (texture, [framebuffers]), most recent last
         self._ubo = None
         self._ubo_bytes = None
         self._depth_key = None
@@ -373,12 +376,18 @@ class ShadowMap(Technique):
         return self._depth[2], self._depth[3]
 
     def _visibility_array(self, width: int, height: int, layers: int):
-        if self._vis is None or self._vis[:3] != (width, height, layers):
+        """The visibility array of a frame size; a few sizes are kept (several viewports draw in turn)."""
+        key = (width, height, layers)
+        item = self._vis.get(key)
+        if item is None:
             tex = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
             fbs = [gpu.types.GPUFrameBuffer(color_slots={"texture": tex, "layer": i}) for i in range(layers)]
-            self._vis = (width, height, layers, tex, fbs)
+            item = self._vis[key] = (tex, fbs)
             self.counters["visibility_arrays_built"] += 1
-        return self._vis[3], self._vis[4]
+            while len(self._vis) > VISIBILITY_ARRAYS_KEPT:
+                self._vis.popitem(last=False)
+        self._vis.move_to_end(key)
+        return item
 
     def _slot_ubo(self, data: bytes):
         if self._ubo is None:
@@ -399,7 +408,8 @@ class ShadowMap(Technique):
         return self.renderer.resources.cache("shadow_map_caster", mesh.key, build)
 
     def free(self) -> None:
-        self._depth = self._vis = self._ubo = None
+        self._depth = self._ubo = None
+        self._vis.clear()
         self._ubo_bytes = self._depth_key = None
 
     # -- the frame --------------------------------------------------------------------------------
