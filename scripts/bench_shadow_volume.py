@@ -1,0 +1,238 @@
+"""Benchmark of the shadow-volume technique: adjacency build, frame time, per-frame CPU time.
+
+    .venv/bin/python scripts/bench_shadow_volume.py [--quick] [--json PATH] [--frames N]
+
+Adjacency: the numpy build (:func:`build_adjacency`, one sort of 64-bit edge keys) against
+the same edge -> faces incidence through ``bmesh`` (:func:`build_adjacency_bmesh`), on
+closed tori of about 10k, 100k and 1M triangles generated at run time (a regular grid,
+welded by construction), and on the bunny.
+
+Frame time: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
+lights); each configuration is warmed up, then the median of several GPU-synced frames
+(``Frame.timings``, interleaved with the baseline's so a shared machine's load weighs on
+both alike) is taken.  Ratios are to technique ``none`` (the bare lit render) measured in
+the same run on the same scene.
+
+Per-frame CPU time, on the tori (10k -> 1M triangles), one light, 320x240:
+``python_ms``  the technique's own CPU work per frame (matrices, uniform blocks, state,
+               binds) with the instanced draw call itself stubbed out: what must stay flat;
+``submit_ms``  the whole ``run()`` without a GPU sync (what the caller waits for before it
+               can go on); on llvmpipe vertex shading runs in the submitting thread, so this
+               grows with the instance count there, unlike on a hardware GPU;
+``gpu_ms``     the GPU-synced section time, for scale.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+
+TECH = "shadow-volume"
+
+
+def torus(triangles: int):
+    """A closed torus grid with about ``triangles`` triangles, as a welded TriMesh (numpy only)."""
+    from shadow_addon.core.mesh import TriMesh
+
+    n = max(3, int(round(np.sqrt(triangles / 2.0 * 3.0))))  # major segments
+    m = max(3, int(round(triangles / 2.0 / n)))  # minor segments
+    u, v = np.meshgrid(np.arange(n) * 2 * np.pi / n, np.arange(m) * 2 * np.pi / m, indexing="ij")
+    big, small = 1.0, 0.35
+    pos = np.stack(
+        [(big + small * np.cos(v)) * np.cos(u), (big + small * np.cos(v)) * np.sin(u), small * np.sin(v)], axis=-1
+    ).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a = i * m + j
+    b = ((i + 1) % n) * m + j
+    c = ((i + 1) % n) * m + (j + 1) % m
+    d = i * m + (j + 1) % m
+    tris = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return TriMesh(pos, tris.astype(np.int32), name=f"torus{len(tris)}")
+
+
+def adjacency_rows(sizes, bmesh_limit):
+    from shadow_addon.core.adjacency import build_adjacency, build_adjacency_bmesh
+    from shadow_addon.core.mesh import load_obj
+
+    meshes = [torus(t) for t in sizes]
+    meshes.append(load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))[0])
+    rows = []
+    for mesh in meshes:
+        times = []
+        for _ in range(3):
+            adj = build_adjacency(mesh)
+            times.append(adj.seconds)
+        row = {
+            "mesh": mesh.name,
+            "triangles": int(len(mesh.triangles)),
+            "records": int(adj.records),
+            "numpy_s": min(times),
+            "open_edges": adj.open_edges,
+            "nonmanifold_edges": adj.nonmanifold_edges,
+        }
+        if len(mesh.triangles) <= bmesh_limit:
+            pairs, counts, seconds = build_adjacency_bmesh(mesh)
+            row["bmesh_s"] = seconds
+            row["bmesh_agrees"] = bool(len(pairs) == adj.edges)
+        rows.append(row)
+        bm = f"bmesh {row['bmesh_s']:7.3f} s (x{row['bmesh_s'] / row['numpy_s']:.0f})" if "bmesh_s" in row else ""
+        print(f"  {row['mesh']:16s} {row['triangles']:8d} tris: numpy {row['numpy_s']:7.3f} s  {bm}", flush=True)
+    return rows, meshes
+
+
+def interleaved(renderer, scene, view, configs, frames, warmup):
+    runs = [[] for _ in configs]
+    for i in range(warmup + frames):
+        for j, (technique, settings) in enumerate(configs):
+            frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
+            if i >= warmup:
+                runs[j].append(frame.timings)
+    return [{k: statistics.median(t.get(k, 0.0) for t in r) for k in r[0]} for r in runs]
+
+
+def frame_rows(renderer, light_counts, frames, warmup):
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import scene_from_mesh
+
+    mesh, axes = load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))
+    rows = []
+    for n in light_counts:
+        scene = scene_from_mesh(mesh, axes, n_lights=n)
+        view = scene.camera.view(1280, 720)
+        base, sv = interleaved(renderer, scene, view, [("none", {}), (TECH, {})], frames, warmup)
+        row = {
+            "lights": n,
+            "none_ms": base["total"],
+            "sv_ms": sv.get("shadow_volume", 0.0),
+            "total_ms": sv["total"],
+            "ratio": sv["total"] / base["total"],
+        }
+        rows.append(row)
+        print(
+            f"  bunny 1280x720 {n} lights: none {row['none_ms']:7.1f} ms | shadow volumes {row['sv_ms']:7.1f} ms | "
+            f"frame {row['total_ms']:7.1f} ms = x{row['ratio']:.2f}",
+            flush=True,
+        )
+    return rows
+
+
+class _NoDraw:
+    """Stands in for the template batch: the draw call is skipped, everything else runs."""
+
+    def draw_instanced(self, *args, **kwargs):
+        pass
+
+
+def _timed(tech, ctx, settings, frames) -> float:
+    """Median wall time (ms) of ``tech.run`` with the GPU idle before each call."""
+    from shadow_addon.core import gpu_util
+
+    out = []
+    for _ in range(frames):
+        gpu_util.sync(ctx.gbuffer.framebuffer)
+        t = time.perf_counter()
+        tech.run(ctx, settings)
+        out.append((time.perf_counter() - t) * 1000.0)
+    gpu_util.sync(ctx.gbuffer.framebuffer)
+    return statistics.median(out)
+
+
+def cpu_rows(renderer, meshes, frames):
+    from shadow_addon.core import gpu_util
+    from shadow_addon.core.renderer import FrameContext
+    from shadow_addon.core.scene import scene_from_mesh
+    from shadow_addon.passes import gbuffer
+
+    tech = renderer.technique(TECH)
+    settings = tech.resolve({})
+    rows = []
+    for mesh in meshes:
+        scene = scene_from_mesh(mesh, np.eye(4), n_lights=1)
+        view = scene.camera.view(320, 240)
+        renderer.render(scene, view, technique=TECH, read_color=False)  # builds and warms up
+        frame = renderer.render(scene, view, technique=TECH, read_color=False)
+        gbuf = renderer._gbuffer
+        ctx = FrameContext(
+            renderer,
+            scene,
+            view,
+            gbuf,
+            gpu_util.view_block(view),
+            gpu_util.light_block(scene.lights, scene.ambient),
+            gpu_util.Timer(enabled=False),
+        )
+        gbuffer.run(gbuf, renderer.resources, scene, ctx.view_ubo)
+
+        submit = _timed(tech, ctx, settings, frames)
+        real = tech._template
+        tech._template = _NoDraw()
+        try:
+            python = _timed(tech, ctx, settings, frames)
+        finally:
+            tech._template = real
+        gpu_ms = frame.timings.get("shadow_volume", 0.0)
+        info = frame.info[TECH]
+        row = {
+            "mesh": mesh.name,
+            "triangles": int(len(mesh.triangles)),
+            "instances": info["instances_per_light"],
+            "python_ms": python,
+            "submit_ms": submit,
+            "gpu_ms": gpu_ms,
+        }
+        rows.append(row)
+        print(
+            f"  {row['mesh']:16s} {row['triangles']:8d} tris: python {python:6.2f} ms | submit {submit:8.2f} ms | "
+            f"gpu-synced {gpu_ms:8.1f} ms",
+            flush=True,
+        )
+    return rows
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="bench_shadow_volume.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
+    p.add_argument("--frames", type=int, default=5, help="timed frames per configuration (median)")
+    p.add_argument("--warmup", type=int, default=2, help="untimed frames before each configuration")
+    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    args = p.parse_args(argv)
+
+    from shadow_addon.core.renderer import Renderer
+
+    start = time.perf_counter()
+    results = {"technique": TECH, "python": platform.python_version(), "machine": platform.machine()}
+    sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    with Renderer() as renderer:
+        results["renderer"] = renderer.renderer_string
+        print(f"GPU: {renderer.renderer_string}")
+        print("adjacency build (best of 3; bmesh once):")
+        results["adjacency"], meshes = adjacency_rows(sizes, bmesh_limit=200_000 if args.quick else 2_000_000)
+        print("frame time (bunny, 1280x720, spot-light rig, ratio to 'none'):")
+        frames = min(args.frames, 3) if args.quick else args.frames
+        results["frames"] = frame_rows(renderer, (1, 4) if args.quick else (1, 4, 8), frames, args.warmup)
+        print("per-frame CPU time (1 light, 320x240):")
+        results["cpu"] = cpu_rows(renderer, meshes[: len(sizes)], frames)
+    results["duration_s"] = time.perf_counter() - start
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(results, fh, indent=1)
+        print(f"wrote {args.json}")
+    print(f"done in {results['duration_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
