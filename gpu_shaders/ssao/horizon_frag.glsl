@@ -27,7 +27,7 @@
  * which counts a ray as blocked by anything within `radius`):
  * - a visible sample within the radius raises the horizon at full weight: a hard cutoff
  *   like the reference's (XeGTAO instead fades samples over the outer 61.5 % of the
- *   radius, which left contact shadows too light here: mean error 0.013 vs 0.005 on spot);
+ *   radius, which left contact shadows too light here: mean error 0.012 vs 0.005 on spot);
  * - a visible sample beyond the radius is not simply ignored: the view ray behind it is
  *   taken as solid for COLUMN_THICKNESS * radius (a finite-thickness height field), and
  *   where that column enters the radius sphere around P it occludes.  This finds
