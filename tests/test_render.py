@@ -154,3 +154,19 @@ def test_scene_from_blender(renderer):
         assert 0.05 < hit.mean() < 0.8  # the cube is in view, not filling it
     finally:
         bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def test_texture_array_readback_reads_every_layer(gpu_ready):
+    """GPUTexture.read() on an array returns only layer 0 in 5.0.1; read_array must read all."""
+    import gpu
+
+    from shadow_addon.core.renderer import read_array
+
+    tex = gpu.types.GPUTexture((4, 3), layers=3, format="R32F")
+    for i in range(3):
+        fb = gpu.types.GPUFrameBuffer(color_slots=({"texture": tex, "layer": i},))
+        with fb.bind():
+            fb.clear(color=(float(i + 1), 0.0, 0.0, 0.0))
+    a = read_array(tex, 3)
+    assert a.shape == (3, 3, 4)
+    assert [float(v) for v in a[:, 0, 0]] == [1.0, 2.0, 3.0]
