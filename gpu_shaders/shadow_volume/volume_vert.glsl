@@ -1,7 +1,9 @@
 /* Shadow volumes, vertex stage: one instanced draw emits every volume face of one mesh.
  *
- * The template holds 6 vertices (two triangles); `corner` is 0..5.  Instances below
- * vol.counts.x are edge records, the rest caster triangles:
+ * Two draws per mesh share this stage: edge records with an indexed 4-vertex quad template
+ * (`corner` 0..3, triangles 0-1-2 and 0-2-3: four vertex invocations per quad) and caster
+ * triangles with a 6-vertex template (`corner` 0..5).  Instance `gl_InstanceID +
+ * instance_offset` below vol.counts.x is an edge record, the rest are triangles:
  *   edge record: the quad (v, u, u_inf, v_inf), outward for a light-facing face walking
  *                u -> v, weighted by the edge multiplicity m = sum d(t) s(t) of its faces;
  *   triangle:    near cap (a, b, c) and far cap (a_inf, c_inf, b_inf), weighted by s(t).
@@ -16,7 +18,7 @@ const vec4 CULLED = vec4(0.0, 0.0, -2.0, 1.0); /* outside the near plane: clippe
 void main()
 {
   int k = int(corner + 0.5);
-  int inst = gl_InstanceID;
+  int inst = gl_InstanceID + instance_offset;
   float w = 0.0;
   int vid;
   bool at_inf;
@@ -28,9 +30,8 @@ void main()
         w += sign(code) * face_sign(int(abs(code)) - 1);
       }
     }
-    bool use_u = (k == 1 || k == 2 || k == 4);
-    vid = int(use_u ? rec.x : rec.y);
-    at_inf = (k == 2 || k == 4 || k == 5);
+    vid = int((k == 1 || k == 2) ? rec.x : rec.y);
+    at_inf = (k >= 2);
   }
   else {
     vec4 tri = fetch(triangles, inst - vol.counts.x);

@@ -159,6 +159,7 @@ def volume_shader() -> gpu.types.GPUShader:
         info.define("DATA_SHIFT", str(DATA_SHIFT))
         info.typedef_source(VOLUME_BLOCK_GLSL)
         info.uniform_buf(0, "VolumeBlock", "vol")
+        info.push_constant("INT", "instance_offset")
         info.sampler(0, "FLOAT_2D", "vertices")
         info.sampler(1, "FLOAT_2D", "planes")
         info.sampler(2, "FLOAT_2D", "triangles")
@@ -306,10 +307,15 @@ class ShadowVolume(Technique):
         return ubo
 
     def _template_batch(self, shader):
+        """(edge quad template: 4 vertices, 6 indices; caps template: 6 vertices)."""
         if self._template is None:
             from gpu_extras.batch import batch_for_shader
 
-            self._template = batch_for_shader(shader, "TRIS", {"corner": [float(k) for k in range(6)]})
+            quad = batch_for_shader(
+                shader, "TRIS", {"corner": [0.0, 1.0, 2.0, 3.0]}, indices=np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+            )
+            caps = batch_for_shader(shader, "TRIS", {"corner": [float(k) for k in range(6)]})
+            self._template = (quad, caps)
         return self._template
 
     def free(self) -> None:
@@ -374,7 +380,12 @@ class ShadowVolume(Technique):
                 sh.uniform_sampler("triangles", vm.triangles)
                 sh.uniform_sampler("records", vm.records)
                 sh.uniform_sampler("g_position", gbuf.position)
-                template.draw_instanced(sh, instance_start=0, instance_count=vm.n_instances)
+                if vm.n_records:
+                    sh.uniform_int("instance_offset", 0)
+                    template[0].draw_instanced(sh, instance_start=0, instance_count=vm.n_records)
+                if vm.n_instances > vm.n_records:
+                    sh.uniform_int("instance_offset", vm.n_records)
+                    template[1].draw_instanced(sh, instance_start=0, instance_count=vm.n_instances - vm.n_records)
 
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             gpu.state.depth_test_set("NONE")
@@ -413,7 +424,7 @@ class ShadowVolume(Technique):
             "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for _, _, vm in casters],
             "caster_modes": sorted(modes),
             "instances_per_light": int(sum(vm.n_instances for _, _, vm in casters)),
-            "draw_calls_per_light": len(casters),
+            "draw_calls_per_light": 2 * len(casters),
             "memory_bytes": int(
                 sum(vm.bytes for _, _, vm in casters)
                 + gpu_util.texture_bytes(self._counts)
