@@ -162,6 +162,7 @@ def test_horizon_layout_fits_the_sample_budget(gpu_ready):
         ({"mode": "ray"}, "mode"),
         ({"blur": "gauss"}, "blur"),
         ({"mode": "horizon", "samples": 1}, "horizon"),
+        ({"half_res": "no"}, "half_res"),
         ({"kernel": 3}, "unknown"),
     ],
 )
@@ -312,6 +313,25 @@ def test_camera_inside_the_mesh_is_finite(renderer, mode, half):
     assert surface.all()  # the inside of the mesh fills the view
     ref = Oracle(scene).ambient_occlusion(f.passes["position"], f.passes["normal"], radius=RADIUS, rays=32)
     assert ao.mean() >= np.nanmean(ref)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"radius": 1e-6, "bias": 0.0},
+        {"radius": 1e3},
+        {"samples": 1, "noise": 1},
+        {"samples": 256, "noise": 64, "mode": "hemisphere"},
+        {"samples": 2, "mode": "horizon", "noise": 1},
+        {"samples": 256, "mode": "horizon", "half_res": True},
+    ],
+)
+def test_extreme_settings_stay_finite(renderer, kw):
+    scene = load_scene("teapot.obj")
+    f = renderer.render(scene, scene.camera.view(33, 25), "ssao", settings=ssao_settings(**kw), passes=True)
+    ao = f.passes["ao"]
+    assert np.isfinite(f.color).all() and np.isfinite(ao).all()
+    assert ao.min() >= 0.0 and ao.max() <= 1.0
 
 
 def test_orthographic_camera(renderer):

@@ -293,6 +293,8 @@ class SSAO(Technique):
             raise ValueError(f"ssao: radius must be a positive number of world units, got {s['radius']!r}")
         if not math.isfinite(bias) or not 0.0 <= bias < radius:
             raise ValueError(f"ssao: bias must be in [0, radius={radius:g}), got {s['bias']!r}")
+        if not isinstance(s["half_res"], (bool, np.bool_)) and s["half_res"] not in (0, 1):
+            raise ValueError(f"ssao: half_res must be true or false, got {s['half_res']!r}")
         if not _is_int(s["seed"]):
             raise ValueError(f"ssao: seed must be an integer, got {s['seed']!r}")
         s.update(radius=radius, bias=bias, half_res=bool(s["half_res"]), samples=int(s["samples"]))
