@@ -177,7 +177,7 @@ def cpu_rows(renderer, meshes, frames):
 
         submit = _timed(tech, ctx, settings, frames)
         real = tech._template
-        tech._template = (_NoDraw(), _NoDraw())
+        tech._template = (_NoDraw(), _NoDraw(), _NoDraw())
         try:
             python = _timed(tech, ctx, settings, frames)
         finally:

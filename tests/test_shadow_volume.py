@@ -338,3 +338,23 @@ def test_nan_mesh_renders(renderer):
     frame = render(renderer, scene, 160, 120)
     assert not np.isnan(frame.color).any() and not np.isnan(frame.passes["visibility"]).any()
     assert frame.warnings
+
+
+def test_face_sign_pass_matches_numpy(renderer):
+    """Every face's s(t) lands in its own texel of the sign texture, equal to the float64 sign."""
+    from shadow_addon.core import gpu_util
+
+    scene = three_light_scene("suzanne.obj")
+    scene.lights = scene.lights[2:]  # the point light: the sign texture holds the last light drawn
+    render(renderer, scene, 64, 48)
+    obj = scene.objects[0]
+    vm = renderer.resources.cache("sv_mesh", obj.mesh.key, lambda: None)
+    signs = gpu_util.read_texture(vm.signs, flip=False).reshape(-1)[: vm.n_faces]
+    light = np.linalg.inv(obj.matrix) @ np.append(scene.lights[0].position, 1.0)
+    planes = vm.adjacency.planes
+    side = planes[:, :3] @ light[:3] - planes[:, 3]
+    expected = np.where(np.abs(planes[:, :3]).sum(axis=1) == 0, 0.0, np.sign(side))
+    clear = np.abs(side) > 1e-3
+    assert clear.sum() > 0.9 * vm.n_faces
+    assert np.array_equal(signs[clear], expected[clear])
+    assert set(np.unique(signs)) <= {-1.0, 0.0, 1.0} and (signs == 0).sum() == vm.adjacency.dropped_faces

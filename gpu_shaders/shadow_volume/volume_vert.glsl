@@ -1,4 +1,4 @@
-/* Shadow volumes, vertex stage: one instanced draw emits every volume face of one mesh.
+/* Shadow volumes, vertex stage: two instanced draws emit every volume face of one mesh.
  *
  * Two draws per mesh share this stage: edge records with an indexed 4-vertex quad template
  * (`corner` 0..3, triangles 0-1-2 and 0-2-3: four vertex invocations per quad) and caster
@@ -13,6 +13,15 @@
  * far plane of vol.mvp they are never clipped.  Everything is in the mesh's raw space:
  * the light comes in transformed by the inverse model matrix.
  */
+
+/* s(t) of this light, written by the face-sign pass (sign_vert.glsl) before the volumes are
+ * drawn: every edge and cap reads the one value per face, so a triangle's volume is closed
+ * even where the sign of a nearly edge-on face is decided by rounding. */
+float face_sign(int face)
+{
+  return fetch(signs, face).r;
+}
+
 const vec4 CULLED = vec4(0.0, 0.0, -2.0, 1.0); /* outside the near plane: clipped */
 
 void main()

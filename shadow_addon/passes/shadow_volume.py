@@ -130,6 +130,10 @@ class VolumeMesh:
         self.planes = data_texture(adj.planes.astype(np.float32))
         self.triangles = data_texture(tris)
         self.records = data_texture(recs)
+        self.n_faces = len(mesh.triangles)
+        rows = max(1, -(-self.n_faces // DATA_WIDTH))
+        self.signs = gpu.types.GPUTexture((DATA_WIDTH, rows), format="R16F")  # s(t) of the light being drawn
+        self.sign_fb = gpu.types.GPUFrameBuffer(color_slots=(self.signs,))
         self.n_records = adj.records
         self.n_instances = adj.records + len(adj.caster_faces)
         two = adj.record_faces[:, 1] >= 0
@@ -141,7 +145,9 @@ class VolumeMesh:
         else:
             self.lo = self.hi = np.zeros(3)
         self.size = float(np.linalg.norm(self.hi - self.lo)) or 1.0
-        self.bytes = sum(gpu_util.texture_bytes(t) for t in (self.vertices, self.planes, self.triangles, self.records))
+        self.bytes = sum(
+            gpu_util.texture_bytes(t) for t in (self.vertices, self.planes, self.triangles, self.records, self.signs)
+        )
 
     def light_inside_bounds(self, light_obj: np.ndarray) -> bool:
         if light_obj[3] == 0.0:
@@ -161,7 +167,7 @@ def volume_shader() -> gpu.types.GPUShader:
         info.uniform_buf(0, "VolumeBlock", "vol")
         info.push_constant("INT", "instance_offset")
         info.sampler(0, "FLOAT_2D", "vertices")
-        info.sampler(1, "FLOAT_2D", "planes")
+        info.sampler(1, "FLOAT_2D", "signs")
         info.sampler(2, "FLOAT_2D", "triangles")
         info.sampler(3, "FLOAT_2D", "records")
         info.sampler(4, "FLOAT_2D", "g_position")
@@ -175,6 +181,23 @@ def volume_shader() -> gpu.types.GPUShader:
         return info
 
     return gpu_util.cached_shader("shadow_volume", build)
+
+
+def sign_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.define("DATA_SHIFT", str(DATA_SHIFT))
+        info.typedef_source(VOLUME_BLOCK_GLSL)
+        info.uniform_buf(0, "VolumeBlock", "vol")
+        info.sampler(0, "FLOAT_2D", "planes")
+        info.vertex_in(0, "FLOAT", "corner")
+        info.vertex_out(gpu_util.interface("sv_sign_iface", ("flat", "FLOAT", "face_s")))
+        info.fragment_out(0, "VEC4", "out_sign")
+        info.vertex_source(gpu_util.shader_source("shadow_volume/volume_lib.glsl", "shadow_volume/sign_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_volume/sign_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_volume_sign", build)
 
 
 def resolve_shader() -> gpu.types.GPUShader:
@@ -307,7 +330,7 @@ class ShadowVolume(Technique):
         return ubo
 
     def _template_batch(self, shader):
-        """(edge quad template: 4 vertices, 6 indices; caps template: 6 vertices)."""
+        """(edge quad: 4 vertices, 6 indices; caps: 6 vertices; face sign: 1 point) templates."""
         if self._template is None:
             from gpu_extras.batch import batch_for_shader
 
@@ -315,7 +338,8 @@ class ShadowVolume(Technique):
                 shader, "TRIS", {"corner": [0.0, 1.0, 2.0, 3.0]}, indices=np.array([[0, 1, 2], [0, 2, 3]], np.int32)
             )
             caps = batch_for_shader(shader, "TRIS", {"corner": [float(k) for k in range(6)]})
-            self._template = (quad, caps)
+            point = batch_for_shader(sign_shader(), "POINTS", {"corner": [0.0]})
+            self._template = (quad, caps, point)
         return self._template
 
     def free(self) -> None:
@@ -338,6 +362,7 @@ class ShadowVolume(Technique):
         ]
         visibility = self._targets(gbuf.width, gbuf.height, n_lights)
         sh = volume_shader()
+        signer = sign_shader()
         resolve = resolve_shader()
         template = self._template_batch(sh)
         vp = volume_projection(view.proj_matrix) @ view.view_matrix
@@ -347,36 +372,53 @@ class ShadowVolume(Technique):
         modes = set()
         counts_np, layers_np = [], []
 
+        def block(index, obj, vm, light_index, light, mode_value):
+            """The uniform block of one mesh and light (mode 0: count, 1: debug fog)."""
+            light_obj = light_in_object(light, obj.matrix)
+            if settings["casters"] == "auto":
+                front = vm.closed and not vm.light_inside_bounds(light_obj)
+            else:
+                front = settings["casters"] == "front"
+            modes.add("front" if front else "both")
+            if light_obj[3] == 0.0:
+                tolerance = PLANE_TOLERANCE
+            else:
+                tolerance = PLANE_TOLERANCE * (float(np.linalg.norm(light_obj[:3])) + vm.size)
+            orientation = 1.0 if np.linalg.det(obj.matrix[:3, :3]) >= 0 else -1.0
+            data = volume_block_data(
+                vp @ obj.matrix,
+                -(view.view_matrix @ obj.matrix)[2],
+                depth_world,
+                light_obj,
+                tolerance,
+                orientation,
+                bias,
+                mode_value,
+                vm.n_records,
+                front,
+            )
+            return self._ubo((index, light_index, mode_value), data)
+
+        def face_signs(light_index, light):
+            """Per mesh, s(t) of every face for this light into the mesh's sign texture."""
+            gpu.state.blend_set("NONE")
+            for index, obj, vm in casters:
+                if vm.n_instances == 0:
+                    continue
+                with vm.sign_fb.bind():
+                    gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
+                    signer.bind()
+                    signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0.0))
+                    signer.uniform_sampler("planes", vm.planes)
+                    template[2].draw_instanced(signer, instance_start=0, instance_count=vm.n_faces)
+
         def draw_volumes(light_index, light, mode_value):
             for index, obj, vm in casters:
                 if vm.n_instances == 0:
                     continue
-                light_obj = light_in_object(light, obj.matrix)
-                if settings["casters"] == "auto":
-                    front = vm.closed and not vm.light_inside_bounds(light_obj)
-                else:
-                    front = settings["casters"] == "front"
-                modes.add("front" if front else "both")
-                if light_obj[3] == 0.0:
-                    tolerance = PLANE_TOLERANCE
-                else:
-                    tolerance = PLANE_TOLERANCE * (float(np.linalg.norm(light_obj[:3])) + vm.size)
-                orientation = 1.0 if np.linalg.det(obj.matrix[:3, :3]) >= 0 else -1.0
-                data = volume_block_data(
-                    vp @ obj.matrix,
-                    -(view.view_matrix @ obj.matrix)[2],
-                    depth_world,
-                    light_obj,
-                    tolerance,
-                    orientation,
-                    bias,
-                    mode_value,
-                    vm.n_records,
-                    front,
-                )
-                sh.uniform_block("vol", self._ubo((index, light_index, mode_value), data))
+                sh.uniform_block("vol", block(index, obj, vm, light_index, light, mode_value))
                 sh.uniform_sampler("vertices", vm.vertices)
-                sh.uniform_sampler("planes", vm.planes)
+                sh.uniform_sampler("signs", vm.signs)
                 sh.uniform_sampler("triangles", vm.triangles)
                 sh.uniform_sampler("records", vm.records)
                 sh.uniform_sampler("g_position", gbuf.position)
@@ -391,7 +433,9 @@ class ShadowVolume(Technique):
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
             gpu.state.face_culling_set("NONE")
+            gpu.state.point_size_set(1.0)
             for i, light in enumerate(lights):
+                face_signs(i, light)
                 with self._count_fb.bind():
                     gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                     self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
@@ -424,7 +468,7 @@ class ShadowVolume(Technique):
             "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for _, _, vm in casters],
             "caster_modes": sorted(modes),
             "instances_per_light": int(sum(vm.n_instances for _, _, vm in casters)),
-            "draw_calls_per_light": 2 * len(casters),
+            "draw_calls_per_light": 3 * len(casters),
             "memory_bytes": int(
                 sum(vm.bytes for _, _, vm in casters)
                 + gpu_util.texture_bytes(self._counts)
