@@ -5,12 +5,15 @@ Method (docs/shadow_volume.md has the derivation):
 1. **Adjacency, once per mesh** (:mod:`..core.adjacency`, numpy): edge records (an edge's
    vertices and up to two of its faces with their walking direction) and face planes,
    uploaded as float32 data textures and cached in ``Resources`` under ``mesh.key``.
-2. **Volumes on the GPU, per light**: one instanced draw per mesh.  The vertex shader
-   evaluates, for the light, each face's sign ``s`` (faces it / away / edge-on) and each
-   edge's multiplicity ``m = sum d * s``; silhouette quads and caps are extruded to
-   infinity (w = 0) and drawn with an infinite-far projection (same near plane), so
-   nothing is clipped at the far end.  Non-silhouette edges collapse to nothing.  The CPU
-   sets one uniform block per mesh and light: its work does not grow with triangles.
+2. **Volumes on the GPU, per light**: a face-sign pass writes each face's sign ``s``
+   (faces the light / away / edge-on) into an R16F texture, one point per face; then two
+   instanced draws per mesh (edge records as indexed quads, triangles as cap pairs) read
+   it: each edge's multiplicity is ``m = sum d * s``, silhouette quads and caps are
+   extruded to infinity (w = 0) and drawn with an infinite-far projection (same near
+   plane), so nothing is clipped at the far end; non-silhouette edges collapse to
+   nothing.  One sign per face, read by its edges and caps alike, keeps every triangle's
+   volume closed.  The CPU sets one uniform block per mesh and light: its work does not
+   grow with triangles.
    Every triangle is its own occluder, so the count is the number of triangles between a
    point and the light - exact on any mesh.  Closed, consistently oriented meshes with
    the light outside their bounds take the classic path (light-facing triangles only),
@@ -27,7 +30,8 @@ Only mesh objects cast; the floor receives.  ``debug`` also returns the counts
 in front of the surface, brighter where the surface is in shadow).
 
 Cached on the technique: the count target and the visibility array (per frame size and
-light count), one uniform block per mesh and light.  Settings are uniforms: changing
+light count), one uniform block per mesh and light, the three small template batches;
+per mesh (in ``Resources``, by ``mesh.key``): the data textures and the sign texture.  Settings are uniforms: changing
 them rebuilds nothing.
 """
 
