@@ -120,3 +120,12 @@ def test_blender_object_uses_evaluated_mesh(gpu_ready):
     finally:
         bpy.data.objects.remove(obj)
         bpy.data.meshes.remove(me)
+
+
+def test_shading_normals_keep_flat_faces_flat_and_scans_smooth():
+    dodeca, _ = load_obj(asset("dodecahedron.obj"))
+    cn = dodeca.corner_normals
+    np.testing.assert_allclose(cn, np.repeat(dodeca.face_normals[:, None], 3, axis=1), atol=1e-12)
+    bunny, _ = load_obj(asset("stanford-bunny.obj"))
+    smooth = np.all(np.abs(bunny.corner_normals - bunny.vertex_normals[bunny.triangles]) < 1e-12, axis=(1, 2))
+    assert smooth.mean() > 0.9

@@ -123,11 +123,21 @@ class TriMesh:
 
     @cached_property
     def corner_normals(self) -> np.ndarray:
-        """Shading normal per triangle corner, (T, 3, 3): smooth unless the surface creases."""
-        smooth = self.vertex_normals[self.triangles]
+        """Shading normal per triangle corner, (T, 3, 3): smooth unless the surface creases.
+
+        A vertex is a crease vertex when any face around it leans more than
+        ``SMOOTH_ANGLE_DEG`` from its vertex normal; corners there take their face's
+        normal.  Testing the worst face (not each corner's own face) matters for n-gons
+        fanned into triangles: the fan skews the area-weighted vertex normal towards one
+        face, which would leave some corners of a flat face smooth.
+        """
+        tri = self.triangles
+        smooth = self.vertex_normals[tri]
         flat = np.repeat(self.face_normals[:, None, :], 3, axis=1)
-        cos_limit = np.cos(np.radians(SMOOTH_ANGLE_DEG))
-        use_smooth = np.einsum("tkc,tkc->tk", smooth, flat) >= cos_limit
+        cos_face = np.einsum("tkc,tkc->tk", smooth, flat)
+        worst = np.full(len(self.positions), 1.0)
+        np.minimum.at(worst, tri.reshape(-1), cos_face.reshape(-1))
+        use_smooth = worst[tri] >= np.cos(np.radians(SMOOTH_ANGLE_DEG))
         return np.where(use_smooth[..., None], smooth, flat)
 
     @cached_property
