@@ -129,9 +129,12 @@ def frame_rows(renderer, light_counts, frames, warmup):
 
 
 class _NoDraw:
-    """Stands in for the template batch: the draw call is skipped, everything else runs."""
+    """Stands in for a batch: the draw call is skipped, everything else runs."""
 
     def draw_instanced(self, *args, **kwargs):
+        pass
+
+    def draw(self, *args, **kwargs):
         pass
 
 
@@ -176,12 +179,15 @@ def cpu_rows(renderer, meshes, frames):
         gbuffer.run(gbuf, renderer.resources, scene, ctx.view_ubo)
 
         submit = _timed(tech, ctx, settings, frames)
-        real = tech._template
-        tech._template = (_NoDraw(), _NoDraw(), _NoDraw())
+        from shadow_addon.passes.shadow_volume import VolumeMesh
+
+        real, real_points = tech._template, VolumeMesh.sign_points
+        tech._template = (_NoDraw(), _NoDraw())
+        VolumeMesh.sign_points = lambda self, shader: _NoDraw()
         try:
             python = _timed(tech, ctx, settings, frames)
         finally:
-            tech._template = real
+            tech._template, VolumeMesh.sign_points = real, real_points
         gpu_ms = frame.timings.get("shadow_volume", 0.0)
         info = frame.info[TECH]
         row = {

@@ -30,9 +30,9 @@ Only mesh objects cast; the floor receives.  ``debug`` also returns the counts
 in front of the surface, brighter where the surface is in shadow).
 
 Cached on the technique: the count target and the visibility array (per frame size and
-light count), one uniform block per mesh and light, the three small template batches;
-per mesh (in ``Resources``, by ``mesh.key``): the data textures and the sign texture.  Settings are uniforms: changing
-them rebuilds nothing.
+light count), one uniform block per mesh and light, the two small template batches; per
+mesh (in ``Resources``, by ``mesh.key``): the data textures, the sign texture and its points.
+Settings are uniforms: changing them rebuilds nothing.
 """
 
 from __future__ import annotations
@@ -138,6 +138,7 @@ class VolumeMesh:
         rows = max(1, -(-self.n_faces // DATA_WIDTH))
         self.signs = gpu.types.GPUTexture((DATA_WIDTH, rows), format="R16F")  # s(t) of the light being drawn
         self.sign_fb = gpu.types.GPUFrameBuffer(color_slots=(self.signs,))
+        self._sign_points = None
         self.n_records = adj.records
         self.n_instances = adj.records + len(adj.caster_faces)
         two = adj.record_faces[:, 1] >= 0
@@ -152,6 +153,15 @@ class VolumeMesh:
         self.bytes = sum(
             gpu_util.texture_bytes(t) for t in (self.vertices, self.planes, self.triangles, self.records, self.signs)
         )
+
+    def sign_points(self, shader):
+        """One point per face for the face-sign pass (a plain draw: llvmpipe pays per instance)."""
+        if self._sign_points is None:
+            from gpu_extras.batch import batch_for_shader
+
+            self._sign_points = batch_for_shader(shader, "POINTS", {"corner": np.zeros(self.n_faces, np.float32)})
+            self.bytes += 4 * self.n_faces
+        return self._sign_points
 
     def light_inside_bounds(self, light_obj: np.ndarray) -> bool:
         if light_obj[3] == 0.0:
@@ -334,7 +344,7 @@ class ShadowVolume(Technique):
         return ubo
 
     def _template_batch(self, shader):
-        """(edge quad: 4 vertices, 6 indices; caps: 6 vertices; face sign: 1 point) templates."""
+        """(edge quad: 4 vertices, 6 indices; caps: 6 vertices) templates, instanced per record / triangle."""
         if self._template is None:
             from gpu_extras.batch import batch_for_shader
 
@@ -342,8 +352,7 @@ class ShadowVolume(Technique):
                 shader, "TRIS", {"corner": [0.0, 1.0, 2.0, 3.0]}, indices=np.array([[0, 1, 2], [0, 2, 3]], np.int32)
             )
             caps = batch_for_shader(shader, "TRIS", {"corner": [float(k) for k in range(6)]})
-            point = batch_for_shader(sign_shader(), "POINTS", {"corner": [0.0]})
-            self._template = (quad, caps, point)
+            self._template = (quad, caps)
         return self._template
 
     def free(self) -> None:
@@ -414,7 +423,7 @@ class ShadowVolume(Technique):
                     signer.bind()
                     signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0.0))
                     signer.uniform_sampler("planes", vm.planes)
-                    template[2].draw_instanced(signer, instance_start=0, instance_count=vm.n_faces)
+                    vm.sign_points(signer).draw(signer)
 
         def draw_volumes(light_index, light, mode_value):
             for index, obj, vm in casters:
