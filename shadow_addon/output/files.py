@@ -49,8 +49,12 @@ def write_png(path: str, rgba8: np.ndarray) -> None:
         bpy.data.images.remove(img)
 
 
-def read_png(path: str) -> np.ndarray:
-    """Read a PNG back as (H, W, 4) uint8, row 0 at the top (for tests and compare sheets)."""
+def read_image(path: str) -> np.ndarray:
+    """Any image Blender reads, as (H, W, 4) float32 pixels, row 0 at the top.
+
+    Byte images (PNG) come back as stored (0..1); float images (OpenEXR) as linear values.
+    The temporary Image datablock is removed again.
+    """
     import bpy
 
     img = bpy.data.images.load(path, check_existing=False)
@@ -60,7 +64,12 @@ def read_png(path: str) -> np.ndarray:
         img.pixels.foreach_get(px)
     finally:
         bpy.data.images.remove(img)
-    return np.round(px.reshape(h, w, 4)[::-1] * 255.0).astype(np.uint8)
+    return px.reshape(h, w, 4)[::-1].copy()
+
+
+def read_png(path: str) -> np.ndarray:
+    """Read a PNG back as (H, W, 4) uint8, row 0 at the top (for tests and compare sheets)."""
+    return np.round(read_image(path) * 255.0).astype(np.uint8)
 
 
 def write_json(path: str, data: dict) -> None:

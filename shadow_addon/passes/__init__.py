@@ -57,10 +57,14 @@ class Technique:
     def add_arguments(cls, parser) -> None:
         """Add this technique's command-line options (``--sm-*``, ``--sv-*``, ``--ao-*``)."""
 
+    cli_names: dict = {}
+    """argparse destination -> setting name, e.g. ``{"sm_size": "size"}``; flags default to None."""
+
     @classmethod
     def settings_from_args(cls, args) -> dict:
         """The settings the command line asked for (only those given; defaults fill the rest)."""
-        return {}
+        given = {key: getattr(args, dest, None) for dest, key in cls.cli_names.items()}
+        return {key: value for key, value in given.items() if value is not None}
 
     @classmethod
     def resolve(cls, settings: dict | None) -> dict:

@@ -282,6 +282,15 @@ class ShadowMap(Technique):
     ``None`` entries take ``size``) overrides it per light: the array is as large as the largest,
     a smaller light draws into the centred square of its layer.  ``reuse_depth`` skips the depth
     passes when nothing they depend on changed (benchmarks turn it off to time them)."""
+    cli_names = {
+        "sm_size": "size",
+        "sm_filter": "filter",
+        "sm_kernel": "kernel",
+        "sm_bias_constant": "bias_constant",
+        "sm_bias_slope": "bias_slope",
+        "sm_normal_offset": "normal_offset",
+        "sm_cull_front": "cull_front",
+    }
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -309,24 +318,6 @@ class ShadowMap(Technique):
             default=None,
             help="cull front faces of closed meshes in the depth pass",
         )
-
-    @classmethod
-    def settings_from_args(cls, args) -> dict:
-        mapping = {
-            "sm_size": "size",
-            "sm_filter": "filter",
-            "sm_kernel": "kernel",
-            "sm_bias_constant": "bias_constant",
-            "sm_bias_slope": "bias_slope",
-            "sm_normal_offset": "normal_offset",
-            "sm_cull_front": "cull_front",
-        }
-        out = {}
-        for arg, key in mapping.items():
-            value = getattr(args, arg, None)
-            if value is not None:
-                out[key] = value
-        return out
 
     @classmethod
     def validate(cls, settings: dict) -> dict:

@@ -228,6 +228,15 @@ class SSAO(Technique):
         "half_res": False,
         "seed": 0,
     }
+    cli_names = {
+        "ao_mode": "mode",
+        "ao_samples": "samples",
+        "ao_radius": "radius",
+        "ao_bias": "bias",
+        "ao_noise": "noise",
+        "ao_blur": "blur",
+        "ao_half_res": "half_res",
+    }
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -251,24 +260,6 @@ class SSAO(Technique):
         g.add_argument(
             "--ao-half-res", action="store_true", default=None, help="compute AO at half resolution, then upsample"
         )
-
-    @classmethod
-    def settings_from_args(cls, args) -> dict:
-        names = {
-            "ao_mode": "mode",
-            "ao_samples": "samples",
-            "ao_radius": "radius",
-            "ao_bias": "bias",
-            "ao_noise": "noise",
-            "ao_blur": "blur",
-            "ao_half_res": "half_res",
-        }
-        out = {}
-        for arg, key in names.items():
-            value = getattr(args, arg, None)
-            if value is not None:
-                out[key] = value
-        return out
 
     @classmethod
     def validate(cls, settings: dict) -> dict:

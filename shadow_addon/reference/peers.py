@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from ..blender import scene_build
+from ..output import files
 
 ENGINES = {"workbench": "BLENDER_WORKBENCH", "eevee": "BLENDER_EEVEE", "cycles": "CYCLES"}
 
@@ -86,14 +87,7 @@ class PeerScene:
         start = time.perf_counter()
         bpy.ops.render.render(scene=self.bl.name, write_still=True)
         seconds = time.perf_counter() - start
-        img = bpy.data.images.load(path, check_existing=False)
-        try:
-            w, h = img.size
-            px = np.empty(w * h * 4, np.float32)
-            img.pixels.foreach_get(px)
-        finally:
-            bpy.data.images.remove(img)
-        return px.reshape(h, w, 4)[::-1].copy(), seconds
+        return files.read_image(path), seconds
 
     # -- measurements --------------------------------------------------------------------------------
     def frame(self, engine: str, samples: int = 16) -> tuple[np.ndarray, float]:
