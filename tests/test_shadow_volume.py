@@ -358,3 +358,29 @@ def test_face_sign_pass_matches_numpy(renderer):
     assert clear.sum() > 0.9 * vm.n_faces
     assert np.array_equal(signs[clear], expected[clear])
     assert set(np.unique(signs)) <= {-1.0, 0.0, 1.0} and (signs == 0).sum() == vm.adjacency.dropped_faces
+
+
+def test_two_casters_and_a_flattened_object(renderer):
+    """Objects shadow each other; an object scaled to zero casts nothing and warns, never crashes."""
+    scene = three_light_scene("teapot.obj")
+    obj = scene.objects[0]
+    second = SceneObject(obj.mesh, np.diag([0.6, 0.6, 0.6, 1.0]) @ obj.matrix)
+    second.matrix[:3, 3] += [1.3, -0.6, 0.0]
+    scene.objects.append(second)
+    frame = render(renderer, scene, 320, 240)
+    for i, m in enumerate(metrics_per_light(scene, frame)):
+        assert m["shadowed_fraction"] > 0.005 and m["interior_mismatch"] <= MAX_INTERIOR, (i, m)
+        assert m["mismatch"] <= MAX_MISMATCH, (i, m)
+    flat = SceneObject(obj.mesh, np.diag([1.0, 1.0, 0.0, 1.0]) @ obj.matrix)
+    scene.objects = [scene.objects[-1], flat, scene.objects[1]]
+    frame = render(renderer, scene, 160, 120)
+    assert not np.isnan(frame.color).any()
+    assert any("singular" in w for w in frame.warnings)
+
+
+def test_free_and_render_again(renderer):
+    scene = three_light_scene("suzanne.obj")
+    before = render(renderer, scene, 160, 120).passes["visibility"]
+    renderer.technique(TECH).free()
+    after = render(renderer, scene, 160, 120).passes["visibility"]
+    assert np.array_equal(before, after) and (before < 0.5).mean() > 0.01

@@ -93,6 +93,15 @@ def volume_projection(proj: np.ndarray) -> np.ndarray:
     return out
 
 
+def invertible(matrix: np.ndarray) -> bool:
+    """A finite object matrix with a non-singular linear part (a flattened object casts nothing)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    if not np.all(np.isfinite(m)):
+        return False
+    scale = float(np.abs(m[:3, :3]).max())
+    return scale > 0.0 and abs(float(np.linalg.det(m[:3, :3]))) > 1e-12 * scale**3
+
+
 def light_in_object(light, matrix: np.ndarray) -> np.ndarray:
     """Homogeneous light in the mesh's raw coordinates: (position, 1) or (unit direction to the sun, 0)."""
     inv = np.linalg.inv(matrix)
@@ -368,10 +377,11 @@ class ShadowVolume(Technique):
         lights = scene.lights
         n_lights = max(len(lights), 1)
         resources = ctx.renderer.resources
+        flat = [obj.mesh.name for obj in scene.objects if not obj.is_floor and not invertible(obj.matrix)]
         casters = [
             (index, obj, resources.cache("sv_mesh", obj.mesh.key, lambda m=obj.mesh: VolumeMesh(m)))
             for index, obj in enumerate(scene.objects)
-            if not obj.is_floor
+            if not obj.is_floor and invertible(obj.matrix)
         ]
         visibility = self._targets(gbuf.width, gbuf.height, n_lights)
         sh = volume_shader()
@@ -492,7 +502,8 @@ class ShadowVolume(Technique):
                 "no shadow"
                 for _, _, vm in casters
                 if vm.adjacency.dropped_faces
-            ],
+            ]
+            + [f"shadow-volume: {name}: its matrix is singular or not finite: it casts no shadow" for name in flat],
         }
         arrays = {}
         if debug and lights:
