@@ -19,6 +19,7 @@ import numpy as np
 
 from . import passes as technique_registry
 from .core.mesh import MeshError, floor_mesh, load_obj
+from .core.renderer import to_srgb8
 from .core.scene import (
     LIGHT_TYPES,
     CameraSpec,
@@ -304,21 +305,24 @@ def render_scene(
         image = base + ".png"
         npz = base + ".npz" if want_passes else None
         files.write_png(image, frame.srgb8())
+        extra = {}
+        for name, picture in frame.images.items():  # e.g. --sv-debug's view of the volumes
+            extra[name] = f"{stem}_{label}_{name}.png"
+            files.write_png(os.path.join(out_dir, extra[name]), to_srgb8(picture))
         if npz:
             files.write_npz(npz, frame.passes)
-        files.write_json(
-            base + ".json",
-            sidecar(
-                scene,
-                view,
-                frame,
-                stem,
-                os.path.basename(image),
-                os.path.basename(npz) if npz else None,
-                renderer.renderer_string,
-            ),
+        data = sidecar(
+            scene,
+            view,
+            frame,
+            stem,
+            os.path.basename(image),
+            os.path.basename(npz) if npz else None,
+            renderer.renderer_string,
         )
-        written += [image, base + ".json"] + ([npz] if npz else [])
+        data["extra_images"] = extra
+        files.write_json(base + ".json", data)
+        written += [image, base + ".json"] + ([npz] if npz else []) + [os.path.join(out_dir, e) for e in extra.values()]
         for w in frame.warnings:
             log(f"{PROG}: warning: {stem}: {w}")
         log(f"{image}  {frame.timings['total']:.1f} ms")

@@ -199,3 +199,33 @@ def test_bad_size_is_an_argparse_error(capsys):
     with pytest.raises(SystemExit) as info:
         cli.main(["--size", "big"])
     assert info.value.code == 2 and "640x480" in capsys.readouterr().err
+
+
+def test_sv_debug_writes_the_volumes_picture(tmp_path, capsys, gpu_ready):
+    code, _, err = run_cli(
+        ["--technique", "shadow-volume", "--sv-debug", "--size", "96x72", "--out", tmp_path, "--passes"], capsys
+    )
+    assert code == 0, err
+    side = json.loads((tmp_path / "default_shadow-volume.json").read_text())
+    assert side["extra_images"] == {"volumes": "default_shadow-volume_volumes.png"}
+    volumes = read_png(str(tmp_path / "default_shadow-volume_volumes.png"))
+    assert volumes.shape == (72, 96, 4) and volumes[..., :3].max() > 50
+    counts = np.load(tmp_path / "default_shadow-volume.npz")["sv_count"]
+    assert counts.shape == (3, 72, 96) and (np.abs(counts) > 0.5).any()
+
+
+@pytest.mark.parametrize("technique", ["shadow-map", "shadow-volume", "ssao", "ssao+shadow-map"])
+def test_technique_passes_in_the_npz_and_settings_in_the_sidecar(tmp_path, capsys, gpu_ready, technique):
+    code, _, err = run_cli(["--technique", technique, "--size", "96x72", "--out", tmp_path, "--passes"], capsys)
+    assert code == 0, err
+    label = technique if technique != "ssao+shadow-map" else "shadow-map+ssao"
+    side = json.loads((tmp_path / f"default_{label}.json").read_text())
+    npz = np.load(tmp_path / f"default_{label}.npz")
+    for name in label.split("+"):
+        assert side["settings"][name]  # every setting of each technique, defaults included
+    if "shadow" in label:
+        vis = npz["visibility"]
+        assert vis.shape == (3, 72, 96) and 0.0 <= vis.min() and vis.max() <= 1.0 and (vis < 0.5).any()
+    if "ssao" in label:
+        ao = npz["ao"]
+        assert ao.shape == (72, 96) and np.nanmin(ao) < 0.9 and "ao_raw" in npz

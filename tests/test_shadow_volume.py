@@ -262,7 +262,7 @@ def test_many_lights_layers_are_independent(renderer):
 def test_debug_outputs(renderer):
     scene = three_light_scene("dodecahedron.obj")
     frame = render(renderer, scene, 160, 120, debug=True)
-    counts, img = frame.passes["sv_count"], frame.passes["sv_debug"]
+    counts, img = frame.passes["sv_count"], frame.images["volumes"]
     assert counts.shape == (3, 120, 160) and img.shape == (120, 160, 3)
     assert np.array_equal(counts, np.round(counts))  # exact integer counts
     assert np.array_equal(np.abs(counts) > 0.5, frame.passes["visibility"] < 0.5)

@@ -29,6 +29,7 @@ class FrameContext:
     view_ubo: object
     light_ubo: object
     timer: gpu_util.Timer
+    want_passes: bool = False  # read extra data passes back (``TechniqueResult.arrays``) only when asked
 
 
 @dataclass
@@ -40,6 +41,7 @@ class Frame:
     settings: dict
     timings: dict
     passes: dict = field(default_factory=dict)  # position, normal, visibility, ao, ...
+    images: dict = field(default_factory=dict)  # extra pictures from techniques, (H, W, 3) linear
     info: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
 
@@ -149,7 +151,7 @@ class Renderer:
         self.resources.begin_frame()
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo)
-        ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer)
+        ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
         results: dict[str, TechniqueResult] = {}
         for n in names:
             results[n] = self.technique(n).run(ctx, resolved[n])
@@ -170,6 +172,7 @@ class Renderer:
             timings=dict(timer.times),
             info={n: r.info for n, r in results.items()},
             warnings=warnings,
+            images={k: v for r in results.values() for k, v in r.images.items()},
         )
         if passes:
             frame.passes.update(self.read_gbuffer_passes(gbuf))

@@ -505,11 +505,11 @@ class ShadowVolume(Technique):
             ]
             + [f"shadow-volume: {name}: its matrix is singular or not finite: it casts no shadow" for name in flat],
         }
-        arrays = {}
+        arrays, images = {}, {}
         if debug and lights:
             arrays["sv_count"] = np.stack(counts_np).astype(np.float32)
-            arrays["sv_debug"] = debug_image(np.stack(counts_np), np.stack(layers_np), lights)
-        return TechniqueResult(visibility=visibility, arrays=arrays, info=info)
+            images["volumes"] = debug_image(np.stack(counts_np), np.stack(layers_np), lights)
+        return TechniqueResult(visibility=visibility, arrays=arrays, images=images, info=info)
 
 
 def debug_image(counts: np.ndarray, layers: np.ndarray, lights) -> np.ndarray:

@@ -372,7 +372,9 @@ class SSAO(Technique):
                 _draw_fullscreen(tg.full_fb, tg.width, tg.height, up)
             result = tg.full
 
-        raw = _upsample_nearest(gpu_util.read_texture(tg.raw), tg.height, tg.width, tg.scale)
+        arrays = {}
+        if ctx.want_passes:
+            arrays["ao_raw"] = _upsample_nearest(gpu_util.read_texture(tg.raw), tg.height, tg.width, tg.scale)
         info = {
             "mode": s["mode"],
             "samples_per_pixel": s["samples"] if s["mode"] == "hemisphere" else 2 * config[1] * config[2],
@@ -382,7 +384,7 @@ class SSAO(Technique):
         }
         if s["mode"] == "horizon":
             info.update(slices=config[1], steps=config[2])
-        return TechniqueResult(ao=result, arrays={"ao_raw": raw}, info=info)
+        return TechniqueResult(ao=result, arrays=arrays, info=info)
 
     def free(self) -> None:
         self._kernel = self._noise = self._targets = None
