@@ -22,35 +22,18 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
 TECH = "shadow-map"
-
-
-def interleaved_timings(renderer, scene, view, configs, frames, warmup):
-    """Median timing sections of each ``(technique, settings)`` in ``configs``.
-
-    Frames of the configurations alternate (none, moving, static, none, ...) so that load
-    from other processes on a shared machine weighs on every configuration alike.
-    """
-    runs = [[] for _ in configs]
-    for i in range(warmup + frames):
-        for j, (technique, settings) in enumerate(configs):
-            frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
-            if i >= warmup:
-                runs[j].append(frame.timings)
-    out = []
-    for r in runs:
-        keys = sorted({k for t in r for k in t})
-        out.append({k: statistics.median(t.get(k, 0.0) for t in r) for k in keys})
-    return out
 
 
 def speed(renderer, light_counts, sizes, frames, warmup, width, height):

@@ -37,6 +37,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
 TECH = "shadow-volume"
@@ -92,16 +95,6 @@ def adjacency_rows(sizes, bmesh_limit):
     return rows, meshes
 
 
-def interleaved(renderer, scene, view, configs, frames, warmup):
-    runs = [[] for _ in configs]
-    for i in range(warmup + frames):
-        for j, (technique, settings) in enumerate(configs):
-            frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
-            if i >= warmup:
-                runs[j].append(frame.timings)
-    return [{k: statistics.median(t.get(k, 0.0) for t in r) for k in r[0]} for r in runs]
-
-
 def frame_rows(renderer, light_counts, frames, warmup):
     from shadow_addon.core.mesh import load_obj
     from shadow_addon.core.scene import scene_from_mesh
@@ -111,7 +104,7 @@ def frame_rows(renderer, light_counts, frames, warmup):
     for n in light_counts:
         scene = scene_from_mesh(mesh, axes, n_lights=n)
         view = scene.camera.view(1280, 720)
-        base, sv = interleaved(renderer, scene, view, [("none", {}), (TECH, {})], frames, warmup)
+        base, sv = interleaved_timings(renderer, scene, view, [("none", {}), (TECH, {})], frames, warmup)
         row = {
             "lights": n,
             "none_ms": base["total"],

@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 
@@ -32,6 +31,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
 RADIUS = 0.5
@@ -56,21 +58,6 @@ def load(name: str):
 
     mesh, axes = load_obj(os.path.join(ASSETS, name))
     return scene_from_mesh(mesh, axes)
-
-
-def interleaved_timings(renderer, scene, view, configs, frames, warmup):
-    """Median timing sections of each ``(technique, settings)``; frames of all configs alternate."""
-    runs = [[] for _ in configs]
-    for i in range(warmup + frames):
-        for j, (technique, settings) in enumerate(configs):
-            frame = renderer.render(scene, view, technique=technique, settings=settings, read_color=False)
-            if i >= warmup:
-                runs[j].append(frame.timings)
-    out = []
-    for r in runs:
-        keys = sorted({k for t in r for k in t})
-        out.append({k: statistics.median(t.get(k, 0.0) for t in r) for k in keys})
-    return out
 
 
 def speed(renderer, sizes, names, frames, warmup):

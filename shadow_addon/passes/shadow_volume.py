@@ -261,6 +261,7 @@ class ShadowVolume(Technique):
     name = "shadow-volume"
     kind = "shadow"
     defaults = {"bias": 1e-4, "casters": "auto", "debug": False}
+    cli_names = {"sv_bias": "bias", "sv_casters": "casters", "sv_debug": "debug"}
 
     @classmethod
     def add_arguments(cls, parser) -> None:
@@ -282,17 +283,8 @@ class ShadowVolume(Technique):
             "--sv-debug",
             action="store_true",
             default=None,
-            help="also return the volume counts and a colour image of the volumes (sv_count, sv_debug)",
+            help="also write a picture of the volumes (<stem>_shadow-volume_volumes.png) and their counts (sv_count)",
         )
-
-    @classmethod
-    def settings_from_args(cls, args) -> dict:
-        out = {}
-        for key in ("bias", "casters", "debug"):
-            value = getattr(args, f"sv_{key}", None)
-            if value is not None:
-                out[key] = value
-        return out
 
     @classmethod
     def validate(cls, settings: dict) -> dict:

@@ -54,12 +54,19 @@ def technique_sets() -> list[tuple[str, ...]]:
     return [()] + technique_registry.expand_all()
 
 
-def _median_frame(renderer, scene, view, names, frames, warmup) -> dict:
-    for _ in range(warmup):
-        renderer.render(scene, view, names, read_color=False)
-    runs = [renderer.render(scene, view, names, read_color=False).timings for _ in range(frames)]
-    keys = sorted(set().union(*runs))
-    return {k: statistics.median(r.get(k, 0.0) for r in runs) for k in keys}
+def interleaved_timings(renderer, scene, view, configs, frames: int, warmup: int) -> list[dict]:
+    """Median timing sections (ms) of each ``(technique, settings)`` in ``configs``.
+
+    Frames of the configurations alternate (a, b, c, a, b, c, ...) so that load from other
+    processes on a shared machine weighs on every configuration, the baseline included, alike.
+    """
+    runs = [[] for _ in configs]
+    for i in range(warmup + frames):
+        for j, (technique, settings) in enumerate(configs):
+            frame = renderer.render(scene, view, technique, settings, read_color=False)
+            if i >= warmup:
+                runs[j].append(frame.timings)
+    return [{k: statistics.median(t.get(k, 0.0) for t in r) for k in sorted(set().union(*r))} for r in runs]
 
 
 def measure_frames(renderer, plan: Plan, log) -> list[dict]:
@@ -70,12 +77,11 @@ def measure_frames(renderer, plan: Plan, log) -> list[dict]:
             scene = scene_from_mesh(mesh, axes, n_lights=n_lights)
             for w, h in plan.sizes:
                 view = scene.camera.view(w, h)
-                base = None
-                for names in technique_sets():
+                sets = technique_sets()
+                timed = interleaved_timings(renderer, scene, view, [(n, None) for n in sets], plan.frames, plan.warmup)
+                base = timed[0]["total"]  # technique_sets() starts with the bare render
+                for names, t in zip(sets, timed):
                     label = technique_registry.technique_label(names)
-                    t = _median_frame(renderer, scene, view, names, plan.frames, plan.warmup)
-                    if not names:
-                        base = t["total"]
                     row = {
                         "scene": scene_name,
                         "triangles": int(len(mesh.triangles)),
@@ -105,10 +111,9 @@ def measure_peers(renderer, plan: Plan, log) -> list[dict]:
     scene.lights = default_rig(1, scene.center, scene.radius, type="point")
     w, h = plan.peer_size
     view = scene.camera.view(w, h)
-    ours = {}
-    for names in technique_sets():
-        label = technique_registry.technique_label(names)
-        ours[label] = _median_frame(renderer, scene, view, names, plan.frames, plan.warmup)["total"]
+    sets = technique_sets()
+    timed = interleaved_timings(renderer, scene, view, [(n, None) for n in sets], plan.frames, plan.warmup)
+    ours = {technique_registry.technique_label(n): t["total"] for n, t in zip(sets, timed)}
     frame = renderer.render(scene, view, "none", passes=True)
     pos, nor = frame.passes["position"], frame.passes["normal"]
     oracle = Oracle(scene)
