@@ -26,9 +26,16 @@ def main(argv=None) -> int:
     p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
     p.add_argument("--json", default=os.path.join(ROOT, "bench", "results.json"), help="results file")
     p.add_argument("--markdown", default=os.path.join(ROOT, "docs", "benchmarks.md"), help="tables file")
+    p.add_argument("--from-json", metavar="FILE", help="only rewrite the tables from an earlier results file")
     args = p.parse_args(argv)
-    results = bench.run(args.quick, peers=not args.no_peers)
-    files.write_json(args.json, results)
+    if args.from_json:
+        import json
+
+        with open(args.from_json, encoding="utf-8") as fh:
+            results = json.load(fh)
+    else:
+        results = bench.run(args.quick, peers=not args.no_peers)
+        files.write_json(args.json, results)
     with files.atomic_path(args.markdown) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(bench.markdown(results))

@@ -50,6 +50,10 @@ def test_bench_quick_writes_every_field(tmp_path):
     cycles = next(p for p in r["peers"] if p["engine"] == "cycles")
     assert cycles["shadow"]["interior_mismatch"] < 0.005 and cycles["ao"]["correlation"] > 0.8
     assert [p["triangles"] for p in r["mesh_prep"]] == sorted(p["triangles"] for p in r["mesh_prep"])
+    for row in r["memory"]:  # every technique reports the GPU bytes it holds; the bare render holds none
+        assert (row["technique_bytes"] > 0) == (row["technique"] != "none"), row
+    by = {(m["technique"], m["lights"]): m["technique_bytes"] for m in r["memory"]}
+    assert by[("shadow-map", 4)] > by[("shadow-map", 1)]  # a depth layer and a visibility layer per light
     md = out_md.read_text()
     assert "## Frame time by technique" in md and "## Blender's engines" in md
     assert "x" in proc.stdout.strip().splitlines()[-1]  # the short table comes last

@@ -41,7 +41,7 @@ class TechniqueResult:
     ao: object = None  # GPUTexture 2D, R16F/R32F, 1 = unoccluded (any resolution; sampled with uv)
     arrays: dict = field(default_factory=dict)  # extra numpy passes for the NPZ, (H, W) or (L, H, W)
     images: dict = field(default_factory=dict)  # extra pictures, name -> (H, W, 3) linear RGB (e.g. debug views)
-    info: dict = field(default_factory=dict)  # figures for the sidecar (memory, counts, warnings)
+    info: dict = field(default_factory=dict)  # sidecar figures: "gpu_bytes" (textures + buffers held), "warnings", ...
 
 
 class Technique:

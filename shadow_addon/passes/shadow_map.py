@@ -532,6 +532,8 @@ class ShadowMap(Technique):
             layouts=layouts,
             depth_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1)),
             visibility_bytes=gpu_util.texture_bytes(vis_tex, len(scene.lights)),
+            gpu_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1))
+            + gpu_util.texture_bytes(vis_tex, len(scene.lights)),
             depth_reused=bool(reused),
             light_sizes=[self.light_size(settings, i) for i in range(len(scene.lights))],
             texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in slots],

@@ -484,7 +484,7 @@ class ShadowVolume(Technique):
             "caster_modes": sorted(modes),
             "instances_per_light": int(sum(vm.n_instances for _, _, vm in casters)),
             "draw_calls_per_light": 3 * len(casters),
-            "memory_bytes": int(
+            "gpu_bytes": int(
                 sum(vm.bytes for _, _, vm in casters)
                 + gpu_util.texture_bytes(self._counts)
                 + gpu_util.texture_bytes(visibility, n_lights)

@@ -380,7 +380,7 @@ class SSAO(Technique):
             "samples_per_pixel": s["samples"] if s["mode"] == "hemisphere" else 2 * config[1] * config[2],
             "kernel_limit": KERNEL_LIMIT,
             "ao_resolution": [tg.ao_width, tg.ao_height],
-            "texture_bytes": tg.bytes() + gpu_util.texture_bytes(noise),
+            "gpu_bytes": tg.bytes() + gpu_util.texture_bytes(noise),
         }
         if s["mode"] == "horizon":
             info.update(slices=config[1], steps=config[2])
