@@ -384,3 +384,20 @@ def test_free_and_render_again(renderer):
     renderer.technique(TECH).free()
     after = render(renderer, scene, 160, 120).passes["visibility"]
     assert np.array_equal(before, after) and (before < 0.5).mean() > 0.01
+
+
+def test_duplicates_sharing_one_mesh_each_get_their_own_silhouette(renderer):
+    """Blender's Shift+D / Alt+D copies share a mesh (and its cached GPU data): each copy must
+    still be extruded with the face signs seen from its own place."""
+    scene = load_scene("dodecahedron.obj")
+    obj = scene.objects[0]
+    left, right = (SceneObject(obj.mesh, obj.matrix.copy()) for _ in range(2))
+    left.matrix[0, 3] -= 1.6
+    right.matrix[0, 3] += 1.6
+    scene.objects = [left, right, scene.objects[1]]
+    scene.lights = [light_from_placement("point", scene.center, scene.radius, elev=70, azim=90, dist=2.2)]
+    scene.camera = camera_from_placement(scene.center, scene.radius, elev=35, azim=-90, dist=7.0)
+    frame = render(renderer, scene, 320, 240)
+    (m,) = metrics_per_light(scene, frame)
+    assert m["shadowed_fraction"] > 0.01
+    assert m["interior_mismatch"] <= MAX_INTERIOR and m["mismatch"] <= MAX_MISMATCH, m

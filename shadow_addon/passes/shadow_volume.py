@@ -414,23 +414,28 @@ class ShadowVolume(Technique):
             )
             return self._ubo((index, light_index, mode_value), data)
 
-        def face_signs(light_index, light):
-            """Per mesh, s(t) of every face for this light into the mesh's sign texture."""
+        def face_signs(index, obj, vm, light_index, light):
+            """s(t) of every face of this object for this light, into its mesh's sign texture.
+
+            Run right before the object's own volumes: objects that share a mesh (Blender's
+            duplicates) share the texture, and each needs its own signs."""
             gpu.state.blend_set("NONE")
-            for index, obj, vm in casters:
-                if vm.n_instances == 0:
-                    continue
-                with vm.sign_fb.bind():
-                    gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
-                    signer.bind()
-                    signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0.0))
-                    signer.uniform_sampler("planes", vm.planes)
-                    vm.sign_points(signer).draw(signer)
+            with vm.sign_fb.bind():
+                gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
+                signer.bind()
+                signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0.0))
+                signer.uniform_sampler("planes", vm.planes)
+                vm.sign_points(signer).draw(signer)
 
         def draw_volumes(light_index, light, mode_value):
+            """Every caster's volume faces into the bound target, with additive blending."""
             for index, obj, vm in casters:
                 if vm.n_instances == 0:
                     continue
+                face_signs(index, obj, vm, light_index, light)
+                gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                gpu.state.blend_set("ADDITIVE_PREMULT")
+                sh.bind()
                 sh.uniform_block("vol", block(index, obj, vm, light_index, light, mode_value))
                 sh.uniform_sampler("vertices", vm.vertices)
                 sh.uniform_sampler("signs", vm.signs)
@@ -443,6 +448,7 @@ class ShadowVolume(Technique):
                 if vm.n_instances > vm.n_records:
                     sh.uniform_int("instance_offset", vm.n_records)
                     template[1].draw_instanced(sh, instance_start=0, instance_count=vm.n_instances - vm.n_records)
+            gpu.state.blend_set("NONE")
 
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             gpu.state.depth_test_set("NONE")
@@ -450,14 +456,10 @@ class ShadowVolume(Technique):
             gpu.state.face_culling_set("NONE")
             gpu.state.point_size_set(1.0)
             for i, light in enumerate(lights):
-                face_signs(i, light)
                 with self._count_fb.bind():
                     gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                     self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-                    gpu.state.blend_set("ADDITIVE_PREMULT")
-                    sh.bind()
                     draw_volumes(i, light, 0.0)
-                    gpu.state.blend_set("NONE")
                 with self._layer_fbs[i].bind():
                     gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                     resolve.bind()
@@ -470,10 +472,7 @@ class ShadowVolume(Technique):
                     with fb.bind():
                         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                         fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-                        gpu.state.blend_set("ADDITIVE_PREMULT")
-                        sh.bind()
                         draw_volumes(i, light, 1.0)
-                        gpu.state.blend_set("NONE")
                     layers_np.append(gpu_util.read_framebuffer_layer(fb, gbuf.width, gbuf.height))
             if not lights:
                 with self._layer_fbs[0].bind():
