@@ -170,3 +170,21 @@ def test_texture_array_readback_reads_every_layer(gpu_ready):
     a = read_array(tex, 3)
     assert a.shape == (3, 3, 4)
     assert [float(v) for v in a[:, 0, 0]] == [1.0, 2.0, 3.0]
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_gbuffer_normals_face_the_camera_and_the_outside(renderer, mirror):
+    """Normals point out of a closed mesh (towards the camera on what it sees), mirrored or not."""
+    scene = load_scene("dodecahedron.obj")
+    obj = scene.objects[0]
+    if mirror:  # Blender's scale -1: outside faces wind clockwise on screen
+        obj.matrix = np.diag([-1.0, 1.0, 1.0, 1.0]) @ obj.matrix
+    view = scene.camera.view(160, 120)
+    frame = renderer.render(scene, view, passes=True)
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    on_mesh = np.isfinite(pos[..., 0]) & (pos[..., 2] > 1e-3)
+    to_cam = view.position - pos[on_mesh]
+    outward = pos[on_mesh] - scene.center  # a convex solid: outside is away from its centre
+    assert on_mesh.sum() > 500
+    assert (np.einsum("ij,ij->i", nor[on_mesh], to_cam) > 0).mean() > 0.99
+    assert (np.einsum("ij,ij->i", nor[on_mesh], outward) > 0).mean() > 0.99

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gpu
 import mathutils
+import numpy as np
 
 from ..core import gpu_util
 
@@ -63,13 +64,19 @@ class GBuffer:
 
 def draw_scene(sh, resources, scene) -> None:
     """Draw every object with ``sh`` (which takes ``model``/``color``/``checker_dark``)."""
-    for obj in scene.objects:
-        batch = resources.gbuffer_batch(sh, obj.mesh)
-        base = obj.checker_colors[0] if obj.checker > 0 else obj.color
-        sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-        sh.uniform_float("color", (*base, float(obj.checker)))
-        sh.uniform_float("checker_dark", (*obj.checker_colors[1], 1.0))
-        batch.draw(sh)
+    try:
+        for obj in scene.objects:
+            batch = resources.gbuffer_batch(sh, obj.mesh)
+            base = obj.checker_colors[0] if obj.checker > 0 else obj.color
+            # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
+            # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
+            gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
+            sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
+            sh.uniform_float("color", (*base, float(obj.checker)))
+            sh.uniform_float("checker_dark", (*obj.checker_colors[1], 1.0))
+            batch.draw(sh)
+    finally:
+        gpu.state.front_facing_set(False)
 
 
 def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
