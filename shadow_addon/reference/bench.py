@@ -54,6 +54,15 @@ def technique_sets() -> list[tuple[str, ...]]:
     return [()] + technique_registry.expand_all()
 
 
+TIMED_SETTINGS = {"shadow-map": {"reuse_depth": False}}
+"""Benchmarked frames render every pass: shadow maps would otherwise skip their depth passes
+on a scene that does not move (the viewport's idle case, timed by bench_shadow_map.py)."""
+
+
+def _configs(sets) -> list[tuple]:
+    return [(names, {n: TIMED_SETTINGS[n] for n in names if n in TIMED_SETTINGS}) for names in sets]
+
+
 def interleaved_timings(renderer, scene, view, configs, frames: int, warmup: int) -> list[dict]:
     """Median timing sections (ms) of each ``(technique, settings)`` in ``configs``.
 
@@ -78,7 +87,7 @@ def measure_frames(renderer, plan: Plan, log) -> list[dict]:
             for w, h in plan.sizes:
                 view = scene.camera.view(w, h)
                 sets = technique_sets()
-                timed = interleaved_timings(renderer, scene, view, [(n, None) for n in sets], plan.frames, plan.warmup)
+                timed = interleaved_timings(renderer, scene, view, _configs(sets), plan.frames, plan.warmup)
                 base = timed[0]["total"]  # technique_sets() starts with the bare render
                 for names, t in zip(sets, timed):
                     label = technique_registry.technique_label(names)
@@ -112,7 +121,7 @@ def measure_peers(renderer, plan: Plan, log) -> list[dict]:
     w, h = plan.peer_size
     view = scene.camera.view(w, h)
     sets = technique_sets()
-    timed = interleaved_timings(renderer, scene, view, [(n, None) for n in sets], plan.frames, plan.warmup)
+    timed = interleaved_timings(renderer, scene, view, _configs(sets), plan.frames, plan.warmup)
     ours = {technique_registry.technique_label(n): t["total"] for n, t in zip(sets, timed)}
     frame = renderer.render(scene, view, "none", passes=True)
     pos, nor = frame.passes["position"], frame.passes["normal"]
@@ -255,8 +264,8 @@ def markdown(results: dict) -> str:
         f" in {results['duration_s']:.0f} s. Machine: {m['processor']}, {m['cpus']} CPUs, GPU `{m['gpu_renderer']}`"
         f" ({m['gpu_backend']}), Blender {m['blender_version']}. Times are medians in milliseconds; ratios are to the"
         " bare lit render (technique `none`) of the same scene, lights and size, measured in the same run, with"
-        " frames of all techniques interleaved. The scene does not move between frames, so `shadow-map` reuses its"
-        " depth maps (the viewport's idle case); `scripts/bench_shadow_map.py` times them re-rendered every frame.",
+        " frames of all techniques interleaved. Every pass runs in every frame (`shadow-map` re-renders its depth"
+        " maps although nothing moved; `scripts/bench_shadow_map.py` also times the idle case that reuses them).",
         "",
         "## Frame time by technique",
         "",
