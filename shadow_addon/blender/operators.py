@@ -14,34 +14,24 @@ import os
 import bpy
 import numpy as np
 from bpy_extras.io_utils import ImportHelper
-from mathutils import Matrix, Vector
+from mathutils import Matrix
 
 from ..core.mesh import MeshError, floor_mesh, load_obj
-from ..core.scene import CHECKER_SIZE_RADII, FLOOR_SIZE_RADII, default_mesh_path, default_rig, scene_from_mesh
-from . import properties, sync
+from ..core.scene import (
+    CHECKER_COLORS,
+    CHECKER_SIZE_RADII,
+    FLOOR_SIZE_RADII,
+    default_mesh_path,
+    default_rig,
+    scene_from_mesh,
+)
+from . import properties, scene_build, sync
 
 RENDER_IMAGE = "Shadow Toolkit Render"
 ERROR_IMAGE = "Shadow Toolkit Error"
-CHECKER_DARK = (0.18, 0.18, 0.2)
-CHECKER_LIGHT = (0.8, 0.8, 0.8)
 
 
 # -- building Blender data from core data --------------------------------------------------------
-
-
-def mesh_datablock(name: str, positions: np.ndarray, triangles: np.ndarray) -> bpy.types.Mesh:
-    """A Mesh from welded arrays, written with ``foreach_set`` (no Python loop per vertex)."""
-    me = bpy.data.meshes.new(name)
-    n = len(triangles)
-    me.vertices.add(len(positions))
-    me.vertices.foreach_set("co", np.ascontiguousarray(positions, dtype=np.float32).ravel())
-    me.loops.add(3 * n)
-    me.loops.foreach_set("vertex_index", np.ascontiguousarray(triangles, dtype=np.int32).ravel())
-    me.polygons.add(n)
-    me.polygons.foreach_set("loop_start", np.arange(0, 3 * n, 3, dtype=np.int32))
-    me.update(calc_edges=True)
-    me.validate(clean_customdata=False)
-    return me
 
 
 def _link(context, obj) -> None:
@@ -49,69 +39,24 @@ def _link(context, obj) -> None:
     collection.objects.link(obj)
 
 
-def checker_material(square: float) -> bpy.types.Material:
-    """Checker material for EEVEE/Cycles/Workbench matching the toolkit's floor (squares of ``square``)."""
-    mat = bpy.data.materials.new("ShadowTK Checker")
-    mat.diffuse_color = (*CHECKER_LIGHT, 1.0)
-    try:
-        if not mat.use_nodes:
-            mat.use_nodes = True
-    except AttributeError:  # Blender 5+: materials always have nodes
-        pass
-    tree = mat.node_tree
-    if tree is None:
-        return mat
-    bsdf = next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
-    if bsdf is None:
-        return mat
-    coords = tree.nodes.new("ShaderNodeTexCoord")
-    checker = tree.nodes.new("ShaderNodeTexChecker")
-    checker.inputs["Scale"].default_value = 1.0 / max(square, 1e-6)  # one square = 1 / scale units
-    checker.inputs["Color1"].default_value = (*CHECKER_LIGHT, 1.0)
-    checker.inputs["Color2"].default_value = (*CHECKER_DARK, 1.0)
-    tree.links.new(coords.outputs["Object"], checker.inputs["Vector"])
-    tree.links.new(checker.outputs["Color"], bsdf.inputs["Base Color"])
-    return mat
-
-
 def add_floor(context, size: float, square: float, name: str = "ShadowTK Floor") -> bpy.types.Object:
     fm = floor_mesh(size)
-    obj = bpy.data.objects.new(name, mesh_datablock(name, fm.positions, fm.triangles))
+    obj = bpy.data.objects.new(name, scene_build.mesh_data(name, fm.positions, fm.triangles))
     obj.shadow_toolkit_checker = square
-    obj.data.materials.append(checker_material(square))
+    obj.data.materials.append(scene_build.material("ShadowTK Checker", CHECKER_COLORS[0], square, CHECKER_COLORS[1]))
     _link(context, obj)
     return obj
 
 
 def add_light(context, light, name: str) -> bpy.types.Object:
-    """A Blender light from a core Light (inverse of :func:`sync.light_from_blender`)."""
-    kind = {"sun": "SUN", "spot": "SPOT", "point": "POINT"}[light.type]
-    data = bpy.data.lights.new(name, kind)
-    data.color = tuple(float(c) for c in light.color)
-    if light.type == "sun":
-        data.energy = float(light.energy * np.pi)
-        data.angle = float(2.0 * np.arctan(light.radius))
-    else:
-        data.energy = float(light.energy * 4.0 * np.pi**2)
-        data.shadow_soft_size = float(light.radius)
-        if light.type == "spot":
-            data.spot_size = float(light.spot_angle)
-            data.spot_blend = float(light.spot_blend)
-    obj = bpy.data.objects.new(name, data)
-    rot = Vector(light.direction.tolist()).to_track_quat("-Z", "Y").to_matrix().to_4x4()
-    obj.matrix_world = Matrix.Translation(Vector(light.position.tolist())) @ rot
+    obj = scene_build.light_object(light, name)
     _link(context, obj)
     return obj
 
 
 def add_camera(context, spec, name: str = "ShadowTK Camera") -> bpy.types.Object:
-    data = bpy.data.cameras.new(name)
-    data.sensor_fit = "VERTICAL"  # the core's fov is vertical whatever the aspect
-    data.angle_y = float(spec.fov_y)
-    data.clip_start = float(spec.near)
-    data.clip_end = float(spec.far)
-    obj = bpy.data.objects.new(name, data)
-    obj.matrix_world = Matrix(np.linalg.inv(spec.view_matrix).tolist())
+    r = context.scene.render
+    obj = scene_build.camera_object(spec, r.resolution_x, r.resolution_y, name)
     _link(context, obj)
     return obj
 
@@ -168,7 +113,7 @@ class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
         else:
             matrix = axes
         positions = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
-        obj = bpy.data.objects.new(mesh.name, mesh_datablock(mesh.name, positions, mesh.triangles))
+        obj = bpy.data.objects.new(mesh.name, scene_build.mesh_data(mesh.name, positions, mesh.triangles))
         _link(context, obj)
         _select_only(context, [obj])
         self.report({"INFO"}, f"Imported {mesh.name}: {mesh.report.summary()}")
@@ -230,7 +175,7 @@ class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
         made = []
         shape = demo.objects[0]
         obj = bpy.data.objects.new(
-            "ShadowTK Dodecahedron", mesh_datablock("Dodecahedron", mesh.positions, mesh.triangles)
+            "ShadowTK Dodecahedron", scene_build.mesh_data("Dodecahedron", mesh.positions, mesh.triangles)
         )
         obj.matrix_world = Matrix(shape.matrix.tolist())
         _link(context, obj)

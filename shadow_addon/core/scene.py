@@ -28,6 +28,9 @@ CHECKER_SIZE_RADII = 0.5
 DEFAULT_IRRADIANCE = 0.7
 """A default light gives this irradiance at the mesh centre (so N default lights never blow out)."""
 
+CHECKER_COLORS = ((0.8, 0.8, 0.8), (0.18, 0.18, 0.2))
+"""The checker floor's light and dark albedo (linear)."""
+
 RIG_COLORS = (
     (1.0, 0.45, 0.35),
     (0.4, 1.0, 0.45),
@@ -123,7 +126,7 @@ class SceneObject:
     matrix: np.ndarray  # raw mesh coordinates -> world
     color: np.ndarray = field(default_factory=lambda: np.array([0.8, 0.8, 0.8]))
     checker: float = 0.0  # checker square size in local units; 0 = plain colour
-    checker_colors: tuple = ((0.8, 0.8, 0.8), (0.18, 0.18, 0.2))
+    checker_colors: tuple = CHECKER_COLORS
 
     def __post_init__(self):
         self.matrix = np.asarray(self.matrix, dtype=np.float64).reshape(4, 4)

@@ -36,6 +36,10 @@ class PeerScene:
         self.made = scene_build.build(scene, self.bl, width, height, prefix="__stkpeer_")
         world = bpy.data.worlds.new("__stk_peer_world")
         world.color = (0.0, 0.0, 0.0)
+        if world.node_tree is not None:  # a node world (Blender 5 always) lights the scene grey
+            for node in world.node_tree.nodes:
+                if node.type == "BACKGROUND":
+                    node.inputs["Strength"].default_value = 0.0
         self.bl.world = world
         self.bl.view_settings.view_transform = "Standard"
         self.bl.view_settings.look = "None"
@@ -149,7 +153,8 @@ class PeerScene:
         self.configure(engine, samples)
         saved = []
         ao_mat = bpy.data.materials.new("__stk_peer_ao")
-        ao_mat.use_nodes = True
+        if ao_mat.node_tree is None:  # Blender 4.x
+            ao_mat.use_nodes = True
         nt = ao_mat.node_tree
         nt.nodes.clear()
         ao = nt.nodes.new("ShaderNodeAmbientOcclusion")
