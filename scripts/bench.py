@@ -31,15 +31,21 @@ def main(argv=None) -> int:
     if args.from_json:
         import json
 
-        with open(args.from_json, encoding="utf-8") as fh:
-            results = json.load(fh)
+        try:
+            with open(args.from_json, encoding="utf-8") as fh:
+                results = json.load(fh)
+        except (OSError, ValueError) as exc:
+            print(f"bench.py: error: {args.from_json}: cannot read results ({exc})", file=sys.stderr)
+            return 2
+        wrote = args.markdown
     else:
         results = bench.run(args.quick, peers=not args.no_peers)
         files.write_json(args.json, results)
+        wrote = f"{args.json} and {args.markdown}"
     with files.atomic_path(args.markdown) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(bench.markdown(results))
-    print(f"wrote {args.json} and {args.markdown} ({results['duration_s']:.0f} s)")
+    print(f"wrote {wrote} (benchmark took {results['duration_s']:.0f} s)")
     print(bench.short_table(results))
     return 0
 

@@ -170,7 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TYPE[:key=value...]",
         help="add a light, replacing the default rig: TYPE sun|spot|point; keys elev, azim (degrees around "
         "the mesh's bounding-box centre), dist (bounding radii), color=R,G,B, energy, angle (spot cone, "
-        "degrees), blend (spot edge softness 0..1), radius (light size, soft shadows)",
+        "degrees), blend (spot edge softness 0..1), radius (light size for soft shadows: bounding radii; for a "
+        "sun the tangent of its angular radius)",
     )
     p.add_argument(
         "--camera",
@@ -236,6 +237,7 @@ def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
             center=np.array(data["frame"]["center"]),
             radius=float(data["frame"]["radius"]),
         )
+        data["size"] = (int(data["width"]), int(data["height"]))
     except MeshError:
         raise
     except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -389,8 +391,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 if kind == "scene":
                     scene, data = scene_from_sidecar(path)
-                    stem = data.get("stem", "scene")
-                    size = (int(data["width"]), int(data["height"]))
+                    stem, size = data.get("stem", "scene"), data["size"]
                     techs = [technique_registry.parse_technique(data.get("technique", "none"))]
                     sets = data.get("settings", {})
                     if args.technique != "none":
@@ -408,7 +409,8 @@ def main(argv: list[str] | None = None) -> int:
                 fail(f"{path}: {exc}")
                 status = EXIT_BAD_INPUT
             except OSError as exc:
-                fail(f"{exc.filename or args.out}: cannot write output ({exc.strerror})")
+                where = exc.filename or args.out
+                fail(f"{where}: cannot write output ({exc.strerror})" if exc.strerror else str(exc))
                 status = EXIT_BAD_INPUT
             else:
                 log(f"{path}: done in {time.perf_counter() - start:.2f} s")

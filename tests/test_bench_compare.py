@@ -98,11 +98,16 @@ def test_compare_sheet_tiles_match_individual_renders(tmp_path, capsys, gpu_read
         assert code == 0
         single = read_png(str(tmp_path / "r" / f"suzanne_{tech}.png"))[..., :3]
         np.testing.assert_array_equal(crop(boxes[(tech, 0)]), single, err_msg=tech)
-    # every shadow technique has a visibility tile and an error tile with its figures in the JSON
-    for tech, entry in figures["methods"].items():
-        if "shadow_light0" in entry:
-            assert (tech, 1) in boxes and (tech, 2) in boxes
-            assert 0.0 <= entry["shadow_light0"]["mismatch"] <= 1.0
+    # every shadow technique (and only those) has a visibility tile and an error tile with its figures
+    from shadow_addon import passes
+
+    shadowing = {t for t in techniques if any(passes.REGISTRY[n].kind == "shadow" for n in t.split("+") if n != "none")}
+    assert len(shadowing) >= 2
+    assert {t for t, e in figures["methods"].items() if "shadow_light0" in e} == shadowing
+    for tech in shadowing:
+        assert (tech, 1) in boxes and (tech, 2) in boxes
+        m = figures["methods"][tech]["shadow_light0"]
+        assert m["shadowed_fraction"] > 0.01 and m["interior_mismatch"] < 0.002, (tech, m)
     # labels are drawn in the strips above the tiles: the strip has light text pixels
     b = boxes[("none", 0)]
     strip = sheet[b["y"] - 20 : b["y"], b["x"] : b["x"] + b["w"], :3]

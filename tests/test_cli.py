@@ -229,3 +229,29 @@ def test_technique_passes_in_the_npz_and_settings_in_the_sidecar(tmp_path, capsy
     if "ssao" in label:
         ao = npz["ao"]
         assert ao.shape == (72, 96) and np.nanmin(ao) < 0.9 and "ao_raw" in npz
+
+
+def test_sidecar_without_fields_is_one_line(tmp_path, capsys, gpu_ready):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"objects": [], "lights": [], "camera": {}}))
+    code, _, err = run_cli(["--scene", bad, "--out", tmp_path / "o"], capsys)
+    assert code == 2 and str(bad) in err and len(err.strip().splitlines()) == 1, err
+    bad.write_text("{not json")
+    code, _, err = run_cli(["--scene", bad, "--out", tmp_path / "o"], capsys)
+    assert code == 2 and "not a readable JSON sidecar" in err
+
+
+def test_unwritable_output_is_one_line(tmp_path, capsys, gpu_ready):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, _, err = run_cli(["--size", "32x24", "--out", blocker / "sub"], capsys)
+    assert code == 2 and "cannot write" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_outputs_have_a_normal_file_mode(tmp_path, capsys, gpu_ready):
+    code, _, _ = run_cli(["--size", "32x24", "--out", tmp_path, "--passes"], capsys)
+    assert code == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in os.listdir(tmp_path):
+        assert (os.stat(tmp_path / name).st_mode & 0o777) == (0o666 & ~umask), name

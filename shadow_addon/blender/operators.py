@@ -428,13 +428,16 @@ class SHADOWTK_OT_render_image(bpy.types.Operator):
 
 
 def heat_map(error: np.ndarray, hit: np.ndarray, shaded: np.ndarray | None = None) -> np.ndarray:
-    """(H, W, 4) linear colours: signed error in [-1, 1] as blue (too lit) .. red (too dark) over grey."""
+    """(H, W, 4) linear colours: signed error in [-1, 1] (+ = too dark) as red (too bright) .. blue (too dark).
+
+    The same convention as ``scripts/compare.py``'s sheets: red where light leaks, blue where
+    a surface is darkened that should not be."""
     h, w = error.shape
     out = np.zeros((h, w, 4), np.float32)
     base = 0.25 * (shaded[..., :3].mean(axis=-1) if shaded is not None else np.ones((h, w)))
     out[..., :3] = np.where(hit, base, 0.0)[..., None]
     e = np.nan_to_num(error)
-    red, blue = np.clip(e, 0, 1), np.clip(-e, 0, 1)
+    red, blue = np.clip(-e, 0, 1), np.clip(e, 0, 1)
     out[..., 0] += red
     out[..., 1] += 0.15 * (red + blue)
     out[..., 2] += blue

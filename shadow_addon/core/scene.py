@@ -251,7 +251,8 @@ def light_from_placement(
         energy=energy,
         spot_angle=np.radians(angle),
         spot_blend=blend,
-        radius=light_radius * radius,
+        # a sun's size is an angle (its radius reads as tan of the angular radius), the others' a length
+        radius=light_radius if type == "sun" else light_radius * radius,
     )
 
 

@@ -25,11 +25,18 @@ def atomic_path(path: str, suffix: str = ""):
     os.close(fd)
     try:
         yield tmp
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get a normal file's mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_png(path: str, rgba8: np.ndarray) -> None:
@@ -44,7 +51,10 @@ def write_png(path: str, rgba8: np.ndarray) -> None:
         with atomic_path(path, ".png") as tmp:
             img.filepath_raw = tmp
             img.file_format = "PNG"
-            img.save()
+            try:
+                img.save()
+            except RuntimeError as exc:  # Blender reports write failures as RuntimeError
+                raise OSError(f"{path}: cannot write PNG ({str(exc).strip()})") from exc
     finally:
         bpy.data.images.remove(img)
 
