@@ -229,6 +229,9 @@ def test_per_light_resolution(renderer):
     check_targets(fidelity(scene, mixed))
     small = render(renderer, scene, {"light_sizes": [512, 1024]}, width=64, height=48)
     assert small.info["shadow-map"]["map_size"] == 1024
+    # an odd margin (2048 - 1023) cannot centre the square exactly: lookups must follow its real place
+    odd = render(renderer, scene, {"light_sizes": [1023, None], "filter": "hard"})
+    check_targets(fidelity(scene, odd))
 
 
 # -- caching ----------------------------------------------------------------------------------------
@@ -416,3 +419,29 @@ def test_too_many_layers_is_a_clear_error(renderer):
     with pytest.raises(ValueError, match="shadow-map layers") as err:
         render(renderer, scene, width=32, height=24)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("resolution", [1024, 1023, 2047])
+def test_layer_lookup_lands_on_the_texels_the_depth_pass_drew(resolution):
+    """World -> layer lookup agrees with the slot's viewport, centred exactly or not (odd margins)."""
+    from shadow_addon.core.view import look_at, perspective
+    from shadow_addon.passes.shadow_map import Slot
+
+    size = 2048
+    slot = Slot(
+        look_at((0, 0, 5), (0, 0, 0)),
+        perspective(np.radians(50), 1.0, 0.5, 20),
+        0.5,
+        20,
+        True,
+        0,
+        0,
+        resolution=resolution,
+    )
+    pts = np.array([[0.3, -0.7, 0.2, 1.0], [-1.1, 0.4, -0.5, 1.0], [0.0, 0.0, 0.0, 1.0]])
+    clip = pts @ slot.view_proj.T
+    x0, y0, res, _ = slot.viewport(size)
+    want = x0 + (clip[:, :2] / clip[:, 3:4] + 1.0) / 2.0 * res  # texels the depth pass wrote
+    layer = pts @ slot.lookup_matrix(size).T
+    got = (layer[:, :2] / layer[:, 3:4] + 1.0) / 2.0 * size
+    np.testing.assert_allclose(got, want, atol=1e-6)

@@ -118,9 +118,17 @@ class Slot:
         return self.proj @ self.view
 
     def lookup_matrix(self, array_size: int) -> np.ndarray:
-        """World -> clip of the whole layer: the slot's viewport is the centred ``resolution``^2 square."""
+        """World -> clip of the whole layer, whose ``viewport`` square the slot's depth pass drew into.
+
+        Clip x in [-1, 1] lands on texels [o, o + resolution] of the layer, so the layer's x is
+        ``k x + c`` with k = resolution / size and c = (2 o + resolution) / size - 1 (0 when the
+        square is exactly centred; not when size - resolution is odd)."""
+        o = self.viewport(array_size)[0]
         k = self.resolution / array_size
-        return np.diag([k, k, 1.0, 1.0]) @ self.view_proj
+        c = (2.0 * o + self.resolution) / array_size - 1.0
+        m = np.diag([k, k, 1.0, 1.0])
+        m[0, 3] = m[1, 3] = c  # times w: exact for perspective views too
+        return m @ self.view_proj
 
     def viewport(self, array_size: int) -> tuple[int, int, int, int]:
         o = (array_size - self.resolution) // 2
