@@ -129,3 +129,12 @@ def test_shading_normals_keep_flat_faces_flat_and_scans_smooth():
     bunny, _ = load_obj(asset("stanford-bunny.obj"))
     smooth = np.all(np.abs(bunny.corner_normals - bunny.vertex_normals[bunny.triangles]) < 1e-12, axis=(1, 2))
     assert smooth.mean() > 0.9
+
+
+def test_edge_face_count_lookup():
+    mesh, _ = load_obj(asset("suzanne.obj"))
+    edges, _, counts = mesh.edges
+    picks = np.array([np.argmax(counts), np.argmin(counts), 0])
+    got = mesh.edge_face_count(edges[picks][:, ::-1])  # either vertex order
+    assert got.tolist() == counts[picks].tolist() and got[0] == 3 and got[1] == 1
+    assert mesh.edge_face_count(np.array([[0, 0]])).tolist() == [0]  # not an edge

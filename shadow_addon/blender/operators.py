@@ -195,29 +195,22 @@ class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
 
 
 def edge_face_counts(me: bpy.types.Mesh) -> np.ndarray:
-    """Faces per Blender edge, counted on the welded surface (seam duplicates merged), (E,)."""
-    from ..core.mesh import WELD_DECIMALS
+    """Faces per Blender edge, counted on the welded surface (seam duplicates merged), (E,).
+
+    An edge inside an n-gon's triangle fan is no Blender edge; a wire edge has 0 faces."""
+    from ..core.mesh import TriMesh, weld_index
 
     me.calc_loop_triangles()
     co = np.empty(len(me.vertices) * 3, np.float64)
     me.vertices.foreach_get("co", co)
-    _, weld = np.unique(np.round(co.reshape(-1, 3), WELD_DECIMALS) + 0.0, axis=0, return_inverse=True)
-    weld = weld.reshape(-1).astype(np.int64)
-    nv = int(weld.max()) + 1 if len(weld) else 0
+    co = co.reshape(-1, 3)
     tri = np.empty(len(me.loop_triangles) * 3, np.int32)
     me.loop_triangles.foreach_get("vertices", tri)
-    tri = weld[tri.reshape(-1, 3)]
-    directed = np.stack([tri, np.roll(tri, -1, axis=1)], axis=2).reshape(-1, 2)
-    codes = np.sort(directed, axis=1) @ np.array([nv, 1], np.int64)
-    uniq, counts = np.unique(codes, return_counts=True)
     ev = np.empty(len(me.edges) * 2, np.int32)
     me.edges.foreach_get("vertices", ev)
-    ecodes = np.sort(weld[ev.reshape(-1, 2)], axis=1) @ np.array([nv, 1], np.int64)
-    pos = np.clip(np.searchsorted(uniq, ecodes), 0, max(len(uniq) - 1, 0))
-    found = (uniq[pos] == ecodes) if len(uniq) else np.zeros(len(ecodes), bool)
-    # an edge inside an n-gon fan is not a Blender edge; a Blender edge no triangle uses (wire) has 0 faces
-    return np.where(found, counts[pos] if len(uniq) else 0, 0)
-
+    first, remap = weld_index(co)
+    welded = TriMesh(co[first], remap[tri.reshape(-1, 3)])
+    return welded.edge_face_count(remap[ev.reshape(-1, 2)])
 
 def select_edges(obj, edges: np.ndarray) -> None:
     """Enter Edit Mode with exactly the flagged edges (and their vertices) selected.

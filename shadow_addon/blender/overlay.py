@@ -118,12 +118,6 @@ def blit(texture, opacity: float = 1.0) -> None:
 # -- one view -----------------------------------------------------------------------------------------
 
 
-def _numpy(m):
-    import numpy as np
-
-    return np.array([list(row) for row in m], dtype=np.float64)
-
-
 def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0):
     """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
 
@@ -140,7 +134,7 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     except sync.SceneTooLarge as exc:
         raise ValueError(f"{exc}: raise it in the panel to draw this scene") from None
     tris = sync.triangle_count(scene)
-    view = View(width, height, _numpy(view_matrix), _numpy(proj_matrix))
+    view = View(width, height, sync.matrix_np(view_matrix), sync.matrix_np(proj_matrix))
     renderer = STATE.renderer(key)
     frame = renderer.render(
         scene, view, names, properties.technique_settings(settings, names), read_color=False, timings=False

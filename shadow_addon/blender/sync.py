@@ -20,13 +20,14 @@ from ..core.mesh import TriMesh, from_blender_object
 from ..core.scene import CameraSpec, Light, Scene, SceneObject
 
 
-def _matrix(m) -> np.ndarray:
+def matrix_np(m) -> np.ndarray:
+    """A mathutils Matrix as a float64 numpy array (row-major, as printed)."""
     return np.array([list(row) for row in m], dtype=np.float64)
 
 
 def light_from_blender(obj) -> Light | None:
     data = obj.data
-    mw = _matrix(obj.matrix_world)
+    mw = matrix_np(obj.matrix_world)
     direction = -mw[:3, 2]  # Blender lights shine along their local -Z
     color = np.array(data.color[:3], dtype=np.float64)
     if data.type == "SUN":
@@ -52,8 +53,8 @@ def light_from_blender(obj) -> Light | None:
 
 
 def camera_from_blender(cam_obj, depsgraph, width: int, height: int) -> CameraSpec:
-    view = np.linalg.inv(_matrix(cam_obj.matrix_world))
-    proj = _matrix(cam_obj.calc_matrix_camera(depsgraph, x=width, y=height))
+    view = np.linalg.inv(matrix_np(cam_obj.matrix_world))
+    proj = matrix_np(cam_obj.calc_matrix_camera(depsgraph, x=width, y=height))
     return CameraSpec(view_matrix=view, proj_matrix=proj)
 
 
@@ -184,7 +185,7 @@ def scene_from_blender(
             if mesh is not None:
                 color = np.array(obj.color[:3]) if tuple(obj.color[:3]) != (1.0, 1.0, 1.0) else np.array([0.8] * 3)
                 checker = float(getattr(obj.original, "shadow_toolkit_checker", 0.0))
-                scene_objects_.append(SceneObject(mesh, _matrix(obj.matrix_world), color=color, checker=checker))
+                scene_objects_.append(SceneObject(mesh, matrix_np(obj.matrix_world), color=color, checker=checker))
         elif obj.type == "LIGHT" and _uses(obj):
             light = light_from_blender(obj)
             if light is not None:

@@ -162,6 +162,18 @@ class TriMesh:
         edges = np.stack([keys // n, keys % n], axis=1).astype(np.int32)
         return edges, inverse.reshape(-1).astype(np.int32), counts
 
+    def edge_face_count(self, pairs: np.ndarray) -> np.ndarray:
+        """Faces on each of the edges ``pairs`` (K, 2) of welded vertex indices; 0 for a non-edge."""
+        edges, _, counts = self.edges
+        n = max(int(len(self.positions)), 1)
+        keys = edges[:, 0].astype(np.int64) * n + edges[:, 1]  # sorted: they come from np.unique
+        p = np.sort(np.asarray(pairs, np.int64).reshape(-1, 2), axis=1)
+        wanted = p[:, 0] * n + p[:, 1]
+        if len(keys) == 0:
+            return np.zeros(len(wanted), np.int64)
+        pos = np.clip(np.searchsorted(keys, wanted), 0, len(keys) - 1)
+        return np.where(keys[pos] == wanted, counts[pos], 0)
+
     @cached_property
     def degenerate_mask(self) -> np.ndarray:
         """Triangles with a repeated vertex or (near) zero area relative to the mesh size."""
@@ -188,18 +200,28 @@ class TriMesh:
 # -- construction -----------------------------------------------------------------------------
 
 
-def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge vertices with equal positions (rounded to 1e-9); return ``(positions, triangles)``."""
+def weld_index(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which vertices are one after welding: ``(first, remap)``.
+
+    Welded vertex i is ``positions[first[i]]``; input vertex v becomes welded vertex
+    ``remap[v]``.  Positions equal after rounding to 1e-9 weld; the file's order is kept.
+    """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     keys = np.ascontiguousarray(np.round(positions, WELD_DECIMALS) + 0.0)  # + 0.0 folds -0.0 into 0.0
     # view each row's 24 bytes as one opaque item: 1-D unique, much faster than unique(axis=0)
     rows = keys.view(np.dtype((np.void, keys.dtype.itemsize * 3))).reshape(-1)
     _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
     order = np.argsort(first)  # keep the file's vertex order (stable, readable debugging)
-    remap = np.empty_like(order)
-    remap[order] = np.arange(len(order))
-    welded = positions[first[order]]
-    return welded, remap[inverse.reshape(-1)][np.asarray(triangles)].astype(np.int32)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[inverse.reshape(-1)].astype(np.int32)
+
+
+def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices with equal positions (rounded to 1e-9); return ``(positions, triangles)``."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    first, remap = weld_index(positions)
+    return positions[first], remap[np.asarray(triangles)].astype(np.int32)
 
 
 def _check_file(path: str) -> bytes:
