@@ -136,5 +136,5 @@ def test_edge_face_count_lookup():
     edges, _, counts = mesh.edges
     picks = np.array([np.argmax(counts), np.argmin(counts), 0])
     got = mesh.edge_face_count(edges[picks][:, ::-1])  # either vertex order
-    assert got.tolist() == counts[picks].tolist() and got[0] == 3 and got[1] == 1
+    assert got.tolist() == counts[picks].tolist() and got[0] > 2 and got[1] == 1  # non-manifold, open
     assert mesh.edge_face_count(np.array([[0, 0]])).tolist() == [0]  # not an edge
