@@ -39,7 +39,10 @@ def main(argv=None) -> int:
             return 2
         wrote = args.markdown
     else:
-        results = bench.run(args.quick, peers=not args.no_peers)
+        partial = args.json + ".partial"
+        results = bench.run(args.quick, peers=not args.no_peers, checkpoint=lambda r: files.write_json(partial, r))
+        if os.path.exists(partial):
+            os.unlink(partial)
         files.write_json(args.json, results)
         wrote = f"{args.json} and {args.markdown}"
     with files.atomic_path(args.markdown) as tmp:

@@ -231,9 +231,12 @@ def machine() -> dict:
     }
 
 
-def run(quick: bool, log=print, peers: bool = True) -> dict:
+def run(quick: bool, log=print, peers: bool = True, checkpoint=None) -> dict:
+    """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive)."""
     from ..core.renderer import Renderer
+    from . import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
+    checkpoint = checkpoint or (lambda results: None)
     plan = Plan(quick)
     start = time.perf_counter()
     with Renderer() as renderer:
@@ -241,10 +244,12 @@ def run(quick: bool, log=print, peers: bool = True) -> dict:
         results["techniques"] = [technique_registry.technique_label(t) for t in technique_sets()]
         log("frames (median ms, ratio to the bare lit render)")
         results["frames"] = measure_frames(renderer, plan, log)
+        checkpoint(results)
         log("mesh preparation")
         results["mesh_prep"] = measure_prep(renderer, plan, log)
         log("memory")
         results["memory"] = measure_memory(renderer, log)
+        checkpoint(results)
         if peers:
             log("peers (Blender's engines)")
             results["peers"] = measure_peers(renderer, plan, log)
