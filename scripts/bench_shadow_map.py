@@ -18,8 +18,6 @@ mismatch per mesh and light type, with default settings (2048^2) and with hard 4
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import platform
 import sys
@@ -29,7 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
@@ -117,11 +115,7 @@ def fidelity(renderer, meshes, types, elevs, width, height):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="bench_shadow_map.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
-    p.add_argument("--frames", type=int, default=5, help="timed frames per configuration (median)")
-    p.add_argument("--warmup", type=int, default=2, help="untimed frames before each configuration")
-    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    p = script_parser("bench_shadow_map.py", __doc__, frames=5, warmup=2)
     p.add_argument("--no-speed", action="store_true")
     p.add_argument("--no-fidelity", action="store_true")
     args = p.parse_args(argv)
@@ -146,14 +140,7 @@ def main(argv=None) -> int:
                 meshes = tuple(sorted(f[:-4] for f in os.listdir(ASSETS) if f.endswith(".obj")))
                 elevs = (15.0, 45.0, 75.0)
             results["fidelity"] = fidelity(renderer, meshes, ("sun", "spot", "point"), elevs, 640, 480)
-    results["duration_s"] = time.perf_counter() - start
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(results, fh, indent=1)
-        print(f"wrote {args.json}")
-    print(f"done in {results['duration_s']:.0f} s")
-    return 0
+    return finish_script(results, start, args.json)
 
 
 if __name__ == "__main__":

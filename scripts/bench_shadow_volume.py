@@ -24,8 +24,6 @@ Per-frame CPU time, on the tori (10k -> 1M triangles), one light, 320x240:
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import platform
 import statistics
@@ -38,7 +36,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
@@ -201,11 +199,7 @@ def cpu_rows(renderer, meshes, frames):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="bench_shadow_volume.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
-    p.add_argument("--frames", type=int, default=5, help="timed frames per configuration (median)")
-    p.add_argument("--warmup", type=int, default=2, help="untimed frames before each configuration")
-    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    p = script_parser("bench_shadow_volume.py", __doc__, frames=5, warmup=2)
     args = p.parse_args(argv)
 
     from shadow_addon.core.renderer import Renderer
@@ -223,14 +217,7 @@ def main(argv=None) -> int:
         results["frames"] = frame_rows(renderer, (1, 4) if args.quick else (1, 4, 8), frames, args.warmup)
         print("per-frame CPU time (1 light, 320x240):")
         results["cpu"] = cpu_rows(renderer, meshes[: len(sizes)], frames)
-    results["duration_s"] = time.perf_counter() - start
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(results, fh, indent=1)
-        print(f"wrote {args.json}")
-    print(f"done in {results['duration_s']:.0f} s")
-    return 0
+    return finish_script(results, start, args.json)
 
 
 if __name__ == "__main__":

@@ -19,8 +19,6 @@ seeded subset of 2000 surface pixels, the same radius), i.e. what half resolutio
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import platform
 import sys
@@ -32,7 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from shadow_addon.reference.bench import interleaved_timings  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 
@@ -124,11 +122,7 @@ def fidelity(renderer, meshes, width, height):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="bench_ssao.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
-    p.add_argument("--frames", type=int, default=3, help="timed frames per configuration (median)")
-    p.add_argument("--warmup", type=int, default=1, help="untimed frames before timing")
-    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    p = script_parser("bench_ssao.py", __doc__, frames=3, warmup=1)
     p.add_argument("--no-speed", action="store_true")
     p.add_argument("--no-fidelity", action="store_true")
     args = p.parse_args(argv)
@@ -150,14 +144,7 @@ def main(argv=None) -> int:
             print("half-resolution error cost (640x480, vs the ray-traced oracle):")
             meshes = ("spot.obj",) if args.quick else ("spot.obj", "stanford-bunny.obj", "suzanne.obj")
             results["fidelity"] = fidelity(renderer, meshes, 640, 480)
-    results["duration_s"] = time.perf_counter() - start
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(results, fh, indent=1)
-        print(f"wrote {args.json}")
-    print(f"done in {results['duration_s']:.0f} s")
-    return 0
+    return finish_script(results, start, args.json)
 
 
 if __name__ == "__main__":

@@ -63,6 +63,30 @@ def _configs(sets) -> list[tuple]:
     return [(names, {n: TIMED_SETTINGS[n] for n in names if n in TIMED_SETTINGS}) for names in sets]
 
 
+def script_parser(prog: str, doc: str, frames: int, warmup: int):
+    """The options every ``scripts/bench_<technique>.py`` shares (``--quick``, ``--frames``, ...)."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
+    p.add_argument("--frames", type=int, default=frames, help="timed frames per configuration (median)")
+    p.add_argument("--warmup", type=int, default=warmup, help="untimed frames before each configuration")
+    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    return p
+
+
+def finish_script(results: dict, start: float, json_path: str | None) -> int:
+    """Record the duration, write the JSON if asked (atomically) and say so."""
+    from ..output import files
+
+    results["duration_s"] = time.perf_counter() - start
+    if json_path:
+        files.write_json(json_path, results)
+        print(f"wrote {json_path}")
+    print(f"done in {results['duration_s']:.0f} s")
+    return 0
+
+
 def interleaved_timings(renderer, scene, view, configs, frames: int, warmup: int) -> list[dict]:
     """Median timing sections (ms) of each ``(technique, settings)`` in ``configs``.
 
