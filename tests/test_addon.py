@@ -595,9 +595,9 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     darker = (lit - ours)[..., :3].sum(axis=-1)
     assert np.mean(darker > 30) > 0.03  # shadows: a visible share of pixels is clearly darker
     assert np.mean(darker < -6) < 0.002  # and nothing gets brighter
-    if "auto_list" in rec:  # a list typed into an automatic setting reaches the technique as a list
-        assert rec["auto_list"] == [1024, 512, 1024] and rec["auto_list_render"] is None
-        assert "light_sizes" in rec["auto_bad_render"]
+    # a list typed into an automatic setting reaches the technique as a list (shadow-map's light_sizes)
+    assert rec["auto_list"] == [1024, 512, 1024] and rec["auto_list_render"] is None
+    assert "light_sizes" in rec["auto_bad_render"]
     pixels = np.load(os.path.join(out, "render_image_pixels.npy"))  # the Image datablock, linear
     from shadow_addon.core.renderer import to_srgb8
 
