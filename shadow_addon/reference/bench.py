@@ -329,7 +329,7 @@ def markdown(results: dict) -> str:
                 f"| {r['engine']} | {r['width']}x{r['height']} | {r['samples'] or '-'} | {r['frame_ms']:.0f} | "
                 f"{ratios} | "
                 f"{r['shadow']['mismatch']:.4f} | {r['shadow']['interior_mismatch']:.4f} | "
-                f"{ao.get('mae', float('nan')):.3f} | {ao.get('correlation', float('nan')):.3f} |"
+                + (f"{ao['mae']:.3f} | {ao['correlation']:.3f} |" if ao else "- (no AO) | - |")
             )
     out += [
         "",
