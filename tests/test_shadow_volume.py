@@ -401,3 +401,13 @@ def test_duplicates_sharing_one_mesh_each_get_their_own_silhouette(renderer):
     (m,) = metrics_per_light(scene, frame)
     assert m["shadowed_fraction"] > 0.01
     assert m["interior_mismatch"] <= MAX_INTERIOR and m["mismatch"] <= MAX_MISMATCH, m
+
+
+def test_uniform_blocks_of_removed_lights_are_released(renderer):
+    scene = three_light_scene("dodecahedron.obj")
+    render(renderer, scene, 64, 48)
+    tech = renderer.technique(TECH)
+    assert {k[1] for k in tech._ubos} == {0, 1, 2}
+    scene.lights = scene.lights[:1]
+    render(renderer, scene, 64, 48)
+    assert {k[1] for k in tech._ubos} == {0}

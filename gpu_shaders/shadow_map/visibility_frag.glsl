@@ -200,7 +200,6 @@ float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, in
   if (blockers == 0.0) {
     return 1.0;
   }
-  run_filter = run_filter && blockers > 0.0;
   float zb = blocker_sum / blockers;
   /* similar triangles: penumbra width at the receiver, world units, then texels */
   float penumbra = sun ? 2.0 * light_radius * (R.z - zb) : 2.0 * light_radius * (R.z - zb) / max(zb, 1e-6);

@@ -478,6 +478,8 @@ class ShadowVolume(Technique):
                 with self._layer_fbs[0].bind():
                     self._layer_fbs[0].clear(color=(1.0, 1.0, 1.0, 1.0))
 
+        # uniform blocks are keyed (object index, light index, mode): drop those of objects or lights now gone
+        self._ubos = {k: u for k, u in self._ubos.items() if k[0] < len(scene.objects) and k[1] < len(lights)}
         info = {
             "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for _, _, vm in casters],
             "caster_modes": sorted(modes),
