@@ -49,9 +49,8 @@ void main()
       if (qw.w == 0.0) {
         continue;
       }
-      float d = dot(n_c, qw.xyz - world.xyz) / sigma;
       vec3 n_q = safe_normalize(texelFetch(g_normal, gq, 0).xyz, n_c);
-      w = exp(-d * d) * pow(max(dot(n_c, n_q), 0.0), BILATERAL_NORMAL_POWER);
+      w = edge_weight(world.xyz, n_c, qw.xyz, n_q, sigma, BILATERAL_NORMAL_POWER);
 #endif
       sum += w * texelFetch(ao_raw, q, 0).r;
       weight_sum += w;

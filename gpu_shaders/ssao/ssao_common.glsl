@@ -61,3 +61,13 @@ bool inside_gbuffer(ivec2 px)
 {
   return all(greaterThanEqual(px, ivec2(0))) && all(lessThan(px, ivec2(view_data.size.xy)));
 }
+
+/* Edge-stopping weight of a neighbour at world point `q` with normal `n_q`, seen from the centre
+ * (world point `c`, normal `n_c`): a Gaussian in the distance from the centre's tangent plane
+ * (scale `sigma`) times the normals' agreement raised to `normal_power`.  Shared by the bilateral
+ * blur and the upsampler so neither bleeds AO across silhouettes or creases. */
+float edge_weight(vec3 c, vec3 n_c, vec3 q, vec3 n_q, float sigma, float normal_power)
+{
+  float d = dot(n_c, q - c) / sigma;
+  return exp(-d * d) * pow(max(dot(n_c, n_q), 0.0), normal_power);
+}

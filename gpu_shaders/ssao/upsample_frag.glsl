@@ -40,9 +40,8 @@ void main()
       if (tw.w == 0.0) {
         continue;
       }
-      float d = dot(n_c, tw.xyz - world.xyz) / sigma;
       vec3 n_t = safe_normalize(texelFetch(g_normal, gt, 0).xyz, n_c);
-      float edge = exp(-d * d) * pow(max(dot(n_c, n_t), 0.0), UPSAMPLE_NORMAL_POWER);
+      float edge = edge_weight(world.xyz, n_c, tw.xyz, n_t, sigma, UPSAMPLE_NORMAL_POWER);
       float bilinear = (i == 1 ? f.x : 1.0 - f.x) * (j == 1 ? f.y : 1.0 - f.y);
       float a = texelFetch(ao_low, t, 0).r;
       sum += edge * bilinear * a;
