@@ -145,7 +145,7 @@ def _timed(tech, ctx, settings, frames) -> float:
 
 def cpu_rows(renderer, meshes, frames):
     from shadow_addon.core import gpu_util
-    from shadow_addon.core.renderer import FrameContext
+    from shadow_addon.render.renderer import FrameContext
     from shadow_addon.core.scene import scene_from_mesh
     from shadow_addon.passes import gbuffer
 
@@ -202,7 +202,7 @@ def main(argv=None) -> int:
     p = script_parser("bench_shadow_volume.py", __doc__, frames=5, warmup=2)
     args = p.parse_args(argv)
 
-    from shadow_addon.core.renderer import Renderer
+    from shadow_addon.render.renderer import Renderer
 
     start = time.perf_counter()
     results = {"technique": TECH, "python": platform.python_version(), "machine": platform.machine()}

@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-fidelity", action="store_true")
     args = p.parse_args(argv)
 
-    from shadow_addon.core.renderer import Renderer
+    from shadow_addon.render.renderer import Renderer
 
     start = time.perf_counter()
     results = {"technique": "ssao", "python": platform.python_version(), "machine": platform.machine()}

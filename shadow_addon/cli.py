@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from . import passes as technique_registry
+from .render import registry as technique_registry
 from .core.mesh import MeshError, floor_mesh, load_obj
-from .core.renderer import to_srgb8
+from .render.renderer import to_srgb8
 from .core.scene import (
     LIGHT_TYPES,
     CameraSpec,
@@ -140,7 +140,6 @@ def parse_camera(spec: str, center, radius) -> CameraSpec:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    technique_registry.load_all()
     names = ["none", *sorted(technique_registry.REGISTRY), "all"]
     p = argparse.ArgumentParser(
         prog=PROG,
@@ -372,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
     from .core.gpu_context import GPUContextError
-    from .core.renderer import Renderer
+    from .render.renderer import Renderer
 
     try:
         renderer = Renderer()

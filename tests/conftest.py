@@ -34,7 +34,7 @@ def gpu_ready():
 
 @pytest.fixture(scope="session")
 def renderer(gpu_ready):
-    from shadow_addon.core.renderer import Renderer
+    from shadow_addon.render.renderer import Renderer
 
     r = Renderer()
     yield r

@@ -67,7 +67,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
     blender = importlib.import_module(PKG + ".shadow_addon.blender")
     props = importlib.import_module(PKG + ".shadow_addon.blender.properties")
     overlay = importlib.import_module(PKG + ".shadow_addon.blender.overlay")
-    registry = importlib.import_module(PKG + ".shadow_addon.passes").load_all()
+    registry = importlib.import_module(PKG + ".shadow_addon.render.registry").REGISTRY
     files = importlib.import_module(PKG + ".shadow_addon.output.files")
     rec["from_install"] = blender.__file__.startswith(os.environ["BLENDER_USER_RESOURCES"])
     # register() made no GPU context and no renderer (the overlay's first draw does)
@@ -245,7 +245,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
     @check("lights")
     def _():
-        sync_mod = importlib.import_module(PKG + ".shadow_addon.blender.sync")
+        sync_mod = importlib.import_module(PKG + ".shadow_addon.bridge.sync")
         depsgraph = bpy.context.evaluated_depsgraph_get()
         rec["lights_all"] = len(sync_mod.scene_from_blender(S(), depsgraph).lights)
         bpy.data.objects["ShadowTK Light 2"].shadow_toolkit_use = False
@@ -342,7 +342,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
                 return call
 
-        sync_mod = importlib.import_module(PKG + ".shadow_addon.blender.sync")
+        sync_mod = importlib.import_module(PKG + ".shadow_addon.bridge.sync")
         panel_mod = importlib.import_module(PKG + ".shadow_addon.blender.panels")
 
         def draw_all():
@@ -599,7 +599,7 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     assert rec["auto_list"] == [1024, 512, 1024] and rec["auto_list_render"] is None
     assert "light_sizes" in rec["auto_bad_render"]
     pixels = np.load(os.path.join(out, "render_image_pixels.npy"))  # the Image datablock, linear
-    from shadow_addon.core.renderer import to_srgb8
+    from shadow_addon.render.renderer import to_srgb8
 
     assert np.abs(to_srgb8(pixels).astype(np.int16) - ours).max() <= 1
 

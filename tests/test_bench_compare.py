@@ -99,7 +99,7 @@ def test_compare_sheet_tiles_match_individual_renders(tmp_path, capsys, gpu_read
         single = read_png(str(tmp_path / "r" / f"suzanne_{tech}.png"))[..., :3]
         np.testing.assert_array_equal(crop(boxes[(tech, 0)]), single, err_msg=tech)
     # every shadow technique (and only those) has a visibility tile and an error tile with its figures
-    from shadow_addon import passes
+    from shadow_addon.render import registry as passes
 
     shadowing = {t for t in techniques if any(passes.REGISTRY[n].kind == "shadow" for n in t.split("+") if n != "none")}
     assert len(shadowing) >= 2

@@ -140,7 +140,7 @@ def test_size_beyond_gpu_limit_is_an_error(renderer):
 def test_scene_from_blender(renderer):
     import bpy
 
-    from shadow_addon.blender.sync import scene_from_blender
+    from shadow_addon.bridge.sync import scene_from_blender
 
     bpy.ops.wm.read_factory_settings(use_empty=False)  # default cube, light, camera
     try:
@@ -160,7 +160,7 @@ def test_texture_array_readback_reads_every_layer(gpu_ready):
     """GPUTexture.read() on an array returns only layer 0 in 5.0.1; read_array must read all."""
     import gpu
 
-    from shadow_addon.core.renderer import read_array
+    from shadow_addon.render.renderer import read_array
 
     tex = gpu.types.GPUTexture((4, 3), layers=3, format="R32F")
     for i in range(3):

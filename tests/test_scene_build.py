@@ -32,7 +32,7 @@ def test_cycles_sees_the_same_scene(renderer):
 def test_build_and_remove_leave_the_file_as_it_was(gpu_ready):
     import bpy
 
-    from shadow_addon.blender import scene_build
+    from shadow_addon.bridge import scene_build
 
     scene = load_scene("dodecahedron.obj")
     counts = lambda: (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.lights), len(bpy.data.materials))  # noqa: E731

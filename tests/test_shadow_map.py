@@ -300,9 +300,9 @@ def test_free_releases_and_rerenders(renderer):
 
 
 def test_cli_flags_map_to_settings():
-    from shadow_addon.passes import load_all
+    from shadow_addon.render.registry import REGISTRY
 
-    cls = load_all()["shadow-map"]
+    cls = REGISTRY["shadow-map"]
     parser = argparse.ArgumentParser()
     cls.add_arguments(parser)
     args = parser.parse_args(
@@ -338,10 +338,10 @@ def test_cli_flags_map_to_settings():
     ],
 )
 def test_bad_settings_are_clear_errors(settings, message):
-    from shadow_addon.passes import load_all
+    from shadow_addon.render.registry import REGISTRY
 
     with pytest.raises(ValueError, match=message) as err:
-        load_all()["shadow-map"].resolve(settings)
+        REGISTRY["shadow-map"].resolve(settings)
     assert "\n" not in str(err.value)
 
 

@@ -270,9 +270,9 @@ def test_debug_outputs(renderer):
 
 
 def test_cli_arguments_and_validation():
-    from shadow_addon.passes import REGISTRY, load_all
+    from shadow_addon.render.registry import REGISTRY
 
-    load_all()
+
     cls = REGISTRY[TECH]
     parser = argparse.ArgumentParser()
     cls.add_arguments(parser)

@@ -167,9 +167,9 @@ def test_horizon_layout_fits_the_sample_budget(gpu_ready):
     ],
 )
 def test_bad_settings_raise_clear_value_error(gpu_ready, bad, words):
-    from shadow_addon.passes import load_all
+    from shadow_addon.render.registry import REGISTRY
 
-    cls = load_all()["ssao"]
+    cls = REGISTRY["ssao"]
     with pytest.raises(ValueError) as exc:
         cls.resolve(bad)
     msg = str(exc.value)
@@ -183,9 +183,9 @@ def test_bad_settings_are_refused_by_the_renderer(renderer):
 
 
 def test_cli_flags_map_to_settings(gpu_ready):
-    from shadow_addon.passes import load_all
+    from shadow_addon.render.registry import REGISTRY
 
-    cls = load_all()["ssao"]
+    cls = REGISTRY["ssao"]
     parser = argparse.ArgumentParser()
     cls.add_arguments(parser)
     assert cls.settings_from_args(parser.parse_args([])) == {}
@@ -262,9 +262,9 @@ def test_composite_multiplies_ao_into_the_lighting(renderer):
 
 
 def test_combines_with_a_shadow_technique(renderer):
-    from shadow_addon.passes import load_all
+    from shadow_addon.render.registry import REGISTRY
 
-    shadows = sorted(n for n, c in load_all().items() if c.kind == "shadow")
+    shadows = sorted(n for n, c in REGISTRY.items() if c.kind == "shadow")
     if not shadows:
         pytest.skip("no shadow technique registered yet")
     scene = load_scene("spot.obj")
@@ -354,7 +354,7 @@ def test_orthographic_camera(renderer):
 
 
 def test_second_frame_rebuilds_nothing_and_settings_rebuild_only_their_part(gpu_ready):
-    from shadow_addon.core.renderer import Renderer
+    from shadow_addon.render.renderer import Renderer
 
     scene = load_scene("dodecahedron.obj")
     view = scene.camera.view(64, 48)

@@ -12,7 +12,8 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import properties, sync
+from ..bridge import sync
+from . import properties
 
 
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
@@ -46,7 +47,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             view = scene.camera.view(width, height)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {settings.technique} at {width}x{height}")
-            from ..core.renderer import Renderer
+            from ..render.renderer import Renderer
 
             with Renderer() as renderer:
                 frame = renderer.render(scene, view, names, tech_settings)

@@ -25,7 +25,8 @@ from ..core.scene import (
     default_rig,
     scene_from_mesh,
 )
-from . import properties, scene_build, sync
+from ..bridge import scene_build, sync
+from . import properties
 
 RENDER_IMAGE = "Shadow Toolkit Render"
 ERROR_IMAGE = "Shadow Toolkit Error"
@@ -305,7 +306,7 @@ def prepare_render(op, context, scale: float = 1.0):
     try:
         names = properties.current_technique(settings)
         tech_settings = properties.technique_settings(settings, names)
-        from .. import passes as technique_registry
+        from ..render import registry as technique_registry
 
         for n in names:
             technique_registry.REGISTRY[n].resolve(tech_settings.get(n))
@@ -329,7 +330,7 @@ def prepare_render(op, context, scale: float = 1.0):
 
 
 def _renderer():
-    from ..core.renderer import Renderer
+    from ..render.renderer import Renderer
 
     return Renderer()
 
@@ -463,7 +464,7 @@ class SHADOWTK_OT_compare_reference(bpy.types.Operator):
         if prepared is None:
             return {"CANCELLED"}
         scene, view, names, tech_settings = prepared
-        from .. import passes as technique_registry
+        from ..render import registry as technique_registry
         from ..core.scene import light_mask
         from ..reference.metrics import continuous_metrics, shadow_metrics
         from ..reference.oracle import Oracle

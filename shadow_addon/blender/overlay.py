@@ -27,7 +27,8 @@ from bpy.app.handlers import persistent
 
 from ..core import gpu_util
 from ..core.view import View
-from . import properties, sync
+from ..bridge import sync
+from . import properties
 
 MAX_RENDERERS = 8
 """Renderers kept for regions; the least recently drawn ones are freed beyond this."""
@@ -48,7 +49,7 @@ class OverlayState:
         self.last_info: dict = {}
 
     def renderer(self, key: int):
-        from ..core.renderer import Renderer
+        from ..render.renderer import Renderer
 
         r = self.renderers.pop(key, None)
         if r is None:

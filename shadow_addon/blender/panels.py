@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, overlay, properties, sync
+from ..bridge import sync
+from . import operators, overlay, properties
 
 
 class _Sidebar:
@@ -32,8 +33,6 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.overlay
         sub.prop(settings, "overlay_opacity", text="")
-        for mod, err in properties.LOAD_ERRORS.items():
-            layout.label(text=f"{mod} not loaded: {err}", icon="ERROR")
         if settings.overlay and overlay.STATE.error:
             box = layout.box()
             box.alert = True

@@ -13,12 +13,11 @@ back into the ``settings={name: {...}}`` dict that :meth:`Renderer.render` takes
 from __future__ import annotations
 
 import argparse
-import importlib
 import re
 
 import bpy
 
-from .. import passes as technique_registry
+from ..render import registry as technique_registry
 
 TECHNIQUE_ITEMS = (
     ("none", "None", "Bare lit render: Lambert shading and ambient, no shadows or AO"),
@@ -63,24 +62,8 @@ _SPECS: dict[str, dict[str, dict]] = {}
 """technique name -> setting key -> spec (``prop`` name, ``kind``, ``use`` toggle name or None)."""
 
 
-LOAD_ERRORS: dict[str, str] = {}
-"""technique module -> why it could not be imported (shown in the panel; the others still work)."""
-
-
 def load_techniques() -> dict[str, type]:
-    """``passes.load_all()`` module by module: one broken technique module does not break the add-on."""
-    LOAD_ERRORS.clear()
-    for mod in technique_registry.TECHNIQUE_MODULES:
-        name = f"{technique_registry.__name__}.{mod}"
-        try:
-            importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                LOAD_ERRORS[mod] = f"{type(exc).__name__}: {exc}"
-        except Exception as exc:  # noqa: BLE001 - reported in the panel and the console
-            LOAD_ERRORS[mod] = f"{type(exc).__name__}: {exc}"
-    for mod, err in LOAD_ERRORS.items():
-        print(f"Shadow Toolkit: technique module {mod!r} not loaded ({err})")
+    """The registry's techniques (one explicit list: :mod:`shadow_addon.render.registry`)."""
     return technique_registry.REGISTRY
 
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..core import gpu_util
 from ..core.view import look_at, orthographic
-from . import Technique, TechniqueResult, register
+from .technique import Technique, TechniqueResult
 
 FILTERS = ("hard", "pcf", "poisson", "pcss")
 FILTER_CODE = {name: i for i, name in enumerate(FILTERS)}
@@ -269,7 +269,6 @@ MARGIN_TEXELS = PCSS_MAX_RADIUS + 2
 The same for every filter and kernel, so changing those re-runs only the visibility pass."""
 
 
-@register
 class ShadowMap(Technique):
     """Shadow maps for sun, spot and point lights (see the module docstring)."""
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..core import gpu_util
 from ..core.adjacency import build_adjacency
-from . import Technique, TechniqueResult, register
+from .technique import Technique, TechniqueResult
 
 DATA_SHIFT = 12
 DATA_WIDTH = 1 << DATA_SHIFT
@@ -256,7 +256,6 @@ def volume_block_data(
 # -- the technique ------------------------------------------------------------------------------------
 
 
-@register
 class ShadowVolume(Technique):
     name = "shadow-volume"
     kind = "shadow"

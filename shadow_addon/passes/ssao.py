@@ -32,7 +32,7 @@ import gpu
 import numpy as np
 
 from ..core import gpu_util
-from . import Technique, TechniqueResult, register
+from .technique import Technique, TechniqueResult
 
 KERNEL_LIMIT = 256
 """Most hemisphere samples per pixel (the kernel UBO holds this many vec4: 4 KiB, std140).
@@ -212,7 +212,6 @@ def _is_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
 
 
-@register
 class SSAO(Technique):
     """Screen-space ambient occlusion (``--technique ssao``)."""
 

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from .. import passes as technique_registry
+from ..render import registry as technique_registry
 from ..core.mesh import load_obj
 from ..core.scene import default_rig, light_mask, scene_from_mesh
 from ..core.synthetic import sphere_for
@@ -257,7 +257,7 @@ def machine() -> dict:
 
 def run(quick: bool, log=print, peers: bool = True, checkpoint=None) -> dict:
     """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive)."""
-    from ..core.renderer import Renderer
+    from ..render.renderer import Renderer
     from . import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
     checkpoint = checkpoint or (lambda results: None)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import passes as technique_registry
-from ..core.renderer import to_srgb8
+from ..render import registry as technique_registry
+from ..render.renderer import to_srgb8
 from ..core.scene import light_mask
 from . import metrics
 

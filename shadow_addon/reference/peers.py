@@ -21,7 +21,7 @@ import time
 import bpy
 import numpy as np
 
-from ..blender import scene_build
+from ..bridge import scene_build
 from ..output import files
 
 ENGINES = {"workbench": "BLENDER_WORKBENCH", "eevee": "BLENDER_EEVEE", "cycles": "CYCLES"}

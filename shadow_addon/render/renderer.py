@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import passes as technique_registry
-from ..passes import TechniqueResult, composite, gbuffer
-from . import gpu_util
-from .gpu_context import ensure_gpu
+from . import registry as technique_registry
+from ..passes import composite, gbuffer
+from ..passes.technique import TechniqueResult
+from ..core import gpu_util
+from ..core.gpu_context import ensure_gpu
 
 
 @dataclass
@@ -64,7 +65,7 @@ class Renderer:
     """Renders frames with the G-buffer, zero or more techniques and the composite."""
 
     def __init__(self):
-        from .resources import Resources
+        from ..core.resources import Resources
 
         self.renderer_string = ensure_gpu()
         self.resources = Resources()
