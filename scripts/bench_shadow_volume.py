@@ -145,9 +145,9 @@ def _timed(tech, ctx, settings, frames) -> float:
 
 def cpu_rows(renderer, meshes, frames):
     from shadow_addon.core import gpu_util
-    from shadow_addon.render.renderer import FrameContext
     from shadow_addon.core.scene import scene_from_mesh
     from shadow_addon.passes import gbuffer
+    from shadow_addon.render.renderer import FrameContext
 
     tech = renderer.technique(TECH)
     settings = tech.resolve({})

@@ -32,10 +32,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     from shadow_addon.core.mesh import MeshError
-    from shadow_addon.render.renderer import Renderer
     from shadow_addon.core.scene import default_mesh_path, default_rig
     from shadow_addon.output import files
     from shadow_addon.reference import compare
+    from shadow_addon.render.renderer import Renderer
 
     path = args.obj or default_mesh_path()
     ns = argparse.Namespace(keep_axes=False, lights=args.lights, light=args.light, camera=args.camera)

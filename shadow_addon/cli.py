@@ -17,9 +17,7 @@ import time
 
 import numpy as np
 
-from .render import registry as technique_registry
 from .core.mesh import MeshError, floor_mesh, load_obj
-from .render.renderer import to_srgb8
 from .core.scene import (
     LIGHT_TYPES,
     CameraSpec,
@@ -32,6 +30,8 @@ from .core.scene import (
     scene_from_mesh,
 )
 from .output import files
+from .render import registry as technique_registry
+from .render.renderer import to_srgb8
 
 PROG = "render.py"
 VERSION = "0.1.0"

@@ -272,7 +272,6 @@ def test_debug_outputs(renderer):
 def test_cli_arguments_and_validation():
     from shadow_addon.render.registry import REGISTRY
 
-
     cls = REGISTRY[TECH]
     parser = argparse.ArgumentParser()
     cls.add_arguments(parser)

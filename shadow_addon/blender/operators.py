@@ -16,6 +16,7 @@ import numpy as np
 from bpy_extras.io_utils import ImportHelper
 from mathutils import Matrix
 
+from ..bridge import scene_build, sync
 from ..core.mesh import MeshError, floor_mesh, load_obj
 from ..core.scene import (
     CHECKER_COLORS,
@@ -25,7 +26,6 @@ from ..core.scene import (
     default_rig,
     scene_from_mesh,
 )
-from ..bridge import scene_build, sync
 from . import properties
 
 RENDER_IMAGE = "Shadow Toolkit Render"
@@ -212,6 +212,7 @@ def edge_face_counts(me: bpy.types.Mesh) -> np.ndarray:
     first, remap = weld_index(co)
     welded = TriMesh(co[first], remap[tri.reshape(-1, 3)])
     return welded.edge_face_count(remap[ev.reshape(-1, 2)])
+
 
 def select_edges(obj, edges: np.ndarray) -> None:
     """Enter Edit Mode with exactly the flagged edges (and their vertices) selected.
@@ -464,10 +465,10 @@ class SHADOWTK_OT_compare_reference(bpy.types.Operator):
         if prepared is None:
             return {"CANCELLED"}
         scene, view, names, tech_settings = prepared
-        from ..render import registry as technique_registry
         from ..core.scene import light_mask
         from ..reference.metrics import continuous_metrics, shadow_metrics
         from ..reference.oracle import Oracle
+        from ..render import registry as technique_registry
 
         try:
             with _renderer() as renderer:

@@ -25,9 +25,9 @@ import bpy
 import gpu
 from bpy.app.handlers import persistent
 
+from ..bridge import sync
 from ..core import gpu_util
 from ..core.view import View
-from ..bridge import sync
 from . import properties
 
 MAX_RENDERERS = 8

@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from ..render import registry as technique_registry
 from ..core.mesh import load_obj
 from ..core.scene import default_rig, light_mask, scene_from_mesh
 from ..core.synthetic import sphere_for
+from ..render import registry as technique_registry
 from . import metrics
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

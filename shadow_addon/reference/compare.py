@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.scene import light_mask
 from ..render import registry as technique_registry
 from ..render.renderer import to_srgb8
-from ..core.scene import light_mask
 from . import metrics
 
 LABEL_HEIGHT = 22

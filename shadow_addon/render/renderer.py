@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import registry as technique_registry
-from ..passes import composite, gbuffer
-from ..passes.technique import TechniqueResult
 from ..core import gpu_util
 from ..core.gpu_context import ensure_gpu
+from ..passes import composite, gbuffer
+from ..passes.technique import TechniqueResult
+from . import registry as technique_registry
 
 
 @dataclass
