@@ -67,12 +67,13 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
     blender = importlib.import_module(PKG + ".shadow_addon.blender")
     props = importlib.import_module(PKG + ".shadow_addon.blender.properties")
     overlay = importlib.import_module(PKG + ".shadow_addon.blender.overlay")
+    state = importlib.import_module(PKG + ".shadow_addon.blender.state")
     registry = importlib.import_module(PKG + ".shadow_addon.render.registry").REGISTRY
     files = importlib.import_module(PKG + ".shadow_addon.output.files")
     rec["from_install"] = blender.__file__.startswith(os.environ["BLENDER_USER_RESOURCES"])
     # register() made no GPU context and no renderer (the overlay's first draw does)
     rec["gpu_after_register"] = importlib.import_module(PKG + ".shadow_addon.core.gpu_context")._READY
-    rec["renderers_after_register"] = len(overlay.STATE.renderers)
+    rec["renderers_after_register"] = len(state.STATE.renderers)
 
     def S():  # noqa: N802 - undo and re-enabling replace the scene's Python object: fetch it each time
         return bpy.context.scene
@@ -280,12 +281,12 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
             img = np.asarray(buf).ravel(order="F").reshape(buf.dimensions).copy()[::-1]  # row 0 at the top
             off.free()
             np.save(os.path.join(out_dir, f"overlay_{tag}.npy"), img)
-            stats = dict(overlay.STATE.resources.stats) if overlay.STATE.resources else {}
+            stats = dict(state.STATE.resources.stats) if state.STATE.resources else {}
             return {
                 "ok": ok,
-                "error": overlay.STATE.error,
+                "error": state.STATE.error,
                 "stats": stats,
-                "reads": overlay.STATE.sync.stats["mesh_reads"],
+                "reads": state.STATE.sync.stats["mesh_reads"],
             }
 
         ST().overlay = True
@@ -293,7 +294,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         rec["overlay_idle"] = draw("idle")
         rec["overlay_second_view"] = draw("second_view", key=2, w=96, h=72)  # another 3D view, another size
         rec["overlay_first_again"] = draw("first_again")
-        rec["overlay_renderers"] = len(overlay.STATE.renderers)
+        rec["overlay_renderers"] = len(state.STATE.renderers)
         dodeca.data.vertices[0].co.z += 0.3  # an edit: one vertex of the dodecahedron moves
         dodeca.data.update()
         bpy.context.view_layer.update()
@@ -342,7 +343,6 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
                 return call
 
-        sync_mod = importlib.import_module(PKG + ".shadow_addon.bridge.sync")
         panel_mod = importlib.import_module(PKG + ".shadow_addon.blender.panels")
 
         def draw_all():
@@ -355,22 +355,22 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
         dodeca = bpy.data.objects["ShadowTK Dodecahedron"]
         bpy.context.view_layer.objects.active = dodeca
-        sync_mod.REPORTS.clear()
-        start = sync_mod.REPORTS.stats["reports_computed"]
+        state.REPORTS.clear()
+        start = state.REPORTS.stats["reports_computed"]
         calls = draw_all()
         draw_all()
-        rec["panel_reports_idle"] = sync_mod.REPORTS.stats["reports_computed"] - start
+        rec["panel_reports_idle"] = state.REPORTS.stats["reports_computed"] - start
         rec["panel_labels"] = [k.get("text") for n, a, k in calls if n == "label"]
         rec["panel_props"] = sorted({a[1] for n, a, k in calls if n == "prop" and len(a) > 1})
         dodeca.data.vertices[0].co.z += 0.01
         dodeca.data.update()
         bpy.context.view_layer.update()
         draw_all()
-        rec["panel_reports_after_edit"] = sync_mod.REPORTS.stats["reports_computed"] - start
+        rec["panel_reports_after_edit"] = state.REPORTS.stats["reports_computed"] - start
         ST().max_triangles = 10  # the dodecahedron's 36 triangles are now "large": a button, no work
-        sync_mod.REPORTS.clear()
+        state.REPORTS.clear()
         calls = draw_all()
-        rec["panel_large_computed"] = sync_mod.REPORTS.stats["reports_computed"] - start - 2
+        rec["panel_large_computed"] = state.REPORTS.stats["reports_computed"] - start - 2
         rec["panel_large_button"] = any(n == "operator" and a and a[0] == "shadowtk.mesh_report" for n, a, k in calls)
         ST().max_triangles = 500_000
         dodeca.data.vertices[0].co.z -= 0.01
@@ -407,7 +407,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         bpy.ops.wm.save_as_mainfile(filepath=path)
         bpy.ops.wm.open_mainfile(filepath=path)
         rec["load_armed"] = "draw" in overlay._HANDLES
-        rec["load_sync_cleared"] = len(overlay.STATE.sync) == 0
+        rec["load_sync_cleared"] = len(state.STATE.sync) == 0
         import gpu
 
         depsgraph = bpy.context.evaluated_depsgraph_get()

@@ -150,8 +150,8 @@ def test_horizon_layout_fits_the_sample_budget(gpu_ready):
 @pytest.mark.parametrize(
     "bad, words",
     [
-        ({"samples": 0}, "1..256"),
-        ({"samples": 257}, "1..256"),
+        ({"samples": 0}, "from 1 to 256"),
+        ({"samples": 257}, "from 1 to 256"),
         ({"samples": 2.5}, "integer"),
         ({"radius": 0.0}, "radius"),
         ({"radius": -1.0}, "radius"),
@@ -178,7 +178,7 @@ def test_bad_settings_raise_clear_value_error(gpu_ready, bad, words):
 
 def test_bad_settings_are_refused_by_the_renderer(renderer):
     scene = load_scene("dodecahedron.obj")
-    with pytest.raises(ValueError, match="1..256"):
+    with pytest.raises(ValueError, match="from 1 to 256"):
         renderer.render(scene, scene.camera.view(32, 24), "ssao", settings={"ssao": {"samples": 0}})
 
 

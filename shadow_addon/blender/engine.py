@@ -12,8 +12,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..bridge import sync
-from . import properties
+from . import request
 
 
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
@@ -25,9 +24,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
 
     def render(self, depsgraph):
         bl_scene = depsgraph.scene
-        r = bl_scene.render
-        width = int(r.resolution_x * r.resolution_percentage / 100)
-        height = int(r.resolution_y * r.resolution_percentage / 100)
+        width, height = request.render_size(bl_scene)
         result = self.begin_result(0, 0, width, height)
         try:
             self._render(depsgraph, bl_scene, width, height, result)
@@ -35,24 +32,17 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self.end_result(result)
 
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
-        settings = bl_scene.shadow_toolkit
         self.update_stats("Shadow Toolkit", "Syncing scene")
-        if bl_scene.camera is None:
-            self.report({"ERROR"}, "no active camera: the Shadow Toolkit engine renders the scene camera")
-            return
         try:
-            names = properties.current_technique(settings)
-            tech_settings = properties.technique_settings(settings, names)
-            scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, max_triangles=settings.max_triangles)
-            view = scene.camera.view(width, height)
+            req = request.build(bl_scene, depsgraph, size=(width, height))
             self.update_progress(0.2)
-            self.update_stats("Shadow Toolkit", f"Rendering {settings.technique} at {width}x{height}")
+            self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
             from ..render.renderer import Renderer
 
             with Renderer() as renderer:
-                frame = renderer.render(scene, view, names, tech_settings)
+                frame = req.render(renderer)
         except Exception as exc:  # noqa: BLE001 - reported in the render window / console, no traceback
-            self.report({"ERROR"}, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+            self.report({"ERROR"}, request.first_line(exc))
             return
         self.update_progress(0.9)
         rgba = np.nan_to_num(frame.color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom

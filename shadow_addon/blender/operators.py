@@ -16,7 +16,7 @@ import numpy as np
 from bpy_extras.io_utils import ImportHelper
 from mathutils import Matrix
 
-from ..bridge import scene_build, sync
+from ..bridge import scene_build
 from ..core.mesh import MeshError, floor_mesh, load_obj
 from ..core.scene import (
     CHECKER_COLORS,
@@ -26,7 +26,8 @@ from ..core.scene import (
     default_rig,
     scene_from_mesh,
 )
-from . import properties
+from . import request
+from .state import REPORTS
 
 RENDER_IMAGE = "Shadow Toolkit Render"
 ERROR_IMAGE = "Shadow Toolkit Error"
@@ -262,7 +263,7 @@ class SHADOWTK_OT_check_mesh(bpy.types.Operator):
         bad = (counts == 1) | (counts > 2)
         select_edges(obj, bad)
         n_open, n_nm = int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
-        sync.REPORTS.forget(obj.name)
+        REPORTS.forget(obj.name)
         if n_open or n_nm:
             self.report({"WARNING"}, f"{obj.name}: {n_open} open and {n_nm} non-manifold edges selected")
         else:
@@ -286,7 +287,7 @@ class SHADOWTK_OT_mesh_report(bpy.types.Operator):
         if obj.type != "MESH":
             self.report({"ERROR"}, f"the active object {obj.name!r} is not a mesh")
             return {"CANCELLED"}
-        report = sync.REPORTS.get(obj, context.evaluated_depsgraph_get(), compute=True)
+        report = REPORTS.get(obj, context.evaluated_depsgraph_get(), compute=True)
         if report is None:
             self.report({"ERROR"}, f"{obj.name}: no triangles")
             return {"CANCELLED"}
@@ -298,36 +299,12 @@ class SHADOWTK_OT_mesh_report(bpy.types.Operator):
 
 
 def prepare_render(op, context, scale: float = 1.0):
-    """(core scene, view, technique names, settings) of the active camera, or None after an error report."""
-    bl_scene = context.scene
-    settings = bl_scene.shadow_toolkit
-    if bl_scene.camera is None:
-        op.report({"ERROR"}, "no active camera: add one (or the demo scene) and make it the scene camera")
-        return None
+    """The :class:`~.request.RenderRequest` of the active camera, or None after an error report."""
     try:
-        names = properties.current_technique(settings)
-        tech_settings = properties.technique_settings(settings, names)
-        from ..render import registry as technique_registry
-
-        for n in names:
-            technique_registry.REGISTRY[n].resolve(tech_settings.get(n))
-    except ValueError as exc:
+        return request.build(context.scene, context.evaluated_depsgraph_get(), scale=scale, require_objects=True)
+    except request.RequestError as exc:
         op.report({"ERROR"}, str(exc))
         return None
-    r = bl_scene.render
-    width = max(1, int(round(r.resolution_x * r.resolution_percentage / 100 * scale)))
-    height = max(1, int(round(r.resolution_y * r.resolution_percentage / 100 * scale)))
-    depsgraph = context.evaluated_depsgraph_get()
-    try:
-        scene = sync.scene_from_blender(bl_scene, depsgraph, width, height, max_triangles=settings.max_triangles)
-    except sync.SceneTooLarge as exc:
-        op.report({"ERROR"}, f"{exc}: raise it in the panel")
-        return None
-    if not scene.objects:
-        op.report({"ERROR"}, "nothing to render: the scene has no visible mesh objects")
-        return None
-    view = scene.camera.view(width, height)
-    return scene, view, names, tech_settings
 
 
 def _renderer():
@@ -388,16 +365,16 @@ class SHADOWTK_OT_render_image(bpy.types.Operator):
     bl_options = {"REGISTER"}
 
     def execute(self, context):
-        prepared = prepare_render(self, context)
-        if prepared is None:
+        req = prepare_render(self, context)
+        if req is None:
             return {"CANCELLED"}
-        scene, view, names, tech_settings = prepared
+        view = req.view
         settings = context.scene.shadow_toolkit
         try:
             with _renderer() as renderer:
-                frame = renderer.render(scene, view, names, tech_settings)
+                frame = req.render(renderer)
         except Exception as exc:  # noqa: BLE001 - a failed GPU render is reported, not raised
-            self.report({"ERROR"}, f"render failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+            self.report({"ERROR"}, f"render failed: {request.first_line(exc)}")
             return {"CANCELLED"}
         img = image_from_rgba(RENDER_IMAGE, frame.color)
         img["shadow_toolkit"] = json.dumps(
@@ -422,24 +399,6 @@ class SHADOWTK_OT_render_image(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def heat_map(error: np.ndarray, hit: np.ndarray, shaded: np.ndarray | None = None) -> np.ndarray:
-    """(H, W, 4) linear colours: signed error in [-1, 1] (+ = too dark) as red (too bright) .. blue (too dark).
-
-    The same convention as ``scripts/compare.py``'s sheets: red where light leaks, blue where
-    a surface is darkened that should not be."""
-    h, w = error.shape
-    out = np.zeros((h, w, 4), np.float32)
-    base = 0.25 * (shaded[..., :3].mean(axis=-1) if shaded is not None else np.ones((h, w)))
-    out[..., :3] = np.where(hit, base, 0.0)[..., None]
-    e = np.nan_to_num(error)
-    red, blue = np.clip(-e, 0, 1), np.clip(e, 0, 1)
-    out[..., 0] += red
-    out[..., 1] += 0.15 * (red + blue)
-    out[..., 2] += blue
-    out[..., 3] = 1.0
-    return np.clip(out, 0.0, 1.0)
-
-
 class SHADOWTK_OT_compare_reference(bpy.types.Operator):
     """Render the current technique and the ray-traced ground truth; report error figures and make a heat map"""
 
@@ -461,64 +420,27 @@ class SHADOWTK_OT_compare_reference(bpy.types.Operator):
         if settings.technique == "none":
             self.report({"ERROR"}, "technique None has no shadows or AO to compare: pick a technique")
             return {"CANCELLED"}
-        prepared = prepare_render(self, context, self.scale)
-        if prepared is None:
+        req = prepare_render(self, context, self.scale)
+        if req is None:
             return {"CANCELLED"}
-        scene, view, names, tech_settings = prepared
-        from ..core.scene import light_mask
-        from ..reference.metrics import continuous_metrics, shadow_metrics
-        from ..reference.oracle import Oracle
-        from ..render import registry as technique_registry
+        from ..reference.compare import compare_frame, signed_heat_map
 
         try:
             with _renderer() as renderer:
-                frame = renderer.render(scene, view, names, tech_settings, passes=True)
+                frame = req.render(renderer, passes=True)
         except Exception as exc:  # noqa: BLE001
-            self.report({"ERROR"}, f"render failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+            self.report({"ERROR"}, f"render failed: {request.first_line(exc)}")
             return {"CANCELLED"}
-        pos, nor = frame.passes["position"], frame.passes["normal"]
-        hit = np.all(np.isfinite(pos), axis=-1)
-        oracle = Oracle(scene)
-        figures = {"technique": frame.technique, "width": view.width, "height": view.height, "lights": []}
-        error = np.zeros(hit.shape, np.float32)
-        kinds = {technique_registry.REGISTRY[n].kind for n in names}
-        lines = []
-        if "shadow" in kinds and scene.lights and "visibility" in frame.passes:
-            vis = frame.passes["visibility"]
-            for i, light in enumerate(scene.lights):
-                mask = light_mask(light, pos, nor)
-                exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
-                m = shadow_metrics(vis[i], exact, mask)
-                figures["lights"].append({"type": light.type, **m})
-                lines.append(
-                    f"light {i + 1}: {100 * m['mismatch']:.2f}% ({100 * m['interior_mismatch']:.2f}% interior)"
-                )
-                diff = np.where(mask & np.isfinite(exact), (exact >= 0.5).astype(np.float32) - (vis[i] >= 0.5), 0.0)
-                error += diff.astype(np.float32)  # +1: shadowed but should be lit (too dark)
-            error = np.clip(error, -1.0, 1.0)
-        if "ao" in kinds and "ao" in frame.passes:
-            ao = frame.passes["ao"]
-            if ao.shape != hit.shape:
-                self.report({"WARNING"}, "AO pass is not at the frame's resolution: AO not compared")
-            else:
-                ao_name = next(n for n in names if technique_registry.REGISTRY[n].kind == "ao")
-                radius = float(frame.settings[ao_name].get("radius", 0.5))
-                rows, cols = np.nonzero(hit)
-                step = max(1, int(np.ceil(len(rows) / 20000)))  # at most ~20k pixels of rays
-                pixels = np.stack([rows[::step], cols[::step]], axis=1)
-                ref = oracle.ambient_occlusion(pos, nor, radius, rays=settings.compare_ao_rays, pixels=pixels)
-                m = continuous_metrics(ao, ref)
-                figures["ao"] = m
-                lines.append(f"AO: MAE {m['mae']:.3f}, correlation {m['correlation']:.3f}")
-                ao_err = np.where(np.isfinite(ref), ref - ao, 0.0)  # > 0: too dark
-                error = np.where(np.isfinite(ref), np.clip(error + ao_err, -1, 1), error)
-        img = image_from_rgba(ERROR_IMAGE, heat_map(error, hit, frame.color))
-        img["figures"] = json.dumps(figures)
+        result = compare_frame(req.scene, frame, req.names, ao_rays=settings.compare_ao_rays)
+        for w in result.warnings:
+            self.report({"WARNING"}, w)
+        img = image_from_rgba(ERROR_IMAGE, signed_heat_map(result.error, result.hit, frame.color))
+        img["figures"] = json.dumps(result.figures)
         show_image(context, img)
-        if not lines:
+        if not result.lines:
             self.report({"WARNING"}, "nothing to compare: the scene has no lights and the technique makes no AO")
             return {"FINISHED"}
-        self.report({"INFO"}, f"{frame.technique} vs ray-traced reference: " + "; ".join(lines))
+        self.report({"INFO"}, f"{frame.technique} vs ray-traced reference: " + "; ".join(result.lines))
         return {"FINISHED"}
 
 

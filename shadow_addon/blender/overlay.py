@@ -1,21 +1,22 @@
 """Live viewport overlay: each 3D view renders the scene through the toolkit's renderer.
 
 A ``SpaceView3D`` draw handler (``POST_PIXEL``) takes the region's own view and
-projection matrices and pixel size, renders a frame with the scene's technique and
-settings, and blits the linear result into the region with sRGB encoding (see
+projection matrices and pixel size, builds the same request as F12 and Render Image
+(:func:`.request.build`), renders it, and blits the linear result into the region with sRGB encoding (see
 ``gpu_shaders/overlay/blit_frag.glsl``), so the viewport shows the same bytes the PNG of
 ``scripts/render.py`` holds for the same view.
 
 Caching, so an idle redraw rebuilds nothing:
-- meshes: a :class:`~.sync.SceneSync` keeps each object's welded mesh until the
-  ``depsgraph_update_post`` handler reports that object's geometry changed;
+- meshes: a :class:`~shadow_addon.bridge.sync.SceneSync` (``state.STATE.sync``) keeps each
+  object's welded mesh until the ``depsgraph_update_post`` handler reports that object's
+  geometry changed;
 - GPU batches: one :class:`~shadow_addon.core.resources.Resources` shared by every view,
   keyed by mesh content (``renderer.resources.stats`` counts builds);
 - render targets and technique state: one :class:`Renderer` per region (several 3D views
   at once each keep their own size).
 
 Lifetime: every handler lives in :data:`_HANDLES` / :data:`_APP_HANDLERS` and is removed
-by :func:`disarm` on unregister; :func:`arm` is idempotent and re-run by the ``load_post``
+by :func:`unregister`; :func:`arm` is idempotent and re-run by the ``load_post``
 handler (as Screencast Keys does).  Nothing here touches the GPU before the first draw.
 """
 
@@ -27,61 +28,11 @@ from bpy.app.handlers import persistent
 
 from ..bridge import sync
 from ..core import gpu_util
-from ..core.view import View
-from . import properties
-
-MAX_RENDERERS = 8
-"""Renderers kept for regions; the least recently drawn ones are freed beyond this."""
+from . import request
+from .state import REPORTS, STATE
 
 _HANDLES: dict[str, object] = {}
 """Draw handlers added to ``SpaceView3D``, by name."""
-
-
-class OverlayState:
-    """Everything the overlay caches between redraws."""
-
-    def __init__(self):
-        self.sync = sync.SceneSync()
-        self.resources = None  # shared Resources, made with the first renderer
-        self.renderers: dict[int, object] = {}  # region pointer -> Renderer (insertion order = LRU)
-        self.error: str | None = None  # last problem, shown in the panel instead of a traceback
-        self.frames = 0
-        self.last_info: dict = {}
-
-    def renderer(self, key: int):
-        from ..render.renderer import Renderer
-
-        r = self.renderers.pop(key, None)
-        if r is None:
-            r = Renderer()
-            if self.resources is None:
-                self.resources = r.resources
-            else:
-                r.resources = self.resources  # batches shared by every view of the scene
-            while len(self.renderers) >= MAX_RENDERERS:
-                old_key = next(iter(self.renderers))
-                self._free_renderer(self.renderers.pop(old_key))
-        self.renderers[key] = r
-        return r
-
-    def _free_renderer(self, r) -> None:
-        shared = r.resources
-        r.resources = type(shared)()  # free the renderer's own targets, not the shared batches
-        r.free()
-        r.resources = shared
-
-    def free(self) -> None:
-        for r in self.renderers.values():
-            self._free_renderer(r)
-        self.renderers.clear()
-        if self.resources is not None:
-            self.resources.free()
-        self.resources = None
-        self.sync.clear()
-        self.error = None
-
-
-STATE = OverlayState()
 
 
 # -- the blit ---------------------------------------------------------------------------------------
@@ -126,22 +77,17 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  Raises
     ValueError with a one-line message for a scene the overlay refuses.
     """
-    settings = bl_scene.shadow_toolkit
-    names = properties.current_technique(settings)
-    try:
-        scene = sync.scene_from_blender(
-            bl_scene, depsgraph, width, height, cache=STATE.sync, max_triangles=settings.max_triangles
-        )
-    except sync.SceneTooLarge as exc:
-        raise ValueError(f"{exc}: raise it in the panel to draw this scene") from None
-    tris = sync.triangle_count(scene)
-    view = View(width, height, sync.matrix_np(view_matrix), sync.matrix_np(proj_matrix))
-    renderer = STATE.renderer(key)
-    frame = renderer.render(
-        scene, view, names, properties.technique_settings(settings, names), read_color=False, timings=False
+    req = request.build(
+        bl_scene, depsgraph, size=(width, height), view_matrices=(view_matrix, proj_matrix), cache=STATE.sync
     )
+    renderer = STATE.renderer(key)
+    frame = req.render(renderer, read_color=False, timings=False)
     STATE.frames += 1
-    STATE.last_info = {"technique": frame.technique, "warnings": frame.warnings, "triangles": tris}
+    STATE.last_info = {
+        "technique": frame.technique,
+        "warnings": frame.warnings,
+        "triangles": sync.triangle_count(req.scene),
+    }
     return renderer, frame
 
 
@@ -160,7 +106,7 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
         gpu.state.face_culling_set("NONE")
         blit(renderer.color_texture, settings.overlay_opacity)
     except Exception as exc:  # noqa: BLE001 - a draw handler must never raise into Blender's drawing
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        message = request.first_line(exc)
         if message != STATE.error:
             print(f"Shadow Toolkit overlay: {message}")
         STATE.error = message
@@ -195,17 +141,6 @@ def _draw_callback() -> None:
     )
 
 
-def tag_redraw() -> None:
-    """Redraw every 3D view (settings changed)."""
-    wm = getattr(bpy.context, "window_manager", None)
-    if wm is None:
-        return
-    for window in wm.windows:
-        for area in window.screen.areas:
-            if area.type == "VIEW_3D":
-                area.tag_redraw()
-
-
 # -- app handlers ---------------------------------------------------------------------------------------
 
 
@@ -226,14 +161,14 @@ def on_depsgraph_update(scene, depsgraph) -> None:
                 changed.add(obj.name)
     if changed:
         STATE.sync.mark(changed)
-        sync.REPORTS.mark(changed)
+        REPORTS.mark(changed)
 
 
 @persistent
 def on_load_post(*_args) -> None:
     """A new file: forget every mesh of the old one and make sure the draw handler is armed."""
     STATE.sync.clear()
-    sync.REPORTS.clear()
+    REPORTS.clear()
     STATE.error = None
     arm()
 
@@ -242,7 +177,7 @@ def on_load_post(*_args) -> None:
 def on_undo(*_args) -> None:
     """Undo/redo swaps datablocks under unchanged names: re-read every mesh on the next draw."""
     STATE.sync.mark_all()
-    sync.REPORTS.clear()
+    REPORTS.clear()
 
 
 _APP_HANDLERS = (
@@ -276,4 +211,4 @@ def unregister() -> None:
     if handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
     STATE.free()
-    sync.REPORTS.clear()
+    REPORTS.clear()

@@ -1,7 +1,7 @@
 """Sidebar panel in the 3D viewport (N panel, "Shadows" tab) and its collapsible sub-panels.
 
 ``draw()`` only reads properties and caches: the mesh report comes from
-:data:`sync.REPORTS` (computed once per geometry change, and above the triangle limit
+:data:`state.REPORTS` (computed once per geometry change, and above the triangle limit
 only on request), the comparison figures from the error image's custom property.
 Technique sub-panels are generated from the technique registry, one per technique.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import bpy
 
-from ..bridge import sync
-from . import operators, overlay, properties
+from . import operators, properties, state
+from .state import REPORTS
 
 
 class _Sidebar:
@@ -33,10 +33,10 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.overlay
         sub.prop(settings, "overlay_opacity", text="")
-        if settings.overlay and overlay.STATE.error:
+        if settings.overlay and state.STATE.error:
             box = layout.box()
             box.alert = True
-            box.label(text=overlay.STATE.error, icon="ERROR")
+            box.label(text=state.STATE.error, icon="ERROR")
         col = layout.column(align=True)
         col.operator(operators.SHADOWTK_OT_render_image.bl_idname, icon="RENDER_STILL")
         col.operator(operators.SHADOWTK_OT_compare_reference.bl_idname, icon="GRAPH")
@@ -93,12 +93,12 @@ class SHADOWTK_PT_mesh(_Sidebar, bpy.types.Panel):
             layout.label(text="Select a mesh object", icon="INFO")
             return
         layout.label(text=obj.name, icon="MESH_DATA")
-        report = sync.REPORTS.cached(obj.name)
+        report = REPORTS.cached(obj.name)
         if report is ... and context.mode == "OBJECT":
             me = obj.data
             triangles = len(me.loops) - 2 * len(me.polygons)  # exact for polygons, no loop needed
             if triangles <= context.scene.shadow_toolkit.max_triangles:
-                report = sync.REPORTS.get(obj, context.evaluated_depsgraph_get())
+                report = REPORTS.get(obj, context.evaluated_depsgraph_get())
         if report is ...:
             layout.operator(operators.SHADOWTK_OT_mesh_report.bl_idname, icon="FILE_REFRESH")
         elif report is None:
@@ -168,7 +168,7 @@ def _technique_panel(name: str) -> type:
         layout.active = name in settings.technique.split("+")
         for spec in properties.technique_specs(name).values():
             if spec["use"] is not None:
-                row = layout.row(heading=spec["prop"].replace("_", " ").capitalize())
+                row = layout.row(heading=spec["label"])
                 row.prop(group, spec["use"], text="")
                 sub = row.row()
                 sub.active = getattr(group, spec["use"])
@@ -193,7 +193,7 @@ def _technique_panel(name: str) -> type:
 
 def build_classes() -> tuple[type, ...]:
     """Main panel, one sub-panel per registered technique, then lights, mesh and output."""
-    techniques = tuple(_technique_panel(n) for n in sorted(properties._SPECS))
+    techniques = tuple(_technique_panel(n) for n in sorted(state.SPECS))
     return (
         SHADOWTK_PT_main,
         *techniques,

@@ -243,7 +243,3 @@ class ReportCache:
             self._reports[obj.name] = report
             self.stats["reports_computed"] += 1
         return None if report is ... else report
-
-
-REPORTS = ReportCache()
-"""The add-on's one report cache (marked by the overlay's depsgraph handler)."""

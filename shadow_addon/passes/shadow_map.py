@@ -37,6 +37,7 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
+from ..core.settings import Setting
 from ..core.view import look_at, orthographic
 from .technique import Technique, TechniqueResult
 
@@ -274,30 +275,92 @@ class ShadowMap(Technique):
 
     name = "shadow-map"
     kind = "shadow"
-    defaults = {
-        "size": 2048,
-        "filter": "pcf",
-        "kernel": 5,
-        "bias_constant": 0.5,
-        "bias_slope": 0.5,
-        "normal_offset": 1.0,
-        "cull_front": False,
-        "reuse_depth": True,
-        "light_sizes": None,
-    }
+    cli_title = "shadow-map"
+    SETTINGS = (
+        Setting(
+            "size",
+            2048,
+            "shadow map resolution",
+            min=MIN_SIZE,
+            max=MAX_SIZE,
+            flag="--sm-size",
+            unit="texels",
+            trades="Larger maps: finer shadow edges, more memory and depth-pass time",
+        ),
+        Setting(
+            "filter",
+            "pcf",
+            "shadow map filter",
+            choices=FILTERS,
+            flag="--sm-filter",
+            trades="Wider filters: softer, less aliased edges at more texture taps per pixel",
+        ),
+        Setting(
+            "kernel",
+            5,
+            "filter width in texels: PCF N x N, Poisson disc diameter",
+            min=1,
+            max=MAX_KERNEL,
+            flag="--sm-kernel",
+            trades="Bigger kernel: smoother penumbra, cost grows with its square",
+        ),
+        Setting(
+            "bias_constant",
+            0.5,
+            "constant depth bias",
+            min=0.0,
+            max=100.0,
+            unit="texels",
+            flag="--sm-bias-constant",
+            trades="More bias: less shadow acne, but shadows detach from contacts (peter-panning)",
+        ),
+        Setting(
+            "bias_slope",
+            0.5,
+            "slope-scaled depth bias, per unit of the surface's slope (tangent)",
+            min=0.0,
+            max=100.0,
+            unit="texels",
+            flag="--sm-bias-slope",
+            trades="More slope bias: less acne on grazing surfaces, more peter-panning there",
+        ),
+        Setting(
+            "normal_offset",
+            1.0,
+            "lookup offset along the normal",
+            min=0.0,
+            max=100.0,
+            unit="texels",
+            flag="--sm-normal-offset",
+            trades="More offset: less acne, thin shadows shrink",
+        ),
+        Setting(
+            "cull_front",
+            False,
+            "cull front faces of closed meshes in the depth pass",
+            flag="--sm-cull-front",
+            trades="Closed meshes: removes acne on lit faces; wrong on open meshes",
+        ),
+        Setting(
+            "reuse_depth",
+            True,
+            "keep the lights' depth maps while nothing that casts shadows moved",
+            trades="Faster redraws, the same image (benchmarks turn it off to time the depth pass)",
+        ),
+        Setting(
+            "light_sizes",
+            None,
+            "map resolution per light (empty entries take size)",
+            kind="int_list",
+            min=MIN_SIZE,
+            max=MAX_SIZE,
+            trades="Smaller maps for minor lights: less depth-pass time",
+        ),
+    )
     """``size`` is the map resolution of every light; ``light_sizes`` (a list, one entry per light,
     ``None`` entries take ``size``) overrides it per light: the array is as large as the largest,
     a smaller light draws into the centred square of its layer.  ``reuse_depth`` skips the depth
     passes when nothing they depend on changed (benchmarks turn it off to time them)."""
-    cli_names = {
-        "sm_size": "size",
-        "sm_filter": "filter",
-        "sm_kernel": "kernel",
-        "sm_bias_constant": "bias_constant",
-        "sm_bias_slope": "bias_slope",
-        "sm_normal_offset": "normal_offset",
-        "sm_cull_front": "cull_front",
-    }
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -307,61 +370,6 @@ class ShadowMap(Technique):
         self._ubo_bytes = None
         self._depth_key = None
         self.counters = {"depth_arrays_built": 0, "visibility_arrays_built": 0, "depth_passes": 0, "depth_reused": 0}
-
-    # -- settings -------------------------------------------------------------------------------
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        g = parser.add_argument_group("shadow-map")
-        g.add_argument("--sm-size", type=int, help=f"shadow map resolution, {MIN_SIZE}..{MAX_SIZE} (default 2048)")
-        g.add_argument("--sm-filter", choices=FILTERS, help="shadow map filter (default pcf)")
-        g.add_argument("--sm-kernel", type=int, help="filter width in texels: PCF N x N, Poisson disc diameter")
-        g.add_argument("--sm-bias-constant", type=float, help="constant depth bias, texels (default 0.5)")
-        g.add_argument("--sm-bias-slope", type=float, help="slope-scaled depth bias, texels per tan (default 0.5)")
-        g.add_argument("--sm-normal-offset", type=float, help="lookup offset along the normal, texels (default 1)")
-        g.add_argument(
-            "--sm-cull-front",
-            action="store_const",
-            const=True,
-            default=None,
-            help="cull front faces of closed meshes in the depth pass",
-        )
-
-    @classmethod
-    def validate(cls, settings: dict) -> dict:
-        s = dict(settings)
-        size = s["size"]
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not MIN_SIZE <= size <= MAX_SIZE:
-            raise ValueError(f"shadow-map size must be an integer from {MIN_SIZE} to {MAX_SIZE}, got {size!r}")
-        s["size"] = int(size)
-        if s["filter"] not in FILTERS:
-            raise ValueError(f"shadow-map filter must be one of {', '.join(FILTERS)}, got {s['filter']!r}")
-        k = s["kernel"]
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= MAX_KERNEL:
-            raise ValueError(f"shadow-map kernel must be an integer from 1 to {MAX_KERNEL} texels, got {k!r}")
-        s["kernel"] = int(k)
-        for key in ("bias_constant", "bias_slope", "normal_offset"):
-            v = s[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not math.isfinite(v):
-                raise ValueError(f"shadow-map {key} must be a finite number, got {v!r}")
-            if not 0.0 <= v <= 100.0:
-                raise ValueError(f"shadow-map {key} must be between 0 and 100 texels, got {v:g}")
-            s[key] = float(v)
-        sizes = s["light_sizes"]
-        if sizes is not None:
-            if isinstance(sizes, (str, bytes)) or not hasattr(sizes, "__iter__"):
-                raise ValueError(f"shadow-map light_sizes must be a list of sizes (one per light), got {sizes!r}")
-            checked = []
-            for v in sizes:
-                ok = v is None or (
-                    not isinstance(v, bool) and isinstance(v, (int, np.integer)) and MIN_SIZE <= v <= MAX_SIZE
-                )
-                if not ok:
-                    raise ValueError(f"shadow-map light_sizes entries must be integers from {MIN_SIZE} to {MAX_SIZE}")
-                checked.append(None if v is None else int(v))
-            s["light_sizes"] = checked
-        s["cull_front"] = bool(s["cull_front"])
-        s["reuse_depth"] = bool(s["reuse_depth"])
-        return s
 
     # -- GPU resources ----------------------------------------------------------------------------
     def _depth_array(self, size: int, layers: int):

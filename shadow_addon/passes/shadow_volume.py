@@ -42,6 +42,7 @@ import numpy as np
 
 from ..core import gpu_util
 from ..core.adjacency import build_adjacency
+from ..core.settings import Setting
 from .technique import Technique, TechniqueResult
 
 DATA_SHIFT = 12
@@ -259,49 +260,35 @@ def volume_block_data(
 class ShadowVolume(Technique):
     name = "shadow-volume"
     kind = "shadow"
-    defaults = {"bias": 1e-4, "casters": "auto", "debug": False}
-    cli_names = {"sv_bias": "bias", "sv_casters": "casters", "sv_debug": "debug"}
-
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        g = parser.add_argument_group("shadow volumes (--technique shadow-volume)")
-        g.add_argument(
-            "--sv-bias",
-            type=float,
-            default=None,
-            help="depth offset towards the camera for the z-fail test, in bounding-sphere radii (default 1e-4)",
-        )
-        g.add_argument(
-            "--sv-casters",
+    cli_title = "shadow volumes (--technique shadow-volume)"
+    SETTINGS = (
+        Setting(
+            "bias",
+            1e-4,
+            "depth offset towards the camera for the z-fail test",
+            min=0.0,
+            max=0.1,
+            unit="bounding radii",
+            flag="--sv-bias",
+            trades="More bias: less self-shadowing speckle on grazing faces, shadows shrink at contacts",
+        ),
+        Setting(
+            "casters",
+            "auto",
+            "which triangles cast: 'both' (exact on any mesh), 'front' (light-facing only: "
+            "closed meshes), 'auto' (front where the mesh is closed and the light outside it)",
             choices=CASTER_MODES,
-            default=None,
-            help="which triangles cast: 'both' (exact on any mesh), 'front' (light-facing only: closed meshes), "
-            "'auto' (front where the mesh is closed and the light outside it; default)",
-        )
-        g.add_argument(
-            "--sv-debug",
-            action="store_true",
-            default=None,
-            help="also write a picture of the volumes (<stem>_shadow-volume_volumes.png) and their counts (sv_count)",
-        )
-
-    @classmethod
-    def validate(cls, settings: dict) -> dict:
-        bias = settings["bias"]
-        if isinstance(bias, bool) or not isinstance(bias, (int, float)) or not np.isfinite(bias):
-            raise ValueError(f"shadow-volume: bias must be a finite number, got {bias!r}")
-        if not 0.0 <= bias <= 0.1:
-            raise ValueError(f"shadow-volume: bias must be between 0 and 0.1 bounding radii, got {bias:g}")
-        if settings["casters"] not in CASTER_MODES:
-            raise ValueError(
-                f"shadow-volume: casters must be one of {', '.join(CASTER_MODES)}, got {settings['casters']!r}"
-            )
-        if not isinstance(settings["debug"], (bool, np.bool_)):
-            raise ValueError(f"shadow-volume: debug must be true or false, got {settings['debug']!r}")
-        out = dict(settings)
-        out["bias"] = float(bias)
-        out["debug"] = bool(settings["debug"])
-        return out
+            flag="--sv-casters",
+            trades="Front faces only halve the volume geometry, exact on closed meshes only",
+        ),
+        Setting(
+            "debug",
+            False,
+            "also write a picture of the volumes (<stem>_shadow-volume_volumes.png) and their counts (sv_count)",
+            flag="--sv-debug",
+            trades="Shows the method's internals; costs a readback",
+        ),
+    )
 
     def __init__(self, renderer):
         super().__init__(renderer)

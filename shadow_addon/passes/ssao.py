@@ -32,6 +32,7 @@ import gpu
 import numpy as np
 
 from ..core import gpu_util
+from ..core.settings import Setting
 from .technique import Technique, TechniqueResult
 
 KERNEL_LIMIT = 256
@@ -208,34 +209,77 @@ def _upsample_nearest(a: np.ndarray, height: int, width: int, scale: int) -> np.
 # -- the technique ------------------------------------------------------------------------------------
 
 
-def _is_int(x) -> bool:
-    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
-
-
 class SSAO(Technique):
     """Screen-space ambient occlusion (``--technique ssao``)."""
 
     name = "ssao"
     kind = "ao"
-    defaults = {
-        "mode": "hemisphere",
-        "samples": 64,
-        "radius": 0.5,
-        "bias": 0.025,
-        "noise": 4,
-        "blur": "bilateral",
-        "half_res": False,
-        "seed": 0,
-    }
-    cli_names = {
-        "ao_mode": "mode",
-        "ao_samples": "samples",
-        "ao_radius": "radius",
-        "ao_bias": "bias",
-        "ao_noise": "noise",
-        "ao_blur": "blur",
-        "ao_half_res": "half_res",
-    }
+    cli_title = "ssao"
+    SETTINGS = (
+        Setting(
+            "mode",
+            "hemisphere",
+            "hemisphere kernel (the original) or horizon-based (GTAO)",
+            choices=MODES,
+            flag="--ao-mode",
+            trades="Horizon-based is more accurate per sample; hemisphere is the original method",
+        ),
+        Setting(
+            "samples",
+            64,
+            "samples (depth taps) per pixel",
+            min=1,
+            max=KERNEL_LIMIT,
+            flag="--ao-samples",
+            metavar="N",
+            trades="More samples: less noise, proportionally more time",
+        ),
+        Setting(
+            "radius",
+            0.5,
+            "occlusion radius in world units",
+            min=0.0,
+            min_exclusive=True,
+            flag="--ao-radius",
+            metavar="R",
+            trades="Larger radius: wider, darker occlusion, more cache misses and haloing",
+        ),
+        Setting(
+            "bias",
+            0.025,
+            "depth bias against self-occlusion, below the radius",
+            min=0.0,
+            flag="--ao-bias",
+            metavar="X",
+            trades="More bias: less self-occlusion, loses fine creases",
+        ),
+        Setting(
+            "noise",
+            4,
+            "rotation-noise texture side",
+            min=1,
+            max=NOISE_LIMIT,
+            flag="--ao-noise",
+            metavar="N",
+            trades="Larger noise tile: less banding, needs a wider blur",
+        ),
+        Setting(
+            "blur",
+            "bilateral",
+            "blur after the AO pass",
+            choices=BLURS,
+            flag="--ao-blur",
+            trades="Bilateral keeps silhouettes sharp; box is cheaper but bleeds across edges",
+        ),
+        Setting(
+            "half_res",
+            False,
+            "compute AO at half resolution, then upsample",
+            flag="--ao-half-res",
+            trades="Half resolution: about 4x fewer AO pixels, small loss at edges",
+        ),
+        Setting("seed", 0, "random seed of the kernel and noise", trades="Same seed, same image"),
+    )
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -246,50 +290,12 @@ class SSAO(Technique):
 
     # -- settings -------------------------------------------------------------------------------
     @classmethod
-    def add_arguments(cls, parser) -> None:
-        g = parser.add_argument_group("ssao")
-        g.add_argument("--ao-mode", choices=MODES, help="hemisphere kernel (the original) or horizon-based (GTAO)")
-        g.add_argument(
-            "--ao-samples", type=int, metavar="N", help=f"samples (depth taps) per pixel, 1..{KERNEL_LIMIT} (64)"
-        )
-        g.add_argument("--ao-radius", type=float, metavar="R", help="occlusion radius in world units (0.5)")
-        g.add_argument("--ao-bias", type=float, metavar="X", help="depth bias against self-occlusion (0.025)")
-        g.add_argument("--ao-noise", type=int, metavar="N", help=f"rotation-noise texture side, 1..{NOISE_LIMIT} (4)")
-        g.add_argument("--ao-blur", choices=BLURS, help="blur after the AO pass (bilateral)")
-        g.add_argument(
-            "--ao-half-res", action="store_true", default=None, help="compute AO at half resolution, then upsample"
-        )
-
-    @classmethod
-    def validate(cls, settings: dict) -> dict:
-        s = dict(settings)
-        if s["mode"] not in MODES:
-            raise ValueError(f"ssao: mode must be one of {', '.join(MODES)}, got {s['mode']!r}")
-        if s["blur"] not in BLURS:
-            raise ValueError(f"ssao: blur must be one of {', '.join(BLURS)}, got {s['blur']!r}")
-        if not _is_int(s["samples"]) or not 1 <= s["samples"] <= KERNEL_LIMIT:
-            raise ValueError(
-                f"ssao: kernel size (samples) must be an integer in 1..{KERNEL_LIMIT}, got {s['samples']!r}"
-            )
-        if s["mode"] == "horizon" and s["samples"] < 2:
+    def check(cls, settings: dict) -> dict:
+        if settings["mode"] == "horizon" and settings["samples"] < 2:
             raise ValueError("ssao: horizon mode needs at least 2 samples (one step to each side)")
-        if not _is_int(s["noise"]) or not 1 <= s["noise"] <= NOISE_LIMIT:
-            raise ValueError(f"ssao: noise texture side must be an integer in 1..{NOISE_LIMIT}, got {s['noise']!r}")
-        try:
-            radius, bias = float(s["radius"]), float(s["bias"])
-        except (TypeError, ValueError):
-            raise ValueError(f"ssao: radius and bias must be numbers, got {s['radius']!r}, {s['bias']!r}") from None
-        if not math.isfinite(radius) or radius <= 0.0:
-            raise ValueError(f"ssao: radius must be a positive number of world units, got {s['radius']!r}")
-        if not math.isfinite(bias) or not 0.0 <= bias < radius:
-            raise ValueError(f"ssao: bias must be in [0, radius={radius:g}), got {s['bias']!r}")
-        if not isinstance(s["half_res"], (bool, np.bool_)) and s["half_res"] not in (0, 1):
-            raise ValueError(f"ssao: half_res must be true or false, got {s['half_res']!r}")
-        if not _is_int(s["seed"]):
-            raise ValueError(f"ssao: seed must be an integer, got {s['seed']!r}")
-        s.update(radius=radius, bias=bias, half_res=bool(s["half_res"]), samples=int(s["samples"]))
-        s.update(noise=int(s["noise"]), seed=int(s["seed"]))
-        return s
+        if settings["bias"] >= settings["radius"]:
+            raise ValueError(f"ssao: bias must be in [0, radius={settings['radius']:g}), got {settings['bias']!r}")
+        return settings
 
     # -- cached GPU state ---------------------------------------------------------------------------
     def _kernel_ubo(self, samples: int, seed: int):

@@ -54,6 +54,81 @@ def ao_error_map(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return gray(np.abs(est - ref), 0.0, 0.5)
 
 
+def signed_heat_map(error: np.ndarray, hit: np.ndarray, shaded: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 4) linear colours of a signed error in [-1, 1] (+ = too dark): red too bright, blue too dark.
+
+    The same convention as :func:`visibility_error_map`: red where light leaks, blue where a
+    surface is darkened that should not be; the surface a dim grey (a quarter of ``shaded``)."""
+    h, w = error.shape
+    out = np.zeros((h, w, 4), np.float32)
+    base = 0.25 * (shaded[..., :3].mean(axis=-1) if shaded is not None else np.ones((h, w)))
+    out[..., :3] = np.where(hit, base, 0.0)[..., None]
+    e = np.nan_to_num(error)
+    red, blue = np.clip(-e, 0, 1), np.clip(e, 0, 1)
+    out[..., 0] += red
+    out[..., 1] += 0.15 * (red + blue)
+    out[..., 2] += blue
+    out[..., 3] = 1.0
+    return np.clip(out, 0.0, 1.0)
+
+
+@dataclass
+class FrameComparison:
+    """One frame against the oracle: figures (the JSON), one summary line per measure, a signed error map."""
+
+    figures: dict
+    lines: list
+    error: np.ndarray  # (H, W) signed: + where the frame is too dark, - where too bright
+    hit: np.ndarray  # (H, W) bool, surface pixels
+    warnings: list
+
+
+def compare_frame(scene, frame, names, ao_rays: int = 16, max_ao_pixels: int = 20000) -> FrameComparison:
+    """Score a frame rendered with ``passes=True`` against exact ray casts (every light) and ray-traced AO.
+
+    Shadows: :func:`metrics.shadow_metrics` per light over the pixels it can light; AO:
+    :func:`metrics.continuous_metrics` on at most ``max_ao_pixels`` surface pixels (rays are
+    hashed per pixel, so a subset gives the same answer per pixel)."""
+    from .oracle import Oracle
+
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    hit = np.all(np.isfinite(pos), axis=-1)
+    oracle = Oracle(scene)
+    height, width = hit.shape
+    figures = {"technique": frame.technique, "width": width, "height": height, "lights": []}
+    error = np.zeros(hit.shape, np.float32)
+    kinds = {technique_registry.REGISTRY[n].kind for n in names}
+    lines, warnings = [], []
+    if "shadow" in kinds and scene.lights and "visibility" in frame.passes:
+        vis = frame.passes["visibility"]
+        for i, light in enumerate(scene.lights):
+            mask = light_mask(light, pos, nor)
+            exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
+            m = metrics.shadow_metrics(vis[i], exact, mask)
+            figures["lights"].append({"type": light.type, **m})
+            lines.append(f"light {i + 1}: {100 * m['mismatch']:.2f}% ({100 * m['interior_mismatch']:.2f}% interior)")
+            diff = np.where(mask & np.isfinite(exact), (exact >= 0.5).astype(np.float32) - (vis[i] >= 0.5), 0.0)
+            error += diff.astype(np.float32)  # +1: shadowed but should be lit (too dark)
+        error = np.clip(error, -1.0, 1.0)
+    if "ao" in kinds and "ao" in frame.passes:
+        ao = frame.passes["ao"]
+        if ao.shape != hit.shape:
+            warnings.append("AO pass is not at the frame's resolution: AO not compared")
+        else:
+            ao_name = next(n for n in names if technique_registry.REGISTRY[n].kind == "ao")
+            radius = float(frame.settings[ao_name].get("radius", 0.5))
+            rows, cols = np.nonzero(hit)
+            step = max(1, int(np.ceil(len(rows) / max_ao_pixels)))
+            pixels = np.stack([rows[::step], cols[::step]], axis=1)
+            ref = oracle.ambient_occlusion(pos, nor, radius, rays=ao_rays, pixels=pixels)
+            m = metrics.continuous_metrics(ao, ref)
+            figures["ao"] = m
+            lines.append(f"AO: MAE {m['mae']:.3f}, correlation {m['correlation']:.3f}")
+            ao_err = np.where(np.isfinite(ref), ref - ao, 0.0)  # > 0: too dark
+            error = np.where(np.isfinite(ref), np.clip(error + ao_err, -1, 1), error)
+    return FrameComparison(figures, lines, error.astype(np.float32), hit, warnings)
+
+
 def build_tiles(
     renderer,
     scene,
