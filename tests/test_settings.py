@@ -1,0 +1,162 @@
+"""A setting is declared once and shows up everywhere: ``--help``, the sidecar, validation, the panel.
+
+A throwaway technique with one declared setting is registered for these tests; nothing
+else is written for it, so each place that shows the setting proves it is generated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import pytest
+
+from shadow_addon.core.settings import Setting
+
+NAME = "zz-throwaway"
+
+
+def _technique_class():
+    from shadow_addon.passes.technique import Technique, TechniqueResult
+
+    class Throwaway(Technique):
+        """An AO technique that computes nothing: only its settings matter here."""
+
+        name = NAME
+        kind = "ao"
+        SETTINGS = (
+            Setting(
+                "strength",
+                0.25,
+                "how strong the nothing is",
+                min=0.0,
+                max=1.0,
+                flag="--zz-strength",
+                trades="Stronger: more of nothing at no cost",
+            ),
+        )
+
+        def run(self, ctx, settings):
+            return TechniqueResult(info={"strength_seen": settings["strength"]})
+
+    return Throwaway
+
+
+@pytest.fixture
+def throwaway(gpu_ready):
+    from shadow_addon.render import registry
+
+    cls = registry.register(_technique_class())
+    try:
+        yield cls
+    finally:
+        registry.unregister(NAME)
+
+
+def test_help_lists_the_flag_with_its_generated_default(throwaway):
+    from shadow_addon import cli
+
+    text = cli.build_parser().format_help()
+    assert "--zz-strength" in text
+    line = " ".join(text[text.rindex("--zz-strength") :].split()[:20])  # the options section, not the usage
+    assert "how strong the nothing is" in line and "(default 0.25)" in line and "0..1" in line
+
+
+def test_the_sidecar_holds_the_setting(throwaway, tmp_path, capsys):
+    from shadow_addon import cli
+
+    args = ["--technique", NAME, "--size", "16x12", "--quiet", "--out", str(tmp_path)]
+    assert cli.main([*args, "--zz-strength", "0.5"]) == 0
+    data = json.loads((tmp_path / f"default_{NAME}.json").read_text())
+    assert data["settings"][NAME] == {"strength": 0.5}
+    assert data["info"][NAME]["strength_seen"] == 0.5
+    assert cli.main(args) == 0
+    data = json.loads((tmp_path / f"default_{NAME}.json").read_text())
+    assert data["settings"][NAME] == {"strength": 0.25}  # the declared default
+
+
+def test_validation_refuses_values_outside_the_declared_range(throwaway, tmp_path, capsys):
+    from shadow_addon import cli
+
+    with pytest.raises(ValueError, match="strength must be between 0 and 1"):
+        throwaway.resolve({"strength": 2.0})
+    capsys.readouterr()
+    code = cli.main(["--technique", NAME, "--zz-strength", "2", "--size", "16x12", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "strength" in err and len(err.strip().splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_the_panel_shows_the_setting(throwaway):
+    import bpy
+
+    from shadow_addon import blender
+    from shadow_addon.blender import properties
+
+    blender.register()
+    try:
+        st = bpy.context.scene.shadow_toolkit
+        group = properties.technique_group(st, NAME)
+        assert group is not None and group.strength == pytest.approx(0.25)
+        prop = group.bl_rna.properties["strength"]
+        assert "how strong" in prop.description.lower() and "--zz-strength" in prop.description
+        assert "more of nothing" in prop.description and prop.hard_max == pytest.approx(1.0)
+        assert hasattr(bpy.types, "SHADOWTK_PT_technique_zz_throwaway")
+        assert NAME in [i.identifier for i in st.bl_rna.properties["technique"].enum_items]
+        group.strength = 0.75
+        assert properties.technique_settings(st, (NAME,)) == {NAME: {"strength": 0.75}}
+    finally:
+        blender.unregister()
+    assert not hasattr(bpy.types, "SHADOWTK_PT_technique_zz_throwaway")
+
+
+# -- the declaration itself ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "setting, value, words",
+    [
+        (Setting("n", 3, "a count", min=1, max=9), 0, "n must be an integer from 1 to 9"),
+        (Setting("n", 3, "a count", min=1, max=9), 2.5, "must be an integer"),
+        (Setting("n", 3, "a count", min=1, max=9), True, "must be an integer"),
+        (Setting("x", 0.5, "a size", min=0.0, min_exclusive=True), 0.0, "x must be above 0"),
+        (Setting("x", 0.5, "a size"), float("inf"), "finite number"),
+        (Setting("c", "a", "a choice", choices=("a", "b")), "z", "c must be one of a, b"),
+        (Setting("b", False, "a switch"), "no", "b must be true or false"),
+        (Setting("l", None, "per light", kind="int_list", min=2, max=4), "22", "must be a list"),
+        (Setting("l", None, "per light", kind="int_list", min=2, max=4), [2, 5], "entries must be integers from 2"),
+    ],
+)
+def test_each_kind_checks_its_values(setting, value, words):
+    with pytest.raises(ValueError, match=words) as err:
+        setting.check(value, "t")
+    assert str(err.value).startswith("t: ") and "\n" not in str(err.value)
+
+
+def test_values_come_back_in_plain_python_types():
+    import numpy as np
+
+    assert (
+        Setting("n", 3, "a count").check(np.int64(4), "t") == 4
+        and type(Setting("n", 3, "c").check(np.int64(4), "t")) is int
+    )
+    assert Setting("l", None, "per light", kind="int_list").check((1, None), "t") == [1, None]
+    assert Setting("b", False, "a switch").check(np.bool_(True), "t") is True
+
+
+def test_a_bad_declaration_fails_when_it_is_made():
+    with pytest.raises(TypeError, match="not one of its choices"):
+        Setting("c", "z", "a choice", choices=("a", "b"))
+    with pytest.raises(TypeError, match="say its kind"):
+        Setting("l", None, "no kind")
+
+
+def test_flags_parse_to_settings():
+    from shadow_addon.passes.shadow_map import ShadowMap
+
+    parser = argparse.ArgumentParser()
+    ShadowMap.add_arguments(parser)
+    args = parser.parse_args(["--sm-kernel", "3", "--sm-cull-front"])
+    assert ShadowMap.settings_from_args(args) == {"kernel": 3, "cull_front": True}
+    assert set(ShadowMap.cli_names.values()) == {s.key for s in ShadowMap.SETTINGS if s.flag}
