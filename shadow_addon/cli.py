@@ -247,7 +247,7 @@ def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
 def _blender_object_mesh(src: dict, sidecar_path: str):
     import bpy
 
-    from .core.mesh import from_blender_object
+    from .bridge.sync import from_blender_object
 
     obj = bpy.data.objects.get(src.get("object", ""))
     if obj is None:

@@ -589,7 +589,11 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     ours = _png(os.path.join(out, "render_image.png"))
     cli = _png(os.path.join(out, "default_shadow-map.png"))
     assert ours.shape == cli.shape == (H, W, 4)
-    diff = np.abs(ours - cli)[..., :3]
+    # surfaces match the command line's render; off the objects Blender's render shows the scene's
+    # world (the demo's world is the command line's ambient colour, not its darker background)
+    surface = np.load(os.path.join(out, "render_image_pixels.npy"))[..., 3] > 0
+    assert 0.3 < surface.mean() < 1.0
+    diff = np.abs(ours - cli)[..., :3][surface]
     assert diff.mean() < 0.05 and np.mean(diff.max(axis=-1) > 2) < 0.001
     lit = _png(os.path.join(out, "render_image_none.png"))
     darker = (lit - ours)[..., :3].sum(axis=-1)
@@ -623,7 +627,8 @@ def test_overlay_matches_the_command_line_and_caches(session):
     img = np.load(os.path.join(out, "overlay_first.npy"))
     cli = _png(os.path.join(out, "default_shadow-map.png"))
     ours = np.round(img * 255.0).astype(np.int16) if img.dtype.kind == "f" else img.astype(np.int16)
-    diff = np.abs(ours[..., :3] - cli[..., :3])
+    surface = np.load(os.path.join(out, "render_image_pixels.npy"))[..., 3] > 0  # the same camera view
+    diff = np.abs(ours[..., :3] - cli[..., :3])[surface]  # off the objects the overlay shows the world
     assert diff.mean() < 0.05 and np.mean(diff.max(axis=-1) > 2) < 0.001  # measured: max 1 level, 0.01 %
     # an idle redraw rebuilds nothing and reads no mesh
     assert idle["stats"] == first["stats"] and idle["reads"] == first["reads"]

@@ -103,7 +103,7 @@ def test_directory_is_rejected(tmp_path):
 def test_blender_object_uses_evaluated_mesh(gpu_ready):
     import bpy
 
-    from shadow_addon.core.mesh import from_blender_object
+    from shadow_addon.bridge.sync import from_blender_object
 
     me = bpy.data.meshes.new("cube_t")
     verts = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]

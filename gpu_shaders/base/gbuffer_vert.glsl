@@ -3,7 +3,7 @@
  * Transforms one object's triangles (raw mesh coordinates) to the world with the object's
  * model matrix and to clip space with the frame's view-projection.  Normals use the
  * inverse-transpose so non-uniform scale keeps them perpendicular.  `local_pos` feeds the
- * checker pattern, which is defined in the object's own XY plane.
+ * checker pattern, which is defined in the object's own XY plane; `tex_uv` the material image.
  */
 void main()
 {
@@ -11,5 +11,6 @@ void main()
   world_pos = world.xyz;
   world_nor = transpose(inverse(mat3(model))) * nor;
   local_pos = pos;
+  tex_uv = uv;
   gl_Position = view_data.view_proj * world;
 }

@@ -2,8 +2,10 @@
  *
  *   radiance = albedo * ao * (ambient + sum_i L_i * max(N.L_i, 0) * falloff_i * visibility_i)
  *
- * falloff is 1 for a sun, and smoothstep(cos_outer, cos_inner, cos_angle) / d^2 for point
- * and spot lights (inverse-square).  visibility comes from the shadow technique as one
+ * falloff is 1 for a sun, smoothstep(cos_outer, cos_inner, cos_angle) / d^2 for point
+ * and spot lights (inverse-square), and max(cos_emit, 0) / d^2 for an area light (a one-sided
+ * emitter facing L.direction; shadowed from its centre).  A light that casts no shadow
+ * (params.y == 0) ignores its visibility layer.  visibility comes from the shadow technique as one
  * screen-sized layer per light (1 = lit); ao from the AO technique (1 = unoccluded).
  * Without a technique both are 1: the bare lit render every benchmark compares against.
  * Output is linear; conversion to the display (sRGB) happens when the image is written.
@@ -36,9 +38,12 @@ void main()
       if (L.position.w == 2.0) {
         falloff *= smoothstep(L.direction.w, L.color.w, dot(-to_light, L.direction.xyz));
       }
+      else if (L.position.w == 3.0) {
+        falloff *= max(dot(-to_light, L.direction.xyz), 0.0);
+      }
     }
     float ndotl = max(dot(n, to_light), 0.0);
-    float vis = (flags.x != 0) ? texelFetch(visibility, ivec3(px, i), 0).r : 1.0;
+    float vis = (flags.x != 0 && L.params.y != 0.0) ? texelFetch(visibility, ivec3(px, i), 0).r : 1.0;
     irradiance += L.color.rgb * ndotl * falloff * vis;
   }
   out_color = vec4(albedo * ao * irradiance, 1.0);

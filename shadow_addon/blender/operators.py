@@ -188,8 +188,14 @@ class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
         cam = add_camera(context, demo.camera)
         made.append(cam)
         context.scene.camera = cam
+        # the toolkit's ambient term comes from the world: give the demo the command line's ambient
+        context.scene.world = scene_build.world("ShadowTK World", demo.ambient)
         _select_only(context, made[:1])
-        self.report({"INFO"}, f"Added the demo scene: dodecahedron, checker floor, {len(demo.lights)} lights, camera")
+        self.report(
+            {"INFO"},
+            f"Added the demo scene: dodecahedron, checker floor, {len(demo.lights)} lights, camera, "
+            "and a world 'ShadowTK World' (the scene's world now) for the ambient light",
+        )
         return {"FINISHED"}
 
 

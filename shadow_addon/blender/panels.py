@@ -64,8 +64,8 @@ class SHADOWTK_PT_lights(_Sidebar, bpy.types.Panel):
             row.prop(obj, "shadow_toolkit_use", text="")
             icon = {"SUN": "LIGHT_SUN", "SPOT": "LIGHT_SPOT", "POINT": "LIGHT_POINT"}.get(obj.data.type, "LIGHT_AREA")
             row.label(text=obj.name, icon=icon)
-            if obj.data.type == "AREA":
-                row.label(text="area: not supported", icon="ERROR")
+            if not getattr(obj.data, "use_shadow", True):
+                row.label(text="no shadow", icon="INFO")
 
 
 def _draw_report(layout, report) -> None:

@@ -71,12 +71,18 @@ def material(name: str, color, checker: float = 0.0, dark=CHECKER_COLORS[1]) -> 
 
 def light_object(light, name: str) -> bpy.types.Object:
     """A Blender light object from a core Light (inverse of ``sync.light_from_blender``); not linked."""
-    kind = {"sun": "SUN", "point": "POINT", "spot": "SPOT"}[light.type]
+    kind = {"sun": "SUN", "point": "POINT", "spot": "SPOT", "area": "AREA"}[light.type]
     data = bpy.data.lights.new(name, kind)
     data.color = light.color.tolist()
+    data.use_shadow = bool(light.cast_shadow)
     if light.type == "sun":
         data.energy = float(light.energy * np.pi)
         data.angle = float(2.0 * np.arctan(light.radius))
+    elif light.type == "area":
+        data.energy = float(light.energy * np.pi**2)
+        data.shape = light.shape
+        data.size = float(light.size[0])
+        data.size_y = float(light.size[1])
     else:
         data.energy = float(light.energy * 4.0 * np.pi**2)
         data.shadow_soft_size = float(light.radius)
@@ -87,6 +93,19 @@ def light_object(light, name: str) -> bpy.types.Object:
     rot = Vector(light.direction.tolist()).to_track_quat("-Z", "Y").to_matrix().to_4x4()
     ob.matrix_world = Matrix.Translation(Vector(light.position.tolist())) @ rot  # local -Z along direction
     return ob
+
+
+def world(name: str, color) -> bpy.types.World:
+    """A world whose constant Background (strength 1) is ``color``: the core scene's ambient term."""
+    w = bpy.data.worlds.new(name)
+    w.color = tuple(float(c) for c in color)
+    if w.node_tree is None:  # Blender 4.x: nodes are opt-in
+        w.use_nodes = True
+    bg = next((n for n in w.node_tree.nodes if n.type == "BACKGROUND"), None)
+    if bg is not None:
+        bg.inputs["Color"].default_value = (*(float(c) for c in color), 1.0)
+        bg.inputs["Strength"].default_value = 1.0
+    return w
 
 
 def camera_object(camera, width: int, height: int, name: str) -> bpy.types.Object:

@@ -1,13 +1,32 @@
-"""Blender scene -> core Scene: mesh objects (evaluated, modifiers applied), lights, camera.
+"""Blender scene -> core Scene: what the user's scene shows, read from the evaluated depsgraph.
 
-Meshes are read through the evaluated depsgraph with ``foreach_get`` (see
-:func:`shadow_addon.core.mesh.from_blender_object`); lights are converted from Blender's
-radiometric units to the core's lighting model (``docs/ARCHITECTURE.md``):
+- **Instances**: every mesh the depsgraph's ``object_instances`` yields (objects, collection
+  instances, geometry-nodes and particle instances, vertex/face instancing, linked
+  duplicates).  Meshes are read once per distinct evaluated mesh (instances of one mesh
+  share one :class:`TriMesh`, hence one GPU upload) with ``foreach_get``: welded positions,
+  Blender's own corner normals (flat, smooth, sharp edges, Smooth by Angle, custom
+  normals), the active UV map and the triangles' material indices.
+- **Materials** (:func:`material_from_blender`): a Principled (or Diffuse) BSDF's Base Color
+  when it is a constant, an Image Texture feeding it (sampled with the active UV map,
+  sRGB-decoded), else the material's viewport display colour, with one warning naming the
+  material; the object colour where an object has no material; the toolkit's checker for a
+  checker floor.
+- **Lights** (:func:`light_from_blender`), converted from Blender's radiometric units to the
+  core's lighting model (``docs/ARCHITECTURE.md``):
 
-- point and spot lights: Blender's power P [W] radiates I = P / (4 pi) W/sr, and a diffuse
-  surface reflects albedo / pi of the irradiance I cos(theta) / d^2; the core computes
-  ``albedo * energy * cos(theta) / d^2``, so ``energy = P / (4 pi^2)``;
-- sun: strength S [W/m^2] is the irradiance, reflected as albedo / pi, so ``energy = S / pi``.
+  - point and spot lights: Blender's power P [W] radiates I = P / (4 pi) W/sr, and a diffuse
+    surface reflects albedo / pi of the irradiance I cos(theta) / d^2; the core computes
+    ``albedo * energy * cos(theta) / d^2``, so ``energy = P / (4 pi^2)``;
+  - sun: strength S [W/m^2] is the irradiance, reflected as albedo / pi, so ``energy = S / pi``;
+  - area: a one-sided Lambertian emitter of power P has intensity P cos(theta_e) / pi about
+    its normal, so ``energy = P / pi^2`` and the composite adds the ``cos(theta_e)`` falloff;
+    shadows are cast from its centre (softened by PCSS from its size).
+
+  A light whose Blender "Shadow" switch is off lights but casts nothing.
+- **World**: a constant Background colour x strength is the ambient term and the background.
+- **What is shown**: renders leave out ``hide_render`` objects and holdouts (objects and
+  collections); the overlay passes a ``visible`` test (``visible_get``, local view).
+  Collections excluded from the view layer are not in its depsgraph at all.
 """
 
 from __future__ import annotations
@@ -16,8 +35,11 @@ from collections import Counter
 
 import numpy as np
 
-from ..core.mesh import TriMesh, from_blender_object
-from ..core.scene import CameraSpec, Light, Scene, SceneObject
+from ..core.mesh import TriMesh, weld
+from ..core.scene import CameraSpec, Image, Light, Material, Scene, SceneObject
+
+DEFAULT_COLOR = (0.8, 0.8, 0.8)
+"""Albedo of an object with neither a material nor an object colour of its own."""
 
 
 def matrix_np(m) -> np.ndarray:
@@ -25,14 +47,25 @@ def matrix_np(m) -> np.ndarray:
     return np.array([list(row) for row in m], dtype=np.float64)
 
 
-def light_from_blender(obj) -> Light | None:
+# -- lights ---------------------------------------------------------------------------------------
+
+
+def light_from_blender(obj, matrix=None) -> Light | None:
+    """A core :class:`Light` of a Blender light object (``matrix``: its world matrix, e.g. an instance's)."""
     data = obj.data
-    mw = matrix_np(obj.matrix_world)
+    mw = matrix_np(obj.matrix_world) if matrix is None else np.asarray(matrix, dtype=np.float64)
     direction = -mw[:3, 2]  # Blender lights shine along their local -Z
     color = np.array(data.color[:3], dtype=np.float64)
+    casts = bool(getattr(data, "use_shadow", True))
     if data.type == "SUN":
         return Light(
-            "sun", mw[:3, 3], direction, color, float(data.energy) / np.pi, radius=float(np.tan(data.angle / 2))
+            "sun",
+            mw[:3, 3],
+            direction,
+            color,
+            float(data.energy) / np.pi,
+            radius=float(np.tan(data.angle / 2)),
+            cast_shadow=casts,
         )
     if data.type in ("POINT", "SPOT"):
         energy = float(data.energy) / (4.0 * np.pi**2)
@@ -47,15 +80,127 @@ def light_from_blender(obj) -> Light | None:
                 spot_angle=float(data.spot_size),
                 spot_blend=float(data.spot_blend),
                 radius=radius,
+                cast_shadow=casts,
             )
-        return Light("point", mw[:3, 3], direction, color, energy, radius=radius)
-    return None  # area lights are not supported by the real-time techniques
+        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts)
+    if data.type == "AREA":
+        sx, sy = np.linalg.norm(mw[:3, 0]), np.linalg.norm(mw[:3, 1])  # the object's scale stretches the shape
+        shape = str(data.shape)
+        w = float(data.size) * sx
+        h = (float(data.size_y) if shape in ("RECTANGLE", "ELLIPSE") else float(data.size)) * sy
+        return Light(
+            "area",
+            mw[:3, 3],
+            direction,
+            color,
+            float(data.energy) / np.pi**2,
+            radius=0.5 * max(w, h),
+            cast_shadow=casts,
+            shape=shape,
+            size=(w, h),
+        )
+    return None
 
 
 def camera_from_blender(cam_obj, depsgraph, width: int, height: int) -> CameraSpec:
     view = np.linalg.inv(matrix_np(cam_obj.matrix_world))
     proj = matrix_np(cam_obj.calc_matrix_camera(depsgraph, x=width, y=height))
     return CameraSpec(view_matrix=view, proj_matrix=proj)
+
+
+def world_from_blender(bl_scene) -> tuple[np.ndarray | None, list[str]]:
+    """The world's constant Background colour x strength (linear), or None without a world."""
+    world = bl_scene.world
+    if world is None:
+        return None, []
+    nt = world.node_tree
+    if nt is not None:
+        out = next((n for n in nt.nodes if n.type == "OUTPUT_WORLD" and n.is_active_output), None)
+        out = out or next((n for n in nt.nodes if n.type == "OUTPUT_WORLD"), None)
+        link = out.inputs["Surface"].links[0] if out is not None and out.inputs["Surface"].links else None
+        node = link.from_node if link is not None else None
+        if node is not None and node.type == "BACKGROUND":
+            col, strength = node.inputs["Color"], node.inputs["Strength"]
+            if not col.is_linked and not strength.is_linked:
+                return np.array(col.default_value[:3], dtype=np.float64) * float(strength.default_value), []
+        if node is not None:
+            return np.array(world.color[:3], dtype=np.float64), [
+                f"world {world.name!r}: its background is not a constant colour; using its viewport colour"
+            ]
+    return np.array(world.color[:3], dtype=np.float64), []
+
+
+# -- materials --------------------------------------------------------------------------------------
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def image_from_blender(img) -> Image | None:
+    """An Image Texture's pixels as linear RGBA (None when the image has no pixels, e.g. a missing file)."""
+    w, h = (int(v) for v in img.size)
+    if w == 0 or h == 0 or not getattr(img, "has_data", True) and not img.pixels:
+        return None
+    px = np.empty(w * h * 4, np.float32)
+    img.pixels.foreach_get(px)
+    px = px.reshape(h, w, 4)
+    if not img.is_float and img.colorspace_settings.name == "sRGB":
+        px[..., :3] = _srgb_to_linear(px[..., :3])
+    return Image(img.name, px)
+
+
+def _upstream(socket):
+    """The node feeding ``socket``, through reroutes (None when nothing is linked)."""
+    while socket is not None and socket.is_linked:
+        node = socket.links[0].from_node
+        if node.type == "REROUTE":
+            socket = node.inputs[0]
+            continue
+        return node
+    return None
+
+
+def material_from_blender(mat, images: dict | None = None) -> tuple[Material, list[str]]:
+    """``(Material, warnings)``: what the G-buffer's albedo reads for ``mat`` (see the module docstring)."""
+    fallback = np.array(mat.diffuse_color[:3], dtype=np.float64)
+    nt = mat.node_tree
+    if nt is None:
+        return Material(mat.name, fallback), []
+    out = next((n for n in nt.nodes if n.type == "OUTPUT_MATERIAL" and n.is_active_output), None)
+    out = out or next((n for n in nt.nodes if n.type == "OUTPUT_MATERIAL"), None)
+    shader = _upstream(out.inputs["Surface"]) if out is not None else None
+    if shader is None:
+        return Material(mat.name, fallback), []
+    sockets = {"BSDF_PRINCIPLED": "Base Color", "BSDF_DIFFUSE": "Color"}
+    if shader.type not in sockets:
+        return Material(mat.name, fallback), [
+            f"material {mat.name!r}: its surface is a {shader.bl_label} node; using its viewport display colour"
+        ]
+    socket = shader.inputs[sockets[shader.type]]
+    source = _upstream(socket)
+    if source is None:
+        return Material(mat.name, np.array(socket.default_value[:3], dtype=np.float64)), []
+    if source.type == "TEX_IMAGE" and source.image is not None:
+        img = source.image
+        key = (img.name, tuple(img.size), bool(img.is_dirty))
+        cached = images.get(key) if images is not None else None
+        image = cached if cached is not None else image_from_blender(img)
+        if image is None:
+            return Material(mat.name, fallback), [
+                f"material {mat.name!r}: image {img.name!r} has no pixels (missing file?); using its viewport colour"
+            ]
+        if images is not None:
+            images[key] = image
+        image.interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
+        return Material(mat.name, fallback, image=image), []
+    return Material(mat.name, fallback), [
+        f"material {mat.name!r}: its {sockets[shader.type]} comes from a {source.bl_label} node the toolkit "
+        "does not read; using its viewport display colour"
+    ]
+
+
+# -- meshes -----------------------------------------------------------------------------------------
 
 
 def _is_floor_mesh(mesh: TriMesh) -> float:
@@ -71,10 +216,70 @@ def _is_floor_mesh(mesh: TriMesh) -> float:
     return float(side[0])
 
 
-def read_mesh(obj, depsgraph) -> TriMesh | None:
-    """The object's evaluated mesh; a checker-floor plane is marked as the floor (``is_floor``)."""
-    mesh = from_blender_object(obj, depsgraph)
-    if mesh is not None and getattr(obj.original, "shadow_toolkit_checker", 0.0) > 0.0:
+def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | None:
+    """A welded :class:`TriMesh` of a Blender Mesh datablock (evaluated: modifiers applied), None if empty.
+
+    Per corner it keeps Blender's shading normals (``corner_normals``) and the active UV map,
+    per triangle the material index: what Blender itself shades with."""
+    nt = len(me.loop_triangles)
+    if nt == 0:
+        return None
+    nv, nl = len(me.vertices), len(me.loops)
+    co = np.empty(nv * 3, dtype=np.float32)
+    me.vertices.foreach_get("co", co)
+    tri = np.empty(nt * 3, dtype=np.int32)
+    me.loop_triangles.foreach_get("vertices", tri)
+    loops = np.empty(nt * 3, dtype=np.int32)
+    me.loop_triangles.foreach_get("loops", loops)
+    mat = np.empty(nt, dtype=np.int32)
+    me.loop_triangles.foreach_get("material_index", mat)
+    normals = None
+    if hasattr(me, "corner_normals") and nl:  # Blender 4.1+: flat, smooth, sharp edges, custom normals
+        cn = np.empty(nl * 3, dtype=np.float32)
+        me.corner_normals.foreach_get("vector", cn)
+        normals = cn.reshape(-1, 3)[loops].reshape(nt, 3, 3)
+    uvs = None
+    layer = me.uv_layers.active
+    if layer is not None and nl:
+        uv = np.empty(nl * 2, dtype=np.float32)
+        layer.uv.foreach_get("vector", uv)
+        uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2)
+    positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
+    return TriMesh(
+        positions,
+        triangles,
+        name=name,
+        source=source or {"type": "blender", "object": name},
+        normals=normals,
+        uvs=uvs,
+        material_index=mat if mat.any() else None,
+    )
+
+
+def from_blender_object(obj, depsgraph) -> TriMesh | None:
+    """Welded mesh of a Blender object as evaluated (modifiers applied), in object space (None: no geometry)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    try:
+        me = evaluated.to_mesh()
+    except RuntimeError:
+        return None
+    if me is None:
+        return None
+    try:
+        return mesh_from_blender(me, obj.name, {"type": "blender", "object": obj.name})
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def read_mesh(obj, depsgraph=None, me=None) -> TriMesh | None:
+    """The object's evaluated mesh (``me``: an instance's own evaluated Mesh); a checker-floor plane is
+    marked as the floor (``is_floor``)."""
+    original = obj.original
+    if me is not None:
+        mesh = mesh_from_blender(me, original.name, {"type": "blender", "object": original.name})
+    else:
+        mesh = from_blender_object(obj, depsgraph)
+    if mesh is not None and getattr(original, "shadow_toolkit_checker", 0.0) > 0.0:
         size = _is_floor_mesh(mesh)
         if size > 0.0:
             mesh.source.update(type="floor", size=size)
@@ -82,17 +287,20 @@ def read_mesh(obj, depsgraph) -> TriMesh | None:
 
 
 class SceneSync:
-    """Meshes read from Blender, kept until the depsgraph says their object changed.
+    """Meshes and materials read from Blender, kept until the depsgraph says they changed.
 
     The overlay redraws on every mouse move; reading, welding and hashing an unchanged
     mesh each time would dominate the frame.  ``mark`` (from a ``depsgraph_update_post``
-    handler) flags objects whose geometry changed; :meth:`mesh` re-reads only those.  A
-    mesh kept here keeps its ``TriMesh`` identity, so its content key and every GPU batch
-    built from it stay cached too.  ``stats['mesh_reads']`` counts reads.
+    handler) flags objects whose geometry changed; :meth:`mesh` re-reads only those.  Meshes
+    are keyed by (object, mesh datablock) name, so every instance of one mesh finds the same
+    entry, and a mesh kept here keeps its ``TriMesh`` identity, so its content key and every
+    GPU batch built from it stay cached too.  ``stats['mesh_reads']`` counts reads.
     """
 
     def __init__(self):
-        self._meshes: dict[str, TriMesh | None] = {}
+        self._meshes: dict[tuple, TriMesh | None] = {}
+        self._materials: dict[str, tuple] = {}
+        self._images: dict[tuple, Image] = {}
         self._dirty: set[str] = set()
         self._all_dirty = False
         self.stats: Counter = Counter()
@@ -103,28 +311,46 @@ class SceneSync:
     def mark_all(self) -> None:
         self._all_dirty = True
 
+    def mark_materials(self) -> None:
+        """A material, node tree or image changed: read materials again on the next frame."""
+        self._materials.clear()
+        self._images.clear()
+
     def clear(self) -> None:
         self._meshes.clear()
+        self._materials.clear()
+        self._images.clear()
         self._dirty.clear()
         self._all_dirty = False
 
-    def mesh(self, obj, depsgraph) -> TriMesh | None:
-        name = obj.name
+    def _settle(self) -> None:
         if self._all_dirty:
-            self._meshes.clear()
+            self.clear()
+        elif self._dirty:
+            for key in [k for k in self._meshes if k[0] in self._dirty]:
+                del self._meshes[key]
             self._dirty.clear()
-            self._all_dirty = False
-        if name in self._dirty or name not in self._meshes:
-            self._dirty.discard(name)
-            self._meshes[name] = read_mesh(obj, depsgraph)
-            self.stats["mesh_reads"] += 1
-        return self._meshes[name]
 
-    def prune(self, keep: set[str]) -> None:
-        """Forget objects not seen in the last scene (deleted, hidden, renamed)."""
-        for name in list(self._meshes):
-            if name not in keep:
-                del self._meshes[name]
+    def mesh(self, obj, depsgraph=None, me=None) -> TriMesh | None:
+        self._settle()
+        key = (obj.original.name, me.name if me is not None else "")
+        if key not in self._meshes:
+            self._meshes[key] = read_mesh(obj, depsgraph, me)
+            self.stats["mesh_reads"] += 1
+        return self._meshes[key]
+
+    def material(self, mat) -> tuple[Material, list[str]]:
+        got = self._materials.get(mat.name)
+        if got is None:
+            got = self._materials[mat.name] = material_from_blender(mat, self._images)
+            self.stats["material_reads"] += 1
+        return got
+
+    def prune(self, keep: set) -> None:
+        """Forget meshes not seen in the last scene (deleted, hidden, renamed)."""
+        for key in list(self._meshes):
+            if key not in keep:
+                del self._meshes[key]
 
     def __len__(self):
         return len(self._meshes)
@@ -149,6 +375,81 @@ def evaluated_triangles(obj) -> int:
     return len(me.loops) - 2 * len(me.polygons) if me is not None else 0
 
 
+def _mesh_triangles(me) -> int:
+    return len(me.loops) - 2 * len(me.polygons)
+
+
+def _holdout_collections(view_layer) -> set[str]:
+    """Names of the collections set to Holdout in the view layer (children inherit it)."""
+    out: set[str] = set()
+
+    def walk(lc, inherited: bool) -> None:
+        held = inherited or bool(getattr(lc, "holdout", False))
+        if held:
+            out.add(lc.collection.name)
+        for child in lc.children:
+            walk(child, held)
+
+    if view_layer is not None:
+        walk(view_layer.layer_collection, False)
+    return out
+
+
+def _is_holdout(orig, held: set[str]) -> bool:
+    if getattr(orig, "is_holdout", False):
+        return True
+    return bool(held) and any(c.name in held for c in orig.users_collection)
+
+
+def _instances(depsgraph, names, visible, render: bool):
+    """``(evaluated object, world matrix, instancer original or None)`` of every mesh and light shown.
+
+    The objects an instance yields are only valid until the iteration moves on (Blender reuses
+    them): whatever is read from one must be read before taking the next."""
+    held = _holdout_collections(getattr(depsgraph, "view_layer", None)) if render else set()
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type not in ("MESH", "LIGHT"):
+            continue
+        orig = obj.original
+        parent = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        if names is not None and orig.name not in names and (parent is None or parent.name not in names):
+            continue
+        if render:
+            if orig.hide_render or (parent is not None and parent.hide_render):
+                continue
+            if _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held)):
+                continue
+        if visible is not None and not visible(parent if parent is not None else orig):
+            continue
+        yield obj, matrix_np(inst.matrix_world), parent
+
+
+def _object_materials(obj, me, cache, warnings: list) -> list:
+    """The materials of a mesh instance, by slot (object-linked slots override the mesh's)."""
+    mats = list(me.materials)
+    slots = obj.material_slots
+    if len(slots) == len(mats):
+        mats = [s.material if s.link == "OBJECT" else m for s, m in zip(slots, mats)]
+    out = []
+    for m in mats:
+        if m is None:
+            out.append(None)
+            continue
+        m = m.original
+        got = cache.material(m) if cache is not None else material_from_blender(m)
+        out.append(got[0])
+        for w in got[1]:
+            if w not in warnings:
+                warnings.append(w)
+    return out
+
+
+def _object_color(orig) -> np.ndarray:
+    color = tuple(orig.color[:3])
+    return np.array(color if color != (1.0, 1.0, 1.0) else DEFAULT_COLOR, dtype=np.float64)
+
+
 def scene_from_blender(
     bl_scene,
     depsgraph,
@@ -157,45 +458,80 @@ def scene_from_blender(
     objects=None,
     cache=None,
     max_triangles: int | None = None,
+    visible=None,
+    render: bool = False,
 ) -> Scene:
-    """A core Scene of ``bl_scene``'s visible mesh objects, lights and active camera.
+    """A core Scene of what ``bl_scene`` shows: mesh instances, lights, the active camera and the world.
 
-    Everything is read from the depsgraph's evaluated objects (modifiers, animation and
+    Everything is read from the depsgraph's evaluated instances (modifiers, animation and
     drivers applied: a render depsgraph of frame 2 gives frame 2's placement).
-    ``objects`` restricts the objects (default: every object the depsgraph shows);
-    ``cache`` (a :class:`SceneSync`) reuses meshes that did not change.  Lights whose
-    ``shadow_toolkit_use`` is off are left out.  With ``max_triangles``, a scene above it
-    raises :class:`SceneTooLarge` before any mesh is read (so a million-triangle mesh
-    costs nothing).  The placement frame (center, radius) is the bounding box of the
+    ``objects`` restricts it to those objects (and what they instance); ``cache`` (a
+    :class:`SceneSync`) reuses meshes and materials that did not change; ``visible(original
+    object) -> bool`` leaves out what a viewport hides; ``render`` leaves out ``hide_render``
+    objects and holdouts.  Lights whose ``shadow_toolkit_use`` is off are left out.  With
+    ``max_triangles``, a scene above it (instances counted) raises :class:`SceneTooLarge`
+    before any mesh is read.  The placement frame (center, radius) is the bounding box of the
     meshes, for the techniques' defaults.
     """
     r = bl_scene.render
-    width = width or int(r.resolution_x * r.resolution_percentage / 100)
-    height = height or int(r.resolution_y * r.resolution_percentage / 100)
-    scene_objects_, lights, seen = [], [], set()
-    pool = [_evaluated(o, depsgraph) for o in objects] if objects is not None else list(depsgraph.objects)
-    if max_triangles is not None:
-        total = sum(evaluated_triangles(o) for o in pool if o.type == "MESH")
+    width = width or r.resolution_x * r.resolution_percentage // 100
+    height = height or r.resolution_y * r.resolution_percentage // 100
+    names = {o.name for o in objects} if objects is not None else None
+    if max_triangles is not None:  # a first pass counts, so nothing is read above the limit
+        per_mesh: dict[int, int] = {}
+        total = instances = 0
+        for obj, _m, _p in _instances(depsgraph, names, visible, render):
+            if obj.type == "MESH" and obj.data is not None:
+                ptr = obj.data.as_pointer()
+                if ptr not in per_mesh:
+                    per_mesh[ptr] = _mesh_triangles(obj.data)
+                total += per_mesh[ptr]
+                instances += 1
         if total > max_triangles:
-            raise SceneTooLarge(f"{total:,} triangles is above the triangle limit ({max_triangles:,})")
-    for obj in pool:
-        if obj.type == "MESH":
-            mesh = cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
-            seen.add(obj.name)
-            if mesh is not None:
-                color = np.array(obj.color[:3]) if tuple(obj.color[:3]) != (1.0, 1.0, 1.0) else np.array([0.8] * 3)
-                checker = float(getattr(obj.original, "shadow_toolkit_checker", 0.0))
-                scene_objects_.append(SceneObject(mesh, matrix_np(obj.matrix_world), color=color, checker=checker))
-        elif obj.type == "LIGHT" and _uses(obj):
-            light = light_from_blender(obj)
-            if light is not None:
-                lights.append(light)
+            raise SceneTooLarge(
+                f"{total:,} triangles ({instances:,} mesh instances) is above the triangle limit ({max_triangles:,})"
+            )
+    scene_objects_, lights, seen, warnings = [], [], set(), []
+    by_pointer: dict[int, TriMesh | None] = {}
+    materials_by_pointer: dict[tuple, list] = {}
+    for obj, matrix, _parent in _instances(depsgraph, names, visible, render):
+        if obj.type == "LIGHT":
+            if _uses(obj):
+                light = light_from_blender(obj, matrix)
+                if light is not None:
+                    lights.append(light)
+            continue
+        me = obj.data
+        if me is None or len(me.polygons) == 0:  # e.g. a geometry-nodes object whose output is all instances
+            continue
+        ptr = me.as_pointer()
+        if ptr not in by_pointer:  # instances and linked duplicates share one evaluated mesh: read it once
+            by_pointer[ptr] = cache.mesh(obj, me=me) if cache is not None else read_mesh(obj, me=me)
+        seen.add((obj.original.name, me.name))
+        mesh = by_pointer[ptr]
+        if mesh is None:
+            continue
+        orig = obj.original
+        checker = float(getattr(orig, "shadow_toolkit_checker", 0.0))
+        mats = []
+        if checker <= 0.0 and len(me.materials):
+            mkey = (ptr, orig.name)
+            if mkey not in materials_by_pointer:
+                materials_by_pointer[mkey] = _object_materials(obj, me, cache, warnings)
+            mats = materials_by_pointer[mkey]
+        scene_objects_.append(
+            SceneObject(mesh, matrix, color=_object_color(orig), checker=checker, materials=mats, name=orig.name)
+        )
     if cache is not None and objects is None:
         cache.prune(seen)
     camera = None
     if bl_scene.camera is not None:
         camera = camera_from_blender(_evaluated(bl_scene.camera, depsgraph), depsgraph, width, height)
-    scene = Scene(objects=scene_objects_, lights=lights, camera=camera)
+    scene = Scene(objects=scene_objects_, lights=lights, camera=camera, warnings=warnings)
+    world, world_warnings = world_from_blender(bl_scene)
+    scene.warnings.extend(world_warnings)
+    scene.ambient = world if world is not None else np.zeros(3)
+    scene.background = scene.ambient.copy()
     if scene_objects_:
         # frame the meshes, not the floor (as the command line's scenes are framed)
         lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene_objects_))

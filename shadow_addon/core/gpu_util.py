@@ -20,7 +20,7 @@ SHADER_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.pat
 MAX_LIGHTS = 32
 """Lights in one frame; the light uniform block is sized for this many (std140, 64 bytes each)."""
 
-LIGHT_TYPE_CODE = {"sun": 0.0, "point": 1.0, "spot": 2.0}
+LIGHT_TYPE_CODE = {"sun": 0.0, "point": 1.0, "spot": 2.0, "area": 3.0}
 
 _SHADERS: dict[str, gpu.types.GPUShader] = {}
 
@@ -125,10 +125,10 @@ struct ViewBlock {
 LIGHT_BLOCK_GLSL = f"""
 #define MAX_LIGHTS {MAX_LIGHTS}
 struct LightData {{
-  vec4 position;   /* xyz world position, w = type: 0 sun, 1 point, 2 spot */
+  vec4 position;   /* xyz world position, w = type: 0 sun, 1 point, 2 spot, 3 area */
   vec4 direction;  /* xyz unit direction the light shines along, w = cos(outer half angle) */
   vec4 color;      /* rgb = colour * energy, w = cos(inner half angle) */
-  vec4 params;     /* x = radius (soft shadows), yzw reserved */
+  vec4 params;     /* x = radius (soft shadows), y = 1 casts shadows / 0 does not, zw reserved */
 }};
 struct LightBlock {{
   LightData lights[MAX_LIGHTS];
@@ -170,6 +170,7 @@ def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
         data[i, 2, :3] = light.color * light.energy
         data[i, 2, 3] = light.cos_inner
         data[i, 3, 0] = light.radius
+        data[i, 3, 1] = 1.0 if light.cast_shadow else 0.0
     tail = np.zeros(8, np.float32)
     tail[:3] = ambient
     counts = np.array([len(lights), 0, 0, 0], np.int32)

@@ -11,8 +11,8 @@ Sources:
 - OBJ files, parsed by trimesh's OBJ reader (n-gons triangulated) without its
   texture machinery (that needs Pillow, which Blender does not ship), then welded
   here in numpy.
-- Blender mesh objects through the evaluated depsgraph (``from_blender_object``),
-  read with ``foreach_get``.
+- Blender meshes, read by :mod:`shadow_addon.bridge.sync` (``mesh_from_blender``) from the
+  evaluated depsgraph with ``foreach_get``.
 """
 
 from __future__ import annotations
@@ -78,16 +78,32 @@ class ManifoldReport:
 
 @dataclass(eq=False)
 class TriMesh:
-    """Welded triangle mesh in raw (file or object-local) coordinates."""
+    """Welded triangle mesh in raw (file or object-local) coordinates.
+
+    Optional per-corner and per-triangle data, as the source gives it (None: not given):
+    ``normals`` (T, 3, 3) shading normals (Blender's corner normals, an OBJ's ``vn``) that
+    replace the crease rule of :attr:`corner_normals`; ``uvs`` (T, 3, 2) texture
+    coordinates; ``material_index`` (T,) index into the placing object's materials.
+    """
 
     positions: np.ndarray  # (V, 3) float64
     triangles: np.ndarray  # (T, 3) int32
     name: str = "mesh"
     source: dict = field(default_factory=dict)
+    normals: np.ndarray | None = None  # (T, 3, 3) float32 shading normals per corner
+    uvs: np.ndarray | None = None  # (T, 3, 2) float32
+    material_index: np.ndarray | None = None  # (T,) int32
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
         self.triangles = np.ascontiguousarray(self.triangles, dtype=np.int32).reshape(-1, 3)
+        t = len(self.triangles)
+        if self.normals is not None:
+            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(t, 3, 3)
+        if self.uvs is not None:
+            self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(t, 3, 2)
+        if self.material_index is not None:
+            self.material_index = np.ascontiguousarray(self.material_index, dtype=np.int32).reshape(t)
 
     # -- identity -------------------------------------------------------------------------
     @cached_property
@@ -96,7 +112,19 @@ class TriMesh:
         h = hashlib.blake2b(digest_size=16)
         h.update(self.positions.tobytes())
         h.update(self.triangles.tobytes())
+        for extra in (self.normals, self.uvs, self.material_index):
+            h.update(b"-" if extra is None else extra.tobytes())
         return h.hexdigest()
+
+    @cached_property
+    def material_groups(self) -> list[tuple[int, np.ndarray]]:
+        """``[(material index, triangle indices), ...]``: one draw per material (index 0 without materials)."""
+        if self.material_index is None or len(self.triangles) == 0:
+            return [(0, np.arange(len(self.triangles)))]
+        order = np.argsort(self.material_index, kind="stable")
+        values, starts = np.unique(self.material_index[order], return_index=True)
+        bounds = list(starts[1:]) + [len(order)]
+        return [(int(v), order[a:b]) for v, a, b in zip(values, starts, bounds)]
 
     # -- geometry ---------------------------------------------------------------------------
     @cached_property
@@ -123,7 +151,8 @@ class TriMesh:
 
     @cached_property
     def corner_normals(self) -> np.ndarray:
-        """Shading normal per triangle corner, (T, 3, 3): smooth unless the surface creases.
+        """Shading normal per triangle corner, (T, 3, 3): the source's own (:attr:`normals`) when it
+        gave them, else smooth unless the surface creases.
 
         A vertex is a crease vertex when any face around it leans more than
         ``SMOOTH_ANGLE_DEG`` from its vertex normal; corners there take their face's
@@ -131,6 +160,8 @@ class TriMesh:
         fanned into triangles: the fan skews the area-weighted vertex normal towards one
         face, which would leave some corners of a flat face smooth.
         """
+        if self.normals is not None:
+            return self.normals.astype(np.float64)
         tri = self.triangles
         smooth = self.vertex_normals[tri]
         flat = np.repeat(self.face_normals[:, None, :], 3, axis=1)
@@ -300,34 +331,6 @@ def load_obj(path: str, keep_axes: bool = False) -> tuple[TriMesh, np.ndarray]:
         raise MeshError(f"{path}: every face is degenerate (zero area)")
     axes = np.eye(4) if keep_axes else Y_UP_TO_Z_UP.copy()
     return mesh, axes
-
-
-def from_blender_object(obj, depsgraph) -> TriMesh | None:
-    """Welded mesh of a Blender object as evaluated (modifiers applied), in object space.
-
-    Reads ``loop_triangles`` with ``foreach_get``; returns None for objects without
-    geometry.  The object's ``matrix_world`` is the caller's to use.
-    """
-    evaluated = obj.evaluated_get(depsgraph)
-    try:
-        me = evaluated.to_mesh()
-    except RuntimeError:
-        return None
-    if me is None:
-        return None
-    try:
-        me.calc_loop_triangles()
-        nv, nt = len(me.vertices), len(me.loop_triangles)
-        if nt == 0:
-            return None
-        co = np.empty(nv * 3, dtype=np.float32)
-        me.vertices.foreach_get("co", co)
-        tri = np.empty(nt * 3, dtype=np.int32)
-        me.loop_triangles.foreach_get("vertices", tri)
-    finally:
-        evaluated.to_mesh_clear()
-    positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
-    return TriMesh(positions, triangles, name=obj.name, source={"type": "blender", "object": obj.name})
 
 
 def floor_mesh(size: float) -> TriMesh:

@@ -32,17 +32,37 @@ class Resources:
         self._used.add(k)
         return item
 
-    def gbuffer_batch(self, shader, mesh) -> gpu.types.GPUBatch:
-        """Non-indexed triangle list with per-corner shading normals (creases stay sharp)."""
+    def gbuffer_batches(self, shader, mesh) -> list[tuple[int, gpu.types.GPUBatch]]:
+        """Non-indexed triangle lists with per-corner shading normals and UVs, one per material.
+
+        ``[(material index, batch), ...]`` in the order of :attr:`TriMesh.material_groups`;
+        each batch is cached (kind ``gbuffer_batch``) under the mesh's content key."""
+        out = []
+        for index, tris in mesh.material_groups:
+
+            def build(tris=tris):
+                from gpu_extras.batch import batch_for_shader
+
+                corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3).astype(np.float32)
+                normals = mesh.corner_normals[tris].reshape(-1, 3).astype(np.float32)
+                if mesh.uvs is not None:
+                    uvs = mesh.uvs[tris].reshape(-1, 2).astype(np.float32)
+                else:
+                    uvs = np.zeros((len(corners), 2), np.float32)
+                return batch_for_shader(shader, "TRIS", {"pos": corners, "nor": normals, "uv": uvs})
+
+            out.append((index, self.cache("gbuffer_batch", f"{mesh.key}/{index}", build)))
+        return out
+
+    def image_texture(self, image) -> gpu.types.GPUTexture:
+        """A material image (:class:`~shadow_addon.core.scene.Image`) on the GPU, cached by its pixels."""
 
         def build():
-            from gpu_extras.batch import batch_for_shader
+            h, w = image.pixels.shape[:2]
+            flat = np.ascontiguousarray(image.pixels, dtype=np.float32).ravel()
+            return gpu.types.GPUTexture((w, h), format="RGBA16F", data=gpu.types.Buffer("FLOAT", flat.size, flat))
 
-            corners = mesh.positions[mesh.triangles].reshape(-1, 3).astype(np.float32)
-            normals = mesh.corner_normals.reshape(-1, 3).astype(np.float32)
-            return batch_for_shader(shader, "TRIS", {"pos": corners, "nor": normals})
-
-        return self.cache("gbuffer_batch", mesh.key, build)
+        return self.cache("image", image.key, build)
 
     def begin_frame(self):
         self._used = set()

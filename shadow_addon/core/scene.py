@@ -8,19 +8,23 @@ bounding-sphere radii.
 
 Lighting model (shared by every technique, documented in docs/ARCHITECTURE.md):
 ``radiance = albedo * ao * (ambient + sum_i color_i * energy_i * max(N.L_i, 0) * falloff_i * visibility_i)``
-where ``falloff`` is 1 for a sun and ``spot_cone / d^2`` for point and spot lights.
+where ``falloff`` is 1 for a sun, ``spot_cone / d^2`` for point and spot lights and
+``max(cos_emit, 0) / d^2`` for an area light (a one-sided emitter facing ``direction``).
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from .mesh import TriMesh, floor_mesh
 from .view import View, look_at, perspective
 
-LIGHT_TYPES = ("sun", "spot", "point")
+LIGHT_TYPES = ("sun", "spot", "point", "area")
+AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 FLOOR_SIZE_RADII = 10.0
 """Side of the checker floor, in bounding-sphere radii."""
 CHECKER_SIZE_RADII = 0.5
@@ -61,6 +65,9 @@ class Light:
     spot_angle: float = np.radians(60.0)  # full cone angle, radians
     spot_blend: float = 0.15  # share of the cone's half angle that fades out
     radius: float = 0.0  # light size, for soft shadows
+    cast_shadow: bool = True  # False: it lights, but nothing shadows it
+    shape: str = "SQUARE"  # area lights: SQUARE, RECTANGLE, DISK or ELLIPSE
+    size: tuple = (0.0, 0.0)  # area lights: extent along the light's local x and y, world units
 
     def __post_init__(self):
         if self.type not in LIGHT_TYPES:
@@ -80,6 +87,10 @@ class Light:
             raise ValueError(f"spot angle must be between 0 and 180 degrees, got {np.degrees(self.spot_angle):g}")
         self.spot_blend = float(np.clip(self.spot_blend, 0.0, 1.0))
         self.radius = max(float(self.radius), 0.0)
+        self.cast_shadow = bool(self.cast_shadow)
+        if self.type == "area" and self.shape not in AREA_SHAPES:
+            raise ValueError(f"area light shape must be one of {', '.join(AREA_SHAPES)}, got {self.shape!r}")
+        self.size = tuple(max(float(v), 0.0) for v in self.size)
 
     @property
     def cos_outer(self) -> float:
@@ -102,6 +113,9 @@ class Light:
             "spot_angle": float(np.degrees(self.spot_angle)) if self.type == "spot" else None,
             "spot_blend": float(self.spot_blend) if self.type == "spot" else None,
             "radius": float(self.radius),
+            "cast_shadow": self.cast_shadow,
+            "shape": self.shape if self.type == "area" else None,
+            "size": list(self.size) if self.type == "area" else None,
         }
 
     @classmethod
@@ -115,22 +129,69 @@ class Light:
             spot_angle=np.radians(d["spot_angle"]) if d.get("spot_angle") is not None else np.radians(60.0),
             spot_blend=d.get("spot_blend") if d.get("spot_blend") is not None else 0.15,
             radius=d.get("radius", 0.0),
+            cast_shadow=d.get("cast_shadow", True),
+            shape=d.get("shape") or "SQUARE",
+            size=tuple(d.get("size") or (0.0, 0.0)),
         )
 
 
 @dataclass(eq=False)
+class Image:
+    """A texture's pixels, linear RGB (row 0 at the *bottom*, as Blender and OpenGL store them)."""
+
+    name: str
+    pixels: np.ndarray  # (H, W, 4) float32 linear
+    interpolation: str = "Linear"  # "Linear" (bilinear) or "Closest"
+
+    def __post_init__(self):
+        self.pixels = np.ascontiguousarray(self.pixels, dtype=np.float32)
+
+    @cached_property
+    def key(self) -> str:
+        h = hashlib.blake2b(digest_size=16)
+        h.update(self.pixels.tobytes())
+        h.update(str(self.pixels.shape).encode())
+        return h.hexdigest()
+
+
+@dataclass(eq=False)
+class Material:
+    """What the G-buffer's albedo reads for a material: a linear colour, or an image sampled with the UVs."""
+
+    name: str
+    color: np.ndarray = field(default_factory=lambda: np.array([0.8, 0.8, 0.8]))
+    image: Image | None = None
+
+    def __post_init__(self):
+        self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "color": self.color.tolist(), "image": self.image.name if self.image else None}
+
+
+@dataclass(eq=False)
 class SceneObject:
-    """A mesh placed in the world.  ``checker`` > 0 gives the checker-floor material."""
+    """A mesh placed in the world.  ``checker`` > 0 gives the checker-floor material.
+
+    ``materials`` (indexed by the mesh's ``material_index``) give the albedo per triangle;
+    triangles whose index has no material, and objects without materials, use ``color``.
+    """
 
     mesh: TriMesh
     matrix: np.ndarray  # raw mesh coordinates -> world
     color: np.ndarray = field(default_factory=lambda: np.array([0.8, 0.8, 0.8]))
     checker: float = 0.0  # checker square size in local units; 0 = plain colour
     checker_colors: tuple = CHECKER_COLORS
+    materials: list = field(default_factory=list)
+    name: str = ""
 
     def __post_init__(self):
         self.matrix = np.asarray(self.matrix, dtype=np.float64).reshape(4, 4)
         self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+        self.name = self.name or self.mesh.name
+
+    def material(self, index: int) -> Material | None:
+        return self.materials[index] if 0 <= index < len(self.materials) else None
 
     @property
     def is_floor(self) -> bool:
@@ -142,8 +203,9 @@ class SceneObject:
 
     def to_dict(self) -> dict:
         return {
-            "name": self.mesh.name,
+            "name": self.name,
             "source": dict(self.mesh.source),
+            "materials": [m.to_dict() if m is not None else None for m in self.materials],
             "matrix": self.matrix.tolist(),
             "color": self.color.tolist(),
             "checker": float(self.checker),
@@ -181,6 +243,7 @@ class Scene:
     background: np.ndarray = field(default_factory=lambda: np.array([0.03, 0.035, 0.045]))
     center: np.ndarray = field(default_factory=lambda: np.zeros(3))  # placement frame centre
     radius: float = 1.0  # placement frame unit (bounding-sphere radius)
+    warnings: list = field(default_factory=list)  # what the scene's source could not read (one line each)
 
     def world_bounds(self, include_floor: bool = True) -> tuple[np.ndarray, np.ndarray]:
         pts = [o.world_positions() for o in self.objects if include_floor or not o.is_floor]
@@ -350,4 +413,6 @@ def light_mask(light: Light, position: np.ndarray, normal: np.ndarray, min_ndotl
     mask = valid & (ndotl > min_ndotl)
     if light.type == "spot":
         mask &= np.einsum("...c,c->...", -to_light, light.direction) > light.cos_outer
+    if light.type == "area":  # one-sided: only what lies in front of the emitter
+        mask &= np.einsum("...c,c->...", -to_light, light.direction) > 0.0
     return mask

@@ -22,14 +22,18 @@ def shader() -> gpu.types.GPUShader:
         info.push_constant("MAT4", "model")
         info.push_constant("VEC4", "color")  # rgb albedo, a = checker square size (0: none)
         info.push_constant("VEC4", "checker_dark")
+        info.push_constant("INT", "image_mode")  # 0: no image, 1: bilinear, 2: closest texel
+        info.sampler(0, "FLOAT_2D", "albedo_image")
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_in(1, "VEC3", "nor")
+        info.vertex_in(2, "VEC2", "uv")
         info.vertex_out(
             gpu_util.interface(
                 "gbuffer_iface",
                 ("smooth", "VEC3", "world_pos"),
                 ("smooth", "VEC3", "world_nor"),
                 ("smooth", "VEC3", "local_pos"),
+                ("smooth", "VEC2", "tex_uv"),
             )
         )
         info.fragment_out(0, "VEC4", "out_albedo")
@@ -62,19 +66,40 @@ class GBuffer:
         self.framebuffer = self.albedo = self.position = self.normal = self.depth = None
 
 
+_DUMMY_IMAGE: list = []
+
+
+def _dummy_image() -> gpu.types.GPUTexture:
+    """A 1x1 texture bound when a material has no image (a sampler must always be bound)."""
+    if not _DUMMY_IMAGE:
+        data = gpu.types.Buffer("FLOAT", 4, [1.0, 1.0, 1.0, 1.0])
+        _DUMMY_IMAGE.append(gpu.types.GPUTexture((1, 1), format="RGBA16F", data=data))
+    return _DUMMY_IMAGE[0]
+
+
 def draw_scene(sh, resources, scene) -> None:
-    """Draw every object with ``sh`` (which takes ``model``/``color``/``checker_dark``)."""
+    """Draw every object with ``sh``, one draw per material: colour or image, the checker floor."""
     try:
         for obj in scene.objects:
-            batch = resources.gbuffer_batch(sh, obj.mesh)
-            base = obj.checker_colors[0] if obj.checker > 0 else obj.color
             # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
             # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
             gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
             sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-            sh.uniform_float("color", (*base, float(obj.checker)))
             sh.uniform_float("checker_dark", (*obj.checker_colors[1], 1.0))
-            batch.draw(sh)
+            for index, batch in resources.gbuffer_batches(sh, obj.mesh):
+                mat = obj.material(index)
+                if obj.checker > 0:
+                    base, image = obj.checker_colors[0], None
+                else:
+                    base, image = (mat.color, mat.image) if mat is not None else (obj.color, None)
+                sh.uniform_float("color", (*base, float(obj.checker)))
+                if image is not None:
+                    sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
+                    sh.uniform_sampler("albedo_image", resources.image_texture(image))
+                else:
+                    sh.uniform_int("image_mode", 0)
+                    sh.uniform_sampler("albedo_image", _dummy_image())
+                batch.draw(sh)
     finally:
         gpu.state.front_facing_set(False)
 

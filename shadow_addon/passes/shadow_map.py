@@ -433,6 +433,8 @@ class ShadowMap(Technique):
         for li, light in enumerate(scene.lights):
             size = self.light_size(settings, li)
             objs = [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
+            if not light.cast_shadow:
+                objs = []  # no slot: the composite ignores this light's layer anyway
             pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
             layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
             for s in light_slots_:

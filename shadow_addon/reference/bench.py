@@ -198,7 +198,7 @@ def measure_prep(renderer, plan: Plan, log) -> list[dict]:
         _ = fresh.edges
         t2 = time.perf_counter()
         res = Resources()
-        res.gbuffer_batch(sh, fresh)
+        res.gbuffer_batches(sh, fresh)
         t3 = time.perf_counter()
         res.free()
         row = {

@@ -68,6 +68,9 @@ class Oracle:
         if mask is None:
             mask = light_mask(light, position, normal, min_ndotl=0.0)
         out = np.full(mask.shape, np.nan, dtype=np.float32)
+        if not getattr(light, "cast_shadow", True):  # a light with shadows off lights everything it reaches
+            out[mask] = 1.0
+            return out
         p = position[mask].astype(np.float64)
         n = normal[mask].astype(np.float64)
         if light.type == "sun":

@@ -141,7 +141,7 @@ class Renderer:
         names = technique_registry.parse_technique(technique) if isinstance(technique, str) else tuple(technique)
         label = technique_registry.technique_label(names)
         resolved = {n: technique_registry.REGISTRY[n].resolve((settings or {}).get(n)) for n in names}
-        warnings = []
+        warnings = list(getattr(scene, "warnings", []))
         if not scene.lights:
             warnings.append("the scene has no lights: rendering ambient light only")
         timer = gpu_util.Timer(enabled=timings)
@@ -188,14 +188,17 @@ class Renderer:
 
     @staticmethod
     def read_gbuffer_passes(gbuf) -> dict:
+        """``position``, ``normal`` (world, unit) and ``albedo`` (linear) per pixel, NaN off-surface."""
         pos = gpu_util.read_texture(gbuf.position)
         nor = gpu_util.read_texture(gbuf.normal)
+        alb = gpu_util.read_texture(gbuf.albedo)
         hit = pos[..., 3] > 0.0
         position = np.where(hit[..., None], pos[..., :3], np.nan).astype(np.float32)
         n = nor[..., :3]
         n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
         normal = np.where(hit[..., None], n, np.nan).astype(np.float32)
-        return {"position": position, "normal": normal}
+        albedo = np.where(hit[..., None], alb[..., :3], np.nan).astype(np.float32)
+        return {"position": position, "normal": normal, "albedo": albedo}
 
 
 def read_array(tex, layers: int) -> np.ndarray:

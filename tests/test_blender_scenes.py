@@ -1,0 +1,406 @@
+"""Blender scenes as users build them: instances, materials, Blender's normals, area lights, visibility.
+
+Each test builds its scene with ``bpy`` in a fresh file, reads it with the same
+``bridge.sync.scene_from_blender`` the add-on's engine uses (``render=True``: what F12 reads)
+and renders it with the toolkit's renderer; Workbench and Cycles render the very same
+Blender scene as independent references.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+W, H = 240, 160
+
+
+@pytest.fixture
+def fresh(gpu_ready):
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    yield bpy.context.scene
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def _link(scene, obj, collection=None):
+    (collection or scene.collection).objects.link(obj)
+    return obj
+
+
+def _material(name, base, viewport=None):
+    import bpy
+
+    m = bpy.data.materials.new(name)
+    m.diffuse_color = (*(viewport or base), 1.0)
+    if m.node_tree is None:  # Blender 4.x
+        m.use_nodes = True
+    bsdf = next(n for n in m.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (*base, 1.0)
+    return m
+
+
+def _mesh_object(scene, name, maker, location, material=None, **kw):
+    import bpy
+
+    maker(location=location, **kw)
+    obj = bpy.context.active_object
+    obj.name = name
+    if material is not None:
+        obj.data.materials.append(material)
+    return obj
+
+
+def _camera(scene, location, target=(0.0, 0.0, 0.0), lens=35.0):
+    import bpy
+    from mathutils import Vector
+
+    cam = _link(scene, bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam")))
+    cam.data.lens = lens
+    cam.location = location
+    cam.rotation_euler = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
+    return cam
+
+
+def _read(scene, **kw):
+    import bpy
+
+    from shadow_addon.bridge.sync import scene_from_blender
+
+    return scene_from_blender(scene, bpy.context.evaluated_depsgraph_get(), W, H, render=True, **kw)
+
+
+def _render_engine(scene, engine, tmp_path, name, samples=16):
+    """Render the Blender scene itself with one of Blender's engines; linear RGBA, row 0 at the top."""
+    import bpy
+
+    from shadow_addon.output import files
+
+    scene.render.engine = engine
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.dither_intensity = 0.0
+    if engine == "CYCLES":
+        scene.cycles.samples = samples
+        scene.cycles.device = "CPU"
+        scene.cycles.max_bounces = 0
+        scene.cycles.use_denoising = False
+        scene.render.filter_size = 0.01  # no pixel filter: pixel centres, as the rasteriser samples
+    path = str(tmp_path / f"{name}.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return files.read_image(path)
+
+
+def _user_scene(scene):
+    """Materials of four kinds, modifiers, a collection instance, geometry-nodes instances, a linked
+    duplicate and a hidden object, laid out in a row so no object covers another."""
+    import bpy
+
+    expected = {}  # object name -> linear albedo (None: checked separately)
+    blue = _material("Blue", (0.1, 0.3, 0.8))
+    suz = _mesh_object(scene, "Suzanne", bpy.ops.mesh.primitive_monkey_add, (-4.5, 0, 1), blue, size=1.4)
+    suz.modifiers.new("sub", "SUBSURF").levels = 1
+    expected["Suzanne"] = (0.1, 0.3, 0.8)
+    twin = suz.copy()  # linked duplicate: same mesh datablock, own modifiers (copied)
+    twin.name = "Twin"
+    twin.location = (-2.2, 0, 1)
+    _link(scene, twin)
+    expected["Twin"] = (0.1, 0.3, 0.8)
+    green = _material("Green", (0.2, 0.7, 0.25), viewport=(0.5, 0.5, 0.5))  # node colour wins
+    cyl = _mesh_object(
+        scene, "Cylinder", bpy.ops.mesh.primitive_cylinder_add, (0.0, -0.6, 0.4), green, radius=0.3, depth=0.8
+    )
+    arr = cyl.modifiers.new("arr", "ARRAY")
+    arr.count, arr.relative_offset_displace = 3, (0.0, 2.0, 0.0)
+    expected["Cylinder"] = (0.2, 0.7, 0.25)
+    # an image texture: 2x1 texels, left red, right blue, sampled Closest on a plane with UVs 0..1
+    img = bpy.data.images.new("LeftRight", 2, 1, alpha=True)
+    img.colorspace_settings.name = "sRGB"  # before the pixels: a colour space change regenerates them
+    img.pixels.foreach_set(np.array([0.8, 0.1, 0.1, 1.0, 0.1, 0.1, 0.8, 1.0], np.float32))
+    img.pack()  # keep the pixels with the file, as a user's packed image
+    tex_mat = _material("Textured", (1.0, 1.0, 1.0), viewport=(0.3, 0.3, 0.3))
+    tex = tex_mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = img, "Closest"
+    bsdf = next(n for n in tex_mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    tex_mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    plane = _mesh_object(scene, "Plane", bpy.ops.mesh.primitive_plane_add, (2.2, 0, 1), tex_mat, size=1.6)
+    plane.rotation_euler = (np.radians(90), 0, 0)  # facing -Y, the camera
+    expected["Plane"] = None
+    # a collection instance of an icosphere whose material the reader does not understand
+    coll = bpy.data.collections.new("Holder")
+    scene.collection.children.link(coll)
+    odd = bpy.data.materials.new("Odd")
+    odd.diffuse_color = (0.9, 0.5, 0.1, 1.0)
+    if odd.node_tree is None:
+        odd.use_nodes = True
+    noise = odd.node_tree.nodes.new("ShaderNodeTexNoise")
+    bsdf = next(n for n in odd.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    odd.node_tree.links.new(noise.outputs["Color"], bsdf.inputs["Base Color"])
+    ico = bpy.data.objects.new("Ico", bpy.data.meshes.new("IcoMesh"))
+    import bmesh
+
+    bm = bmesh.new()
+    bmesh.ops.create_icosphere(bm, subdivisions=2, radius=0.6)
+    bm.to_mesh(ico.data)
+    bm.free()
+    ico.data.materials.append(odd)
+    coll.objects.link(ico)
+    coll.hide_render = False
+    scene.view_layers[0].layer_collection.children["Holder"].exclude = True  # only its instance shows
+    inst = _link(scene, bpy.data.objects.new("IcoInstance", None))
+    inst.instance_type, inst.instance_collection, inst.location = "COLLECTION", coll, (4.6, 0, 1)
+    expected["Ico"] = (0.9, 0.5, 0.1)
+    # geometry nodes: a small grid of points, a cube on each (no material: the object colour)
+    cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("CubeMesh"))
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=0.35)
+    bm.to_mesh(cube.data)
+    bm.free()
+    grid = _mesh_object(
+        scene, "Grid", bpy.ops.mesh.primitive_grid_add, (0.0, 0.0, 2.3), x_subdivisions=2, y_subdivisions=2
+    )
+    grid.scale = (0.45, 0.45, 1.0)
+    grid.color = (0.2, 0.9, 0.3, 1.0)
+    ng = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gi, go = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
+    iop, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = cube
+    ng.links.new(gi.outputs[0], iop.inputs["Points"])
+    ng.links.new(info.outputs["Geometry"], iop.inputs["Instance"])
+    ng.links.new(iop.outputs[0], go.inputs[0])
+    grid.modifiers.new("gn", "NODES").node_group = ng
+    expected["Grid"] = (0.2, 0.9, 0.3)
+    hidden = _mesh_object(scene, "Hidden", bpy.ops.mesh.primitive_cube_add, (0.0, 0.0, 1.0), size=5.0)
+    hidden.hide_render = True  # a huge cube in front of everything: must not be drawn
+    sun = _link(scene, bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN")))
+    sun.rotation_euler = (np.radians(40), 0, np.radians(30))
+    _camera(scene, (0.0, -14.0, 1.3), target=(0.0, 0.0, 1.2), lens=42.0)
+    return expected
+
+
+def _solo_masks(renderer, scene, view):
+    """Pixels of each object drawn alone (objects do not overlap on screen in these scenes)."""
+    from shadow_addon.core.scene import Scene
+
+    masks = {}
+    for o in scene.objects:
+        solo = Scene(objects=[o], lights=[], camera=scene.camera)
+        pos = renderer.render(solo, view, passes=True, read_color=False).passes["position"]
+        hit = np.isfinite(pos[..., 0])
+        masks[o.name] = masks.get(o.name, np.zeros_like(hit)) | hit
+    return masks
+
+
+def _erode(mask: np.ndarray) -> np.ndarray:
+    """Pixels whose 4 neighbours are in the mask too (away from silhouettes)."""
+    m = mask.copy()
+    m[1:] &= mask[:-1]
+    m[:-1] &= mask[1:]
+    m[:, 1:] &= mask[:, :-1]
+    m[:, :-1] &= mask[:, 1:]
+    return m
+
+
+def test_every_instance_is_drawn_with_its_material(fresh, renderer, tmp_path):
+    """Coverage equals Workbench's (independent of our reader); each object's albedo is its material's."""
+    expected = _user_scene(fresh)
+    scene = _read(fresh)
+    names = sorted({o.name for o in scene.objects})
+    assert names == sorted(expected), names  # nothing hidden, nothing missing
+    import bpy
+
+    points = len(bpy.data.objects["Grid"].data.vertices)
+    assert points >= 4 and sum(o.name == "Grid" for o in scene.objects) == points  # one per point
+    assert sum(o.name == "Cylinder" for o in scene.objects) == 1  # the array is one evaluated mesh
+    suz = [o for o in scene.objects if o.name in ("Suzanne", "Twin")]
+    assert suz[0].mesh.key == suz[1].mesh.key  # a linked duplicate: the same content, one GPU upload
+    assert any("'Odd'" in w for w in scene.warnings) and len(scene.warnings) == 1
+
+    view = scene.camera.view(W, H)
+    frame = renderer.render(scene, view, passes=True)
+    ours = np.isfinite(frame.passes["position"][..., 0])
+    fresh.display.shading.light = "FLAT"
+    fresh.display.shading.color_type = "MATERIAL"
+    fresh.display.render_aa = "OFF"
+    fresh.render.film_transparent = True
+    wb = _render_engine(fresh, "BLENDER_WORKBENCH", tmp_path, "wb")
+    theirs = wb[..., 3] > 0.5
+    assert theirs.mean() > 0.05
+    assert np.mean(ours != theirs) < 0.005, np.mean(ours != theirs)
+
+    albedo = frame.passes["albedo"]
+    masks = _solo_masks(renderer, scene, view)
+    for name, colour in expected.items():
+        inner = _erode(masks[name]) & ours
+        assert inner.sum() > 30, name
+        if colour is not None:
+            mean = albedo[inner].mean(axis=0)
+            assert np.abs(mean - colour).max() < 2 / 255, (name, mean, colour)
+    # the image: left half red, right half blue (sRGB 0.8 / 0.1 decoded), sampled closest
+    inner = _erode(masks["Plane"]) & ours
+    cols = np.nonzero(inner.any(axis=0))[0]
+    mid = (cols.min() + cols.max()) / 2
+    left, right = inner.copy(), inner.copy()
+    left[:, int(mid) - 2 :] = False
+    right[:, : int(mid) + 3] = False
+    red = np.where(np.array([0.8, 0.1, 0.1]) <= 0.04045, 0, ((np.array([0.8, 0.1, 0.1]) + 0.055) / 1.055) ** 2.4)
+    np.testing.assert_allclose(albedo[left].mean(axis=0), red, atol=2 / 255)
+    np.testing.assert_allclose(albedo[right].mean(axis=0), red[::-1], atol=2 / 255)
+
+
+def test_instances_are_read_once_and_counted_against_the_limit(fresh, renderer):
+    import bpy
+
+    from shadow_addon.bridge.sync import SceneSync, SceneTooLarge
+
+    _user_scene(fresh)
+    import bmesh
+
+    grid = bpy.data.objects["Grid"]
+    bm = bmesh.new()
+    bmesh.ops.create_grid(bm, x_segments=12, y_segments=12, size=1.0)  # 144+ points: as many instances
+    bm.to_mesh(grid.data)
+    bm.free()
+    cache = SceneSync()
+    scene = _read(fresh, cache=cache)
+    cubes = [o for o in scene.objects if o.name == "Grid"]
+    assert len(cubes) > 50 and len({id(o.mesh) for o in cubes}) == 1
+    reads = cache.stats["mesh_reads"]
+    assert reads == len({o.name for o in scene.objects})  # one read per source object, not per instance
+    again = _read(fresh, cache=cache)
+    assert cache.stats["mesh_reads"] == reads and len(again.objects) == len(scene.objects)
+    renderer.resources.begin_frame()
+    renderer.render(scene, scene.camera.view(64, 48), read_color=False)
+    built = renderer.resources.stats["gbuffer_batch_built"]
+    renderer.render(again, again.camera.view(64, 48), read_color=False)
+    assert renderer.resources.stats["gbuffer_batch_built"] == built
+    tris = sum(len(o.mesh.triangles) for o in scene.objects)
+    with pytest.raises(SceneTooLarge, match="mesh instances"):
+        _read(fresh, max_triangles=tris - 1)
+
+
+def test_hidden_excluded_and_holdout_objects_are_not_drawn(fresh):
+    import bpy
+
+    _user_scene(fresh)
+    bpy.data.objects["Twin"].is_holdout = True
+    names = {o.name for o in _read(fresh).objects}
+    assert "Hidden" not in names and "Twin" not in names and "Ico" in names
+    viewport = {o.name for o in _read_viewport(fresh)}
+    assert "Hidden" in viewport  # hide_render hides it from renders only
+    bpy.data.objects["Suzanne"].hide_set(True)
+    assert "Suzanne" not in {o.name for o in _read_viewport(fresh, visible=lambda o: o.visible_get())}
+
+
+def _read_viewport(scene, **kw):
+    import bpy
+
+    from shadow_addon.bridge.sync import scene_from_blender
+
+    return scene_from_blender(scene, bpy.context.evaluated_depsgraph_get(), W, H, **kw).objects
+
+
+@pytest.mark.parametrize("shading", ["flat", "smooth", "auto"])
+def test_blender_normals_reach_the_gbuffer(fresh, renderer, shading):
+    """A cube shaded flat, smooth or smooth-by-angle: the G-buffer holds Blender's corner normals."""
+    import bpy
+
+    bpy.ops.mesh.primitive_cube_add(location=(0, 0, 0))
+    cube = bpy.context.active_object
+    bpy.ops.object.shade_flat() if shading == "flat" else bpy.ops.object.shade_smooth()
+    if shading == "auto":
+        bpy.ops.object.shade_auto_smooth(angle=np.radians(30))
+    _camera(fresh, (3.0, -4.0, 2.5))
+    scene = _read(fresh)
+    frame = renderer.render(scene, scene.camera.view(W, H), passes=True)
+    nor, pos = frame.passes["normal"], frame.passes["position"]
+    hit = _erode(np.isfinite(pos[..., 0]))
+    dg = bpy.context.evaluated_depsgraph_get()
+    me = cube.evaluated_get(dg).data
+    # Blender's normal at each pixel: the corner normals of the face it hits, interpolated
+    from mathutils.bvhtree import BVHTree
+
+    me.calc_loop_triangles()
+    tree = BVHTree.FromPolygons([v.co[:] for v in me.vertices], [lt.vertices[:] for lt in me.loop_triangles])
+    cn = np.array([c.vector[:] for c in me.corner_normals])
+    errors = []
+    for p, n in zip(pos[hit][::7], nor[hit][::7]):
+        loc, _fn, index, _d = tree.find_nearest(p.tolist())
+        lt = me.loop_triangles[index]
+        v = np.array([me.vertices[i].co[:] for i in lt.vertices])
+        # barycentric weights of loc in the triangle
+        a, b, c = v
+        m = np.array([b - a, c - a]).T
+        w = np.linalg.lstsq(m, np.array(loc) - a, rcond=None)[0]
+        bary = np.array([1 - w.sum(), w[0], w[1]])
+        want = bary @ cn[list(lt.loops)]
+        want /= np.linalg.norm(want)
+        errors.append(np.degrees(np.arccos(np.clip(np.dot(want, n), -1, 1))))
+    assert len(errors) > 50 and max(errors) < 1.0, (shading, max(errors))
+
+
+def _lit_scene(scene, light_type):
+    """A floor, a sphere and a cube in diffuse materials under one light; a black world (direct light only)."""
+    import bpy
+
+    from shadow_addon.bridge import scene_build
+
+    mats = {
+        "Floor": scene_build.material("FloorMat", (0.7, 0.7, 0.7)),
+        "Ball": scene_build.material("BallMat", (0.8, 0.25, 0.2)),
+        "Box": scene_build.material("BoxMat", (0.2, 0.45, 0.8)),
+    }
+    _mesh_object(scene, "Floor", bpy.ops.mesh.primitive_plane_add, (0, 0, 0), mats["Floor"], size=8.0)
+    ball = _mesh_object(
+        scene, "Ball", bpy.ops.mesh.primitive_uv_sphere_add, (-0.9, 0, 0.7), mats["Ball"], radius=0.7, segments=48
+    )
+    bpy.ops.object.shade_smooth()
+    _mesh_object(scene, "Box", bpy.ops.mesh.primitive_cube_add, (1.0, 0.4, 0.5), mats["Box"], size=1.0)
+    ball.select_set(False)
+    kind = {"point": "POINT", "spot": "SPOT", "sun": "SUN", "area": "AREA"}[light_type]
+    data = bpy.data.lights.new("Key", kind)
+    if kind == "SUN":
+        data.energy, data.angle = 3.0, 0.0
+    elif kind == "AREA":
+        data.energy, data.shape, data.size, data.size_y = 600.0, "RECTANGLE", 0.3, 0.2
+    else:
+        data.energy, data.shadow_soft_size = 600.0, 0.0
+    if kind == "SPOT":
+        data.spot_size, data.spot_blend = np.radians(110.0), 0.1
+    key = _link(scene, bpy.data.objects.new("Key", data))
+    from mathutils import Vector
+
+    key.location = (1.5, -2.0, 4.0)
+    key.rotation_euler = (Vector((0, 0, 0.4)) - key.location).to_track_quat("-Z", "Y").to_euler()
+    world = scene_build.world("Black", (0.0, 0.0, 0.0))
+    scene.world = world
+    _camera(scene, (0.5, -7.0, 4.0), target=(0.0, 0.0, 0.5), lens=40.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("light_type", ["point", "spot", "sun", "area"])
+def test_direct_light_matches_cycles(fresh, renderer, tmp_path, light_type):
+    """Per-object mean colour of our frame (exact shadow volumes) within 8 % of Cycles' direct light."""
+    _lit_scene(fresh, light_type)
+    scene = _read(fresh)
+    assert [light.type for light in scene.lights] == [light_type]
+    view = scene.camera.view(W, H)
+    frame = renderer.render(scene, view, "shadow-volume", passes=True)
+    cycles = _render_engine(fresh, "CYCLES", tmp_path, f"cycles_{light_type}", samples=64)
+    masks = _solo_masks(renderer, scene, view)
+    hit = np.isfinite(frame.passes["position"][..., 0])
+    for name in ("Floor", "Ball", "Box"):
+        inner = _erode(masks[name]) & hit
+        if name == "Floor":
+            inner &= ~_erode(masks["Ball"] | masks["Box"])  # the floor where it is seen, not behind them
+        ours, theirs = frame.color[inner][:, :3].mean(axis=0), cycles[inner][:, :3].mean(axis=0)
+        assert theirs.max() > 0.01, (name, theirs)
+        rel = np.abs(ours - theirs).max() / theirs.max()
+        assert rel < 0.08, (light_type, name, ours, theirs, rel)
