@@ -77,7 +77,7 @@ def _keyvalues(text: str, what: str) -> dict[str, str]:
     return out
 
 
-LIGHT_KEYS = ("elev", "azim", "dist", "color", "energy", "angle", "blend", "radius")
+LIGHT_KEYS = ("elev", "azim", "dist", "color", "energy", "angle", "blend", "radius", "size")
 
 
 def parse_light(spec: str, center, radius) -> Light:
@@ -104,6 +104,7 @@ def parse_light(spec: str, center, radius) -> Light:
         angle=num.get("angle", 60.0),
         blend=num.get("blend", 0.15),
         light_radius=num.get("radius", 0.0),
+        size=num.get("size", 0.0),
     )
     if "color" in kv:
         kwargs["color"] = _floats(kv["color"], 3, f"--light {spec!r} color")
@@ -167,10 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="TYPE[:key=value...]",
-        help="add a light, replacing the default rig: TYPE sun|spot|point; keys elev, azim (degrees around "
+        help="add a light, replacing the default rig: TYPE sun|spot|point|area; keys elev, azim (degrees around "
         "the mesh's bounding-box centre), dist (bounding radii), color=R,G,B, energy, angle (spot cone, "
         "degrees), blend (spot edge softness 0..1), radius (light size for soft shadows: bounding radii; for a "
-        "sun the tangent of its angular radius)",
+        "sun the tangent of its angular radius), size (an area light's side, bounding radii: a square emitter "
+        "facing the mesh)",
     )
     p.add_argument(
         "--camera",

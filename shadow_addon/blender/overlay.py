@@ -70,7 +70,7 @@ def blit(texture, opacity: float = 1.0) -> None:
 # -- one view -----------------------------------------------------------------------------------------
 
 
-def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0):
+def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0, visible=None):
     """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
 
     ``view_matrix`` (world -> view) and ``proj_matrix`` (view -> clip, OpenGL) are what
@@ -78,7 +78,13 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     ValueError with a one-line message for a scene the overlay refuses.
     """
     req = request.build(
-        bl_scene, depsgraph, size=(width, height), view_matrices=(view_matrix, proj_matrix), cache=STATE.sync
+        bl_scene,
+        depsgraph,
+        size=(width, height),
+        view_matrices=(view_matrix, proj_matrix),
+        cache=STATE.sync,
+        render=False,
+        visible=visible,
     )
     renderer = STATE.renderer(key)
     frame = req.render(renderer, read_color=False, timings=False)
@@ -91,7 +97,9 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     return renderer, frame
 
 
-def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0) -> bool:
+def draw_view(
+    bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0, visible=None
+) -> bool:
     """Render and blit one view into the framebuffer bound now; False (and ``STATE.error``) on failure.
 
     This is the whole draw handler minus reading ``bpy.context``, so tests call it with
@@ -101,7 +109,7 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
     # the renderer's passes bind their own targets and change viewport, depth and blend state
     saved = (gpu.state.viewport_get(), gpu.state.depth_test_get(), gpu.state.depth_mask_get(), gpu.state.blend_get())
     try:
-        renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
+        renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, visible)
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")
         blit(renderer.color_texture, settings.overlay_opacity)
@@ -138,7 +146,22 @@ def _draw_callback() -> None:
         rv3d.view_matrix,
         rv3d.window_matrix,
         key=region.as_pointer(),
+        visible=viewport_visibility(context),
     )
+
+
+def viewport_visibility(context):
+    """What this 3D view shows: ``visible_get`` for its view layer and viewport (local view, hidden
+    collections and the eye icon included)."""
+    view_layer, space = context.view_layer, context.space_data
+
+    def visible(obj) -> bool:
+        try:
+            return obj.visible_get(view_layer=view_layer, viewport=space)
+        except (TypeError, RuntimeError, ReferenceError):  # an object outside this view layer
+            return False
+
+    return visible
 
 
 # -- app handlers ---------------------------------------------------------------------------------------
@@ -146,8 +169,9 @@ def _draw_callback() -> None:
 
 @persistent
 def on_depsgraph_update(scene, depsgraph) -> None:
-    """Mark the objects whose geometry changed (a Mesh datablock edit marks its users)."""
-    changed, meshes = set(), set()
+    """Mark the objects whose geometry changed (a Mesh datablock edit marks its users), and
+    re-read materials after a material, node tree or image changed."""
+    changed, meshes, shading = set(), set(), False
     for update in depsgraph.updates:
         ident = update.id
         if isinstance(ident, bpy.types.Object):
@@ -155,6 +179,10 @@ def on_depsgraph_update(scene, depsgraph) -> None:
                 changed.add(ident.original.name)
         elif isinstance(ident, bpy.types.Mesh):
             meshes.add(ident.original.name)
+        elif isinstance(ident, (bpy.types.Material, bpy.types.NodeTree, bpy.types.Image)):
+            shading = True
+    if shading:
+        STATE.sync.mark_materials()
     if meshes:
         for obj in scene.objects:
             if obj.type == "MESH" and obj.data is not None and obj.data.name in meshes:

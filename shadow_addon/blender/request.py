@@ -53,11 +53,15 @@ def build(
     cache=None,
     scale: float = 1.0,
     require_objects: bool = False,
+    render: bool = True,
+    visible=None,
 ) -> RenderRequest:
     """The request for the scene camera (default) or a viewport's ``(view_matrix, window_matrix)``.
 
     ``size`` defaults to :func:`render_size`; ``cache`` is a :class:`~shadow_addon.bridge.sync.SceneSync`
-    that keeps unchanged meshes (the overlay's).  Raises :class:`RequestError` with one line for a
+    that keeps unchanged meshes (the overlay's).  ``render`` reads the scene as F12 does (no
+    ``hide_render`` objects, no holdouts); the overlay passes ``render=False`` and a ``visible``
+    test of what its viewport shows.  Raises :class:`RequestError` with one line for a
     missing camera, an unknown technique or bad settings, a scene above the triangle limit and,
     with ``require_objects``, a scene with nothing to draw.
     """
@@ -74,7 +78,14 @@ def build(
     width, height = size or render_size(bl_scene, scale)
     try:
         scene = sync.scene_from_blender(
-            bl_scene, depsgraph, width, height, cache=cache, max_triangles=settings.max_triangles
+            bl_scene,
+            depsgraph,
+            width,
+            height,
+            cache=cache,
+            max_triangles=settings.max_triangles,
+            render=render,
+            visible=visible,
         )
     except sync.SceneTooLarge as exc:
         raise RequestError(f"{exc}: raise it in the panel") from None

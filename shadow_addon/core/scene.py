@@ -295,12 +295,13 @@ def light_from_placement(
     angle: float = 60.0,
     blend: float = 0.15,
     light_radius: float = 0.0,
+    size: float = 0.0,
 ) -> Light:
     """A light placed in the scene's frame (degrees, bounding-sphere radii), aimed at the centre."""
     for name, value in (("elev", elev), ("azim", azim), ("dist", dist)):
         if not np.isfinite(value):
             raise ValueError(f"light {name} must be finite, got {value}")
-    if type in ("point", "spot") and dist <= 0:
+    if type in ("point", "spot", "area") and dist <= 0:
         raise ValueError(f"light dist must be > 0 bounding radii, got {dist:g}")
     d = spherical(elev, azim)
     position = center + d * dist * radius
@@ -314,8 +315,10 @@ def light_from_placement(
         energy=energy,
         spot_angle=np.radians(angle),
         spot_blend=blend,
-        # a sun's size is an angle (its radius reads as tan of the angular radius), the others' a length
-        radius=light_radius if type == "sun" else light_radius * radius,
+        # a sun's size is an angle (its radius reads as tan of the angular radius), the others' a length;
+        # an area light's side (bounding radii) also sets its PCSS radius, half the side
+        radius=light_radius if type == "sun" else (light_radius or 0.5 * size * (type == "area")) * radius,
+        size=(size * radius, size * radius),
     )
 
 
