@@ -404,3 +404,47 @@ def test_direct_light_matches_cycles(fresh, renderer, tmp_path, light_type):
         assert theirs.max() > 0.01, (name, theirs)
         rel = np.abs(ours - theirs).max() / theirs.max()
         assert rel < 0.08, (light_type, name, ours, theirs, rel)
+
+
+def test_unreadable_materials_fall_back_with_one_warning_each(fresh, renderer):
+    """A missing image file and an emission shader: viewport colours, one warning per material."""
+    import bpy
+
+    missing = bpy.data.images.new("Gone", 4, 4)
+    missing.source, missing.filepath = "FILE", "//no/such/texture.png"
+    missing.reload()
+    tex_mat = _material("Missing", (1.0, 1.0, 1.0), viewport=(0.6, 0.2, 0.7))
+    tex = tex_mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image = missing
+    bsdf = next(n for n in tex_mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    tex_mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    glow = bpy.data.materials.new("Glow")
+    glow.diffuse_color = (0.1, 0.8, 0.6, 1.0)
+    if glow.node_tree is None:
+        glow.use_nodes = True
+    nodes = glow.node_tree.nodes
+    out = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
+    glow.node_tree.links.new(nodes.new("ShaderNodeEmission").outputs[0], out.inputs["Surface"])
+    a = _mesh_object(fresh, "A", bpy.ops.mesh.primitive_cube_add, (-1.2, 0, 0), tex_mat, size=1.0)
+    b = _mesh_object(fresh, "B", bpy.ops.mesh.primitive_cube_add, (1.2, 0, 0), glow, size=1.0)
+    for _ in range(3):  # many instances of the same materials still warn once each
+        for src in (a, b):
+            dup = src.copy()
+            dup.location.z += 1.5 * (_ + 1)
+            _link(fresh, dup)
+    _camera(fresh, (0.0, -9.0, 2.5), target=(0, 0, 2.0))
+    scene = _read(fresh)
+    assert len(scene.warnings) == 2, scene.warnings
+    assert any("'Missing'" in w and "'Gone'" in w for w in scene.warnings)
+    assert any("'Glow'" in w and "Emission" in w for w in scene.warnings)
+    frame = renderer.render(scene, scene.camera.view(W, H), passes=True)
+    assert sum("material" in w for w in frame.warnings) == 2  # and "no lights"
+    albedo = frame.passes["albedo"]
+    masks = _solo_masks(renderer, Scene_with(scene, "A"), scene.camera.view(W, H))
+    np.testing.assert_allclose(albedo[_erode(masks["A"])].mean(axis=0), (0.6, 0.2, 0.7), atol=2 / 255)
+
+
+def Scene_with(scene, name):  # noqa: N802 - reads as a constructor
+    from shadow_addon.core.scene import Scene
+
+    return Scene(objects=[o for o in scene.objects if o.name == name], lights=[], camera=scene.camera)

@@ -175,7 +175,7 @@ def material_from_blender(mat, images: dict | None = None) -> tuple[Material, li
     sockets = {"BSDF_PRINCIPLED": "Base Color", "BSDF_DIFFUSE": "Color"}
     if shader.type not in sockets:
         return Material(mat.name, fallback), [
-            f"material {mat.name!r}: its surface is a {shader.bl_label} node; using its viewport display colour"
+            f"material {mat.name!r}: its surface is a {shader.bl_label} shader; using its viewport display colour"
         ]
     socket = shader.inputs[sockets[shader.type]]
     source = _upstream(socket)
