@@ -98,6 +98,7 @@ def light_from_blender(obj, matrix=None) -> Light | None:
             cast_shadow=casts,
             shape=shape,
             size=(w, h),
+            tangent=mw[:3, 0] / max(sx, 1e-30),
         )
     return None
 

@@ -68,6 +68,7 @@ class Light:
     cast_shadow: bool = True  # False: it lights, but nothing shadows it
     shape: str = "SQUARE"  # area lights: SQUARE, RECTANGLE, DISK or ELLIPSE
     size: tuple = (0.0, 0.0)  # area lights: extent along the light's local x and y, world units
+    tangent: np.ndarray | None = None  # area lights: the light's local x axis (its shape's width direction)
 
     def __post_init__(self):
         if self.type not in LIGHT_TYPES:
@@ -91,6 +92,8 @@ class Light:
         if self.type == "area" and self.shape not in AREA_SHAPES:
             raise ValueError(f"area light shape must be one of {', '.join(AREA_SHAPES)}, got {self.shape!r}")
         self.size = tuple(max(float(v), 0.0) for v in self.size)
+        if self.tangent is not None:
+            self.tangent = np.asarray(self.tangent, dtype=np.float64).reshape(3)
 
     @property
     def cos_outer(self) -> float:
@@ -116,6 +119,7 @@ class Light:
             "cast_shadow": self.cast_shadow,
             "shape": self.shape if self.type == "area" else None,
             "size": list(self.size) if self.type == "area" else None,
+            "tangent": self.tangent.tolist() if self.tangent is not None else None,
         }
 
     @classmethod
@@ -132,6 +136,7 @@ class Light:
             cast_shadow=d.get("cast_shadow", True),
             shape=d.get("shape") or "SQUARE",
             size=tuple(d.get("size") or (0.0, 0.0)),
+            tangent=d.get("tangent"),
         )
 
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..core import gpu_util
 from ..core.adjacency import build_adjacency
+from ..core.lightshape import has_size, sample_lights
 from ..core.settings import Setting
 from .technique import Technique, TechniqueResult
 
@@ -58,6 +59,8 @@ PLANE_TOLERANCE = 1e-5
 light, or at this angle (radians) to a sun's direction, is edge-on: it casts nothing."""
 
 CASTER_MODES = ("auto", "front", "both")
+MAX_SAMPLES = 64
+"""Most light samples per light (``samples``): each one is a full volume pass."""
 
 VOLUME_BLOCK_GLSL = """
 struct VolumeBlock {
@@ -227,6 +230,7 @@ def sign_shader() -> gpu.types.GPUShader:
 def resolve_shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
+        info.push_constant("FLOAT", "weight")  # share of the light this sample stands for (1: hard shadows)
         info.sampler(0, "FLOAT_2D", "counts")
         info.sampler(1, "FLOAT_2D", "g_position")
         info.vertex_in(0, "VEC2", "pos")
@@ -280,6 +284,15 @@ class ShadowVolume(Technique):
             choices=CASTER_MODES,
             flag="--sv-casters",
             trades="Front faces only halve the volume geometry, exact on closed meshes only",
+        ),
+        Setting(
+            "samples",
+            1,
+            "points on each light's shape that cast a volume, averaged into soft shadows (1: exact hard shadows)",
+            min=1,
+            max=MAX_SAMPLES,
+            flag="--sv-samples",
+            trades="More samples: smoother penumbrae from the light's radius or size, one volume pass per sample",
         ),
         Setting(
             "debug",
@@ -442,16 +455,26 @@ class ShadowVolume(Technique):
             gpu.state.face_culling_set("NONE")
             gpu.state.point_size_set(1.0)
             for i, light in enumerate(lights):
-                with self._count_fb.bind():
-                    gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
-                    self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-                    draw_volumes(i, light, 0.0)
-                with self._layer_fbs[i].bind():
-                    gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
-                    resolve.bind()
-                    resolve.uniform_sampler("counts", self._counts)
-                    resolve.uniform_sampler("g_position", gbuf.position)
-                    gpu_util.fullscreen_batch(resolve).draw(resolve)
+                # soft shadows: one volume pass per point of the light's shape, each adding its share
+                points = sample_lights(light, settings["samples"], scene.center) if has_size(light) else [light]
+                soft = len(points) > 1
+                if soft:
+                    with self._layer_fbs[i].bind():
+                        self._layer_fbs[i].clear(color=(0.0, 0.0, 0.0, 0.0))
+                for sample in points:
+                    with self._count_fb.bind():
+                        gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                        self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                        draw_volumes(i, sample, 0.0)
+                    with self._layer_fbs[i].bind():
+                        gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
+                        gpu.state.blend_set("ADDITIVE_PREMULT" if soft else "NONE")
+                        resolve.bind()
+                        resolve.uniform_float("weight", 1.0 / len(points))
+                        resolve.uniform_sampler("counts", self._counts)
+                        resolve.uniform_sampler("g_position", gbuf.position)
+                        gpu_util.fullscreen_batch(resolve).draw(resolve)
+                        gpu.state.blend_set("NONE")
                 if debug:
                     counts_np.append(gpu_util.read_framebuffer_layer(self._count_fb, gbuf.width, gbuf.height))
                     fb = self._debug_target()
@@ -470,6 +493,7 @@ class ShadowVolume(Technique):
             "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for _, _, vm in casters],
             "caster_modes": sorted(modes),
             "instances_per_light": int(sum(vm.n_instances for _, _, vm in casters)),
+            "light_samples": [settings["samples"] if has_size(light) else 1 for light in lights],
             "draw_calls_per_light": 3 * len(casters),
             "gpu_bytes": int(
                 sum(vm.bytes for _, _, vm in casters)

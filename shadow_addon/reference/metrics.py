@@ -4,7 +4,10 @@
   spot's cone), the share where ``estimate >= 0.5`` disagrees with exact visibility;
 - **interior mismatch**: the same, leaving out pixels within ``band`` pixels of an exact
   shadow boundary (what filtering cannot excuse: acne, peter-panning, light leaks);
-- mean absolute error and Pearson correlation for continuous passes (AO).
+- mean absolute error and Pearson correlation for continuous passes (AO);
+- soft shadows (:func:`soft_shadow_metrics`): MAE over what the light can light, MAE inside
+  the reference's penumbra (0.02 < reference < 0.98) and how wide the penumbra is against the
+  reference's (the ratio of penumbra pixels: an area measure of width along every edge).
 """
 
 from __future__ import annotations
@@ -69,3 +72,26 @@ def continuous_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.nda
     sa, sb = a.std(), b.std()
     corr = float(((a - a.mean()) * (b - b.mean())).mean() / (sa * sb)) if sa > 0 and sb > 0 else float("nan")
     return {"pixels": int(len(a)), "mae": float(np.abs(a - b).mean()), "correlation": corr}
+
+
+PENUMBRA = (0.02, 0.98)
+"""A pixel is in the penumbra when its visibility lies strictly between these."""
+
+
+def soft_shadow_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray | None = None) -> dict:
+    """Soft-shadow error of one light's visibility (H, W) against fractional ray-cast visibility."""
+    ok = np.isfinite(estimate) & np.isfinite(reference)
+    if mask is not None:
+        ok &= mask
+    e, r = estimate[ok].astype(np.float64), reference[ok].astype(np.float64)
+    lo, hi = PENUMBRA
+    pen_ref = (r > lo) & (r < hi)
+    pen_est = (e > lo) & (e < hi)
+    n_ref = int(pen_ref.sum())
+    return {
+        "pixels": int(len(e)),
+        "mae": float(np.abs(e - r).mean()) if len(e) else float("nan"),
+        "penumbra_pixels": n_ref,
+        "penumbra_mae": float(np.abs(e - r)[pen_ref].mean()) if n_ref else float("nan"),
+        "penumbra_width_ratio": float(pen_est.sum() / n_ref) if n_ref else float("nan"),
+    }

@@ -97,6 +97,65 @@ class Oracle:
         out[mask] = lit.astype(np.float32)
         return out
 
+    # -- soft shadows -------------------------------------------------------------------------------
+    def soft_visibility(
+        self, position: np.ndarray, normal: np.ndarray, light, rays: int = 64, pixels=None, mask=None, seed: int = 0
+    ) -> np.ndarray:
+        """Fractional visibility of a light with a size: the share of ``rays`` rays to its shape that arrive.
+
+        Rays go to points of the light's shape (:mod:`shadow_addon.core.lightshape`: a point or
+        spot light's sphere seen as a disk, a sun's cone, an area light's rectangle, disk or
+        ellipse), stratified by the R2 sequence and rotated per pixel by a hash of (seed,
+        pixel), so a pixel gets the same answer in any subset.  ``pixels`` (N, 2) rows/cols
+        limits the work; others are NaN, as is everything outside ``mask`` (default: what the
+        light can light, :func:`light_mask`).  A light without a size gives the hard answer.
+        """
+        from ..core import lightshape
+
+        if mask is None:
+            mask = light_mask(light, position, normal, min_ndotl=0.0)
+        if not lightshape.has_size(light) or not getattr(light, "cast_shadow", True):
+            return self.shadow_visibility(position, normal, light, mask=mask)
+        h, w = mask.shape
+        if pixels is None:
+            rows, cols = np.nonzero(mask)
+        else:
+            pixels = np.asarray(pixels)
+            keep = mask[pixels[:, 0], pixels[:, 1]]
+            rows, cols = pixels[keep, 0], pixels[keep, 1]
+        p = position[rows, cols].astype(np.float64)
+        n = normal[rows, cols].astype(np.float64)
+        pixel_id = rows.astype(np.uint64) * np.uint64(w) + cols.astype(np.uint64)
+        base = pixel_id * np.uint64(2) + np.uint64(seed) * np.uint64(0x9E3779B1) + np.uint64(0x5EED)
+        shift = np.stack([_uniform(base), _uniform(base + np.uint64(1))], axis=-1)  # (N, 2)
+        u = np.mod(lightshape.r2_points(rays)[None, :, :] + shift[:, None, :], 1.0)  # (N, rays, 2)
+        receivers = np.repeat(p[:, None, :], rays, axis=1)
+        pts = lightshape.shape_points(light, u, receivers)
+        if light.type == "sun":
+            d = pts
+            dist = np.full(d.shape[:2], 1e30)
+        else:
+            d = pts - receivers
+            dist = np.linalg.norm(d, axis=-1)
+            d = d / np.maximum(dist, 1e-12)[..., None]
+        side = np.sign(np.einsum("nc,nrc->nr", n, d))
+        side[side == 0] = 1.0
+        facing = np.einsum("nc,nrc->nr", n, d)  # a ray below the surface's tangent plane arrives nowhere
+        origin = receivers + n[:, None, :] * side[..., None] * self.eps
+        limit = np.maximum(dist - self.eps, 0.0)
+        cast = self.tree.ray_cast
+        flat_o, flat_d, flat_l = origin.reshape(-1, 3).tolist(), d.reshape(-1, 3).tolist(), limit.reshape(-1).tolist()
+        arrived = np.fromiter(
+            (cast(Vector(o), Vector(r), m)[0] is None for o, r, m in zip(flat_o, flat_d, flat_l)),
+            dtype=bool,
+            count=len(flat_o),
+        ).reshape(len(p), rays)
+        front = np.sign(np.einsum("nc,nc->n", n, np.mean(d, axis=1)))[:, None]  # the side the light is on
+        arrived &= facing * front > 0.0
+        out = np.full((h, w), np.nan, dtype=np.float32)
+        out[rows, cols] = arrived.mean(axis=1)
+        return out
+
     # -- ambient occlusion ---------------------------------------------------------------------------
     def ambient_occlusion(
         self, position: np.ndarray, normal: np.ndarray, radius: float, rays: int = 64, pixels=None, seed: int = 0
