@@ -34,7 +34,7 @@
 /* steepest receiver slope (tan of the angle between normal and light) the plane bias follows */
 #define MAX_TAN 20.0
 /* most texels a PCSS blocker search or penumbra filter may reach (the map margin covers it) */
-#define PCSS_MAX_RADIUS 16.0
+#define PCSS_MAX_RADIUS 64.0
 #define POISSON_TAPS 16
 /* how far (texels) the filter reaches from the lookup point */
 #if FILTER == FILTER_PCSS

@@ -49,8 +49,11 @@ MAX_SLOTS = 128
 """Shadow-map layers one frame may use (the slot uniform block is sized for this many)."""
 CUBE_SPOT_ANGLE = math.radians(120.0)
 """Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
-PCSS_MAX_RADIUS = 16
-"""Texels a PCSS search or filter may reach; matches the shader constant of the same name."""
+PCSS_MAX_RADIUS = 64
+"""Texels a PCSS search or filter may reach; matches the shader constant of the same name.
+
+64 lets a 2048 map draw the penumbra of a light of 0.3 bounding radii (16, the earlier reach,
+cut penumbrae to a quarter to a half of their width: penumbra MAE 0.13-0.19 against 0.05-0.09)."""
 NEAR_EPS = 1e-3
 """Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
 VISIBILITY_ARRAYS_KEPT = 4
@@ -264,10 +267,17 @@ def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
     return gpu_util.cached_shader(f"shadow_map_visibility_{filter_name}", build)
 
 
-MARGIN_TEXELS = PCSS_MAX_RADIUS + 2
-"""Padding of every slot window (texels): the widest filter's reach plus the bilinear footprint.
+FILTER_MAX_REACH = 16
+"""Texels the PCF and Poisson filters may reach (their largest kernel, 15, reaches 8.5)."""
 
-The same for every filter and kernel, so changing those re-runs only the visibility pass."""
+
+def margin_texels(filter_name: str) -> int:
+    """Padding of every slot window (texels): the filter's reach plus the bilinear footprint.
+
+    PCSS reaches ``PCSS_MAX_RADIUS`` texels (wide penumbrae of large lights need it); the other
+    filters share one smaller margin, so switching between them or changing the kernel re-runs
+    only the visibility pass."""
+    return (PCSS_MAX_RADIUS if filter_name == "pcss" else FILTER_MAX_REACH) + 2
 
 
 class ShadowMap(Technique):
@@ -421,7 +431,7 @@ class ShadowMap(Technique):
     # -- the frame --------------------------------------------------------------------------------
     def plan(self, scene, settings: dict) -> tuple[list, list, list]:
         """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only)."""
-        margin = MARGIN_TEXELS
+        margin = margin_texels(settings["filter"])
         lo, hi = scene.world_bounds(include_floor=True)
         receivers = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         points = {}
