@@ -4,6 +4,7 @@ The repository root is the extension source directory (``blender_manifest.toml``
 everything else lives in :mod:`shadow_addon` (core renderer + Blender layer).
 """
 
-from .shadow_addon.blender import register, unregister
+if __package__:  # as Blender's extension package; pytest imports this file alone from a folder like wt-viewport
+    from .shadow_addon.blender import register, unregister
 
 __all__ = ["register", "unregister"]

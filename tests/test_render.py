@@ -188,3 +188,32 @@ def test_gbuffer_normals_face_the_camera_and_the_outside(renderer, mirror):
     assert on_mesh.sum() > 500
     assert (np.einsum("ij,ij->i", nor[on_mesh], to_cam) > 0).mean() > 0.99
     assert (np.einsum("ij,ij->i", nor[on_mesh], outward) > 0).mean() > 0.99
+
+
+def test_shadow_factor_is_the_shadowed_over_the_lit_frame(renderer):
+    """``factor=True``: lum(frame) / lum(frame without shadows and AO) on surfaces, 1 off them; pass counters."""
+    scene = load_scene("dodecahedron.obj")
+    view = scene.camera.view(160, 120)
+    before = dict(renderer.passes_run)
+    shaded = renderer.render(scene, view, "shadow-map", factor=True, passes=True)
+    ran = {k: v - before.get(k, 0) for k, v in renderer.passes_run.items() if v != before.get(k, 0)}
+    assert ran == {"gbuffer": 1, "shadow-map": 1, "composite": 1, "factor": 1}
+    lit = renderer.render(scene, view, "none")
+    luma = np.array([0.2126, 0.7152, 0.0722])
+    on = shaded.color[..., 3] > 0
+    expected = np.ones(on.shape, np.float32)
+    den = lit.color[..., :3] @ luma
+    ok = on & (den > 1e-6)
+    expected[ok] = np.clip((shaded.color[..., :3] @ luma)[ok] / den[ok], 0, 1)
+    factor = shaded.passes["factor"]
+    assert factor.shape == on.shape
+    np.testing.assert_allclose(factor, expected, atol=2e-3)  # fp16 colour and factor
+    assert np.all(factor[~on] == 1.0)
+    assert np.mean(factor[on] < 0.8) > 0.05  # the three lights' shadows are there
+    # no shadow or AO technique: the factor is 1 and no extra composite runs
+    before = dict(renderer.passes_run)
+    renderer.render(scene, view, "none", factor=True)
+    assert renderer.passes_run["composite"] == before["composite"] + 1
+    from shadow_addon.core.gpu_util import read_texture
+
+    assert np.all(read_texture(renderer.factor_texture) == 1.0)

@@ -73,3 +73,56 @@ def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None) -
         sh.uniform_sampler("visibility", visibility if visibility is not None else _dummy("array"))
         sh.uniform_sampler("ao_tex", ao if ao is not None else _dummy("2d"))
         gpu_util.fullscreen_batch(sh).draw(sh)
+
+
+# -- the shadow factor (the viewport's "Shadows over Blender's shading") ------------------------------
+
+
+def factor_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        info.sampler(0, "FLOAT_2D", "shaded")
+        info.sampler(1, "FLOAT_2D", "plain")
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(gpu_util.interface("fullscreen_iface", ("smooth", "VEC2", "uv")))
+        info.fragment_out(0, "VEC4", "out_factor")
+        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("composite/factor_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("composite_factor", build)
+
+
+class FactorTarget:
+    """What the shadow factor needs besides the composite: the frame without shadows and AO, and the factor."""
+
+    def __init__(self, width: int, height: int):
+        self.width, self.height = width, height
+        self.plain = Target(width, height)
+        self.factor = gpu.types.GPUTexture((width, height), format="R16F")
+        self.framebuffer = gpu.types.GPUFrameBuffer(color_slots=(self.factor,))
+
+    def bytes(self) -> int:
+        return gpu_util.texture_bytes(self.plain.color) + gpu_util.texture_bytes(self.factor)
+
+
+def run_factor(ft: FactorTarget, shaded: Target, gbuf, light_ubo, background, shadowed: bool) -> None:
+    """Shadow and AO factor per pixel: the composite's luminance over the same composite without them.
+
+    The lit-only frame goes through :func:`run` itself (no visibility, no AO), so the factor
+    follows whatever the composite's lighting model is; 1 off surfaces.  ``shadowed`` False
+    (no technique gave visibility or AO) makes the factor 1 everywhere without a pass.
+    """
+    if not shadowed:
+        ft.factor.clear(format="FLOAT", value=(1.0,))
+        return
+    run(ft.plain, gbuf, light_ubo, background)
+    sh = factor_shader()
+    with ft.framebuffer.bind():
+        gpu.state.viewport_set(0, 0, ft.width, ft.height)
+        gpu.state.depth_test_set("NONE")
+        gpu.state.blend_set("NONE")
+        sh.bind()
+        sh.uniform_sampler("shaded", shaded.color)
+        sh.uniform_sampler("plain", ft.plain.color)
+        gpu_util.fullscreen_batch(sh).draw(sh)

@@ -8,6 +8,7 @@ are kept between frames and rebuilt only when what they depend on changes.  Call
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,6 +73,9 @@ class Renderer:
         self._gbuffer: gbuffer.GBuffer | None = None
         self._target: composite.Target | None = None
         self._techniques: dict[str, technique_registry.Technique] = {}
+        self._factor: composite.FactorTarget | None = None
+        self.passes_run: Counter = Counter()
+        """Passes this renderer ran (``gbuffer``, each technique, ``composite``, ``factor``): an idle redraw adds none."""
 
     # -- lifetime -----------------------------------------------------------------------------
     def __enter__(self):
@@ -87,7 +91,7 @@ class Renderer:
         self.resources.free()
         if self._gbuffer is not None:
             self._gbuffer.free()
-        self._gbuffer = self._target = None
+        self._gbuffer = self._target = self._factor = None
 
     # -- helpers ------------------------------------------------------------------------------
     def technique(self, name: str) -> technique_registry.Technique:
@@ -114,11 +118,17 @@ class Renderer:
         """The last frame's linear colour (RGBA16F GPUTexture), e.g. for drawing into a viewport."""
         return None if self._target is None else self._target.color
 
+    @property
+    def factor_texture(self):
+        """The last ``factor=True`` frame's shadow and AO factor (R16F GPUTexture, 1 off surfaces), else None."""
+        return None if self._factor is None else self._factor.factor
+
     def target_bytes(self) -> int:
         """GPU bytes of the frame-size targets (G-buffer and composite colour)."""
         if self._gbuffer is None:
             return 0
-        return self._gbuffer.bytes() + gpu_util.texture_bytes(self._target.color)
+        extra = self._factor.bytes() if self._factor is not None else 0
+        return self._gbuffer.bytes() + gpu_util.texture_bytes(self._target.color) + extra
 
     # -- the frame ----------------------------------------------------------------------------
     def render(
@@ -130,13 +140,16 @@ class Renderer:
         passes: bool = False,
         read_color: bool = True,
         timings: bool = True,
+        factor: bool = False,
     ) -> Frame:
         """Render one frame.
 
         ``technique`` is a name or combination (``"ssao+shadow-map"``) or a tuple of names;
         ``settings`` maps technique name -> its settings (missing keys take defaults).
         With ``passes`` the frame carries ``position``/``normal`` (world, NaN off-surface)
-        and each technique's ``visibility``/``ao`` arrays.
+        and each technique's ``visibility``/``ao`` arrays.  With ``factor`` the renderer also
+        makes :attr:`factor_texture` (see :func:`composite.run_factor`; ``passes`` then adds
+        ``factor`` to the frame's passes).
         """
         names = technique_registry.parse_technique(technique) if isinstance(technique, str) else tuple(technique)
         label = technique_registry.technique_label(names)
@@ -152,10 +165,12 @@ class Renderer:
         self.resources.begin_frame()
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo)
+        self.passes_run["gbuffer"] += 1
         ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
         results: dict[str, TechniqueResult] = {}
         for n in names:
             results[n] = self.technique(n).run(ctx, resolved[n])
+            self.passes_run[n] += 1
             warnings.extend(results[n].info.pop("warnings", []))
         visibility = next((r.visibility for r in results.values() if r.visibility is not None), None)
         ao = next((r.ao for r in results.values() if r.ao is not None), None)
@@ -163,6 +178,14 @@ class Renderer:
             visibility = None
         with timer.section("composite", target.framebuffer):
             composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
+        self.passes_run["composite"] += 1
+        if factor:
+            if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
+                self._factor = composite.FactorTarget(view.width, view.height)
+            with timer.section("factor", self._factor.framebuffer):
+                shadowed = visibility is not None or ao is not None
+                composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
+            self.passes_run["factor"] += 1
         self.resources.prune()
 
         color = gpu_util.read_texture(target.color) if read_color else None
@@ -183,6 +206,8 @@ class Renderer:
                 if r.ao is not None:
                     frame.passes["ao"] = gpu_util.read_texture(r.ao)
                 frame.passes.update(r.arrays)
+            if factor:
+                frame.passes["factor"] = gpu_util.read_texture(self._factor.factor)
         frame.timings["total"] = float(sum(v for k, v in frame.timings.items()))
         return frame
 
