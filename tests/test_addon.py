@@ -290,6 +290,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
             }
 
         ST().overlay = True
+        ST().overlay_mode = "REPLACE"  # the toolkit's own picture: compared with scripts/render.py's PNG
         rec["overlay_first"] = draw("first")
         rec["overlay_idle"] = draw("idle")
         rec["overlay_second_view"] = draw("second_view", key=2, w=96, h=72)  # another 3D view, another size
@@ -456,6 +457,110 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         rec["engine_listed"] = "SHADOW_TOOLKIT" in [
             getattr(e, "bl_idname", None) for e in bpy.types.RenderEngine.__subclasses__()
         ]
+
+    @check("viewport")
+    def _():  # noqa: C901 - one scripted viewport session
+        import gpu
+
+        # the add-on was re-enabled by the cycles above: its modules are new objects
+        ov = importlib.import_module(PKG + ".shadow_addon.blender.overlay")
+        st = importlib.import_module(PKG + ".shadow_addon.blender.state")
+        gu = importlib.import_module(PKG + ".shadow_addon.core.gpu_util")
+        eng = importlib.import_module(PKG + ".shadow_addon.blender.engine")
+        pr = importlib.import_module(PKG + ".shadow_addon.blender.properties")
+        rq = importlib.import_module(PKG + ".shadow_addon.blender.request")
+        Renderer = importlib.import_module(PKG + ".shadow_addon.render.renderer").Renderer  # noqa: N806
+        for o in list(bpy.data.objects):
+            bpy.data.objects.remove(o)
+        bpy.ops.shadowtk.add_demo_scene()
+        ST().technique = "shadow-map"
+        ST().overlay = True
+        ST().overlay_opacity = 1.0
+        ST().navigate_scale = 0.5
+        rec["default_mode"] = pr.OVERLAY_MODES[0][0]
+        rec["mode_items"] = [i.identifier for i in ST().bl_rna.properties["overlay_mode"].enum_items]
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        cam = S().camera
+        view = [list(r) for r in cam.matrix_world.inverted()]
+        proj = [list(r) for r in cam.calc_matrix_camera(depsgraph, x=W, y=H)]
+
+        def passes():
+            return sum(sum(r.passes_run.values()) for r in st.STATE.renderers.values())
+
+        def draw(tag, mode, key, overlay_in=None, v=view, fmt="RGBA8"):
+            """draw_view into a framebuffer holding ``overlay_in`` (row 0 at the top); its pixels after."""
+            init = overlay_in if overlay_in is not None else np.zeros((H, W, 4), np.float32)
+            data = np.ascontiguousarray(init[::-1]).ravel()  # textures start at the bottom row
+            tex = gpu.types.GPUTexture((W, H), format=fmt, data=gpu.types.Buffer("FLOAT", data.size, data.tolist()))
+            fb = gpu.types.GPUFrameBuffer(color_slots=(tex,))
+            p0, s0 = passes(), dict(st.STATE.stats)
+            with fb.bind():
+                ok = ov.draw_view(S(), bpy.context.evaluated_depsgraph_get(), W, H, v, proj, key=key, mode=mode)
+            out = gu.read_framebuffer_layer(fb, W, H, channels=4)
+            np.save(os.path.join(out_dir, f"vp_{tag}.npy"), out)
+            ran = {k: v - s0.get(k, 0) for k, v in st.STATE.stats.items() if v != s0.get(k, 0)}
+            return {"ok": ok, "error": st.STATE.error, "passes": passes() - p0, "stats": ran}
+
+        # Blender's overlay buffer as the POST_VIEW handler finds it: empty, an opaque outline band and a
+        # grid line at half alpha (premultiplied), drawn by Blender's overlay engine before the handler
+        ov_in = np.zeros((H, W, 4), np.float32)
+        ov_in[50:53, :] = (1.0, 0.5, 0.0, 1.0)
+        ov_in[:, 40] = (0.1, 0.1, 0.1, 0.5)
+        np.save(os.path.join(out_dir, "vp_overlay_in.npy"), ov_in)
+        rec["vp_shadows"] = draw("shadows", "SHADOWS", "vp", ov_in)
+        rec["vp_shadows_idle"] = draw("shadows_idle", "SHADOWS", "vp", ov_in)
+        ST().overlay_opacity = 0.5  # how it draws, not what: no pass
+        rec["vp_half"] = draw("half", "SHADOWS", "vp")
+        ST().overlay_opacity = 1.0
+        rec["vp_replace"] = draw("replace", "REPLACE", "vp")
+        # the reference frames, rendered apart from the overlay: with shadows, and lit only
+        req = rq.build(S(), bpy.context.evaluated_depsgraph_get(), size=(W, H), view_matrices=(view, proj))
+        with Renderer() as r:
+            np.save(os.path.join(out_dir, "vp_ref_shaded.npy"), req.render(r).color)
+            np.save(os.path.join(out_dir, "vp_ref_lit.npy"), r.render(req.scene, req.view, "none").color)
+        # the view moves: a reduced frame, then the same view again refines it to full size
+        moved = [list(row) for row in view]
+        moved[0][3] += 0.15
+        rec["vp_moved"] = draw("moved", "SHADOWS", "vp", v=moved)
+        nav_tex = st.STATE.renderers[("vp", "navigate")].factor_texture
+        rec["vp_moved_size"] = [nav_tex.width, nav_tex.height]
+        rec["vp_moved_refine"] = ov.needs_refine("vp")
+        rec["vp_refined"] = draw("refined", "SHADOWS", "vp", v=moved)
+        rec["vp_refined_refine"] = ov.needs_refine("vp")
+        rec["vp_refined_idle"] = draw("refined_idle", "SHADOWS", "vp", v=moved)
+        rec["vp_fresh"] = draw("fresh", "SHADOWS", "vp_fresh", v=moved)  # another region, same view
+        # a technique setting: a new frame, and the shadow maps' depth pass (kernel-independent) is reused
+        tech = st.STATE.renderers["vp"].technique("shadow-map")
+        c0 = dict(tech.counters)
+        pr.technique_group(ST(), "shadow-map").kernel = 3
+        rec["vp_kernel"] = draw("kernel", "SHADOWS", "vp", v=moved)
+        rec["vp_kernel_counters"] = {k: v - c0.get(k, 0) for k, v in tech.counters.items()}
+        pr.technique_group(ST(), "shadow-map").kernel = 5
+        # a depsgraph update (an object moves): a new frame
+        bpy.data.objects["ShadowTK Dodecahedron"].location.x += 0.1
+        bpy.context.view_layer.update()
+        rec["vp_object_moved"] = draw("object_moved", "SHADOWS", "vp", v=moved)
+        bpy.data.objects["ShadowTK Dodecahedron"].location.x -= 0.1
+        bpy.context.view_layer.update()
+        rec["vp_object_back"] = draw("object_back", "SHADOWS", "vp", v=moved)
+        # a selection is a depsgraph update of the Scene alone: nothing to render
+        bpy.data.objects["ShadowTK Dodecahedron"].select_set(not bpy.data.objects["ShadowTK Dodecahedron"].select_get())
+        bpy.context.view_layer.update()
+        rec["vp_selected"] = draw("selected", "SHADOWS", "vp", v=moved)
+        # hiding an object is one too, but the visible objects changed: a new frame without it
+        bpy.data.objects["ShadowTK Dodecahedron"].hide_set(True)
+        bpy.context.view_layer.update()
+        rec["vp_hidden"] = draw("hidden", "SHADOWS", "vp", v=moved)
+        bpy.data.objects["ShadowTK Dodecahedron"].hide_set(False)
+        bpy.context.view_layer.update()
+        # Rendered shading: the engine's view_draw is overlay.view_draw, which is draw_view in ENGINE mode
+        rec["vp_engine"] = draw("engine", "ENGINE", "eng", fmt="RGBA16F")
+        rec["vp_engine_idle"] = draw("engine_idle", "ENGINE", "eng", fmt="RGBA16F")
+        rec["engine_view_draw_names"] = list(eng.SHADOWTK_RenderEngine.view_draw.__code__.co_names)
+        rec["engine_view_update_names"] = list(eng.SHADOWTK_RenderEngine.view_update.__code__.co_names)
+        rec["overlay_view_draw_names"] = list(ov.view_draw.__code__.co_names)
+        rec["vp_background"] = list(req.scene.background)
+        ST().overlay = False
 
     repos = [r.module for r in bpy.context.preferences.extensions.repos]
     bpy.ops.preferences.addon_disable(module=PKG)
@@ -703,6 +808,116 @@ def test_enable_disable_cycles_leave_nothing_behind(session):
     assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
     assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
     assert rec["uninstalled"]
+
+
+def _vp(out, tag):
+    return np.load(os.path.join(out, f"vp_{tag}.npy"))
+
+
+def _expected_factor(out):
+    """The shadow and AO factor from two frames rendered apart from the overlay: lum(shaded) / lum(lit only)."""
+    shaded, lit = _vp(out, "ref_shaded"), _vp(out, "ref_lit")
+    luma = np.array([0.2126, 0.7152, 0.0722], np.float32)
+    on = shaded[..., 3] > 0
+    den = lit[..., :3] @ luma
+    f = np.ones(on.shape, np.float32)
+    ok = on & (den > 1e-6)
+    f[ok] = np.clip((shaded[..., :3] @ luma)[ok] / den[ok], 0.0, 1.0)
+    return f, on
+
+
+def _blender_image():
+    """A stand-in for what Blender's engine drew (display-linear colour): smooth and far from 0."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    return np.stack([0.3 + 0.6 * xx / W, 0.9 - 0.5 * yy / H, 0.5 + 0.3 * np.sin(xx / 9.0)], axis=-1)
+
+
+def _display(overlay, image):
+    """Blender's viewport display shader: colour * (1 - overlay alpha) + overlay (premultiplied)."""
+    return image * (1.0 - overlay[..., 3:]) + overlay[..., :3]
+
+
+def test_shadows_mode_multiplies_blenders_view_by_the_factor(session):
+    rec, out = session
+    _no_error(rec, "viewport")
+    assert rec["mode_items"] == ["SHADOWS", "REPLACE"] and rec["default_mode"] == "SHADOWS"
+    first = rec["vp_shadows"]
+    assert first["ok"] and first["stats"] == {"renders": 1} and first["passes"] > 0
+    f, on = _expected_factor(out)
+    assert np.mean(f[on] < 0.8) > 0.05  # the demo's three spot lights cast visible shadows
+    ov_in, ov_out = _vp(out, "overlay_in"), _vp(out, "shadows")
+    q = np.round(ov_in * 255.0) / 255.0  # the RGBA8 buffer's own values
+    # Blender's overlays keep their colour; its drawing elsewhere shows through as before
+    np.testing.assert_allclose(ov_out[..., :3], q[..., :3], atol=1e-6)
+    img = _blender_image()
+    shown, before = _display(ov_out, img), _display(q, img)
+    expected = img * (f * (1.0 - q[..., 3]))[..., None] + q[..., :3]
+    assert np.abs(shown - expected).max() < 2.5 / 255.0
+    # off the toolkit's surfaces and under the opaque outline band: Blender's picture, bit for bit
+    assert np.abs(shown[~on] - before[~on]).max() < 1e-6 and np.abs(shown[50:53] - before[50:53]).max() < 1e-6
+    assert np.abs(ov_out[~on] - q[~on]).max() < 1e-6
+    # opacity 0.5: half the darkening
+    half = _vp(out, "half")
+    assert np.abs((1.0 - half[..., 3]) - (1.0 - 0.5 * (1.0 - f))).max() < 1.5 / 255.0
+    assert rec["vp_half"]["passes"] == 0 and rec["vp_half"]["stats"] == {"blits": 1}
+
+
+def test_idle_redraws_are_a_blit(session):
+    rec, out = session
+    _no_error(rec, "viewport")
+    for tag in ("shadows_idle", "half", "replace", "refined_idle", "engine_idle"):
+        got = rec[f"vp_{tag}"]
+        assert got["ok"] and got["passes"] == 0 and got["stats"] == {"blits": 1}, (tag, got)
+    assert np.array_equal(_vp(out, "shadows_idle"), _vp(out, "shadows"))
+    assert np.array_equal(_vp(out, "refined_idle"), _vp(out, "refined"))
+    assert np.array_equal(_vp(out, "engine_idle"), _vp(out, "engine"))
+    # Replace from the cached frame: the toolkit's picture (sRGB) of the same render
+    from shadow_addon.render.renderer import to_srgb8
+
+    ref = to_srgb8(_vp(out, "ref_shaded")).astype(np.int16)
+    rep = np.round(_vp(out, "replace") * 255.0).astype(np.int16)
+    assert np.abs(rep[..., :3] - ref[..., :3]).max() <= 1
+    # what is rendered changed: a new frame
+    assert rec["vp_object_moved"]["stats"] == {"renders": 1} and rec["vp_object_moved"]["passes"] > 0
+    assert not np.array_equal(_vp(out, "object_moved"), _vp(out, "refined"))
+    assert rec["vp_object_back"]["stats"] == {"renders": 1}
+    assert rec["vp_selected"]["stats"] == {"blits": 1} and rec["vp_selected"]["passes"] == 0
+    assert rec["vp_hidden"]["stats"] == {"renders": 1}
+    hidden, shown = _vp(out, "hidden")[..., 3], _vp(out, "object_back")[..., 3]
+    assert np.mean(hidden < shown - 0.05) > 0.005  # the dodecahedron's shadow is gone
+    kernel = rec["vp_kernel"]
+    assert kernel["stats"] == {"renders": 1} and kernel["passes"] > 0
+    assert rec["vp_kernel_counters"].get("depth_reused") == 1 and rec["vp_kernel_counters"].get("depth_passes", 0) == 0
+
+
+def test_navigation_renders_reduced_then_refines(session):
+    rec, out = session
+    _no_error(rec, "viewport")
+    moved = rec["vp_moved"]
+    assert moved["ok"] and moved["stats"] == {"navigate_renders": 1} and moved["passes"] > 0
+    assert rec["vp_moved_size"] == [W // 2, H // 2] and rec["vp_moved_refine"]
+    refined = rec["vp_refined"]
+    assert refined["stats"] == {"refines": 1} and not rec["vp_refined_refine"]
+    # the refined frame is the full-size frame of that view (as another region rendering it afresh)
+    assert rec["vp_fresh"]["stats"] == {"renders": 1}
+    assert np.array_equal(_vp(out, "refined"), _vp(out, "fresh"))
+    assert not np.array_equal(_vp(out, "moved"), _vp(out, "refined"))
+    assert not np.array_equal(_vp(out, "refined"), _vp(out, "shadows"))
+
+
+def test_rendered_shading_draws_the_linear_frame_through_draw_view(session):
+    rec, out = session
+    _no_error(rec, "viewport")
+    assert rec["vp_engine"]["ok"] and rec["vp_engine"]["stats"] == {"renders": 1}
+    img, ref = _vp(out, "engine"), _vp(out, "ref_shaded")
+    on = ref[..., 3] > 0
+    np.testing.assert_allclose(img[on][:, :3], ref[on][:, :3], rtol=2e-3, atol=1e-3)  # scene-linear, fp16
+    assert np.all(img[..., 3] == 1.0)
+    np.testing.assert_allclose(img[~on][:, :3], np.broadcast_to(rec["vp_background"], img[~on][:, :3].shape), atol=1e-3)
+    # the engine's methods are thin: view_draw -> overlay.view_draw -> draw_view(mode="ENGINE")
+    assert {"overlay", "view_draw"} <= set(rec["engine_view_draw_names"])
+    assert {"overlay", "note_updates"} <= set(rec["engine_view_update_names"])
+    assert "draw_view" in rec["overlay_view_draw_names"]
 
 
 if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "--child":

@@ -1,10 +1,19 @@
-"""Render engine entry: F12, ``render.render(animation=True)`` and ``blender -b -E SHADOW_TOOLKIT -a``.
+"""Render engine entry: F12, ``render.render(animation=True)``, ``blender -b -E SHADOW_TOOLKIT -a``
+and the 3D view's Rendered shading.
 
 Blender calls :meth:`SHADOWTK_RenderEngine.render` once per frame with the frame's
 evaluated depsgraph and, because ``bl_use_gpu_context`` is set, a GPU context current (in
 background mode too).  The frame is rendered with the scene's technique and settings at
 the scene's resolution and written into the ``Combined`` pass as scene-linear RGBA, so
 Blender's colour management and file output apply as for any engine.
+
+Rendered shading: :meth:`view_update` and :meth:`view_draw` (as Blender's Python render
+engine template has them) hand over to the overlay's tested code: ``view_update`` notes the
+depsgraph's updates exactly as the app handler does (:func:`.overlay.note_updates`: stale
+frames, changed meshes), ``view_draw`` is :func:`.overlay.draw_view` in ``ENGINE`` mode for the
+region's own view, with the overlay's caches (one renderer per region, idle redraws are a
+blit, reduced frames while navigating).  Blender colour-manages the scene-linear frame and
+draws its overlays on top, as for any engine.
 """
 
 from __future__ import annotations
@@ -12,7 +21,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import request
+from . import overlay, request
 
 
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
@@ -30,6 +39,15 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self._render(depsgraph, bl_scene, width, height, result)
         finally:
             self.end_result(result)
+
+    # -- Rendered shading in the 3D view ---------------------------------------------------------
+    def view_update(self, context, depsgraph):
+        """The scene or the view changed: note it like the depsgraph app handler (cheap, no GPU work)."""
+        overlay.note_updates(depsgraph.scene, depsgraph)
+
+    def view_draw(self, context, depsgraph):
+        """Draw the toolkit's frame for this region's view (see :func:`.overlay.view_draw`)."""
+        overlay.view_draw(context, depsgraph)
 
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")

@@ -22,14 +22,19 @@ handler (as Screencast Keys does).  Nothing here touches the GPU before the firs
 
 from __future__ import annotations
 
+import time
+
 import bpy
 import gpu
 from bpy.app.handlers import persistent
 
 from ..bridge import sync
 from ..core import gpu_util
-from . import request
-from .state import REPORTS, STATE
+from . import properties, request
+from .state import REPORTS, STATE, ViewEntry, tag_redraw
+
+ENGINE_ID = "SHADOW_TOOLKIT"
+"""The render engine's ``bl_idname`` (:mod:`.engine`), whose Rendered shading replaces the overlay."""
 
 _HANDLES: dict[str, object] = {}
 """Draw handlers added to ``SpaceView3D``, by name."""
@@ -37,12 +42,16 @@ _HANDLES: dict[str, object] = {}
 
 # -- the blit ---------------------------------------------------------------------------------------
 
+BLIT_MODES = {"REPLACE": 0, "ENGINE": 1, "SHADOWS": 2}
+"""How :func:`blit` writes: the sRGB picture, the scene-linear picture (Rendered shading), the shadow factor."""
+
 
 def blit_shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
         info.push_constant("BOOL", "srgbTarget")  # set by Blender from the bound framebuffer
         info.push_constant("FLOAT", "opacity")
+        info.push_constant("INT", "mode")
         info.sampler(0, "FLOAT_2D", "image")
         info.vertex_in(0, "VEC2", "pos")
         info.vertex_out(gpu_util.interface("overlay_blit_iface", ("smooth", "VEC2", "uv")))
@@ -54,34 +63,83 @@ def blit_shader() -> gpu.types.GPUShader:
     return gpu_util.cached_shader("overlay_blit", build)
 
 
-def blit(texture, opacity: float = 1.0) -> None:
-    """Draw ``texture`` over the whole current viewport."""
+def blit(texture, opacity: float = 1.0, mode: str = "REPLACE") -> None:
+    """Draw ``texture`` over the whole current viewport (``gpu_shaders/overlay/blit_frag.glsl``).
+
+    ``REPLACE``: the frame, sRGB, opaque times ``opacity``.  ``ENGINE``: the frame, scene-linear,
+    opaque.  ``SHADOWS``: ``texture`` is the factor; only alpha is written, with ``ALPHA``
+    blending, so a stored alpha ``a`` becomes ``1 - (1 - a) f`` and the colour stays: in Blender's
+    overlay buffer that multiplies the shading beneath by ``f`` and keeps Blender's overlays.
+    """
     sh = blit_shader()
     gpu.state.depth_test_set("NONE")
     gpu.state.depth_mask_set(False)
-    gpu.state.blend_set("ALPHA" if opacity < 1.0 else "NONE")
-    sh.bind()
-    sh.uniform_float("opacity", float(opacity))
-    sh.uniform_sampler("image", texture)
-    gpu_util.fullscreen_batch(sh).draw(sh)
-    gpu.state.blend_set("NONE")
+    if mode == "SHADOWS":
+        gpu.state.color_mask_set(False, False, False, True)
+        gpu.state.blend_set("ALPHA")
+    else:
+        gpu.state.blend_set("ALPHA" if mode == "REPLACE" and opacity < 1.0 else "NONE")
+    try:
+        sh.bind()
+        sh.uniform_float("opacity", float(opacity))
+        sh.uniform_int("mode", BLIT_MODES[mode])
+        sh.uniform_sampler("image", texture)
+        gpu_util.fullscreen_batch(sh).draw(sh)
+    finally:
+        gpu.state.color_mask_set(True, True, True, True)
+        gpu.state.blend_set("NONE")
 
 
 # -- one view -----------------------------------------------------------------------------------------
 
 
-def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0):
+def _flat(matrix) -> tuple:
+    return tuple(float(v) for row in matrix for v in row)
+
+
+def render_key(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix) -> tuple:
+    """Everything a frame depends on: equal keys draw equal pixels, so the cached frame is blitted.
+
+    Size, both matrices, the technique and its settings (by value), the triangle limit, the
+    view layer and frame, and :attr:`STATE.generation` (bumped by each depsgraph update, undo,
+    file load and toolkit setting change, as Blender reports them to the app handlers).
+    """
+    settings = bl_scene.shadow_toolkit
+    try:
+        names = properties.current_technique(settings)
+        tech = properties.technique_settings(settings, names)
+    except ValueError:
+        names, tech = (settings.technique,), {}
+    tech_key = repr(sorted((n, sorted(v.items())) for n, v in tech.items()))
+    layer = getattr(depsgraph, "view_layer", None)
+    return (
+        int(width),
+        int(height),
+        _flat(view_matrix),
+        _flat(proj_matrix),
+        names,
+        tech_key,
+        int(settings.max_triangles),
+        bl_scene.name,
+        getattr(layer, "name", ""),
+        int(bl_scene.frame_current),
+        STATE.generation,
+    )
+
+
+def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key=0, factor: bool = False):
     """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
 
     ``view_matrix`` (world -> view) and ``proj_matrix`` (view -> clip, OpenGL) are what
-    ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  Raises
-    ValueError with a one-line message for a scene the overlay refuses.
+    ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  ``factor`` also
+    makes the renderer's shadow factor.  Raises ValueError with a one-line message for a
+    scene the overlay refuses.
     """
     req = request.build(
         bl_scene, depsgraph, size=(width, height), view_matrices=(view_matrix, proj_matrix), cache=STATE.sync
     )
     renderer = STATE.renderer(key)
-    frame = req.render(renderer, read_color=False, timings=False)
+    frame = req.render(renderer, read_color=False, timings=False, factor=factor)
     STATE.frames += 1
     STATE.last_info = {
         "technique": frame.technique,
@@ -91,20 +149,66 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     return renderer, frame
 
 
-def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key: int = 0) -> bool:
-    """Render and blit one view into the framebuffer bound now; False (and ``STATE.error``) on failure.
+def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key):
+    """The renderer holding this view's frame: the cached one when nothing changed, else a new render.
 
-    This is the whole draw handler minus reading ``bpy.context``, so tests call it with
-    an offscreen and a camera's matrices.  GPU state the render changes is restored.
+    While the view moves (its matrices or size differ from the region's last draw) the frame is
+    rendered at ``navigate_scale`` into a second renderer of the region, and the next draw of an
+    unchanged view refines it to full size.
+    """
+    view_key = (_flat(view_matrix), _flat(proj_matrix), int(width), int(height))
+    entry = STATE.views.get(key)
+    full_key = render_key(bl_scene, depsgraph, width, height, view_matrix, proj_matrix)
+    if entry is not None and entry.render_key == full_key and entry.scale == 1.0:
+        renderer = STATE.renderers.get(entry.renderer_key)
+        if renderer is not None and renderer.color_texture is not None:
+            STATE.renderer(entry.renderer_key)  # most recently used
+            STATE.stats["blits"] += 1
+            return renderer
+    scale = float(bl_scene.shadow_toolkit.navigate_scale)
+    moving = entry is not None and entry.view_key != view_key and scale < 1.0
+    if moving:
+        w, h = max(1, round(width * scale)), max(1, round(height * scale))
+        renderer_key = (key, "navigate")
+        STATE.stats["navigate_renders"] += 1
+        STATE.last_move = time.monotonic()
+    else:
+        w, h, scale, renderer_key = width, height, 1.0, key
+        STATE.stats["refines" if entry is not None and entry.scale < 1.0 else "renders"] += 1
+    STATE.views.pop(key, None)  # a failed render leaves no stale entry
+    renderer, _ = render_view(bl_scene, depsgraph, w, h, view_matrix, proj_matrix, renderer_key, factor=True)
+    STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale)
+    return renderer
+
+
+def needs_refine(key=0) -> bool:
+    """The view's last frame was a reduced one drawn while navigating."""
+    entry = STATE.views.get(key)
+    return entry is not None and entry.scale < 1.0
+
+
+def draw_view(
+    bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key=0, mode: str | None = None
+) -> bool:
+    """Draw one view into the framebuffer bound now; False (and ``STATE.error``) on failure.
+
+    ``mode``: ``SHADOWS`` (the factor over Blender's shading), ``REPLACE`` (the toolkit's
+    picture), ``ENGINE`` (Rendered shading: the scene-linear picture); default the scene's
+    ``overlay_mode``.  A redraw whose :func:`render_key` is unchanged runs no pass: it draws the
+    cached frame again (``STATE.stats['blits']``).  This is the whole draw handler (and the
+    engine's ``view_draw``) minus reading ``bpy.context``, so tests call it with an offscreen and
+    a camera's matrices.  GPU state the render changes is restored.
     """
     settings = bl_scene.shadow_toolkit
+    mode = mode or settings.overlay_mode
     # the renderer's passes bind their own targets and change viewport, depth and blend state
     saved = (gpu.state.viewport_get(), gpu.state.depth_test_get(), gpu.state.depth_mask_get(), gpu.state.blend_get())
     try:
-        renderer, _ = render_view(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
+        renderer = _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")
-        blit(renderer.color_texture, settings.overlay_opacity)
+        texture = renderer.factor_texture if mode == "SHADOWS" else renderer.color_texture
+        blit(texture, 1.0 if mode == "ENGINE" else settings.overlay_opacity, mode)
     except Exception as exc:  # noqa: BLE001 - a draw handler must never raise into Blender's drawing
         message = request.first_line(exc)
         if message != STATE.error:
@@ -121,6 +225,46 @@ def draw_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_ma
     return True
 
 
+REFINE_DELAY = 0.3
+"""Seconds without view movement before a reduced navigation frame is refined to full size."""
+
+
+def _refine_timer():
+    """``bpy.app.timers`` callback: redraw the 3D views once the view has stopped moving."""
+    wait = STATE.last_move + REFINE_DELAY - time.monotonic()
+    if wait > 0.0:
+        return wait
+    tag_redraw()
+    return None
+
+
+def schedule_refine() -> None:
+    """Ask for a full-size redraw once navigation stops (idempotent)."""
+    if not bpy.app.timers.is_registered(_refine_timer):
+        bpy.app.timers.register(_refine_timer, first_interval=REFINE_DELAY)
+
+
+def view_draw(context, depsgraph) -> bool:
+    """The engine's ``RenderEngine.view_draw``: the region's view in ``ENGINE`` mode, refined after navigation."""
+    region, rv3d = context.region, context.region_data
+    if region is None or rv3d is None or region.width < 1 or region.height < 1:
+        return False
+    key = ("engine", region.as_pointer())
+    ok = draw_view(
+        depsgraph.scene,
+        depsgraph,
+        region.width,
+        region.height,
+        rv3d.view_matrix,
+        rv3d.window_matrix,
+        key=key,
+        mode="ENGINE",
+    )
+    if needs_refine(key):
+        schedule_refine()
+    return ok
+
+
 def _draw_callback() -> None:
     context = bpy.context
     scene = context.scene
@@ -130,6 +274,10 @@ def _draw_callback() -> None:
     region, rv3d = context.region, context.region_data
     if region is None or rv3d is None or region.width < 1 or region.height < 1:
         return
+    space = context.space_data
+    if getattr(getattr(space, "shading", None), "type", "") == "RENDERED" and scene.render.engine == ENGINE_ID:
+        return  # Rendered shading through the engine already shows the toolkit's frame
+    key = region.as_pointer()
     draw_view(
         scene,
         context.evaluated_depsgraph_get(),
@@ -137,8 +285,10 @@ def _draw_callback() -> None:
         region.height,
         rv3d.view_matrix,
         rv3d.window_matrix,
-        key=region.as_pointer(),
+        key=key,
     )
+    if needs_refine(key):
+        schedule_refine()
 
 
 # -- app handlers ---------------------------------------------------------------------------------------
@@ -146,9 +296,34 @@ def _draw_callback() -> None:
 
 @persistent
 def on_depsgraph_update(scene, depsgraph) -> None:
-    """Mark the objects whose geometry changed (a Mesh datablock edit marks its users)."""
+    """Every depsgraph update: see :func:`note_updates`."""
+    note_updates(scene, depsgraph)
+
+
+def _scene_signature(scene, depsgraph) -> tuple:
+    """What a Scene-only update can change for the toolkit: the visible objects and the world."""
+    world = scene.world.name if scene.world is not None else None
+    return world, tuple(sorted(o.name for o in depsgraph.objects))
+
+
+def note_updates(scene, depsgraph) -> None:
+    """Make every view's cached frame stale when the update can change it, and mark the objects whose
+    geometry changed (a Mesh datablock edit marks its users) so only their meshes are read again.
+
+    An update of the Scene alone is what Blender reports for a change of any scene property (the
+    toolkit's own settings included, which the render key holds by value; its geometry and
+    transform flags are set then), a selection, and also for hiding or showing an object: such an
+    update makes frames stale only when the visible objects or the world changed.  The app handler
+    and the engine's ``view_update`` both call this (twice for one update is harmless).
+    """
+    updates = list(depsgraph.updates)
+    scene_only = all(isinstance(u.id, bpy.types.Scene) for u in updates)
+    signature = _scene_signature(scene, depsgraph)
+    if not scene_only or signature != STATE.scene_signature:
+        STATE.generation += 1
+    STATE.scene_signature = signature
     changed, meshes = set(), set()
-    for update in depsgraph.updates:
+    for update in updates:
         ident = update.id
         if isinstance(ident, bpy.types.Object):
             if update.is_updated_geometry:
@@ -168,6 +343,7 @@ def on_depsgraph_update(scene, depsgraph) -> None:
 def on_load_post(*_args) -> None:
     """A new file: forget every mesh of the old one and make sure the draw handler is armed."""
     STATE.sync.clear()
+    STATE.generation += 1
     REPORTS.clear()
     STATE.error = None
     arm()
@@ -177,6 +353,7 @@ def on_load_post(*_args) -> None:
 def on_undo(*_args) -> None:
     """Undo/redo swaps datablocks under unchanged names: re-read every mesh on the next draw."""
     STATE.sync.mark_all()
+    STATE.generation += 1
     REPORTS.clear()
 
 
@@ -191,7 +368,7 @@ _APP_HANDLERS = (
 def arm() -> None:
     """Add the draw handler (once)."""
     if "draw" not in _HANDLES:
-        _HANDLES["draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw_callback, (), "WINDOW", "POST_PIXEL")
+        _HANDLES["draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw_callback, (), "WINDOW", "POST_VIEW")
 
 
 def register() -> None:
@@ -210,5 +387,7 @@ def unregister() -> None:
     handle = _HANDLES.pop("draw", None)
     if handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
+    if bpy.app.timers.is_registered(_refine_timer):
+        bpy.app.timers.unregister(_refine_timer)
     STATE.free()
     REPORTS.clear()

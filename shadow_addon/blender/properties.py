@@ -29,6 +29,22 @@ TECHNIQUE_ITEMS = (
     ("ssao+shadow-volume", "SSAO + Shadow Volume", "Ambient occlusion combined with shadow volumes"),
 )
 
+OVERLAY_MODES = (
+    (
+        "SHADOWS",
+        "Shadows over Blender",
+        "Multiply Blender's own shading (Solid, Material Preview) by the toolkit's shadow and AO factor; "
+        "Blender's outlines, gizmos and text stay as Blender draws them",
+    ),
+    (
+        "REPLACE",
+        "Replace",
+        "Draw the toolkit's whole picture over the view (what scripts/render.py writes); "
+        "it hides what Blender drew beneath it",
+    ),
+)
+"""Live Overlay modes: identifier, label, tooltip."""
+
 RESERVED = {"name", "rna_type", "bl_rna", "id_data"}
 """Setting keys that would clash with ``bpy_struct`` attributes; their property gets a ``p_`` prefix."""
 
@@ -136,13 +152,18 @@ def available_techniques() -> list[tuple[str, str, str]]:
 
 
 def _update_overlay(self, context):
+    state.settings_changed()
+
+
+def _update_view(self, context):
+    """A setting of how the viewport draws (not of what is rendered): redraw, the cached frame stays."""
     state.tag_redraw()
 
 
 def _update_object(self, context):
     """A checker size change can turn a plane into the floor: re-read that object's mesh."""
     state.STATE.sync.mark({self.name})
-    state.tag_redraw()
+    state.settings_changed()
 
 
 def _settings_class(technique_groups: dict[str, type]) -> type:
@@ -159,18 +180,37 @@ def _settings_class(technique_groups: dict[str, type]) -> type:
         ),
         "overlay": bpy.props.BoolProperty(
             name="Live Overlay",
-            description="Draw the toolkit's render over the 3D viewport (costs one render per redraw)",
+            description="Draw the toolkit's shadows (or its whole picture) in the 3D viewport; a render when the "
+            "view, the scene or a setting changes, a plain copy on other redraws",
             default=False,
-            update=_update_overlay,
+            update=_update_view,
+        ),
+        "overlay_mode": bpy.props.EnumProperty(
+            name="Overlay Mode",
+            items=OVERLAY_MODES,
+            default="SHADOWS",
+            description="What the Live Overlay draws over Blender's viewport",
+            update=_update_view,
         ),
         "overlay_opacity": bpy.props.FloatProperty(
             name="Opacity",
-            description="Blend of the overlay over Blender's own viewport drawing",
+            description="Replace: blend of the toolkit's picture over Blender's drawing. "
+            "Shadows: strength of the shadows and AO (0: none, 1: as rendered)",
             default=1.0,
             min=0.0,
             max=1.0,
             subtype="FACTOR",
-            update=_update_overlay,
+            update=_update_view,
+        ),
+        "navigate_scale": bpy.props.FloatProperty(
+            name="Navigation Resolution",
+            description="While the view moves, the overlay and Rendered shading render at this share of the "
+            "region's size and refine to full size when it stops (1: always full size)",
+            default=0.5,
+            min=0.1,
+            max=1.0,
+            subtype="FACTOR",
+            update=_update_view,
         ),
         "max_triangles": bpy.props.IntProperty(
             name="Triangle Limit",

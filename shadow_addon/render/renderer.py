@@ -75,7 +75,7 @@ class Renderer:
         self._techniques: dict[str, technique_registry.Technique] = {}
         self._factor: composite.FactorTarget | None = None
         self.passes_run: Counter = Counter()
-        """Passes this renderer ran (``gbuffer``, each technique, ``composite``, ``factor``): an idle redraw adds none."""
+        """Passes run (``gbuffer``, each technique, ``composite``, ``factor``); an idle overlay redraw adds none."""
 
     # -- lifetime -----------------------------------------------------------------------------
     def __enter__(self):
