@@ -1,19 +1,36 @@
-"""Live viewport overlay: each 3D view renders the scene through the toolkit's renderer.
+"""Live viewport overlay and the engine's Rendered shading: the toolkit's frame in each 3D view.
 
-A ``SpaceView3D`` draw handler (``POST_PIXEL``) takes the region's own view and
-projection matrices and pixel size, builds the same request as F12 and Render Image
-(:func:`.request.build`), renders it, and blits the linear result into the region with sRGB encoding (see
-``gpu_shaders/overlay/blit_frag.glsl``), so the viewport shows the same bytes the PNG of
-``scripts/render.py`` holds for the same view.
+A ``SpaceView3D`` draw handler (``POST_VIEW``) takes the region's own view and projection
+matrices and pixel size, builds the same request as F12 and Render Image
+(:func:`.request.build`), renders it and draws it in one of two modes:
 
-Caching, so an idle redraw rebuilds nothing:
+- ``SHADOWS`` (default): the renderer's shadow and AO factor ``f`` (:func:`Renderer.render`
+  with ``factor=True``) darkens what Blender drew.  The handler runs in Blender's *overlay*
+  buffer (premultiplied colour + alpha, composited by the viewport's display shader as
+  ``colour * (1 - alpha) + overlay`` after the view transform).  Writing alpha only, with
+  ``ALPHA`` blending and a source alpha ``1 - f``, turns a stored alpha ``a`` into
+  ``1 - (1 - a) f``: the display then shows Blender's shading times ``f`` beneath Blender's own
+  overlays, whose colours are untouched (outlines, wireframes, grid; gizmos and text come later).
+- ``REPLACE``: today's picture, the linear result sRGB-encoded (see
+  ``gpu_shaders/overlay/blit_frag.glsl``), the same bytes as the PNG of ``scripts/render.py``.
+
+:func:`view_draw` is the render engine's ``view_draw`` (Rendered shading): ``ENGINE`` mode
+draws the scene-linear frame into the viewport's colour buffer, and Blender colour-manages it
+and draws its overlays on top as for any engine.
+
+Caching, so an idle redraw costs a blit:
+- frames: :func:`render_key` (size, matrices, technique settings by value, scene generation)
+  equal to the region's last one -> the cached textures are drawn again, no pass runs
+  (``STATE.stats['blits']``); while the view moves a reduced frame (``navigate_scale``) is drawn
+  and a timer refines it once the view stops;
 - meshes: a :class:`~shadow_addon.bridge.sync.SceneSync` (``state.STATE.sync``) keeps each
   object's welded mesh until the ``depsgraph_update_post`` handler reports that object's
   geometry changed;
 - GPU batches: one :class:`~shadow_addon.core.resources.Resources` shared by every view,
   keyed by mesh content (``renderer.resources.stats`` counts builds);
 - render targets and technique state: one :class:`Renderer` per region (several 3D views
-  at once each keep their own size).
+  at once each keep their own size), so the shadow map's depth pass is reused when only a
+  filter setting changed.
 
 Lifetime: every handler lives in :data:`_HANDLES` / :data:`_APP_HANDLERS` and is removed
 by :func:`unregister`; :func:`arm` is idempotent and re-run by the ``load_post``
@@ -251,7 +268,7 @@ def view_draw(context, depsgraph) -> bool:
         return False
     key = ("engine", region.as_pointer())
     ok = draw_view(
-        depsgraph.scene,
+        context.scene,  # the original scene, as the overlay's handler reads it: the same request and caches
         depsgraph,
         region.width,
         region.height,

@@ -13,6 +13,12 @@ import bpy
 from . import operators, properties, state
 from .state import REPORTS
 
+MODE_LINES = {
+    "SHADOWS": "Shadows over Blender: your Solid/Material view, darkened by the toolkit's shadows and AO",
+    "REPLACE": "Replace: the toolkit's own picture, covering Blender's drawing beneath it",
+}
+"""The panel's one line per Live Overlay mode."""
+
 
 class _Sidebar:
     bl_space_type = "VIEW_3D"
@@ -33,6 +39,12 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.overlay
         sub.prop(settings, "overlay_opacity", text="")
+        if settings.overlay:
+            col = layout.column(align=True)
+            col.row(align=True).prop(settings, "overlay_mode", expand=True)
+            col.label(text=MODE_LINES["SHADOWS"], icon="SHADING_SOLID")
+            col.label(text=MODE_LINES["REPLACE"], icon="IMAGE_RGB")
+            col.prop(settings, "navigate_scale")
         if settings.overlay and state.STATE.error:
             box = layout.box()
             box.alert = True
