@@ -157,6 +157,7 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     )
     renderer = STATE.renderer(key)
     frame = req.render(renderer, read_color=False, timings=False, factor=factor)
+    STATE.scene_signature = _scene_signature(bl_scene, depsgraph)
     STATE.frames += 1
     STATE.last_info = {
         "technique": frame.technique,
@@ -166,19 +167,20 @@ def render_view(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_
     return renderer, frame
 
 
-def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key):
+def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=True):
     """The renderer holding this view's frame: the cached one when nothing changed, else a new render.
 
     While the view moves (its matrices or size differ from the region's last draw) the frame is
     rendered at ``navigate_scale`` into a second renderer of the region, and the next draw of an
-    unchanged view refines it to full size.
+    unchanged view refines it to full size.  ``factor``: the frame needs the shadow factor too (the
+    overlay makes it in both modes, so switching the mode is a blit; Rendered shading does not).
     """
     view_key = (_flat(view_matrix), _flat(proj_matrix), int(width), int(height))
     entry = STATE.views.get(key)
     full_key = render_key(bl_scene, depsgraph, width, height, view_matrix, proj_matrix)
     if entry is not None and entry.render_key == full_key and entry.scale == 1.0:
         renderer = STATE.renderers.get(entry.renderer_key)
-        if renderer is not None and renderer.color_texture is not None:
+        if renderer is not None and (renderer.factor_texture if factor else renderer.color_texture) is not None:
             STATE.renderer(entry.renderer_key)  # most recently used
             STATE.stats["blits"] += 1
             return renderer
@@ -193,7 +195,7 @@ def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key
         w, h, scale, renderer_key = width, height, 1.0, key
         STATE.stats["refines" if entry is not None and entry.scale < 1.0 else "renders"] += 1
     STATE.views.pop(key, None)  # a failed render leaves no stale entry
-    renderer, _ = render_view(bl_scene, depsgraph, w, h, view_matrix, proj_matrix, renderer_key, factor=True)
+    renderer, _ = render_view(bl_scene, depsgraph, w, h, view_matrix, proj_matrix, renderer_key, factor=factor)
     STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale)
     return renderer
 
@@ -221,7 +223,9 @@ def draw_view(
     # the renderer's passes bind their own targets and change viewport, depth and blend state
     saved = (gpu.state.viewport_get(), gpu.state.depth_test_get(), gpu.state.depth_mask_get(), gpu.state.blend_get())
     try:
-        renderer = _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key)
+        renderer = _frame_for(
+            bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=mode != "ENGINE"
+        )
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")
         texture = renderer.factor_texture if mode == "SHADOWS" else renderer.color_texture
@@ -330,15 +334,19 @@ def note_updates(scene, depsgraph) -> None:
     An update of the Scene alone is what Blender reports for a change of any scene property (the
     toolkit's own settings included, which the render key holds by value; its geometry and
     transform flags are set then), a selection, and also for hiding or showing an object: such an
-    update makes frames stale only when the visible objects or the world changed.  The app handler
+    update makes frames stale only when the visible objects or the world differ from what the last
+    render (or Scene-only update) saw.  The app handler
     and the engine's ``view_update`` both call this (twice for one update is harmless).
     """
     updates = list(depsgraph.updates)
     scene_only = all(isinstance(u.id, bpy.types.Scene) for u in updates)
-    signature = _scene_signature(scene, depsgraph)
-    if not scene_only or signature != STATE.scene_signature:
-        STATE.generation += 1
-    STATE.scene_signature = signature
+    if scene_only:  # the signature is read only then: no cost while objects are dragged or played back
+        signature = _scene_signature(scene, depsgraph)
+        if signature != STATE.scene_signature:
+            STATE.generation += 1
+        STATE.scene_signature = signature
+    else:
+        STATE.generation += 1  # each render stores the signature it saw (render_view)
     changed, meshes = set(), set()
     for update in updates:
         ident = update.id

@@ -48,7 +48,7 @@ class OverlayState:
         self.renderers: dict[object, object] = {}  # region key -> Renderer (insertion order = LRU)
         self.views: dict[object, ViewEntry] = {}  # region key -> what it drew last
         self.generation = 0  # bumped by every depsgraph update, undo, file load and toolkit setting change
-        self.scene_signature: tuple | None = None  # visible objects and world at the last depsgraph update
+        self.scene_signature: tuple | None = None  # visible objects and world at the last render
         self.stats: Counter = Counter()  # renders, blits (idle redraws), navigate_renders, refines
         self.last_move = 0.0  # time.monotonic() of the last reduced frame (the refine timer waits for calm)
         self.error: str | None = None  # last problem, shown in the panel instead of a traceback
