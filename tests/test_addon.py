@@ -14,6 +14,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import traceback
 
 import numpy as np
@@ -560,6 +561,17 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         rec["engine_view_update_names"] = list(eng.SHADOWTK_RenderEngine.view_update.__code__.co_names)
         rec["overlay_view_draw_names"] = list(ov.view_draw.__code__.co_names)
         rec["vp_background"] = list(req.scene.background)
+        # the refine timer waits while frames are still reduced, then redraws once (background Blender has
+        # timers but never runs them: the callback is called by hand)
+        st.STATE.last_move = time.monotonic()
+        ov.schedule_refine()
+        rec["refine_registered"] = bpy.app.timers.is_registered(ov._refine_timer)
+        rec["refine_wait"] = ov._refine_timer()
+        st.STATE.last_move -= 10.0
+        rec["refine_done"] = ov._refine_timer()
+        ov.unregister()
+        rec["refine_unregistered"] = not bpy.app.timers.is_registered(ov._refine_timer)
+        ov.register()
         ST().overlay = False
 
     repos = [r.module for r in bpy.context.preferences.extensions.repos]
@@ -918,6 +930,13 @@ def test_rendered_shading_draws_the_linear_frame_through_draw_view(session):
     assert {"overlay", "view_draw"} <= set(rec["engine_view_draw_names"])
     assert {"overlay", "note_updates"} <= set(rec["engine_view_update_names"])
     assert "draw_view" in rec["overlay_view_draw_names"]
+
+
+def test_refine_timer_waits_for_the_view_to_stop(session):
+    rec, _ = session
+    _no_error(rec, "viewport")
+    assert rec["refine_registered"] and 0.0 < rec["refine_wait"] <= 0.3
+    assert rec["refine_done"] is None and rec["refine_unregistered"]
 
 
 if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "--child":
