@@ -364,6 +364,11 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         rec["panel_reports_idle"] = state.REPORTS.stats["reports_computed"] - start
         rec["panel_labels"] = [k.get("text") for n, a, k in calls if n == "label"]
         rec["panel_props"] = sorted({a[1] for n, a, k in calls if n == "prop" and len(a) > 1})
+        ST().overlay = True  # the overlay's rows: its mode, one line per mode, the navigation resolution
+        on_calls = draw_all()
+        ST().overlay = False
+        rec["panel_overlay_props"] = sorted({a[1] for n, a, k in on_calls if n == "prop" and len(a) > 1})
+        rec["panel_overlay_labels"] = [k.get("text") for n, a, k in on_calls if n == "label"]
         dodeca.data.vertices[0].co.z += 0.01
         dodeca.data.update()
         bpy.context.view_layer.update()
@@ -783,6 +788,9 @@ def test_panels_draw_and_cache_the_mesh_report(session):
     assert rec["panel_large_computed"] == 0 and rec["panel_large_button"]
     assert "Open edges: 0" in rec["panel_labels"] and "Closed (2-manifold)" in rec["panel_labels"]
     assert {"technique", "overlay", "shadow_toolkit_use", "shadow_toolkit_checker"} <= set(rec["panel_props"])
+    assert {"overlay_mode", "overlay_opacity", "navigate_scale"} <= set(rec["panel_overlay_props"])
+    lines = [t for t in rec["panel_overlay_labels"] if t and (t.startswith("Shadows over") or t.startswith("Replace"))]
+    assert len(lines) == 2 and all(len(t) < 100 for t in lines)  # one line per mode
 
 
 def test_file_load_rearms_the_overlay(session):
