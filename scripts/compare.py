@@ -17,6 +17,9 @@ if ROOT not in sys.path:
 
 from shadow_addon import cli  # noqa: E402
 
+SOFT_SETTINGS = {"shadow-map": {"filter": "pcss"}, "shadow-volume": {"samples": 16}}
+"""What ``--soft`` renders the techniques with."""
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="compare.py", description=__doc__.split("\n\n")[0])
@@ -29,6 +32,12 @@ def main(argv=None) -> int:
     p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
     p.add_argument("--samples", type=int, default=16, help="samples for EEVEE and Cycles (default 16)")
     p.add_argument("--ao-radius", type=float, help="AO radius in world units (default 0.5 bounding radii)")
+    p.add_argument(
+        "--soft",
+        action="store_true",
+        help="soft shadows: shadow maps with PCSS and shadow volumes with 16 light samples (give the first "
+        "--light a radius or size); the sheet gains a signed soft-shadow error column",
+    )
     args = p.parse_args(argv)
 
     from shadow_addon.core.mesh import MeshError
@@ -55,6 +64,7 @@ def main(argv=None) -> int:
             peers=() if args.no_peers else ("workbench", "eevee", "cycles"),
             ao_radius=args.ao_radius,
             samples=args.samples,
+            settings=SOFT_SETTINGS if args.soft else None,
         )
         sheet, boxes = compare.contact_sheet(tiles, *args.size, title=f"{stem}: techniques vs Blender vs ray cast")
     figures["tiles"] = boxes

@@ -94,16 +94,29 @@ def test_the_reference_has_penumbrae_that_widen_with_the_light(renderer):
     assert widths[1] > 1.5 * widths[0] > 0
 
 
+CASES = [
+    ("spot.obj", "spot:elev=55:azim=20:radius=0.15"),
+    ("stanford-bunny.obj", "point:elev=40:azim=-30:radius=0.2"),
+    ("fandisk.obj", "sun:elev=45:azim=60:radius=0.05"),
+    ("spot.obj", "area:elev=60:azim=120:size=0.4"),
+    ("teapot.obj", "spot:elev=50:azim=200:radius=0.3"),
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "mesh, light",
-    [
-        ("spot.obj", "spot:elev=55:azim=20:radius=0.15"),
-        ("stanford-bunny.obj", "point:elev=40:azim=-30:radius=0.2"),
-        ("fandisk.obj", "sun:elev=45:azim=60:radius=0.05"),
-        ("spot.obj", "area:elev=60:azim=120:size=0.4"),
-    ],
-)
+@pytest.mark.parametrize("mesh, light", CASES)
+def test_pcss_matches_ray_traced_penumbrae(renderer, mesh, light):
+    """PCSS (2048 maps): penumbra MAE <= 0.10 and overall MAE <= 0.03; penumbrae neither missing nor doubled."""
+    scene = _scene(mesh, light)
+    overall, penumbra, _ = _score(renderer, scene, "shadow-map", {"shadow-map": {"filter": "pcss"}})
+    assert penumbra["penumbra_pixels"] > 50, penumbra
+    assert penumbra["penumbra_mae"] <= 0.10, penumbra
+    assert 0.5 < penumbra["penumbra_width_ratio"] < 2.0, penumbra
+    assert overall["mae"] <= 0.03, overall
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mesh, light", CASES[:4])
 def test_soft_shadow_volumes_match_ray_traced_penumbrae(renderer, mesh, light):
     """``--sv-samples 16``: penumbra MAE <= 0.06 and overall MAE <= 0.03 against the reference."""
     scene = _scene(mesh, light)

@@ -2,11 +2,13 @@
 
 A sheet is a grid of labelled tiles, one row per method:
 
-    image | visibility (light 1) | visibility error | AO | AO error
+    image | visibility (light 1) | visibility error | AO | AO error [| soft-shadow error]
 
 Error maps are drawn against the oracle: for visibility, red where a method lights what is
 exactly shadowed, blue where it shadows what is lit, the surface in grey elsewhere; for
-AO, the absolute difference to ray-traced AO (black 0, white >= 0.5).  Labels are drawn
+AO, the absolute difference to ray-traced AO (black 0, white >= 0.5); when the first light has
+a size, a sixth column holds the signed soft-shadow error against rays to its shape (red too
+bright, blue too dark).  Labels are drawn
 with Blender's ``blf`` into an offscreen, in a strip above each tile, so tile pixels are
 exactly the renders' pixels (the tests check this).
 """
@@ -17,11 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.lightshape import has_size
 from ..core.scene import light_mask
 from ..render import registry as technique_registry
 from ..render.renderer import to_srgb8
 from . import metrics
 
+SOFT_GAIN = 4.0
+"""Soft-shadow error tiles show the signed error times this (penumbra errors are a few hundredths)."""
 LABEL_HEIGHT = 22
 GAP = 4
 BACKGROUND = (24, 24, 28)
@@ -83,10 +88,34 @@ class FrameComparison:
     warnings: list
 
 
-def compare_frame(scene, frame, names, ao_rays: int = 16, max_ao_pixels: int = 20000) -> FrameComparison:
+def soft_pixels(hard: np.ndarray, mask: np.ndarray, band: int = 8, step: int = 2) -> np.ndarray:
+    """Pixels where a soft-shadow reference is worth its rays: every pixel within ``band`` of the hard
+    shadow's edge (where penumbrae are) and every ``step``-th pixel elsewhere, (N, 2) rows/cols."""
+    near = metrics.dilate(metrics.shadow_boundary(np.where(mask, hard, np.nan)), band) & mask
+    grid = np.zeros_like(mask)
+    grid[::step, ::step] = True
+    return np.argwhere(near | (grid & mask))
+
+
+def signed_soft_error(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """reference - estimate where both are known (+: the estimate is too dark), 0 elsewhere."""
+    ok = np.isfinite(estimate) & np.isfinite(reference)
+    return np.where(ok, reference - np.nan_to_num(estimate), 0.0).astype(np.float32)
+
+
+def signed_map8(error: np.ndarray, hit: np.ndarray, shaded: np.ndarray | None = None) -> np.ndarray:
+    """:func:`signed_heat_map` as 8-bit sRGB RGB for a sheet tile."""
+    return to_srgb8(signed_heat_map(error, hit, shaded))[..., :3]
+
+
+def compare_frame(
+    scene, frame, names, ao_rays: int = 16, max_ao_pixels: int = 20000, soft_rays: int = 32
+) -> FrameComparison:
     """Score a frame rendered with ``passes=True`` against exact ray casts (every light) and ray-traced AO.
 
-    Shadows: :func:`metrics.shadow_metrics` per light over the pixels it can light; AO:
+    Shadows: :func:`metrics.shadow_metrics` per light over the pixels it can light, and for a
+    light with a size also :func:`metrics.soft_shadow_metrics` against ``soft_rays`` rays to its
+    shape (the error map then shows the signed soft error); AO:
     :func:`metrics.continuous_metrics` on at most ``max_ao_pixels`` surface pixels (rays are
     hashed per pixel, so a subset gives the same answer per pixel)."""
     from .oracle import Oracle
@@ -105,10 +134,20 @@ def compare_frame(scene, frame, names, ao_rays: int = 16, max_ao_pixels: int = 2
             mask = light_mask(light, pos, nor)
             exact = oracle.shadow_visibility(pos, nor, light, mask=mask)
             m = metrics.shadow_metrics(vis[i], exact, mask)
-            figures["lights"].append({"type": light.type, **m})
-            lines.append(f"light {i + 1}: {100 * m['mismatch']:.2f}% ({100 * m['interior_mismatch']:.2f}% interior)")
-            diff = np.where(mask & np.isfinite(exact), (exact >= 0.5).astype(np.float32) - (vis[i] >= 0.5), 0.0)
-            error += diff.astype(np.float32)  # +1: shadowed but should be lit (too dark)
+            entry = {"type": light.type, **m}
+            line = f"light {i + 1}: {100 * m['mismatch']:.2f}% ({100 * m['interior_mismatch']:.2f}% interior)"
+            if has_size(light) and light.cast_shadow:
+                ref = oracle.soft_visibility(
+                    pos, nor, light, rays=soft_rays, pixels=soft_pixels(exact, mask), mask=mask
+                )
+                entry["soft"] = metrics.soft_shadow_metrics(vis[i], ref, mask)
+                line += f", penumbra MAE {entry['soft']['penumbra_mae']:.3f}"
+                error += signed_soft_error(vis[i], ref)
+            else:
+                diff = np.where(mask & np.isfinite(exact), (exact >= 0.5).astype(np.float32) - (vis[i] >= 0.5), 0.0)
+                error += diff.astype(np.float32)  # +1: shadowed but should be lit (too dark)
+            figures["lights"].append(entry)
+            lines.append(line)
         error = np.clip(error, -1.0, 1.0)
     if "ao" in kinds and "ao" in frame.passes:
         ao = frame.passes["ao"]
@@ -138,6 +177,7 @@ def build_tiles(
     ao_radius: float | None = None,
     samples: int = 16,
     log=print,
+    settings: dict | None = None,
 ) -> tuple[list[Tile], dict]:
     """Render everything and return the tiles and a metrics dict (also what the JSON holds)."""
     from .oracle import Oracle
@@ -151,6 +191,11 @@ def build_tiles(
     exact = oracle.shadow_visibility(pos, nor, scene.lights[0]) if has_light else None
     mask = light_mask(scene.lights[0], pos, nor) if has_light else None
     ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=32)
+    soft_ref = None
+    if has_light and has_size(scene.lights[0]):  # the first light has a size: score penumbrae too
+        soft_ref = oracle.soft_visibility(
+            pos, nor, scene.lights[0], rays=64, pixels=soft_pixels(exact, mask), mask=mask
+        )
     tiles: list[Tile] = []
     figures: dict = {"width": width, "height": height, "ao_radius": ao_radius, "methods": {}}
 
@@ -162,6 +207,18 @@ def build_tiles(
             m = metrics.shadow_metrics(vis, exact, mask)
             entry["shadow_light0"] = m
             tiles.append(Tile(f"{name}: visibility (light 1)", gray(vis), row, 1, source=name))
+            if soft_ref is not None:
+                sm = metrics.soft_shadow_metrics(vis, soft_ref, mask)
+                entry["soft_light0"] = sm
+                tiles.append(
+                    Tile(
+                        f"soft error x{SOFT_GAIN:g}: penumbra MAE {sm['penumbra_mae']:.3f}",
+                        signed_map8(SOFT_GAIN * signed_soft_error(vis, soft_ref), np.isfinite(pos[..., 0])),
+                        row,
+                        5,
+                        source=name,
+                    )
+                )
             tiles.append(
                 Tile(
                     f"mismatch {100 * m['mismatch']:.2f}%, interior {100 * m['interior_mismatch']:.3f}%",
@@ -190,6 +247,8 @@ def build_tiles(
     tiles.append(Tile("none: bare lit render", base.srgb8()[..., :3], 0, 0, source="none"))
     if has_light:
         tiles.append(Tile("exact visibility (light 1, ray cast)", gray(exact), 0, 1, source="reference"))
+    if soft_ref is not None:
+        tiles.append(Tile("soft visibility (light 1, 64 rays, edge band)", gray(soft_ref), 0, 5, source="reference"))
     tiles.append(Tile(f"ray-traced AO (radius {ao_radius:.2f})", gray(ao_ref), 0, 3, source="reference"))
     figures["methods"]["none"] = {"frame_ms": base.timings["total"]}
     figures["reference"] = {
@@ -200,7 +259,7 @@ def build_tiles(
     }
     for names in technique_registry.expand_all():
         label = technique_registry.technique_label(names)
-        frame = renderer.render(scene, view, names, passes=True)
+        frame = renderer.render(scene, view, names, settings, passes=True)
         vis = frame.passes["visibility"][0] if "visibility" in frame.passes and has_light else None
         add_row(label, frame.srgb8()[..., :3], vis=vis, ao=frame.passes.get("ao"))
         figures["methods"][label]["frame_ms"] = frame.timings["total"]
