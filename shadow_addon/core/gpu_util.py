@@ -3,11 +3,13 @@
 - reading textures back into numpy correctly (``Buffer`` exposes Fortran strides in 5.0.1),
 - loading GLSL stage sources from ``gpu_shaders/`` and caching compiled shaders,
 - packing matrices and light lists into std140 uniform buffers,
-- a full-screen triangle batch and a GPU sync for timings.
+- a full-screen triangle batch and a GPU sync for timings,
+- one registry of the GPU objects cached at module level (:func:`register_cache`, :func:`free_all`).
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import time
 from contextlib import contextmanager
@@ -23,6 +25,56 @@ MAX_LIGHTS = 32
 LIGHT_TYPE_CODE = {"sun": 0.0, "point": 1.0, "spot": 2.0}
 
 _SHADERS: dict[str, gpu.types.GPUShader] = {}
+
+# -- lifetime: every GPU object cached at module level, freed in one call -----------------------
+
+_CACHES: dict[str, object] = {}
+"""name -> a container of GPU objects (anything with ``clear()`` and ``len()``), in registration order."""
+
+_AT_EXIT: list = []
+"""The :func:`free_all` registered with ``atexit`` by :func:`free_at_exit` (empty until then)."""
+
+
+def register_cache(name: str, container):
+    """Have :func:`free_all` empty ``container`` (a dict of shaders, batches, textures, or any object
+    with ``clear()`` and ``len()``).  Modules call this once at import for their module-level caches."""
+    _CACHES[name] = container
+    return container
+
+
+def cached_objects() -> dict[str, int]:
+    """How many GPU objects each registered cache holds now (all 0 after :func:`free_all`)."""
+    return {name: len(c) for name, c in _CACHES.items()}
+
+
+def free_all() -> None:
+    """Free every GPU object held at module level: the registered caches, last registered first.
+
+    Blender's GPU module must outlive every ``gpu`` Python object, so this runs before it goes
+    away: at process exit (:func:`free_at_exit`), when the add-on is disabled and before a file
+    load.  Later calls rebuild what they need (shaders compile again on first use).
+    """
+    for c in reversed(list(_CACHES.values())):
+        c.clear()
+
+
+def free_at_exit() -> None:
+    """Register :func:`free_all` with ``atexit`` (once).
+
+    ``atexit`` calls the last registered function first, and ``bpy`` registers its own
+    shutdown (``bpy_atexit``: ``WM_exit_ex``, which ends the GPU module) when it is
+    imported, before any of this package's code can run; so this runs while the GPU
+    module is still alive.
+    """
+    if not _AT_EXIT:
+        atexit.register(free_all)
+        _AT_EXIT.append(free_all)
+
+
+def cancel_free_at_exit() -> None:
+    """Undo :func:`free_at_exit` (the add-on's modules are being unloaded: a new copy re-registers)."""
+    while _AT_EXIT:
+        atexit.unregister(_AT_EXIT.pop())
 
 
 # -- reading back -------------------------------------------------------------------------------
@@ -180,6 +232,8 @@ def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
 # -- geometry -----------------------------------------------------------------------------------
 
 _FULLSCREEN: dict[int, gpu.types.GPUBatch] = {}
+register_cache("gpu_util.shaders", _SHADERS)
+register_cache("gpu_util.fullscreen_batches", _FULLSCREEN)
 
 
 def fullscreen_batch(shader) -> gpu.types.GPUBatch:

@@ -11,7 +11,7 @@ import gpu
 
 from ..core import gpu_util
 
-_DUMMY: dict[str, gpu.types.GPUTexture] = {}
+_DUMMY: dict[str, gpu.types.GPUTexture] = gpu_util.register_cache("composite.dummy_textures", {})
 
 
 def shader() -> gpu.types.GPUShader:

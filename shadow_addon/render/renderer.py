@@ -3,11 +3,15 @@
 One :class:`Renderer` lives as long as its caller wants its caches: GPU batches (per mesh
 content), render targets (per size) and technique state (shadow-map textures, kernels)
 are kept between frames and rebuilt only when what they depend on changes.  Call
-:meth:`Renderer.free` (or use it as a context manager) to release everything.
+:meth:`Renderer.free` (or use it as a context manager) to release everything.  A renderer
+its owner forgets is still freed by :func:`~shadow_addon.core.gpu_util.free_all` (every
+live renderer is a registered cache), which runs at process exit: a ``gpu`` object must
+never outlive Blender's GPU module.
 """
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,6 +65,24 @@ def to_srgb8(linear_rgba: np.ndarray) -> np.ndarray:
     return out
 
 
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+"""Every Renderer not yet garbage collected (weak: this set keeps none alive)."""
+
+
+class _LiveRenderers:
+    """The live renderers as one :func:`gpu_util.register_cache` entry: ``clear()`` frees each one."""
+
+    def clear(self) -> None:
+        for r in list(_LIVE):
+            r.free()
+
+    def __len__(self) -> int:
+        return sum(1 for r in list(_LIVE) if r.holds_gpu())
+
+
+gpu_util.register_cache("render.renderers", _LiveRenderers())
+
+
 class Renderer:
     """Renders frames with the G-buffer, zero or more techniques and the composite."""
 
@@ -72,6 +94,8 @@ class Renderer:
         self._gbuffer: gbuffer.GBuffer | None = None
         self._target: composite.Target | None = None
         self._techniques: dict[str, technique_registry.Technique] = {}
+        _LIVE.add(self)
+        gpu_util.free_at_exit()
 
     # -- lifetime -----------------------------------------------------------------------------
     def __enter__(self):
@@ -88,6 +112,10 @@ class Renderer:
         if self._gbuffer is not None:
             self._gbuffer.free()
         self._gbuffer = self._target = None
+
+    def holds_gpu(self) -> bool:
+        """Whether any GPU object (targets, batches, technique state) is held now."""
+        return bool(self._techniques or len(self.resources) or self._gbuffer is not None)
 
     # -- helpers ------------------------------------------------------------------------------
     def technique(self, name: str) -> technique_registry.Technique:
