@@ -4,7 +4,8 @@ It only translates Blender state into the core's Scene + View + settings and cal
 core; no rendering logic lives here.  Registration follows Blender's own add-ons
 (node_wrangler): one ordered tuple of classes, registered in order and unregistered in
 reverse, and nothing in ``register()`` that needs a GPU (the overlay's renderer is made
-on its first draw).  The property groups and technique sub-panels are generated from the
+on its first draw; :mod:`.lifetime` frees every GPU object at exit, file load and
+disable).  The property groups and technique sub-panels are generated from the
 technique registry, so the tuple is built when the add-on registers.
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import engine, operators, overlay, panels, properties
+from . import engine, lifetime, operators, overlay, panels, properties
 
 _registered: list[type] = []
 """The classes registered by :func:`register`, in order (unregistered in reverse)."""
@@ -31,9 +32,11 @@ def register():
     operators.register_menus()
     engine.register()
     overlay.register()
+    lifetime.register()
 
 
 def unregister():
+    lifetime.unregister()  # frees every GPU object the add-on holds
     overlay.unregister()
     engine.unregister()
     operators.unregister_menus()

@@ -1,0 +1,70 @@
+"""When the add-on's GPU objects are freed: every ``gpu`` object must die before Blender's GPU module.
+
+In the ``bpy`` module (and in ``blender -b``) a process that still holds ``gpu`` objects
+when the interpreter ends frees them after Blender has shut its GPU module down: a
+use-after-free at exit (seen as SIGSEGV, exit code 139).  :func:`free_gpu` frees all of
+them (the overlay's renderers and batches, every module-level
+cache of shaders, batches and textures, and any other live renderer) and runs:
+
+- at process exit, from an ``atexit`` function added by :func:`register`.  ``atexit``
+  runs the last added function first, and ``bpy`` adds its own shutdown (``bpy_atexit``,
+  which calls ``WM_exit_ex`` and ends the GPU module) when Blender's Python starts, before
+  any add-on registers; so this one runs while the GPU module is alive (``tests/test_exit.py``
+  checks it, and that the exit code is 0);
+- before a file is loaded (``load_pre``): the old file's renderers have nothing left to draw;
+- when the add-on is disabled (:func:`unregister`, last).
+"""
+
+from __future__ import annotations
+
+import atexit
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core import gpu_util
+from .state import STATE
+
+
+def free_gpu() -> None:
+    """Free every GPU object the add-on holds; the next draw or render makes what it needs again."""
+    STATE.free()
+    gpu_util.free_all()
+
+
+def _at_exit() -> None:
+    try:
+        free_gpu()
+    except Exception as exc:  # noqa: BLE001 - never raise at exit, still free the rest
+        print(f"Shadow Toolkit: freeing GPU objects at exit: {exc}")
+        gpu_util.free_all()
+
+
+@persistent
+def on_load_pre(*_args) -> None:
+    free_gpu()
+
+
+_APP_HANDLERS = (
+    ("load_pre", on_load_pre),
+)
+
+
+def register() -> None:
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+    atexit.register(_at_exit)
+
+
+def unregister() -> None:
+    atexit.unregister(_at_exit)
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+    free_gpu()
+    # this copy of the modules is being unloaded: its core caches' exit hook goes too
+    # (a renderer made after re-enabling registers the new copy's)
+    gpu_util.cancel_free_at_exit()

@@ -1,0 +1,162 @@
+"""A script that renders with the engine and just ends must exit 0, with no GPU object left behind.
+
+In the ``bpy`` module Blender shuts its GPU module down from an ``atexit`` function of its
+own (``bpy_atexit``, added when ``bpy`` is imported); a ``gpu`` object still alive after it
+is freed on a dead GPU module (SIGSEGV at exit, code 139, where the add-on was never
+disabled).  Each child (this file with ``--child``) installs the zip as a user would,
+F12-renders with every technique, renders a short animation, and ends without disabling
+anything.  Two ``atexit`` probes watch the shutdown:
+
+- ``before_blender``: added after ``import bpy`` and before the add-on is enabled, so it
+  runs after the add-on's own exit function and before ``bpy_atexit``: the add-on's GPU
+  caches must be empty there, and the GPU module still alive (a texture can be made);
+- ``after_blender``: added before ``import bpy``, so it runs last: still nothing cached.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+PKG = "bl_ext.user_default.shadow_toolkit"
+
+
+def _held() -> dict:
+    """GPU objects the installed add-on's modules hold now (read from ``sys.modules``)."""
+    mods = {n[len(PKG) + 1 :]: m for n, m in list(sys.modules.items()) if n.startswith(PKG + ".") and m}
+    held = {}
+    gpu_util = mods.get("shadow_addon.core.gpu_util")
+    if gpu_util is not None:
+        held["shaders"] = len(getattr(gpu_util, "_SHADERS", {}))
+        held["fullscreen_batches"] = len(getattr(gpu_util, "_FULLSCREEN", {}))
+        if hasattr(gpu_util, "cached_objects"):
+            held.update({f"cache:{k}": v for k, v in gpu_util.cached_objects().items()})
+    composite = mods.get("shadow_addon.passes.composite")
+    if composite is not None:
+        held["dummy_textures"] = len(getattr(composite, "_DUMMY", {}))
+    state = mods.get("shadow_addon.blender.state")
+    if state is not None:
+        held["overlay_renderers"] = len(state.STATE.renderers)
+        job = getattr(state, "RENDER_JOB", None)
+        held["render_job"] = 0 if job is None else len(job)
+    return held
+
+
+def _child(zip_path: str, out_dir: str, mode: str) -> None:
+    import atexit
+
+    rec: dict = {"steps": []}
+
+    def after_blender():
+        rec["after_blender"] = _held()
+        with open(os.path.join(out_dir, "record.json"), "w") as fh:
+            json.dump(rec, fh, indent=1)
+
+    atexit.register(after_blender)  # before bpy's own: runs after it
+
+    import bpy
+
+    def before_blender():
+        rec["before_blender"] = _held()
+        import gpu
+
+        try:
+            tex = gpu.types.GPUTexture((2, 2), format="RGBA16F")
+            rec["gpu_alive_before_blender"] = tex.width == 2
+            del tex
+        except Exception as exc:  # noqa: BLE001 - recorded
+            rec["gpu_alive_before_blender"] = str(exc)
+
+    atexit.register(before_blender)  # before the add-on's: runs after it, before bpy's
+
+    assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True) == {
+        "FINISHED"
+    }
+
+    def demo_scene():
+        for o in list(bpy.data.objects):
+            bpy.data.objects.remove(o)
+        bpy.ops.shadowtk.add_demo_scene()
+        s = bpy.context.scene
+        s.render.resolution_x, s.render.resolution_y, s.render.resolution_percentage = 64, 48, 100
+        s.render.engine = "SHADOW_TOOLKIT"
+        s.render.image_settings.file_format = "PNG"
+        return s
+
+    def render_all(tag):
+        s = demo_scene()
+        items = [i.identifier for i in s.shadow_toolkit.bl_rna.properties["technique"].enum_items]
+        for tech in items:
+            s.shadow_toolkit.technique = tech
+            s.render.filepath = os.path.join(out_dir, f"{tag}_{tech}.png")
+            bpy.ops.render.render(write_still=True)
+            rec["steps"].append(f"{tag}:{tech}")
+        s.shadow_toolkit.technique = items[-1]
+        s.frame_start, s.frame_end = 1, 2
+        s.render.filepath = os.path.join(out_dir, f"{tag}_anim_")
+        bpy.ops.render.render(animation=True)
+        rec["steps"].append(f"{tag}:animation")
+
+    render_all("first")
+    if mode == "homefile":
+        bpy.ops.wm.read_homefile()
+        render_all("second")
+    rec["held_at_end_of_script"] = _held()
+    rec["files"] = sorted(os.listdir(out_dir))
+    # the script ends here: nothing is disabled or freed by hand
+
+
+def _run(tmp_path_factory, mode: str):
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    try:
+        import build_extension
+    finally:
+        sys.path.pop(0)
+    base = tmp_path_factory.mktemp(f"exit_{mode}")
+    zip_path = build_extension.build(str(base / "zip"))
+    out = base / "out"
+    out.mkdir()
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
+    proc = subprocess.run(
+        [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out), mode],
+        env=env,
+        cwd=str(base),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    record_path = out / "record.json"
+    rec = json.loads(record_path.read_text()) if record_path.exists() else {}
+    return proc, rec
+
+
+def _check(proc, rec, tags):
+    tail = proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert proc.returncode == 0, f"exit code {proc.returncode}\n{tail}"
+    techniques = [s for s in rec["steps"] if s.startswith(tags[0] + ":") and not s.endswith(":animation")]
+    assert len(techniques) >= 6, rec["steps"]  # none, 3 techniques and 2 combinations
+    for tag in tags:
+        assert f"{tag}:animation" in rec["steps"]
+        assert f"{tag}_anim_0002.png" in rec["files"]
+    assert rec["gpu_alive_before_blender"] is True
+    assert any(rec["held_at_end_of_script"].values()), rec["held_at_end_of_script"]  # the probe sees caches
+    for when in ("before_blender", "after_blender"):
+        assert rec[when] and not any(rec[when].values()), (when, rec[when])
+
+
+def test_engine_renders_then_the_script_ends_exit_code_0(tmp_path_factory):
+    proc, rec = _run(tmp_path_factory, "plain")
+    _check(proc, rec, ["first"])
+
+
+def test_engine_renders_around_a_file_load_then_ends_exit_code_0(tmp_path_factory):
+    proc, rec = _run(tmp_path_factory, "homefile")
+    _check(proc, rec, ["first", "second"])
+
+
+if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "--child":
+    _child(*sys.argv[2:5])
