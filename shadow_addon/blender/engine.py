@@ -4,7 +4,13 @@ Blender calls :meth:`SHADOWTK_RenderEngine.render` once per frame with the frame
 evaluated depsgraph and, because ``bl_use_gpu_context`` is set, a GPU context current (in
 background mode too).  The frame is rendered with the scene's technique and settings at
 the scene's resolution and written into the ``Combined`` pass as scene-linear RGBA, so
-Blender's colour management and file output apply as for any engine.
+Blender's colour management and file output apply as for any engine.  With Film >
+Transparent the background is alpha 0 (premultiplied: RGB 0 too), else alpha is 1.
+
+An animation keeps one renderer and its mesh cache (:data:`.state.RENDER_JOB`) from frame to
+frame: an unchanged mesh is neither read again nor uploaded again.  A still frees them at
+its end; an animation when the job ends (``render_complete`` / ``render_cancel``, see
+:mod:`.lifetime`).
 """
 
 from __future__ import annotations
@@ -12,7 +18,20 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import request
+from . import request, state
+
+
+def combined_pixels(color: np.ndarray, transparent: bool) -> np.ndarray:
+    """The renderer's ``(H, W, 4)`` colour (row 0 at the top, alpha 1 on surfaces, 0 off them) as
+    the Combined pass's ``(H * W, 4)`` rows (row 0 at the bottom): premultiplied alpha with
+    ``transparent`` (Film > Transparent), else opaque."""
+    rgba = np.nan_to_num(color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
+    if transparent:
+        rgba[:, 3] = np.clip(rgba[:, 3], 0.0, 1.0)
+        rgba[:, :3] *= rgba[:, 3:4]
+    else:
+        rgba[:, 3] = 1.0
+    return rgba
 
 
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
@@ -30,24 +49,22 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self._render(depsgraph, bl_scene, width, height, result)
         finally:
             self.end_result(result)
+            if not self.is_animation:  # a still's job ends here, while its GPU context is current
+                state.RENDER_JOB.free()
 
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")
         try:
-            req = request.build(bl_scene, depsgraph, size=(width, height))
+            renderer, cache = state.RENDER_JOB.frame(depsgraph.view_layer.name)
+            req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
-            from ..render.renderer import Renderer
-
-            with Renderer() as renderer:
-                frame = req.render(renderer)
+            frame = req.render(renderer)
         except Exception as exc:  # noqa: BLE001 - reported in the render window / console, no traceback
             self.report({"ERROR"}, request.first_line(exc))
             return
         self.update_progress(0.9)
-        rgba = np.nan_to_num(frame.color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
-        rgba[:, 3] = 1.0
-        result.layers[0].passes["Combined"].rect = rgba
+        result.layers[0].passes["Combined"].rect = combined_pixels(frame.color, bl_scene.render.film_transparent)
         for w in frame.warnings:
             self.report({"WARNING"}, w)
         self.update_stats("Shadow Toolkit", f"{frame.technique}: {frame.timings.get('total', 0.0):.0f} ms")

@@ -3,7 +3,7 @@
 In the ``bpy`` module (and in ``blender -b``) a process that still holds ``gpu`` objects
 when the interpreter ends frees them after Blender has shut its GPU module down: a
 use-after-free at exit (seen as SIGSEGV, exit code 139).  :func:`free_gpu` frees all of
-them (the overlay's renderers and batches, every module-level
+them (the render engine's job, the overlay's renderers and batches, every module-level
 cache of shaders, batches and textures, and any other live renderer) and runs:
 
 - at process exit, from an ``atexit`` function added by :func:`register`.  ``atexit``
@@ -13,6 +13,12 @@ cache of shaders, batches and textures, and any other live renderer) and runs:
   checks it, and that the exit code is 0);
 - before a file is loaded (``load_pre``): the old file's renderers have nothing left to draw;
 - when the add-on is disabled (:func:`unregister`, last).
+
+The render engine's job (:data:`.state.RENDER_JOB`) is also freed when a render job ends
+(``render_complete``, which fires once per job in background mode too, after the last
+frame; ``render_cancel``) and when one starts (``render_init``: nothing from an
+interrupted job is reused).  A still's job is freed by the engine itself at the end of
+its frame.
 """
 
 from __future__ import annotations
@@ -23,11 +29,12 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core import gpu_util
-from .state import STATE
+from .state import RENDER_JOB, STATE
 
 
 def free_gpu() -> None:
     """Free every GPU object the add-on holds; the next draw or render makes what it needs again."""
+    RENDER_JOB.free()
     STATE.free()
     gpu_util.free_all()
 
@@ -45,8 +52,17 @@ def on_load_pre(*_args) -> None:
     free_gpu()
 
 
+@persistent
+def on_render_job_edge(*_args) -> None:
+    """A render job starts or ends: drop the engine's renderer and mesh caches."""
+    RENDER_JOB.free()
+
+
 _APP_HANDLERS = (
     ("load_pre", on_load_pre),
+    ("render_init", on_render_job_edge),
+    ("render_complete", on_render_job_edge),
+    ("render_cancel", on_render_job_edge),
 )
 
 

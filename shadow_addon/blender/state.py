@@ -4,6 +4,8 @@
   property groups are generated, read by the panels and :func:`properties.technique_settings`);
 - :data:`REPORTS`: the manifold reports shown in the panel (marked by the depsgraph handler);
 - :data:`STATE`: the overlay's caches (scene sync, renderers per region, last error);
+- :data:`RENDER_JOB`: the render engine's renderer and mesh caches for the render job in
+  progress (one F12 or one animation), freed when the job ends;
 - :func:`tag_redraw`: redraw every 3D view after a setting changed.
 
 Before this module existed, ``overlay`` and ``properties`` imported each other to reach these.
@@ -11,7 +13,11 @@ Before this module existed, ``overlay`` and ``properties`` imported each other t
 
 from __future__ import annotations
 
+import zlib
+from collections import Counter
+
 import bpy
+import numpy as np
 
 from ..bridge import sync
 
@@ -82,3 +88,115 @@ def tag_redraw() -> None:
         for area in window.screen.areas:
             if area.type == "VIEW_3D":
                 area.tag_redraw()
+
+
+# -- the render engine's job ---------------------------------------------------------------------------
+
+
+def _read_attribute(me, name: str, field: str, fallback, prop: str, dtype, count: int) -> np.ndarray:
+    """An attribute as a flat numpy array (the generic attribute API; ``fallback`` where it is missing)."""
+    out = np.empty(count, dtype)
+    attr = me.attributes.get(name)
+    if attr is not None:
+        attr.data.foreach_get(field, out)
+    else:
+        fallback.foreach_get(prop, out)
+    return out
+
+
+def geometry_fingerprint(obj) -> tuple | None:
+    """A cheap summary of an evaluated mesh object's geometry: equal summaries, equal welded mesh.
+
+    Vertex positions and corner vertex indices (modifiers, shape keys and armatures applied,
+    as the depsgraph evaluated them) hashed with CRC-32, their counts, and whether the object
+    is marked as a checker floor.  Reading them costs about 1 ms for 100k triangles, where
+    reading and welding the mesh costs about 100 ms.
+    """
+    me = obj.data
+    if me is None:
+        return None
+    nv, nl = len(me.vertices), len(me.loops)
+    co = _read_attribute(me, "position", "vector", me.vertices, "co", np.float32, nv * 3)
+    cv = _read_attribute(me, ".corner_vert", "value", me.loops, "vertex_index", np.int32, nl)
+    checker = float(getattr(obj.original, "shadow_toolkit_checker", 0.0)) > 0.0
+    return nv, nl, len(me.polygons), zlib.crc32(co), zlib.crc32(cv), checker
+
+
+class GeometrySync(sync.SceneSync):
+    """A :class:`~shadow_addon.bridge.sync.SceneSync` for the frames of one render job.
+
+    No depsgraph handler marks it between the frames of an animation, so each object's
+    evaluated geometry is fingerprinted (:func:`geometry_fingerprint`) every frame and
+    re-read only when the fingerprint changed: a moving object keeps its mesh (only its
+    matrix changes), a deforming one is read again.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._prints: dict[str, tuple | None] = {}
+
+    def mesh(self, obj, depsgraph):
+        fp = geometry_fingerprint(obj)
+        if self._prints.get(obj.name, ...) != fp:
+            self._prints[obj.name] = fp
+            self.mark((obj.name,))
+        return super().mesh(obj, depsgraph)
+
+    def prune(self, keep: set[str]) -> None:
+        super().prune(keep)
+        for name in list(self._prints):
+            if name not in keep:
+                del self._prints[name]
+
+    def clear(self) -> None:
+        super().clear()
+        self._prints.clear()
+
+
+class RenderJob:
+    """One renderer and a mesh cache per view layer, kept from frame to frame of one render job.
+
+    The engine asks for them with :meth:`frame` every frame; the first frame makes the
+    renderer.  :meth:`free` releases everything (the engine calls it after a still, the
+    ``render_complete`` / ``render_cancel`` handlers after an animation) and keeps the
+    job's counts in :attr:`last` (frames, renderers made, mesh reads, batches built, ...).
+    """
+
+    def __init__(self):
+        self.renderer = None
+        self.syncs: dict[str, GeometrySync] = {}
+        self.stats: Counter = Counter()
+        self.last: dict = {}
+
+    def frame(self, view_layer: str = ""):
+        """``(renderer, mesh cache)`` for this frame of the job."""
+        if self.renderer is None:
+            from ..render.renderer import Renderer
+
+            self.renderer = Renderer()
+            self.stats["renderers_made"] += 1
+        cache = self.syncs.get(view_layer)
+        if cache is None:
+            cache = self.syncs[view_layer] = GeometrySync()
+        self.stats["frames"] += 1
+        return self.renderer, cache
+
+    def free(self) -> None:
+        if self.renderer is None and not self.syncs:
+            return
+        last = dict(self.stats)
+        last["mesh_reads"] = sum(c.stats["mesh_reads"] for c in self.syncs.values())
+        if self.renderer is not None:
+            last.update(self.renderer.resources.stats)
+            self.renderer.free()
+        self.last = last
+        self.renderer = None
+        self.syncs.clear()
+        self.stats = Counter()
+
+    def __len__(self) -> int:
+        return int(self.renderer is not None)
+
+
+RENDER_JOB = RenderJob()
+"""The render engine's job in progress (empty between jobs)."""
