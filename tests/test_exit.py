@@ -11,6 +11,12 @@ anything.  Two ``atexit`` probes watch the shutdown:
   runs after the add-on's own exit function and before ``bpy_atexit``: the add-on's GPU
   caches must be empty there, and the GPU module still alive (a texture can be made);
 - ``after_blender``: added before ``import bpy``, so it runs last: still nothing cached.
+
+On this project's machines the old code's children exited 0 too (the use-after-free did not
+crash here every time); the probes are what fails on it (9 shaders, 5 batches and 2 textures
+still alive when Blender's shutdown began).  The same children cover a file load between
+renders (``load_pre`` frees) and disabling the add-on (``unregister`` frees); one more runs
+the command line's path (``scripts/render.py``: the first renderer adds the core's exit function).
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ import json
 import os
 import subprocess
 import sys
+
+import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -104,10 +112,37 @@ def _child(zip_path: str, out_dir: str, mode: str) -> None:
     render_all("first")
     if mode == "homefile":
         bpy.ops.wm.read_homefile()
+        rec["held_after_load"] = _held()  # load_pre freed everything
         render_all("second")
-    rec["held_at_end_of_script"] = _held()
+    rec["held_after_renders"] = _held()
+    if mode == "disable":
+        bpy.ops.preferences.addon_disable(module=PKG)
+        rec["held_after_disable"] = _held()  # unregister freed everything
     rec["files"] = sorted(os.listdir(out_dir))
     # the script ends here: nothing is disabled or freed by hand
+
+
+def _cli_child(out_dir: str) -> None:
+    """``scripts/render.py``'s path: the command line renders, then the process ends."""
+    import atexit
+
+    rec: dict = {}
+
+    def after_blender():
+        from shadow_addon.core import gpu_util
+
+        rec["after_blender"] = gpu_util.cached_objects()
+        with open(os.path.join(out_dir, "record.json"), "w") as fh:
+            json.dump(rec, fh)
+
+    atexit.register(after_blender)
+    sys.path.insert(0, ROOT)
+    from shadow_addon.cli import main
+
+    rec["status"] = main(["--technique", "all", "--size", "64x48", "--out", out_dir])
+    from shadow_addon.core import gpu_util
+
+    rec["held_at_end_of_script"] = gpu_util.cached_objects()
 
 
 def _run(tmp_path_factory, mode: str):
@@ -143,9 +178,49 @@ def _check(proc, rec, tags):
         assert f"{tag}:animation" in rec["steps"]
         assert f"{tag}_anim_0002.png" in rec["files"]
     assert rec["gpu_alive_before_blender"] is True
-    assert any(rec["held_at_end_of_script"].values()), rec["held_at_end_of_script"]  # the probe sees caches
+    assert any(rec["held_after_renders"].values()), rec["held_after_renders"]  # the probe sees the caches
     for when in ("before_blender", "after_blender"):
         assert rec[when] and not any(rec[when].values()), (when, rec[when])
+
+
+def test_command_line_ends_with_nothing_cached_exit_code_0(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, os.path.abspath(__file__), "--cli-child", str(tmp_path)],
+        cwd=str(tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    rec = json.loads((tmp_path / "record.json").read_text())
+    assert rec["status"] == 0
+    assert rec["held_at_end_of_script"]["gpu_util.shaders"] > 0  # what the exit function had to free
+    assert not any(rec["after_blender"].values()), rec["after_blender"]
+
+
+def test_free_all_empties_every_cache_and_a_forgotten_renderer_renders_again(gpu_ready):
+    from conftest import load_scene
+
+    from shadow_addon.core import gpu_util
+    from shadow_addon.render.renderer import Renderer
+
+    scene = load_scene("dodecahedron.obj")
+    view = scene.camera.view(64, 48)
+    forgotten = Renderer()  # its owner never frees it
+    forgotten.render(scene, view)  # no technique: the composite's dummy textures
+    before = forgotten.render(scene, view, "ssao+shadow-map").color
+    held = gpu_util.cached_objects()
+    assert held["gpu_util.shaders"] > 0 and held["composite.dummy_textures"] > 0
+    assert held["render.renderers"] >= 1 and forgotten.holds_gpu()
+    gpu_util.free_all()
+    assert not any(gpu_util.cached_objects().values()), gpu_util.cached_objects()
+    assert not forgotten.holds_gpu()
+    again = forgotten.render(scene, view, "ssao+shadow-map").color  # rebuilt on demand
+    np.testing.assert_array_equal(before, again)
+    forgotten.free()
+    gpu_util.free_at_exit()
+    gpu_util.free_at_exit()
+    assert len(gpu_util._AT_EXIT) == 1  # added to atexit once
 
 
 def test_engine_renders_then_the_script_ends_exit_code_0(tmp_path_factory):
@@ -156,7 +231,16 @@ def test_engine_renders_then_the_script_ends_exit_code_0(tmp_path_factory):
 def test_engine_renders_around_a_file_load_then_ends_exit_code_0(tmp_path_factory):
     proc, rec = _run(tmp_path_factory, "homefile")
     _check(proc, rec, ["first", "second"])
+    assert not any(rec["held_after_load"].values()), rec["held_after_load"]
+
+
+def test_disabling_the_add_on_frees_every_gpu_object(tmp_path_factory):
+    proc, rec = _run(tmp_path_factory, "disable")
+    _check(proc, rec, ["first"])
+    assert rec["held_after_disable"] and not any(rec["held_after_disable"].values()), rec["held_after_disable"]
 
 
 if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "--child":
     _child(*sys.argv[2:5])
+if __name__ == "__main__" and len(sys.argv) == 3 and sys.argv[1] == "--cli-child":
+    _cli_child(sys.argv[2])
