@@ -107,10 +107,10 @@ def _read_attribute(me, name: str, field: str, fallback, prop: str, dtype, count
 def geometry_fingerprint(obj) -> tuple | None:
     """A cheap summary of an evaluated mesh object's geometry: equal summaries, equal welded mesh.
 
-    Vertex positions and corner vertex indices (modifiers, shape keys and armatures applied,
-    as the depsgraph evaluated them) hashed with CRC-32, their counts, and whether the object
-    is marked as a checker floor.  Reading them costs about 1 ms for 100k triangles, where
-    reading and welding the mesh costs about 100 ms.
+    Vertex positions, corner vertex indices and polygon starts (modifiers, shape keys and
+    armatures applied, as the depsgraph evaluated them) hashed with CRC-32, their counts, and
+    whether the object is marked as a checker floor: everything :func:`~shadow_addon.bridge.sync.read_mesh`
+    reads today (a mesh reader that grows, say material indices, must add them here).
     """
     me = obj.data
     if me is None:
@@ -118,8 +118,10 @@ def geometry_fingerprint(obj) -> tuple | None:
     nv, nl = len(me.vertices), len(me.loops)
     co = _read_attribute(me, "position", "vector", me.vertices, "co", np.float32, nv * 3)
     cv = _read_attribute(me, ".corner_vert", "value", me.loops, "vertex_index", np.int32, nl)
+    starts = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_start", starts)
     checker = float(getattr(obj.original, "shadow_toolkit_checker", 0.0)) > 0.0
-    return nv, nl, len(me.polygons), zlib.crc32(co), zlib.crc32(cv), checker
+    return nv, nl, len(starts), zlib.crc32(co), zlib.crc32(cv), zlib.crc32(starts), checker
 
 
 class GeometrySync(sync.SceneSync):
