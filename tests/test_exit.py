@@ -1,22 +1,29 @@
 """A script that renders with the engine and just ends must exit 0, with no GPU object left behind.
 
-In the ``bpy`` module Blender shuts its GPU module down from an ``atexit`` function of its
-own (``bpy_atexit``, added when ``bpy`` is imported); a ``gpu`` object still alive after it
-is freed on a dead GPU module (SIGSEGV at exit, code 139, where the add-on was never
-disabled).  Each child (this file with ``--child``) installs the zip as a user would,
-F12-renders with every technique, renders a short animation, and ends without disabling
-anything.  Two ``atexit`` probes watch the shutdown:
+How the ``bpy`` module (5.0.1) shuts down, as measured with gdb on this machine: first the
+``atexit`` functions, last registered first (``import bpy`` registers
+``addon_utils.disable_all``, so every enabled add-on's ``unregister`` runs there, after any
+function registered later); then Python clears its modules, and clearing ``bpy``'s calls
+``WM_exit_ex``, which ends the GPU module (``GPU_exit``); then a last garbage collection frees
+what reference cycles still held.  A ``gpu`` object freed there, or by a module cleared after
+``bpy``, is freed on a dead GPU module: the SIGSEGV at exit (code 139) of issue 12.
 
-- ``before_blender``: added after ``import bpy`` and before the add-on is enabled, so it
-  runs after the add-on's own exit function and before ``bpy_atexit``: the add-on's GPU
-  caches must be empty there, and the GPU module still alive (a texture can be made);
-- ``after_blender``: added before ``import bpy``, so it runs last: still nothing cached.
+Each child (this file with ``--child``) installs the zip as a user would, F12-renders with
+every technique, renders a short animation, and ends without disabling anything.  Two
+``atexit`` probes watch the shutdown:
 
-On this project's machines the old code's children exited 0 too (the use-after-free did not
-crash here every time); the probes are what fails on it (9 shaders, 5 batches and 2 textures
-still alive when Blender's shutdown began).  The same children cover a file load between
-renders (``load_pre`` frees) and disabling the add-on (``unregister`` frees); one more runs
-the command line's path (``scripts/render.py``: the first renderer adds the core's exit function).
+- ``after_addon_exit``: registered after ``import bpy`` and before the add-on is enabled, so
+  it runs after the add-on's own exit function and before ``disable_all``: the add-on's GPU
+  caches must be empty there already, and the GPU module alive (a texture can be made);
+- ``last_atexit``: registered before ``import bpy``, so it runs last, after ``disable_all``
+  (the add-on is disabled by then) and just before the module clearing: still nothing cached.
+
+On this project's machines the old code's children exited 0 too (the old code happened to
+free its module caches before ``bpy``'s module went, and no use-after-free crashed here); the
+probes are what fail on it (9 shaders, 5 batches and 2 textures alive at both probes).  The
+same children cover a file load between renders (``load_pre`` frees) and disabling the add-on
+(``unregister`` frees); one more runs the command line's path (``scripts/render.py``: the
+first renderer adds the core's exit function).
 """
 
 from __future__ import annotations
@@ -59,27 +66,33 @@ def _child(zip_path: str, out_dir: str, mode: str) -> None:
 
     rec: dict = {"steps": []}
 
-    def after_blender():
-        rec["after_blender"] = _held()
+    def enabled():
+        mod = sys.modules.get(PKG)
+        return bool(mod and mod.__dict__.get("__addon_enabled__"))
+
+    def last_atexit():
+        rec["last_atexit"] = _held()
+        rec["enabled_at_last_atexit"] = enabled()
         with open(os.path.join(out_dir, "record.json"), "w") as fh:
             json.dump(rec, fh, indent=1)
 
-    atexit.register(after_blender)  # before bpy's own: runs after it
+    atexit.register(last_atexit)  # before bpy's disable_all: runs after it
 
     import bpy
 
-    def before_blender():
-        rec["before_blender"] = _held()
+    def after_addon_exit():
+        rec["after_addon_exit"] = _held()
+        rec["enabled_at_after_addon_exit"] = enabled()
         import gpu
 
         try:
             tex = gpu.types.GPUTexture((2, 2), format="RGBA16F")
-            rec["gpu_alive_before_blender"] = tex.width == 2
+            rec["gpu_alive_after_addon_exit"] = tex.width == 2
             del tex
         except Exception as exc:  # noqa: BLE001 - recorded
-            rec["gpu_alive_before_blender"] = str(exc)
+            rec["gpu_alive_after_addon_exit"] = str(exc)
 
-    atexit.register(before_blender)  # before the add-on's: runs after it, before bpy's
+    atexit.register(after_addon_exit)  # before the add-on's: runs after it, before disable_all
 
     assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True) == {
         "FINISHED"
@@ -128,14 +141,14 @@ def _cli_child(out_dir: str) -> None:
 
     rec: dict = {}
 
-    def after_blender():
+    def last_atexit():
         from shadow_addon.core import gpu_util
 
-        rec["after_blender"] = gpu_util.cached_objects()
+        rec["last_atexit"] = gpu_util.cached_objects()
         with open(os.path.join(out_dir, "record.json"), "w") as fh:
             json.dump(rec, fh)
 
-    atexit.register(after_blender)
+    atexit.register(last_atexit)
     sys.path.insert(0, ROOT)
     from shadow_addon.cli import main
 
@@ -169,7 +182,7 @@ def _run(tmp_path_factory, mode: str):
     return proc, rec
 
 
-def _check(proc, rec, tags):
+def _check(proc, rec, tags, disabled=False):
     tail = proc.stdout[-3000:] + proc.stderr[-3000:]
     assert proc.returncode == 0, f"exit code {proc.returncode}\n{tail}"
     techniques = [s for s in rec["steps"] if s.startswith(tags[0] + ":") and not s.endswith(":animation")]
@@ -177,9 +190,11 @@ def _check(proc, rec, tags):
     for tag in tags:
         assert f"{tag}:animation" in rec["steps"]
         assert f"{tag}_anim_0002.png" in rec["files"]
-    assert rec["gpu_alive_before_blender"] is True
+    assert rec["gpu_alive_after_addon_exit"] is True
+    # the measured order: the add-on's exit function, then Blender's disable_all, then the rest
+    assert rec["enabled_at_after_addon_exit"] is not disabled and not rec["enabled_at_last_atexit"]
     assert any(rec["held_after_renders"].values()), rec["held_after_renders"]  # the probe sees the caches
-    for when in ("before_blender", "after_blender"):
+    for when in ("after_addon_exit", "last_atexit"):
         assert rec[when] and not any(rec[when].values()), (when, rec[when])
 
 
@@ -195,7 +210,7 @@ def test_command_line_ends_with_nothing_cached_exit_code_0(tmp_path):
     rec = json.loads((tmp_path / "record.json").read_text())
     assert rec["status"] == 0
     assert rec["held_at_end_of_script"]["gpu_util.shaders"] > 0  # what the exit function had to free
-    assert not any(rec["after_blender"].values()), rec["after_blender"]
+    assert not any(rec["last_atexit"].values()), rec["last_atexit"]
 
 
 def test_free_all_empties_every_cache_and_a_forgotten_renderer_renders_again(gpu_ready):
@@ -236,7 +251,7 @@ def test_engine_renders_around_a_file_load_then_ends_exit_code_0(tmp_path_factor
 
 def test_disabling_the_add_on_frees_every_gpu_object(tmp_path_factory):
     proc, rec = _run(tmp_path_factory, "disable")
-    _check(proc, rec, ["first"])
+    _check(proc, rec, ["first"], disabled=True)
     assert rec["held_after_disable"] and not any(rec["held_after_disable"].values()), rec["held_after_disable"]
 
 

@@ -1,18 +1,21 @@
 """When the add-on's GPU objects are freed: every ``gpu`` object must die before Blender's GPU module.
 
-In the ``bpy`` module (and in ``blender -b``) a process that still holds ``gpu`` objects
-when the interpreter ends frees them after Blender has shut its GPU module down: a
-use-after-free at exit (seen as SIGSEGV, exit code 139).  :func:`free_gpu` frees all of
-them (the render engine's job, the overlay's renderers and batches, every module-level
-cache of shaders, batches and textures, and any other live renderer) and runs:
+A ``gpu`` object still alive when Python clears its modules at exit can be freed after
+Blender has ended its GPU module: a use-after-free at exit (SIGSEGV, exit code 139).
+:func:`free_gpu` frees all of them (the render engine's job, the overlay's renderers and
+batches, every module-level cache of shaders, batches and textures, and any other live
+renderer) and runs:
 
-- at process exit, from an ``atexit`` function added by :func:`register`.  ``atexit``
-  runs the last added function first, and ``bpy`` adds its own shutdown (``bpy_atexit``,
-  which calls ``WM_exit_ex`` and ends the GPU module) when Blender's Python starts, before
-  any add-on registers; so this one runs while the GPU module is alive (``tests/test_exit.py``
-  checks it, and that the exit code is 0);
+- at process exit, from an ``atexit`` function added by :func:`register`.  How the ``bpy``
+  module (5.0.1) shuts down, measured with gdb: the ``atexit`` functions run first, last
+  added first (``import bpy`` adds ``addon_utils.disable_all``, so it runs after this one
+  and unregisters every add-on); the GPU module ends only later, when Python clears the
+  ``bpy`` module (``WM_exit_ex`` -> ``GPU_exit``); then a last garbage collection frees what
+  reference cycles held.  So this runs while the GPU module is alive, and does not depend on
+  the order Python clears modules in or on what Blender disables (``tests/test_exit.py``
+  checks the caches are empty right after it, and the exit code);
 - before a file is loaded (``load_pre``): the old file's renderers have nothing left to draw;
-- when the add-on is disabled (:func:`unregister`, last).
+- when the add-on is disabled (:func:`unregister`, first).
 
 The render engine's job (:data:`.state.RENDER_JOB`) is also freed when a render job ends
 (``render_complete``, which fires once per job in background mode too, after the last
