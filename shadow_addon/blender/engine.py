@@ -55,7 +55,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")
         try:
-            renderer, cache = state.RENDER_JOB.frame(depsgraph.view_layer.name)
+            renderer, cache = state.RENDER_JOB.frame(f"{bl_scene.name}/{depsgraph.view_layer.name}")
             req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")

@@ -156,7 +156,7 @@ class GeometrySync(sync.SceneSync):
 
 
 class RenderJob:
-    """One renderer and a mesh cache per view layer, kept from frame to frame of one render job.
+    """One renderer and a mesh cache per scene and view layer, kept from frame to frame of one render job.
 
     The engine asks for them with :meth:`frame` every frame; the first frame makes the
     renderer.  :meth:`free` releases everything (the engine calls it after a still, the
@@ -170,16 +170,16 @@ class RenderJob:
         self.stats: Counter = Counter()
         self.last: dict = {}
 
-    def frame(self, view_layer: str = ""):
-        """``(renderer, mesh cache)`` for this frame of the job."""
+    def frame(self, layer: str = ""):
+        """``(renderer, mesh cache)`` for this frame of the job; ``layer`` names the scene and view layer."""
         if self.renderer is None:
             from ..render.renderer import Renderer
 
             self.renderer = Renderer()
             self.stats["renderers_made"] += 1
-        cache = self.syncs.get(view_layer)
+        cache = self.syncs.get(layer)
         if cache is None:
-            cache = self.syncs[view_layer] = GeometrySync()
+            cache = self.syncs[layer] = GeometrySync()
         self.stats["frames"] += 1
         return self.renderer, cache
 

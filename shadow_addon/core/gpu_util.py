@@ -63,10 +63,11 @@ def free_at_exit() -> None:
 
     Every ``atexit`` function runs while the GPU module is alive: in the ``bpy`` module
     (measured with gdb, 5.0.1) the GPU module ends (``WM_exit_ex`` -> ``GPU_exit``) only
-    when Python clears the ``bpy`` module, after all of them; in ``blender -b`` Blender ends
-    Python before its GPU module (as its source reads; no executable to run here).  What this prevents: a ``gpu`` object that lasts until the
-    module clearing (a module cleared after ``bpy``'s, a reference cycle left to the last
-    garbage collection) is freed on a dead GPU module, a crash at exit.
+    when Python clears the ``bpy`` module, after all of them; in ``blender -b`` Blender
+    ends Python before its GPU module (as its source reads; no executable to run here).
+    What this prevents: a ``gpu`` object that lasts until the module clearing (a module
+    cleared after ``bpy``'s, a reference cycle left to the last garbage collection) is
+    freed on a dead GPU module, a crash at exit.
     """
     if not _AT_EXIT:
         atexit.register(free_all)
