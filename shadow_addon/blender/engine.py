@@ -14,6 +14,13 @@ frames, changed meshes), ``view_draw`` is :func:`.overlay.draw_view` in ``ENGINE
 region's own view, with the overlay's caches (one renderer per region, idle redraws are a
 blit, reduced frames while navigating).  Blender colour-manages the scene-linear frame and
 draws its overlays on top, as for any engine.
+
+With Film > Transparent the background is alpha 0 (premultiplied: RGB 0 too), else alpha is 1.
+
+An animation keeps one renderer and its mesh cache (:data:`.state.RENDER_JOB`) from frame to
+frame: an unchanged mesh is neither read again nor uploaded again.  A still frees them at
+its end; an animation when the job ends (``render_complete`` / ``render_cancel``, see
+:mod:`.lifetime`).
 """
 
 from __future__ import annotations
@@ -21,7 +28,20 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import overlay, request
+from . import overlay, request, state
+
+
+def combined_pixels(color: np.ndarray, transparent: bool) -> np.ndarray:
+    """The renderer's ``(H, W, 4)`` colour (row 0 at the top, alpha 1 on surfaces, 0 off them) as
+    the Combined pass's ``(H * W, 4)`` rows (row 0 at the bottom): premultiplied alpha with
+    ``transparent`` (Film > Transparent), else opaque."""
+    rgba = np.nan_to_num(color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
+    if transparent:
+        rgba[:, 3] = np.clip(rgba[:, 3], 0.0, 1.0)
+        rgba[:, :3] *= rgba[:, 3:4]
+    else:
+        rgba[:, 3] = 1.0
+    return rgba
 
 
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
@@ -39,6 +59,8 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self._render(depsgraph, bl_scene, width, height, result)
         finally:
             self.end_result(result)
+            if not self.is_animation:  # a still's job ends here, while its GPU context is current
+                state.RENDER_JOB.free()
 
     # -- Rendered shading in the 3D view ---------------------------------------------------------
     def view_update(self, context, depsgraph):
@@ -52,22 +74,20 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")
         try:
-            req = request.build(bl_scene, depsgraph, size=(width, height))
+            renderer, cache = state.RENDER_JOB.frame(f"{bl_scene.name}/{depsgraph.view_layer.name}")
+            req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
-            from ..render.renderer import Renderer
-
-            with Renderer() as renderer:
-                frame = req.render(renderer)
+            frame = req.render(renderer)
         except Exception as exc:  # noqa: BLE001 - reported in the render window / console, no traceback
             self.report({"ERROR"}, request.first_line(exc))
             return
         self.update_progress(0.9)
-        rgba = np.nan_to_num(frame.color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
-        rgba[:, 3] = 1.0
-        result.layers[0].passes["Combined"].rect = rgba
-        for w in frame.warnings:
-            self.report({"WARNING"}, w)
+        result.layers[0].passes["Combined"].rect = combined_pixels(frame.color, bl_scene.render.film_transparent)
+        for w in frame.warnings:  # once per render job: an animation does not repeat them every frame
+            if w not in state.RENDER_JOB.reported:
+                state.RENDER_JOB.reported.add(w)
+                self.report({"WARNING"}, w)
         self.update_stats("Shadow Toolkit", f"{frame.technique}: {frame.timings.get('total', 0.0):.0f} ms")
         self.update_progress(1.0)
 

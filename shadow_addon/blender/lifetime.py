@@ -1,0 +1,89 @@
+"""When the add-on's GPU objects are freed: every ``gpu`` object must die before Blender's GPU module.
+
+A ``gpu`` object still alive when Python clears its modules at exit can be freed after
+Blender has ended its GPU module: a use-after-free at exit (SIGSEGV, exit code 139).
+:func:`free_gpu` frees all of them (the render engine's job, the overlay's renderers and
+batches, every module-level cache of shaders, batches and textures, and any other live
+renderer) and runs:
+
+- at process exit, from an ``atexit`` function added by :func:`register`.  How the ``bpy``
+  module (5.0.1) shuts down, measured with gdb: the ``atexit`` functions run first, last
+  added first (``import bpy`` adds ``addon_utils.disable_all``, so it runs after this one
+  and unregisters every add-on); the GPU module ends only later, when Python clears the
+  ``bpy`` module (``WM_exit_ex`` -> ``GPU_exit``); then a last garbage collection frees what
+  reference cycles held.  So this runs while the GPU module is alive, and does not depend on
+  the order Python clears modules in or on what Blender disables (``tests/test_exit.py``
+  checks the caches are empty right after it, and the exit code);
+- before a file is loaded (``load_pre``): the old file's renderers have nothing left to draw;
+- when the add-on is disabled (:func:`unregister`, first).
+
+The render engine's job (:data:`.state.RENDER_JOB`) is also freed when a render job ends
+(``render_complete``, which fires once per job in background mode too, after the last
+frame; ``render_cancel``) and when one starts (``render_init``: nothing from an
+interrupted job is reused).  A still's job is freed by the engine itself at the end of
+its frame.
+"""
+
+from __future__ import annotations
+
+import atexit
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core import gpu_util
+from .state import RENDER_JOB, STATE
+
+
+def free_gpu() -> None:
+    """Free every GPU object the add-on holds; the next draw or render makes what it needs again."""
+    RENDER_JOB.free()
+    STATE.free()
+    gpu_util.free_all()
+
+
+def _at_exit() -> None:
+    try:
+        free_gpu()
+    except Exception as exc:  # noqa: BLE001 - never raise at exit, still free the rest
+        print(f"Shadow Toolkit: freeing GPU objects at exit: {exc}")
+        gpu_util.free_all()
+
+
+@persistent
+def on_load_pre(*_args) -> None:
+    free_gpu()
+
+
+@persistent
+def on_render_job_edge(*_args) -> None:
+    """A render job starts or ends: drop the engine's renderer and mesh caches."""
+    RENDER_JOB.free()
+
+
+_APP_HANDLERS = (
+    ("load_pre", on_load_pre),
+    ("render_init", on_render_job_edge),
+    ("render_complete", on_render_job_edge),
+    ("render_cancel", on_render_job_edge),
+)
+
+
+def register() -> None:
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+    atexit.register(_at_exit)
+
+
+def unregister() -> None:
+    atexit.unregister(_at_exit)
+    for name, fn in _APP_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+    free_gpu()
+    # this copy of the modules is being unloaded: its core caches' exit hook goes too
+    # (a renderer made after re-enabling registers the new copy's)
+    gpu_util.cancel_free_at_exit()
