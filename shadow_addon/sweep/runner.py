@@ -1,0 +1,187 @@
+"""Run a sweep on a Dask cluster: a LocalCluster of process workers by default, or an existing one.
+
+What is done (an item whose ``row.json`` is on disk) is skipped; the rest is submitted, one task
+per item; each task's row is written by the worker as soon as the item is done, and the table is
+assembled from those rows at the end (so a killed sweep loses at most the items in flight).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import os
+import sys
+import time
+
+from . import table
+from .spec import Spec, plan
+from .worker import ROOT, ROW_FILE, write_row
+
+
+def default_workers() -> int:
+    """One worker per core this process may use (each worker renders on its own)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def read_row(item: dict) -> dict | None:
+    try:
+        with open(os.path.join(item["dir"], ROW_FILE), encoding="utf-8") as fh:
+            row = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return row if row.get("item") == item["item"] else None
+
+
+def spawnable_sys_path() -> None:
+    """Move the folders Blender put in front of ``sys.path`` to its end (for spawned children).
+
+    A spawned process starts with its parent's ``sys.path``.  Once ``bpy`` is imported, that path
+    begins with Blender's ``scripts/modules``, whose pure-Python ``bpy`` package then shadows the
+    real module in site-packages (the child fails with "No module named '_bpy'").  At the end of
+    the path those folders still serve every other Blender module.
+    """
+    marker = os.sep + "bpy" + os.sep
+    blender = [p for p in sys.path if marker in p and os.sep + "scripts" in p]
+    if blender:
+        sys.path[:] = [p for p in sys.path if p not in blender] + blender
+
+
+def local_cluster(n_workers: int, dashboard: bool = True):
+    """A LocalCluster of ``n_workers`` spawned process workers, one thread each.
+
+    ``bpy`` is not fork-safe: workers are spawned (never forked).  Each worker's render process
+    gets ``cores / workers`` llvmpipe threads (``LP_NUM_THREADS``) unless it is set already, so the
+    workers share the cores instead of fighting over them.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    env = {"PYTHONPATH": os.pathsep.join(p for p in (ROOT, os.environ.get("PYTHONPATH")) if p)}
+    if "LP_NUM_THREADS" not in os.environ:
+        env["LP_NUM_THREADS"] = str(max(1, default_workers() // n_workers))
+    spawnable_sys_path()  # nannies spawn (and re-spawn) workers from this process, now and later
+    with_dashboard = dashboard and importlib.util.find_spec("bokeh") is not None
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        return LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0" if with_dashboard else None,
+            env=env,
+            silence_logs=logging.ERROR,
+        )
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, unit="item", file=sys.stderr, dynamic_ncols=True)
+
+
+def run(
+    spec: Spec,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    retry_errors: bool = False,
+    log=print,
+) -> dict:
+    """Render every item of ``spec`` not done yet; write the results table; return a summary."""
+    start = time.perf_counter()
+    items = plan(spec)
+    os.makedirs(spec.out, exist_ok=True)
+    for w in spec.warnings:
+        log(f"sweep: warning: {w}")
+    todo = []
+    for it in items:
+        row = read_row(it)
+        if row is None or (retry_errors and row.get("error")):
+            todo.append(it)
+    summary = {
+        "items": len(items),
+        "skipped": len(items) - len(todo),
+        "rendered": 0,
+        "errors": 0,
+        "workers": 0,
+        "dashboard": None,
+        "out": spec.out,
+    }
+    log(f"sweep: {len(items)} items, {summary['skipped']} done already, {len(todo)} to render")
+    if todo:
+        summary.update(_submit(spec, todo, workers, scheduler, progress, log))
+    rows = [r for r in (read_row(it) for it in items) if r is not None]
+    summary["table"] = table.write(spec.out, rows)
+    summary["errors_total"] = sum(1 for r in rows if r.get("error"))
+    summary["seconds"] = time.perf_counter() - start
+    log(
+        f"sweep: {summary['rendered']} rendered ({summary['errors']} with errors), {summary['skipped']} skipped, "
+        f"in {summary['seconds']:.1f} s; table: {', '.join(summary['table'])}"
+    )
+    return summary
+
+
+def _dashboard_link(client) -> str | None:
+    try:
+        if "dashboard" not in client.scheduler_info().get("services", {}):
+            return None
+        return client.dashboard_link
+    except Exception:  # noqa: BLE001 - no dashboard is not an error
+        return None
+
+
+def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
+    from distributed import Client, as_completed
+
+    from .worker import SweepPlugin, run_item
+
+    cluster = None
+    t0 = time.perf_counter()
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        n = workers or default_workers()
+        cluster = local_cluster(min(n, len(todo)))
+        client = Client(cluster)
+    out = {"rendered": 0, "errors": 0}
+    bar = None
+    try:
+        client.register_plugin(SweepPlugin(), name=SweepPlugin.name)
+        out["workers"] = len(client.scheduler_info(n_workers=-1)["workers"])
+        out["cluster_s"] = time.perf_counter() - t0
+        link = _dashboard_link(client)
+        if link:
+            out["dashboard"] = link
+            log(f"sweep: dashboard {link}")
+        log(f"sweep: {out['workers']} worker(s) at {client.scheduler.address}")
+        t1 = time.perf_counter()
+        futures = client.map(run_item, todo, key=[f"sweep-{it['item']}" for it in todo], pure=False)
+        by_key = {f.key: it for f, it in zip(futures, todo)}
+        bar = _progress(len(todo), progress)
+        for fut in as_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. the worker died three times on this item
+                row = write_row(by_key[fut.key], {"error": f"{type(exc).__name__}: {exc}", "worker": None})
+            out["rendered"] += 1
+            out["errors"] += bool(row.get("error"))
+            if bar is not None:
+                bar.update(1)
+                if row.get("error"):
+                    bar.set_postfix(errors=out["errors"])
+            fut.release()
+        out["render_s"] = time.perf_counter() - t1
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return out
