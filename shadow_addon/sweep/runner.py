@@ -156,7 +156,7 @@ def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
         client.register_plugin(SweepPlugin(), name=SweepPlugin.name)
         out["workers"] = len(client.scheduler_info(n_workers=-1)["workers"])
         out["cluster_s"] = time.perf_counter() - t0
-        link = _dashboard_link(client)
+        link = _dashboard_link(client) if scheduler or importlib.util.find_spec("bokeh") else None
         if link:
             out["dashboard"] = link
             log(f"sweep: dashboard {link}")

@@ -1,0 +1,164 @@
+"""Sweeps (issue 17): spec expansion, a 2-worker LocalCluster run, error rows, resumption, the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import xml.dom.minidom
+
+import pytest
+from conftest import asset
+
+from shadow_addon.sweep import spec as sweep_spec
+
+
+def write_spec(folder, text: str) -> str:
+    path = os.path.join(folder, "sweep.yaml")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
+
+
+def test_relative_paths_globs_dedupe_and_grid(tmp_path):
+    assets = tmp_path / "assets"
+    assets.mkdir()
+    for name in ("dodecahedron.obj", "suzanne.obj"):
+        shutil.copy(asset(name), assets / name)
+    path = write_spec(
+        tmp_path,
+        """
+out: results/demo
+meshes: [assets/suzanne.obj, "assets/*.obj"]
+techniques: [shadow-map, shadow-volume, ssao+shadow-map]
+sizes: [64x48]
+lights: ["default", "sun:elev=30 point:elev=60:dist=3"]
+settings:
+  shadow-map: {size: [1024, 2048], filter: [pcf, pcss]}
+  shadow-volume: {casters: [both, auto]}
+""",
+    )
+    s = sweep_spec.load(path)
+    assert s.out == str(tmp_path / "results" / "demo")  # relative to the sweep file's folder
+    assert s.meshes == [str(assets / "suzanne.obj"), str(assets / "dodecahedron.obj")]  # matched twice: once
+    items = sweep_spec.plan(s)
+    # per mesh and rig: shadow-map 4 settings + shadow-volume 2 + ssao+shadow-map 4 (ssao has no grid)
+    assert len(items) == 2 * 2 * (4 + 2 + 4)
+    assert len({it["item"] for it in items}) == len(items)
+    assert {it["settings_label"] for it in items if it["technique"] == "shadow-volume"} == {
+        "shadow-volume.casters=both",
+        "shadow-volume.casters=auto",
+    }
+    again = [it["item"] for it in sweep_spec.plan(sweep_spec.load(path))]
+    assert again == [it["item"] for it in items]  # keys are stable
+    with open(assets / "suzanne.obj", "a", encoding="utf-8") as fh:
+        fh.write("\n# edited\n")
+    changed = {it["item"] for it in sweep_spec.plan(sweep_spec.load(path))}
+    assert len(changed & {it["item"] for it in items}) == len(items) // 2  # a changed mesh is new work
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("out: x\nmeshes: [a.obj]\ntechnique: [shadow-map]\n", "unknown key(s) technique"),
+        ("out: x\nmeshes: [a.obj]\ntechniques: [shadow-mop]\n", "unknown technique 'shadow-mop'"),
+        ("out: x\nmeshes: [a.obj]\nsettings: {shadow-map: {sise: [1]}}\n", "unknown setting(s) sise"),
+        ("out: x\nmeshes: [a.obj]\nsizes: [64by48]\n", "size must look like"),
+        ("meshes: [a.obj]\n", "'out' (the output folder) is missing"),
+        ("out: x\nmeshes: [nothing/*.obj]\n", "no meshes"),
+        ("out: x\nmeshes: [a.obj\n", "not valid YAML"),
+    ],
+)
+def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, body, message):
+    from shadow_addon.sweep.cli import main
+
+    path = write_spec(tmp_path, body)
+    assert main([path, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("sweep.py: error: ") and message in err and "\n" not in err
+
+
+@pytest.mark.slow
+def test_two_worker_sweep_outputs_rows_errors_resumption_report(tmp_path):
+    from shadow_addon.sweep import report, runner, table
+
+    bad = tmp_path / "broken.obj"
+    bad.write_text("this is not an OBJ file\n")
+    path = write_spec(
+        tmp_path,
+        f"""
+out: out
+meshes: [{asset("dodecahedron.obj")}, {asset("suzanne.obj")}, broken.obj]
+techniques: [shadow-map, ssao+shadow-volume]
+sizes: [64x48]
+lights: ["sun:elev=50 spot:elev=60:azim=120"]
+settings:
+  shadow-map: {{size: [512, 1024]}}
+  ssao: {{samples: [8, 16]}}
+fidelity: true
+frames: 1
+warmup: 0
+ao_rays: 8
+ao_pixels: 400
+""",
+    )
+    s = sweep_spec.load(path)
+    first = runner.run(s, workers=2, progress=False, log=lambda *a: None)
+    assert first["workers"] == 2
+    assert first["items"] == 12 and first["rendered"] == 12 and first["skipped"] == 0
+    assert first["errors"] == 4  # the broken mesh, once per technique and setting
+
+    rows = table.read(s.out)
+    assert len(rows) == 12 and "error" in rows[0]
+    good = [r for r in rows if not r["error"]]
+    assert len(good) == 8
+    assert {(r["mesh_name"], r["technique"]) for r in good} == {
+        (m, t) for m in ("dodecahedron", "suzanne") for t in ("shadow-map", "shadow-volume+ssao")
+    }
+    assert {r["settings_label"] for r in good if r["technique"] == "shadow-map"} == {
+        "shadow-map.size=512",
+        "shadow-map.size=1024",
+    }
+    for r in good:
+        assert r["frame_ms"] > 0 and r["worker"] and r["lights"] == 2
+        assert 0.0 <= r["mismatch"] <= 0.2 and 0.0 <= r["interior_mismatch"] <= r["mismatch"] + 1e-9
+        image = os.path.join(s.out, r["image"])
+        assert os.path.getsize(image) > 0
+        with open(image[: -len(".png")] + ".json", encoding="utf-8") as fh:
+            side = json.load(fh)
+        assert side["sweep_item"] == r["item"] and side["width"] == 64 and side["height"] == 48
+        assert side["settings"]["shadow-map" if r["technique"] == "shadow-map" else "ssao"]
+        if "ssao" in r["technique"]:
+            assert 0.0 <= r["ao_mae"] < 0.5 and r["ao_pixels"] > 0
+    by_setting = {r["settings_label"]: r for r in good if r["mesh_name"] == "suzanne"}
+    assert side["settings"] and by_setting["ssao.samples=8"]["item"] != by_setting["ssao.samples=16"]["item"]
+    errors = [r for r in rows if r["error"]]
+    assert {r["mesh_name"] for r in errors} == {"broken"}
+    assert all("broken.obj" in r["error"] and "\n" not in r["error"] for r in errors)
+    # no item writes half files: only finished names in the item folders
+    leftovers = [f for _, _, fs in os.walk(s.out) for f in fs if f.endswith(".tmp") or ".tmp." in f]
+    assert leftovers == []
+
+    # started again: everything is done, nothing renders, no output is rewritten
+    stamps = {r["item"]: os.stat(os.path.join(s.out, r["image"])).st_mtime_ns for r in good}
+    second = runner.run(s, workers=2, progress=False, log=lambda *a: None)
+    assert second["rendered"] == 0 and second["skipped"] == 12 and second["workers"] == 0
+    assert {r["item"]: os.stat(os.path.join(s.out, r["image"])).st_mtime_ns for r in good} == stamps
+    assert len(table.read(s.out)) == 12
+
+    # a sweep killed before two items finished: only those two render again
+    lost = [good[0], good[5]]
+    for r in lost:
+        os.unlink(os.path.join(s.out, "items", r["item"], "row.json"))
+    third = runner.run(s, workers=2, progress=False, log=lambda *a: None)
+    assert third["rendered"] == 2 and third["skipped"] == 10 and third["errors"] == 0
+    assert sorted(r["item"] for r in table.read(s.out) if not r["error"]) == sorted(r["item"] for r in good)
+
+    page = report.write(s.out)
+    text = open(page, encoding="utf-8").read()
+    for name in ("mismatch", "interior_mismatch", "ao_mae"):
+        assert f"plots/{name}.svg" in text
+        svg = xml.dom.minidom.parse(os.path.join(s.out, "plots", f"{name}.svg"))
+        assert svg.getElementsByTagName("circle")
+    assert "| shadow-map | shadow-map.size=512 | 2 |" in text
+    assert "## Errors (4)" in text
