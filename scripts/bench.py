@@ -27,7 +27,15 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=os.path.join(ROOT, "bench", "results.json"), help="results file")
     p.add_argument("--markdown", default=os.path.join(ROOT, "docs", "benchmarks.md"), help="tables file")
     p.add_argument("--from-json", metavar="FILE", help="only rewrite the tables from an earlier results file")
+    p.add_argument(
+        "--no-sweep", action="store_true", help="skip the sweep throughput section (on by default, not --quick)"
+    )
+    p.add_argument(
+        "--sweep", action="store_true", help="only measure sweep throughput, merged into the results file and tables"
+    )
     args = p.parse_args(argv)
+    if args.sweep:
+        return sweep_only(args)
     if args.from_json:
         import json
 
@@ -40,7 +48,12 @@ def main(argv=None) -> int:
         wrote = args.markdown
     else:
         partial = args.json + ".partial"
-        results = bench.run(args.quick, peers=not args.no_peers, checkpoint=lambda r: files.write_json(partial, r))
+        results = bench.run(
+            args.quick,
+            peers=not args.no_peers,
+            checkpoint=lambda r: files.write_json(partial, r),
+            sweep=False if args.no_sweep else None,
+        )
         if os.path.exists(partial):
             os.unlink(partial)
         files.write_json(args.json, results)
@@ -50,6 +63,35 @@ def main(argv=None) -> int:
             fh.write(bench.markdown(results))
     print(f"wrote {wrote} (benchmark took {results['duration_s']:.0f} s)")
     print(bench.short_table(results))
+    return 0
+
+
+def sweep_only(args) -> int:
+    """``--sweep``: measure the sweep section alone and merge it into an earlier full results file."""
+    import json
+    import time
+
+    try:
+        with open(args.json, encoding="utf-8") as fh:
+            results = json.load(fh)
+    except (OSError, ValueError):
+        results = None
+    start = time.perf_counter()
+    section = bench.measure_sweep(print)
+    if results is None:  # nothing to merge into: the section on its own
+        from shadow_addon.core.gpu_context import ensure_gpu
+
+        ensure_gpu()  # bench.machine() names the GPU renderer
+        files.write_json(args.json, {"machine": bench.machine(), "sweep": section})
+        print(f"wrote {args.json} (sweep section only, {time.perf_counter() - start:.0f} s)")
+        return 0
+    results["sweep"] = section
+    results["sweep"]["date"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+    files.write_json(args.json, results)
+    with files.atomic_path(args.markdown) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(bench.markdown(results))
+    print(f"wrote {args.json} and {args.markdown} (sweep section, {time.perf_counter() - start:.0f} s)")
     return 0
 
 

@@ -78,6 +78,28 @@ def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, body, message):
     assert err.startswith("sweep.py: error: ") and message in err and "\n" not in err
 
 
+def test_render_process_renders_writes_and_exits_cleanly(tmp_path):
+    """One item through a worker's render process, without Dask; the process frees its GPU objects and exits 0."""
+    from shadow_addon.sweep import worker
+
+    s = sweep_spec.from_dict(
+        {
+            "out": str(tmp_path),
+            "meshes": [asset("dodecahedron.obj")],
+            "techniques": ["shadow-volume"],
+            "sizes": ["32x24"],
+        }
+    )
+    (item,) = sweep_spec.plan(s)
+    row = worker.run_item(item)
+    assert row["error"] is None and row["frame_ms"] > 0 and row["worker"].startswith("local-")
+    assert os.path.exists(os.path.join(item["dir"], "row.json"))
+    assert os.path.exists(os.path.join(s.out, row["image"]))
+    again = worker.run_item(item)
+    assert again["render_pid"] == row["render_pid"]  # one process (renderer, caches) for every item
+    assert worker.stop() == 0
+
+
 @pytest.mark.slow
 def test_two_worker_sweep_outputs_rows_errors_resumption_report(tmp_path):
     from shadow_addon.sweep import report, runner, table
@@ -146,12 +168,17 @@ ao_pixels: 400
     assert {r["item"]: os.stat(os.path.join(s.out, r["image"])).st_mtime_ns for r in good} == stamps
     assert len(table.read(s.out)) == 12
 
-    # a sweep killed before two items finished: only those two render again
+    # a sweep killed before two items finished: only those two render again, here on an existing
+    # cluster (what --scheduler ADDRESS does)
     lost = [good[0], good[5]]
     for r in lost:
         os.unlink(os.path.join(s.out, "items", r["item"], "row.json"))
-    third = runner.run(s, workers=2, progress=False, log=lambda *a: None)
-    assert third["rendered"] == 2 and third["skipped"] == 10 and third["errors"] == 0
+    cluster = runner.local_cluster(2, dashboard=False)
+    try:
+        third = runner.run(s, scheduler=cluster.scheduler_address, progress=False, log=lambda *a: None)
+    finally:
+        cluster.close()
+    assert third["rendered"] == 2 and third["skipped"] == 10 and third["errors"] == 0 and third["workers"] == 2
     assert sorted(r["item"] for r in table.read(s.out) if not r["error"]) == sorted(r["item"] for r in good)
 
     page = report.write(s.out)

@@ -255,8 +255,17 @@ def machine() -> dict:
     }
 
 
-def run(quick: bool, log=print, peers: bool = True, checkpoint=None) -> dict:
-    """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive)."""
+def measure_sweep(log) -> dict:
+    """Throughput of a 40-item sweep on 1 and 2 workers against sequential render.py (items per second)."""
+    from ..sweep import bench as sweep_bench
+
+    return sweep_bench.measure(log=log)
+
+
+def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep: bool | None = None) -> dict:
+    """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive).
+
+    ``sweep`` (default: not ``quick``) adds the sweep throughput section (:func:`measure_sweep`)."""
     from ..render.renderer import Renderer
     from . import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
@@ -277,6 +286,10 @@ def run(quick: bool, log=print, peers: bool = True, checkpoint=None) -> dict:
         if peers:
             log("peers (Blender's engines)")
             results["peers"] = measure_peers(renderer, plan, log)
+            checkpoint(results)
+    if sweep if sweep is not None else not quick:
+        log("sweep throughput (items per second)")
+        results["sweep"] = measure_sweep(log)
     results["duration_s"] = time.perf_counter() - start
     return results
 
@@ -352,6 +365,10 @@ def markdown(results: dict) -> str:
             f"| {r['technique']} | {r['lights']} | {r['frame_targets_bytes'] / 2**20:.1f} | "
             f"{r['technique_bytes'] / 2**20:.1f} | {r['technique_bytes_per_light'] / 2**20:.2f} |"
         )
+    if results.get("sweep"):
+        from ..sweep import bench as sweep_bench
+
+        out += sweep_bench.markdown(results["sweep"])
     return "\n".join(out) + "\n"
 
 
