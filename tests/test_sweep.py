@@ -154,6 +154,11 @@ ao_pixels: 400
             assert 0.0 <= r["ao_mae"] < 0.5 and r["ao_pixels"] > 0
     by_setting = {r["settings_label"]: r for r in good if r["mesh_name"] == "suzanne"}
     assert side["settings"] and by_setting["ssao.samples=8"]["item"] != by_setting["ssao.samples=16"]["item"]
+    loads = {}
+    for r in good:  # each render process loads each mesh once, whatever number of items it renders
+        loads.setdefault((r["render_pid"], r["mesh_name"]), []).append(r["mesh_loaded"])
+    assert all(flags.count(True) == 1 for flags in loads.values()) and len(loads) < len(good)
+    assert len({r["worker"] for r in rows}) == 2  # both workers rendered
     errors = [r for r in rows if r["error"]]
     assert {r["mesh_name"] for r in errors} == {"broken"}
     assert all("broken.obj" in r["error"] and "\n" not in r["error"] for r in errors)
@@ -173,7 +178,7 @@ ao_pixels: 400
     lost = [good[0], good[5]]
     for r in lost:
         os.unlink(os.path.join(s.out, "items", r["item"], "row.json"))
-    cluster = runner.local_cluster(2, dashboard=False)
+    cluster = runner.local_cluster(2)
     try:
         third = runner.run(s, scheduler=cluster.scheduler_address, progress=False, log=lambda *a: None)
     finally:

@@ -180,7 +180,9 @@ def _render(state: State, item: dict) -> dict:
     from ..render import registry
 
     renderer = state.renderer
+    loads = state.stats["mesh_loads"]
     mesh, axes = state.mesh(item["mesh"], item.get("keep_axes", False))
+    mesh_loaded = state.stats["mesh_loads"] > loads
     scene = build_scene(mesh, axes, item["rig"], item["camera"])
     w, h = item["width"], item["height"]
     view = scene.camera.view(w, h)
@@ -213,6 +215,7 @@ def _render(state: State, item: dict) -> dict:
     row = {
         "triangles": int(len(mesh.triangles)),
         "lights": len(scene.lights),
+        "mesh_loaded": mesh_loaded,  # False: the mesh came from this render process's cache
         "frame_ms": statistics.median(totals),
         "timings": {k: round(v, 3) for k, v in frame.timings.items()},
         "image": os.path.relpath(image, os.path.dirname(os.path.dirname(folder))),

@@ -50,7 +50,7 @@ def spawnable_sys_path() -> None:
         sys.path[:] = [p for p in sys.path if p not in blender] + blender
 
 
-def local_cluster(n_workers: int, dashboard: bool = True):
+def local_cluster(n_workers: int):
     """A LocalCluster of ``n_workers`` spawned process workers, one thread each.
 
     ``bpy`` is not fork-safe: workers are spawned (never forked).  Each worker's render process
@@ -64,13 +64,14 @@ def local_cluster(n_workers: int, dashboard: bool = True):
     if "LP_NUM_THREADS" not in os.environ:
         env["LP_NUM_THREADS"] = str(max(1, default_workers() // n_workers))
     spawnable_sys_path()  # nannies spawn (and re-spawn) workers from this process, now and later
-    with_dashboard = dashboard and importlib.util.find_spec("bokeh") is not None
     with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
         return LocalCluster(
             n_workers=n_workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=":0" if with_dashboard else None,
+            # any free port: several sweeps (or engineers) on one machine must not fight over 8787; without bokeh
+            # the scheduler still serves its HTTP routes (health, metrics) there, just no dashboard pages
+            dashboard_address=":0",
             env=env,
             silence_logs=logging.ERROR,
         )

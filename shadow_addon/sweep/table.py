@@ -25,6 +25,7 @@ COLUMNS = [
     "height",
     "triangles",
     "lights",
+    "mesh_loaded",
     "frame_ms",
     "wall_s",
     "timings",
@@ -58,7 +59,7 @@ NUMERIC = {
     "fidelity_s",
     "render_pid",
 }
-JSON_CELLS = {"settings", "timings", "warnings"}
+JSON_CELLS = {"settings", "timings", "warnings", "mesh_loaded"}
 CSV_NAME = "results.csv"
 PARQUET_NAME = "results.parquet"
 

@@ -133,13 +133,13 @@ def write_row(item: dict, row: dict) -> dict:
 
 def run_item(item: dict) -> dict:
     """The Dask task: render one item in this worker's render process; always returns its row."""
+    global _PROCESS
     start = time.perf_counter()
     with _LOCK:  # one item at a time per render process, whatever the worker's thread count
         try:
             proc = _process()
             row = proc.render(item)
         except RenderProcessDied as exc:
-            global _PROCESS
             _PROCESS = None
             row = {"error": str(exc)}
         except Exception as exc:  # noqa: BLE001 - the render process could not even start
