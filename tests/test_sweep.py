@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import xml.dom.minidom
 
 import pytest
@@ -78,7 +79,7 @@ def test_bad_spec_is_one_line_and_exit_2(tmp_path, capsys, body, message):
     assert err.startswith("sweep.py: error: ") and message in err and "\n" not in err
 
 
-def test_render_process_renders_writes_and_exits_cleanly(tmp_path):
+def test_render_process_renders_writes_and_exits_cleanly(tmp_path, monkeypatch):
     """One item through a worker's render process, without Dask; the process frees its GPU objects and exits 0."""
     from shadow_addon.sweep import worker
 
@@ -97,6 +98,18 @@ def test_render_process_renders_writes_and_exits_cleanly(tmp_path):
     assert os.path.exists(os.path.join(s.out, row["image"]))
     again = worker.run_item(item)
     assert again["render_pid"] == row["render_pid"]  # one process (renderer, caches) for every item
+    assert again["mesh_loaded"] is False and row["mesh_loaded"] is True
+
+    # a render process that dies while rendering: that item is an error row, the next one gets a new process
+    dying = worker._process()
+    os.kill(dying.pid, signal.SIGKILL)
+    dying.proc.wait()
+    monkeypatch.setattr(worker, "_process", lambda: dying)
+    lost = worker.run_item(item)
+    assert lost["error"] == "the render process died (signal 9)"
+    monkeypatch.undo()
+    fresh = worker.run_item(item)
+    assert fresh["error"] is None and fresh["render_pid"] not in (row["render_pid"], None)
     assert worker.stop() == 0
 
 

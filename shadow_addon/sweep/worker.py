@@ -51,19 +51,22 @@ class RenderProcess:
         self.pid = hello["pid"]
         self.gpu_error = hello.get("gpu_error")
 
+    def _died(self) -> RenderProcessDied:
+        code = self.proc.wait()
+        how = f"signal {-code}" if code < 0 else f"exit code {code}"
+        return RenderProcessDied(f"the render process died ({how})")
+
     def _recv(self):
         try:
             return self.conn.recv()
         except (EOFError, OSError) as exc:
-            code = self.proc.wait()
-            how = f"signal {-code}" if code < 0 else f"exit code {code}"
-            raise RenderProcessDied(f"the render process died ({how})") from exc
+            raise self._died() from exc
 
     def render(self, item: dict) -> dict:
         try:
             self.conn.send(item)
         except OSError as exc:
-            raise RenderProcessDied(f"the render process is gone ({exc})") from exc
+            raise self._died() from exc
         return self._recv()
 
     def close(self, timeout: float = 30.0) -> int | None:
