@@ -76,6 +76,8 @@ def sweep_only(args) -> int:
             results = json.load(fh)
     except (OSError, ValueError):
         results = None
+    if not isinstance(results, dict) or "frames" not in results:  # not a full run's file: nothing to merge into
+        results = None
     start = time.perf_counter()
     section = bench.measure_sweep(print)
     if results is None:  # nothing to merge into: the section on its own

@@ -80,6 +80,7 @@ def measure(log=print, size=(320, 240), workers=(1, 2)) -> dict:
         spec = from_dict(spec_dict(os.path.join(tmp, "seq"), size))
         items = plan(spec)
         result = {"items": len(items), "width": size[0], "height": size[1], "meshes": MESHES, "runs": []}
+        result["load_average_before"] = list(os.getloadavg())  # these machines are shared: say how busy
 
         calls = [(names, point) for names in spec.techniques for point in settings_grid(spec, names)]
         start = time.perf_counter()
@@ -122,6 +123,7 @@ def measure(log=print, size=(320, 240), workers=(1, 2)) -> dict:
                 f"  sweep, {n} worker(s)     {seconds:6.1f} s (cluster {run['cluster_s']:.1f} s)  "
                 f"{run['items_per_s']:.2f}/s, {run['render_items_per_s']:.2f}/s once started"
             )
+        result["load_average_after"] = list(os.getloadavg())
         base = seq["items_per_s"]
         for run in result["runs"]:
             run["ratio_to_sequential"] = run["items_per_s"] / base
@@ -142,6 +144,15 @@ def markdown(result: dict) -> list[str]:
         "runner on a fresh LocalCluster. Totals include start-up (processes, GPU contexts, the cluster); "
         "'once started' counts from the first submitted item to the last finished one.",
         "",
+        *(
+            [
+                f"Load average (1, 5, 15 min) before: {', '.join(f'{v:.1f}' for v in result['load_average_before'])}; "
+                f"after: {', '.join(f'{v:.1f}' for v in result['load_average_after'])}.",
+                "",
+            ]
+            if result.get("load_average_before")
+            else []
+        ),
         "| how | seconds | items/s | × sequential | items/s once started | cluster start s |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",
     ]
