@@ -8,6 +8,7 @@ import shutil
 import signal
 import xml.dom.minidom
 
+import numpy as np
 import pytest
 from conftest import asset
 
@@ -220,3 +221,20 @@ def test_shipped_demo_sweep_expands():
     assert len(names) == len([f for f in os.listdir(SHARED_ASSETS) if f.endswith(".obj")])
     assert s.fidelity and s.lights == ["default", "sun:elev=30 point:elev=60:dist=3"]
     assert len(sweep_spec.plan(s)) == len(names) * 2 * (4 + 2 + 4)
+
+
+def test_rigs_and_cameras_build_like_render_py():
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.sweep.render_server import build_scene
+
+    mesh, axes = load_obj(asset("dodecahedron.obj"))
+    default = build_scene(mesh, axes, "default", "default")
+    assert [light.type for light in default.lights] == ["spot"] * 3
+    assert len(build_scene(mesh, axes, "default:2", "default").lights) == 2
+    custom = build_scene(mesh, axes, "sun:elev=30 point:elev=60:dist=3", "elev=20:azim=-40:fov=35")
+    assert [light.type for light in custom.lights] == ["sun", "point"]
+    assert not np.allclose(custom.camera.view_matrix, default.camera.view_matrix)
+    with pytest.raises(ValueError, match="unknown key"):
+        build_scene(mesh, axes, "sun:elevation=30", "default")
+    with pytest.raises(ValueError, match="default:N needs a number"):
+        build_scene(mesh, axes, "default:many", "default")

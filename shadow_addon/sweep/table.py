@@ -1,8 +1,8 @@
 """The results table: one row per item, assembled from the items' ``row.json`` files.
 
-Written as ``results.csv`` (standard library only) and, where ``pyarrow`` is installed, also as
-``results.parquet``; both atomically.  Dict and list cells (``settings``, ``timings``,
-``warnings``) are JSON text.  :func:`read` gives the rows back with numbers as numbers.
+Written as ``results.csv`` (standard library only, atomically; ``pandas.read_csv`` reads it too).
+Dict, list and flag cells (``settings``, ``timings``, ``warnings``, ``mesh_loaded``) are JSON text;
+:func:`read` gives the rows back with numbers as numbers.
 """
 
 from __future__ import annotations
@@ -61,7 +61,6 @@ NUMERIC = {
 }
 JSON_CELLS = {"settings", "timings", "warnings", "mesh_loaded"}
 CSV_NAME = "results.csv"
-PARQUET_NAME = "results.parquet"
 
 
 def _cell(name: str, value):
@@ -85,26 +84,7 @@ def write(out_dir: str, rows: list[dict]) -> list[str]:
             w.writeheader()
             for r in rows:
                 w.writerow({c: _cell(c, r.get(c)) for c in COLUMNS})
-    written = [path]
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        return written
-    cols = {}
-    for c in COLUMNS:
-        values = [r.get(c) for r in rows]
-        if c in JSON_CELLS:
-            values = [None if v is None else json.dumps(v, sort_keys=True) for v in values]
-        elif c in NUMERIC:
-            values = [None if v is None else float(v) for v in values]
-        else:
-            values = [None if v is None else str(v) for v in values]
-        cols[c] = values
-    ppath = os.path.join(out_dir, PARQUET_NAME)
-    with atomic_path(ppath, ".parquet") as tmp:
-        pq.write_table(pa.table(cols), tmp)
-    return written + [ppath]
+    return [path]
 
 
 def read(path: str) -> list[dict]:
