@@ -72,6 +72,8 @@ def main(argv=None) -> int:
             retry_errors=args.retry_errors,
             log=log,
         )
+    except runner.SweepError as exc:
+        return fail(str(exc))
     except OSError as exc:
         where = exc.filename or spec.out
         return fail(f"{where}: {exc.strerror or exc}")

@@ -19,6 +19,10 @@ from .spec import Spec, plan
 from .worker import ROOT, ROW_FILE, write_row
 
 
+class SweepError(RuntimeError):
+    """The cluster cannot run the sweep (no scheduler there, workers without the project); one line."""
+
+
 def default_workers() -> int:
     """One worker per core this process may use (each worker renders on its own)."""
     try:
@@ -146,7 +150,10 @@ def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
     cluster = None
     t0 = time.perf_counter()
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SweepError(f"cannot reach the Dask scheduler at {scheduler} ({exc})") from None
     else:
         n = workers or default_workers()
         cluster = local_cluster(min(n, len(todo)))
@@ -154,8 +161,16 @@ def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
     out = {"rendered": 0, "errors": 0}
     bar = None
     try:
-        client.register_plugin(SweepPlugin(), name=SweepPlugin.name)
+        try:
+            client.register_plugin(SweepPlugin(), name=SweepPlugin.name)
+        except Exception as exc:  # noqa: BLE001 - what a worker raised while loading the plugin
+            raise SweepError(
+                f"the Dask workers cannot load the sweep code ({' '.join(str(exc).split())}); start them in the "
+                "project's environment with PYTHONPATH=<checkout>"
+            ) from None
         out["workers"] = len(client.scheduler_info(n_workers=-1)["workers"])
+        if not out["workers"]:
+            log("sweep: the cluster has no workers yet: items wait for workers to join")
         out["cluster_s"] = time.perf_counter() - t0
         link = _dashboard_link(client) if scheduler or importlib.util.find_spec("bokeh") else None
         if link:
