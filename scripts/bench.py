@@ -52,7 +52,7 @@ def main(argv=None) -> int:
             args.quick,
             peers=not args.no_peers,
             checkpoint=lambda r: files.write_json(partial, r),
-            sweep=False if args.no_sweep else None,
+            sweep=None if args.no_sweep or args.quick else measure_sweep,
         )
         if os.path.exists(partial):
             os.unlink(partial)
@@ -64,6 +64,13 @@ def main(argv=None) -> int:
     print(f"wrote {wrote} (benchmark took {results['duration_s']:.0f} s)")
     print(bench.short_table(results))
     return 0
+
+
+def measure_sweep(log) -> dict:
+    """Throughput of a 40-item sweep on 1 and 2 workers against sequential render.py (items per second)."""
+    from shadow_addon.sweep import bench as sweep_bench
+
+    return sweep_bench.measure(log=log)
 
 
 def sweep_only(args) -> int:
@@ -79,7 +86,7 @@ def sweep_only(args) -> int:
     if not isinstance(results, dict) or "frames" not in results:  # not a full run's file: nothing to merge into
         results = None
     start = time.perf_counter()
-    section = bench.measure_sweep(print)
+    section = measure_sweep(print)
     if results is None:  # nothing to merge into: the section on its own
         from shadow_addon.core.gpu_context import ensure_gpu
 

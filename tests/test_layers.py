@@ -7,7 +7,7 @@ lazy import is still a dependency) and resolved to a module of the package.  The
     1  passes               G-buffer, composite, one module per technique
     2  render, bridge       the renderer and registry; Blender data <-> Scene
     3  reference, cli       oracle, metrics, peers, bench; the command line
-    4  blender              the add-on (properties, operators, panels, overlay, engine)
+    4  sweep, blender       Dask sweeps over the command line; the add-on (properties, operators, panels, ...)
 
 A module may import its own layer or a lower one.  A test of the checker itself makes
 sure an upward import and a cycle are caught.
@@ -23,7 +23,17 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = "shadow_addon"
 
-LAYERS = {"core": 0, "output": 0, "passes": 1, "render": 2, "bridge": 2, "reference": 3, "cli": 3, "blender": 4}
+LAYERS = {
+    "core": 0,
+    "output": 0,
+    "passes": 1,
+    "render": 2,
+    "bridge": 2,
+    "reference": 3,
+    "cli": 3,
+    "sweep": 4,
+    "blender": 4,
+}
 
 
 def modules() -> dict[str, str]:

@@ -284,7 +284,7 @@ def test_cli_arguments_and_validation():
             cls.resolve(bad)
         assert "\n" not in str(exc.value)
     with pytest.raises(ValueError, match="unknown settings"):
-        cls.resolve({"samples": 4})
+        cls.resolve({"kernel": 4})
 
 
 # -- bad input ----------------------------------------------------------------------------------------------

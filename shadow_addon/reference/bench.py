@@ -255,17 +255,11 @@ def machine() -> dict:
     }
 
 
-def measure_sweep(log) -> dict:
-    """Throughput of a 40-item sweep on 1 and 2 workers against sequential render.py (items per second)."""
-    from ..sweep import bench as sweep_bench
-
-    return sweep_bench.measure(log=log)
-
-
-def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep: bool | None = None) -> dict:
+def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None) -> dict:
     """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive).
 
-    ``sweep`` (default: not ``quick``) adds the sweep throughput section (:func:`measure_sweep`)."""
+    ``sweep`` is a callable ``sweep(log) -> dict`` (``shadow_addon.sweep.bench.measure``, one layer
+    up: the caller passes it) that adds the sweep throughput section; None leaves it out."""
     from ..render.renderer import Renderer
     from . import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
@@ -287,9 +281,9 @@ def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep: bool
             log("peers (Blender's engines)")
             results["peers"] = measure_peers(renderer, plan, log)
             checkpoint(results)
-    if sweep if sweep is not None else not quick:
+    if sweep is not None:
         log("sweep throughput (items per second)")
-        results["sweep"] = measure_sweep(log)
+        results["sweep"] = sweep(log)
     results["duration_s"] = time.perf_counter() - start
     return results
 
@@ -366,9 +360,7 @@ def markdown(results: dict) -> str:
             f"{r['technique_bytes'] / 2**20:.1f} | {r['technique_bytes_per_light'] / 2**20:.2f} |"
         )
     if results.get("sweep"):
-        from ..sweep import bench as sweep_bench
-
-        out += sweep_bench.markdown(results["sweep"])
+        out += sweep_markdown(results["sweep"])
     return "\n".join(out) + "\n"
 
 
@@ -382,3 +374,37 @@ def short_table(results: dict) -> str:
     lines = [f"{big['scene']}, {big['lights']} lights, {big['width']}x{big['height']}:"]
     lines += [f"  {r['technique']:22s} {r['frame_ms']:8.1f} ms  x{r['ratio_to_none']:.2f}" for r in rows]
     return "\n".join(lines)
+
+
+def sweep_markdown(result: dict) -> list[str]:
+    """The benchmark page's section on sweep throughput (what ``shadow_addon.sweep.bench.measure`` returns)."""
+    out = [
+        "",
+        "## Sweep throughput",
+        "",
+        f"{result['items']} items ({len(result['meshes'])} meshes x shadow-map 4 settings, shadow-volume 2, ssao 4; "
+        f"{result['width']}x{result['height']}, default rig, one frame, PNG + sidecar each), all in one run: plain "
+        "`scripts/render.py` called once per technique and setting (all meshes per call), then `scripts/sweep.py`'s "
+        "runner on a fresh LocalCluster. Totals include start-up (processes, GPU contexts, the cluster); "
+        "'once started' counts from the first submitted item to the last finished one.",
+        "",
+        *(
+            [
+                f"Load average (1, 5, 15 min) before: {', '.join(f'{v:.1f}' for v in result['load_average_before'])}; "
+                f"after: {', '.join(f'{v:.1f}' for v in result['load_average_after'])}.",
+                "",
+            ]
+            if result.get("load_average_before")
+            else []
+        ),
+        "| how | seconds | items/s | × sequential | items/s once started | cluster start s |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in result["runs"]:
+        started = f"{r['render_items_per_s']:.2f}" if r.get("render_items_per_s") else "-"
+        cluster = f"{r['cluster_s']:.1f}" if r.get("cluster_s") is not None else "-"
+        out.append(
+            f"| {r['how']} | {r['seconds']:.1f} | {r['items_per_s']:.2f} | {r['ratio_to_sequential']:.2f} | "
+            f"{started} | {cluster} |"
+        )
+    return out

@@ -130,37 +130,3 @@ def measure(log=print, size=(320, 240), workers=(1, 2)) -> dict:
         return result
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-
-
-def markdown(result: dict) -> list[str]:
-    """The benchmark page's section on sweep throughput."""
-    out = [
-        "",
-        "## Sweep throughput",
-        "",
-        f"{result['items']} items ({len(result['meshes'])} meshes x shadow-map 4 settings, shadow-volume 2, ssao 4; "
-        f"{result['width']}x{result['height']}, default rig, one frame, PNG + sidecar each), all in one run: plain "
-        "`scripts/render.py` called once per technique and setting (all meshes per call), then `scripts/sweep.py`'s "
-        "runner on a fresh LocalCluster. Totals include start-up (processes, GPU contexts, the cluster); "
-        "'once started' counts from the first submitted item to the last finished one.",
-        "",
-        *(
-            [
-                f"Load average (1, 5, 15 min) before: {', '.join(f'{v:.1f}' for v in result['load_average_before'])}; "
-                f"after: {', '.join(f'{v:.1f}' for v in result['load_average_after'])}.",
-                "",
-            ]
-            if result.get("load_average_before")
-            else []
-        ),
-        "| how | seconds | items/s | × sequential | items/s once started | cluster start s |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    for r in result["runs"]:
-        started = f"{r['render_items_per_s']:.2f}" if r.get("render_items_per_s") else "-"
-        cluster = f"{r['cluster_s']:.1f}" if r.get("cluster_s") is not None else "-"
-        out.append(
-            f"| {r['how']} | {r['seconds']:.1f} | {r['items_per_s']:.2f} | {r['ratio_to_sequential']:.2f} | "
-            f"{started} | {cluster} |"
-        )
-    return out
