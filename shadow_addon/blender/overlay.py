@@ -39,19 +39,15 @@ _HANDLES: dict[str, object] = {}
 
 
 def blit_shader() -> gpu.types.GPUShader:
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        info.push_constant("BOOL", "srgbTarget")  # set by Blender from the bound framebuffer
-        info.push_constant("FLOAT", "opacity")
-        info.sampler(0, "FLOAT_2D", "image")
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("overlay_blit_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "VEC4", "out_color")
-        info.vertex_source(gpu_util.shader_source("overlay/blit_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("overlay/blit_frag.glsl"))
-        return info
-
-    return gpu_util.cached_shader("overlay_blit", build)
+    return gpu_util.fullscreen_shader(
+        "overlay_blit",
+        "overlay/blit_frag.glsl",
+        push_constants=[
+            ("BOOL", "srgbTarget"),  # set by Blender from the bound framebuffer
+            ("FLOAT", "opacity"),
+        ],
+        samplers=[("FLOAT_2D", "image")],
+    )
 
 
 def blit(texture, opacity: float = 1.0) -> None:
@@ -63,7 +59,7 @@ def blit(texture, opacity: float = 1.0) -> None:
     sh.bind()
     sh.uniform_float("opacity", float(opacity))
     sh.uniform_sampler("image", texture)
-    gpu_util.fullscreen_batch(sh).draw(sh)
+    gpu_util.draw_fullscreen(sh)  # into the region's own framebuffer and viewport
     gpu.state.blend_set("NONE")
 
 

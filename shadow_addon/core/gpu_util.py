@@ -3,13 +3,16 @@
 - reading textures back into numpy correctly (``Buffer`` exposes Fortran strides in 5.0.1),
 - loading GLSL stage sources from ``gpu_shaders/`` and caching compiled shaders,
 - packing matrices and light lists into std140 uniform buffers,
-- a full-screen triangle batch and a GPU sync for timings.
+- the full-screen pass: one shader builder (:func:`fullscreen_shader`) and one draw
+  (:func:`draw_fullscreen`) for every pass that shades each pixel of a target once,
+- a GPU sync for timings.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 
 import gpu
@@ -178,7 +181,122 @@ def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
     return gpu.types.GPUUniformBuf(raw)
 
 
-# -- geometry -----------------------------------------------------------------------------------
+# -- full-screen passes ---------------------------------------------------------------------------
+
+FULLSCREEN_VERTEX = "common/fullscreen_vert.glsl"
+"""The one vertex stage of every full-screen pass: attribute ``pos`` (VEC2, clip space) in,
+varying ``uv`` ([0, 1] over the viewport) out."""
+
+PUSH_CONSTANT_LIMIT = 128
+"""Bytes of push constants one shader may declare: Blender's limit (the least a Vulkan device
+must offer); anything larger belongs in a uniform buffer."""
+
+_PUSH_CONSTANT_SIZE = {
+    "BOOL": (4, 4),
+    "INT": (4, 4),
+    "UINT": (4, 4),
+    "FLOAT": (4, 4),
+    "MAT3": (48, 16),
+    "MAT4": (64, 16),
+}
+"""(size, alignment) in bytes of each push-constant type, as std430 lays them out (vectors below)."""
+_PUSH_CONSTANT_SIZE.update(
+    {f"{kind}VEC{n}": (4 * n, 8 if n == 2 else 16) for kind in ("", "I", "U") for n in (2, 3, 4)}
+)
+
+
+def push_constant_bytes(push_constants: Sequence[tuple]) -> int:
+    """Bytes that ``(type, name[, array_size])`` push constants take, laid out in order.
+
+    Scalars and vectors as std430 aligns them; array elements rounded up to 16 bytes each
+    (std140's stride), so the figure errs on the large side rather than passing a layout
+    a backend would refuse."""
+    offset = 0
+    for pc in push_constants:
+        typ, count = pc[0], (pc[2] if len(pc) > 2 else 0)
+        size, align = _PUSH_CONSTANT_SIZE[typ]
+        if count:
+            size, align = max(size, 16) * count, 16
+        offset = -(-offset // align) * align + size
+    return offset
+
+
+def fullscreen_shader(
+    key: str,
+    fragment: str | Sequence[str],
+    *,
+    samplers: Sequence[tuple[str, str]] = (),
+    push_constants: Sequence[tuple] = (),
+    uniform_bufs: Sequence[tuple[str, str]] = (),
+    defines: Mapping[str, object] | None = None,
+    typedefs: str | Sequence[str] = "",
+    outputs: Sequence[tuple[str, str]] = (("VEC4", "out_color"),),
+) -> gpu.types.GPUShader:
+    """The cached shader of a full-screen pass (compiled once per process under ``key``).
+
+    The vertex stage is :data:`FULLSCREEN_VERTEX` (drawn by :func:`draw_fullscreen`); the
+    fragment stage reads ``uv`` and ``gl_FragCoord``.  ``fragment`` is one GLSL file of
+    ``gpu_shaders/`` or several, concatenated in order (shared snippets first).
+
+    - ``samplers``: ``(type, name)`` pairs, bound to slots 0, 1, ... in order;
+    - ``push_constants``: ``(type, name)`` or ``(type, name, array_size)``, at most
+      :data:`PUSH_CONSTANT_LIMIT` bytes in all (ValueError otherwise, before compiling);
+    - ``uniform_bufs``: ``(struct type, name)`` pairs, slots 0, 1, ... in order; the structs
+      come from ``typedefs`` (GLSL source, or several pieces concatenated);
+    - ``defines``: ``{name: value}``, each value written with ``str`` (``None``: defined
+      without a value); how Python hands the shader a constant both sides must agree on;
+    - ``outputs``: ``(type, name)`` per colour attachment, slots 0, 1, ... in order.
+    """
+    size = push_constant_bytes(push_constants)
+    if size > PUSH_CONSTANT_LIMIT:
+        raise ValueError(
+            f"shader {key!r}: {size} bytes of push constants, more than Blender's {PUSH_CONSTANT_LIMIT}: "
+            "move some into a uniform buffer"
+        )
+    fragment_files = (fragment,) if isinstance(fragment, str) else tuple(fragment)
+    typedef_source = typedefs if isinstance(typedefs, str) else "".join(typedefs)
+
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        for name, value in (defines or {}).items():
+            if value is None:
+                info.define(name)
+            else:
+                info.define(name, str(value))
+        if typedef_source:
+            info.typedef_source(typedef_source)
+        for slot, (typ, name) in enumerate(uniform_bufs):
+            info.uniform_buf(slot, typ, name)
+        for pc in push_constants:
+            info.push_constant(*pc)
+        for slot, (typ, name) in enumerate(samplers):
+            info.sampler(slot, typ, name)
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(interface("fullscreen_iface", ("smooth", "VEC2", "uv")))
+        for slot, (typ, name) in enumerate(outputs):
+            info.fragment_out(slot, typ, name)
+        info.vertex_source(shader_source(FULLSCREEN_VERTEX))
+        info.fragment_source(shader_source(*fragment_files))
+        return info
+
+    return cached_shader(key, build)
+
+
+def set_push_constants(shader, push_constants: Sequence[tuple], values: Mapping[str, object]) -> None:
+    """Set every declared ``(type, name[, array_size])`` push constant of the bound ``shader``
+    to ``values[name]``, with the setter its type needs.
+
+    Driven by the same declaration list the shader was built from, so a variant that
+    declares fewer settings (one that would not use them) is set with exactly those."""
+    for typ, name, *_ in push_constants:
+        value = values[name]
+        if typ == "BOOL":
+            shader.uniform_bool(name, bool(value))
+        elif typ.startswith(("INT", "IVEC", "UINT", "UVEC")):
+            shader.uniform_int(name, value)
+        else:
+            shader.uniform_float(name, value)
+
 
 _FULLSCREEN: dict[int, gpu.types.GPUBatch] = {}
 
@@ -193,6 +311,24 @@ def fullscreen_batch(shader) -> gpu.types.GPUBatch:
         batch = batch_for_shader(shader, "TRIS", {"pos": [(-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0)]})
         _FULLSCREEN[key] = batch
     return batch
+
+
+def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = None) -> None:
+    """Run a full-screen pass: ``shader`` (bound, its inputs set) once over every pixel.
+
+    With ``framebuffer`` and its ``size`` ``(width, height)``: into that target, viewport
+    set to all of it, no depth test and no blending (what every pass of the renderer
+    wants).  Without: into the framebuffer bound now, with the current viewport and state
+    (the overlay's blit, which blends into Blender's own buffer).
+    """
+    if framebuffer is None:
+        fullscreen_batch(shader).draw(shader)
+        return
+    with framebuffer.bind():
+        gpu.state.viewport_set(0, 0, size[0], size[1])
+        gpu.state.depth_test_set("NONE")
+        gpu.state.blend_set("NONE")
+        fullscreen_batch(shader).draw(shader)
 
 
 def texture_bytes(tex, layers: int = 1) -> int:
