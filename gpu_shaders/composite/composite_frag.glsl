@@ -9,18 +9,20 @@
  * screen-sized layer per light (1 = lit); ao from the AO technique (1 = unoccluded).
  * Without a technique both are 1: the bare lit render every benchmark compares against.
  * Output is linear; conversion to the display (sRGB) happens when the image is written.
+ * Settings (push constants, see PUSH_CONSTANTS in passes/composite.py): use_visibility,
+ * use_ao, background.
  */
 void main()
 {
   ivec2 px = ivec2(gl_FragCoord.xy);
   vec4 p = texelFetch(g_position, px, 0);
   if (p.w == 0.0) {
-    out_color = vec4(background.rgb, 0.0);
+    out_color = vec4(background, 0.0);
     return;
   }
   vec3 n = normalize(texelFetch(g_normal, px, 0).xyz);
   vec3 albedo = texelFetch(g_albedo, px, 0).rgb;
-  float ao = (flags.y != 0) ? texture(ao_tex, uv).r : 1.0;
+  float ao = use_ao ? texture(ao_tex, uv).r : 1.0;
 
   vec3 irradiance = light_data.ambient.rgb;
   for (int i = 0; i < light_data.count.x; i++) {
@@ -43,7 +45,7 @@ void main()
       }
     }
     float ndotl = max(dot(n, to_light), 0.0);
-    float vis = (flags.x != 0 && L.params.y != 0.0) ? texelFetch(visibility, ivec3(px, i), 0).r : 1.0;
+    float vis = (use_visibility && L.params.y != 0.0) ? texelFetch(visibility, ivec3(px, i), 0).r : 1.0;
     irradiance += L.color.rgb * ndotl * falloff * vis;
   }
   out_color = vec4(albedo * ao * irradiance, 1.0);

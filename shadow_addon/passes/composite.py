@@ -14,26 +14,29 @@ from ..core import gpu_util
 _DUMMY: dict[str, gpu.types.GPUTexture] = {}
 
 
-def shader() -> gpu.types.GPUShader:
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        info.typedef_source(gpu_util.LIGHT_BLOCK_GLSL)
-        info.uniform_buf(0, "LightBlock", "light_data")
-        info.push_constant("IVEC4", "flags")  # x: use visibility, y: use ao
-        info.push_constant("VEC4", "background")
-        info.sampler(0, "FLOAT_2D", "g_albedo")
-        info.sampler(1, "FLOAT_2D", "g_position")
-        info.sampler(2, "FLOAT_2D", "g_normal")
-        info.sampler(3, "FLOAT_2D_ARRAY", "visibility")
-        info.sampler(4, "FLOAT_2D", "ao_tex")
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("fullscreen_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "VEC4", "out_color")
-        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("composite/composite_frag.glsl"))
-        return info
+PUSH_CONSTANTS = (
+    ("BOOL", "use_visibility"),  # a shadow technique ran: multiply each light by its visibility layer
+    ("BOOL", "use_ao"),  # an AO technique ran: multiply the lighting by ao_tex
+    ("VEC3", "background"),  # linear colour written where no surface is (alpha 0)
+)
+"""The composite's settings, one push constant each."""
 
-    return gpu_util.cached_shader("composite", build)
+
+def shader() -> gpu.types.GPUShader:
+    return gpu_util.fullscreen_shader(
+        "composite",
+        "composite/composite_frag.glsl",
+        typedefs=gpu_util.LIGHT_BLOCK_GLSL,
+        uniform_bufs=[("LightBlock", "light_data")],
+        push_constants=PUSH_CONSTANTS,
+        samplers=[
+            ("FLOAT_2D", "g_albedo"),
+            ("FLOAT_2D", "g_position"),
+            ("FLOAT_2D", "g_normal"),
+            ("FLOAT_2D_ARRAY", "visibility"),
+            ("FLOAT_2D", "ao_tex"),
+        ],
+    )
 
 
 def _dummy(kind: str) -> gpu.types.GPUTexture:
@@ -59,17 +62,13 @@ class Target:
 
 def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None) -> None:
     sh = shader()
-    with target.framebuffer.bind():
-        gpu.state.viewport_set(0, 0, target.width, target.height)
-        gpu.state.depth_test_set("NONE")
-        gpu.state.blend_set("NONE")
-        sh.bind()
-        sh.uniform_block("light_data", light_ubo)
-        sh.uniform_int("flags", (int(visibility is not None), int(ao is not None), 0, 0))
-        sh.uniform_float("background", (*background, 0.0))
-        sh.uniform_sampler("g_albedo", gbuf.albedo)
-        sh.uniform_sampler("g_position", gbuf.position)
-        sh.uniform_sampler("g_normal", gbuf.normal)
-        sh.uniform_sampler("visibility", visibility if visibility is not None else _dummy("array"))
-        sh.uniform_sampler("ao_tex", ao if ao is not None else _dummy("2d"))
-        gpu_util.fullscreen_batch(sh).draw(sh)
+    sh.bind()
+    sh.uniform_block("light_data", light_ubo)
+    values = {"use_visibility": visibility is not None, "use_ao": ao is not None, "background": tuple(background)}
+    gpu_util.set_push_constants(sh, PUSH_CONSTANTS, values)
+    sh.uniform_sampler("g_albedo", gbuf.albedo)
+    sh.uniform_sampler("g_position", gbuf.position)
+    sh.uniform_sampler("g_normal", gbuf.normal)
+    sh.uniform_sampler("visibility", visibility if visibility is not None else _dummy("array"))
+    sh.uniform_sampler("ao_tex", ao if ao is not None else _dummy("2d"))
+    gpu_util.draw_fullscreen(sh, target.framebuffer, (target.width, target.height))
