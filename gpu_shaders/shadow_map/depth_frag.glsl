@@ -1,11 +1,11 @@
 /* Shadow-map depth pass, fragment stage.
  *
  * Stores the caster's distance along the light slot's axis, normalised to [0, 1] over the
- * slot's [near, far] range: depth_map.x = near, depth_map.y = 1 / (far - near).  The
+ * slot's [near, far] range: depth_near = near, depth_inv_range = 1 / (far - near).  The
  * visibility pass compares receivers against this same linear measure.  The depth test
  * (LESS) keeps the nearest caster per texel; cleared texels stay 1.0 = "no caster".
  */
 void main()
 {
-  gl_FragDepth = clamp((lin_depth - depth_map.x) * depth_map.y, 0.0, 1.0);
+  gl_FragDepth = clamp((lin_depth - depth_near) * depth_inv_range, 0.0, 1.0);
 }

@@ -20,21 +20,20 @@
  * tangent plane is affine in texel coordinates in that distance for orthographic slots and
  * in its reciprocal for perspective ones, which is why `h` below switches between the two.
  * Texels outside a slot's window and empty slots hold no caster: lit.
+ *
+ * Settings (push constants, declared with their meaning in VISIBILITY_PUSH_CONSTANTS of
+ * passes/shadow_map.py): light_index, kernel, map_size, bias_constant, bias_slope,
+ * normal_offset.
+ * Defines from Python (visibility_defines), so both sides share one value:
+ *   FILTER            the filter of this variant, one of FILTER_HARD, FILTER_PCF,
+ *                     FILTER_POISSON, FILTER_PCSS (FILTER_CODE);
+ *   LAYOUT_SINGLE/_CUBE  how a light's LightSlots are laid out (LAYOUT_CODE);
+ *   PCSS_MAX_RADIUS   most texels a PCSS blocker search or penumbra filter may reach (the
+ *                     map margin, MARGIN_TEXELS, covers it).
  */
-
-/* values of the FILTER define (set per shader variant from Python) */
-#define FILTER_HARD 0
-#define FILTER_PCF 1
-#define FILTER_POISSON 2
-#define FILTER_PCSS 3
-
-#define LAYOUT_SINGLE 0
-#define LAYOUT_CUBE 1
 
 /* steepest receiver slope (tan of the angle between normal and light) the plane bias follows */
 #define MAX_TAN 20.0
-/* most texels a PCSS blocker search or penumbra filter may reach (the map margin covers it) */
-#define PCSS_MAX_RADIUS 16.0
 #define POISSON_TAPS 16
 /* how far (texels) the filter reaches from the lookup point */
 #if FILTER == FILTER_PCSS
@@ -42,7 +41,7 @@
 #elif FILTER == FILTER_HARD
 #define FILTER_REACH 1.0
 #else
-#define FILTER_REACH (0.5 * float(params_i.z) + 1.0)
+#define FILTER_REACH (0.5 * float(kernel) + 1.0)
 #endif
 
 const vec2 POISSON[POISSON_TAPS] = vec2[](
@@ -67,9 +66,10 @@ struct Receiver {
 
 int slot_of_light(int light, vec3 p, vec3 light_pos)
 {
-  ivec4 a = shadow_data.faces[2 * light];
-  ivec4 b = shadow_data.faces[2 * light + 1];
-  if (b.z == LAYOUT_SINGLE) {
+  LightSlots ls = shadow_data.lights[light];
+  ivec4 a = ls.faces_xy;
+  ivec2 b = ls.faces_z;
+  if (ls.slot_layout == LAYOUT_SINGLE) {
     return a.x;
   }
   /* cube: faces in the order +X, -X, +Y, -Y, +Z, -Z; the major axis of p - light picks one */
@@ -214,10 +214,7 @@ void main()
   ivec2 px = ivec2(gl_FragCoord.xy);
   vec4 p = texelFetch(g_position, px, 0);
   bool surface = (p.w != 0.0);
-  int light = params_i.x;
-  int kernel = params_i.z;
-  int size = params_i.w;
-  LightData L = light_data.lights[light];
+  LightData L = light_data.lights[light_index];
   bool sun = (L.position.w == 0.0);
 
   vec3 n_raw = texelFetch(g_normal, px, 0).xyz;
@@ -229,21 +226,21 @@ void main()
   float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
   float tan_t = min(sin_t / cos_t, MAX_TAN);
 
-  int slot = slot_of_light(light, p.xyz, L.position.xyz);
+  int slot = slot_of_light(light_index, p.xyz, L.position.xyz);
   SlotData S = shadow_data.slots[max(slot, 0)];
   Receiver R;
-  R.persp = (S.depth.z != 0.0);
-  R.near = S.depth.x;
-  R.inv_range = S.depth.y;
-  R.layer = int(S.depth.w);
-  float fsize = float(size);
+  R.persp = (S.perspective != 0.0);
+  R.near = S.near;
+  R.inv_range = S.inv_range;
+  R.layer = int(S.layer);
+  float fsize = float(map_size);
 
   /* world size of one texel at the receiver, then the normal-offset lookup point */
   float z0 = dot(S.axis.xyz, p.xyz) + S.axis.w;
-  float texel = S.texel.x + S.texel.y * max(z0, 0.0);
-  vec3 q = p.xyz + n * (params_f.z * texel);
+  float texel = S.texel_const + S.texel_per_dist * max(z0, 0.0);
+  vec3 q = p.xyz + n * (normal_offset * texel);
   R.z = dot(S.axis.xyz, q) + S.axis.w;
-  R.texel = max(S.texel.x + S.texel.y * max(R.z, 0.0), 1e-12);
+  R.texel = max(S.texel_const + S.texel_per_dist * max(R.z, 0.0), 1e-12);
 
   /* receiver plane: h is affine in texel coordinates on the tangent plane through q */
   vec3 helper = (abs(n.z) < 0.9) ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
@@ -263,7 +260,7 @@ void main()
   R.c = a0.xy;
   R.h = a0.z;
   R.grad = grad;
-  R.bias = R.texel * (params_f.x + params_f.y * tan_t) * R.inv_range;
+  R.bias = R.texel * (bias_constant + bias_slope * tan_t) * R.inv_range;
 
   /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
   float reach = FILTER_REACH + 2.0;
@@ -273,13 +270,13 @@ void main()
   /* FILTER is a compile-time define: one shader per filter (a software rasteriser runs both
    * sides of a branch, so unused filters would cost as much as the used one) */
 #if FILTER == FILTER_HARD
-  float v = tap(R, ivec2(floor(R.c + 0.5)), size);
+  float v = tap(R, ivec2(floor(R.c + 0.5)), map_size);
 #elif FILTER == FILTER_PCF
-  float v = filter_pcf(R, kernel, size, run_filter);
+  float v = filter_pcf(R, kernel, map_size, run_filter);
 #elif FILTER == FILTER_POISSON
-  float v = filter_poisson(R, 0.5 * float(kernel), size, run_filter);
+  float v = filter_poisson(R, 0.5 * float(kernel), map_size, run_filter);
 #else
-  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), size, run_filter);
+  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), map_size, run_filter);
 #endif
   v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
   if (!surface || slot < 0 || !on_map) {

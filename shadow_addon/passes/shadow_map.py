@@ -50,7 +50,9 @@ MAX_SLOTS = 128
 CUBE_SPOT_ANGLE = math.radians(120.0)
 """Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
 PCSS_MAX_RADIUS = 16
-"""Texels a PCSS search or filter may reach; matches the shader constant of the same name."""
+"""Texels a PCSS search or filter may reach (the shader gets it as a define of the same name)."""
+LAYOUT_CODE = {"single": 0, "cube": 1}
+"""How a light's slots are laid out, as ``LightSlots.slot_layout`` stores it (shader: LAYOUT_* defines)."""
 NEAR_EPS = 1e-3
 """Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
 VISIBILITY_ARRAYS_KEPT = 4
@@ -68,18 +70,30 @@ CUBE_FACES = (
     ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
 )
 
-SLOT_FLOATS = 28  # mat4 view_proj, vec4 axis, vec4 depth, vec4 texel
+SLOT_FLOATS = 28  # mat4 view_proj, vec4 axis, 4 floats of depth range and layer, 4 of texel size
 SLOT_BLOCK_GLSL = f"""
 #define MAX_SLOTS {MAX_SLOTS}
 struct SlotData {{
-  mat4 view_proj;  /* world -> clip of this slot */
-  vec4 axis;       /* distance along the slot axis: dot(axis.xyz, p) + axis.w */
-  vec4 depth;      /* x = near, y = 1 / (far - near), z = 1 perspective / 0 orthographic, w = layer */
-  vec4 texel;      /* world size of a texel: x + y * distance along the axis */
+  mat4 view_proj;        /* world -> clip of this slot's whole layer */
+  vec4 axis;             /* distance along the slot axis: dot(axis.xyz, p) + axis.w */
+  float near;            /* distance stored as depth 0 */
+  float inv_range;       /* 1 / (far - near): the far distance stores depth 1 */
+  float perspective;     /* 1 perspective (spot, cube face), 0 orthographic (sun) */
+  float layer;           /* layer of the depth array */
+  float texel_const;     /* world size of a texel: texel_const + texel_per_dist * distance */
+  float texel_per_dist;
+  float _pad0;
+  float _pad1;
+}};
+struct LightSlots {{
+  ivec4 faces_xy;        /* slots of the +X -X +Y -Y cube faces; a single slot is faces_xy.x (-1 = none) */
+  ivec2 faces_z;         /* slots of the +Z -Z cube faces (-1 = none) */
+  int slot_layout;       /* LAYOUT_SINGLE or LAYOUT_CUBE */
+  int _pad;
 }};
 struct ShadowBlock {{
   SlotData slots[MAX_SLOTS];
-  ivec4 faces[2 * MAX_LIGHTS];  /* per light: slots of +X -X +Y -Y | +Z -Z, layout, 0 (-1 = none) */
+  LightSlots lights[MAX_LIGHTS];
 }};
 """
 
@@ -226,9 +240,10 @@ def light_below_plane(light, obj) -> bool:
 def depth_shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
-        info.push_constant("MAT4", "mvp")
-        info.push_constant("VEC4", "axis")
-        info.push_constant("VEC4", "depth_map")
+        info.push_constant("MAT4", "mvp")  # raw mesh coordinates -> clip of the slot (model matrix included)
+        info.push_constant("VEC4", "axis")  # distance along the slot axis of a raw mesh point: dot(xyz, p) + w
+        info.push_constant("FLOAT", "depth_near")  # slot distance stored as depth 0
+        info.push_constant("FLOAT", "depth_inv_range")  # 1 / (far - near): the slot's far distance stores 1
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
         info.depth_write("ANY")
@@ -240,28 +255,42 @@ def depth_shader() -> gpu.types.GPUShader:
     return gpu_util.cached_shader("shadow_map_depth", build)
 
 
+VISIBILITY_PUSH_CONSTANTS = (
+    ("INT", "light_index"),  # the light drawn: index into light_data.lights and its visibility layer
+    ("INT", "kernel"),  # filter width in texels: PCF N x N, Poisson disc diameter, PCSS least diameter
+    ("INT", "map_size"),  # texels across one layer of the depth array
+    ("FLOAT", "bias_constant"),  # constant depth bias, texels along the light axis
+    ("FLOAT", "bias_slope"),  # slope-scaled depth bias, texels per tan(angle between normal and light)
+    ("FLOAT", "normal_offset"),  # lookup point moved off the surface along the normal, texels
+)
+"""The visibility pass's settings, one push constant each (24 bytes)."""
+
+
+def visibility_push_constants(filter_name: str) -> tuple:
+    """The settings one filter's shader declares: ``hard`` takes one tap and has no ``kernel``."""
+    return tuple(pc for pc in VISIBILITY_PUSH_CONSTANTS if not (filter_name == "hard" and pc[1] == "kernel"))
+
+
+def visibility_defines(filter_name: str) -> dict:
+    """Defines of the visibility shader: its FILTER, and every constant Python shares with it."""
+    defines = {"FILTER": FILTER_CODE[filter_name], "PCSS_MAX_RADIUS": float(PCSS_MAX_RADIUS)}
+    defines.update({f"FILTER_{name.upper()}": code for name, code in FILTER_CODE.items()})
+    defines.update({f"LAYOUT_{name.upper()}": code for name, code in LAYOUT_CODE.items()})
+    return defines
+
+
 def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
     """The visibility shader of one filter (compiled per filter: see the shader's FILTER define)."""
-
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        info.define("FILTER", str(FILTER_CODE[filter_name]))
-        info.typedef_source(gpu_util.LIGHT_BLOCK_GLSL + SLOT_BLOCK_GLSL)
-        info.uniform_buf(0, "LightBlock", "light_data")
-        info.uniform_buf(1, "ShadowBlock", "shadow_data")
-        info.push_constant("IVEC4", "params_i")  # light, 0, kernel, map size
-        info.push_constant("VEC4", "params_f")  # bias constant, bias slope, normal offset, 0
-        info.sampler(0, "FLOAT_2D", "g_position")
-        info.sampler(1, "FLOAT_2D", "g_normal")
-        info.sampler(2, "DEPTH_2D_ARRAY", "shadow_depth")
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("sm_fullscreen_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "FLOAT", "out_vis")
-        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("shadow_map/visibility_frag.glsl"))
-        return info
-
-    return gpu_util.cached_shader(f"shadow_map_visibility_{filter_name}", build)
+    return gpu_util.fullscreen_shader(
+        f"shadow_map_visibility_{filter_name}",
+        "shadow_map/visibility_frag.glsl",
+        defines=visibility_defines(filter_name),
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL],
+        uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data")],
+        push_constants=visibility_push_constants(filter_name),
+        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
+        outputs=[("FLOAT", "out_vis")],
+    )
 
 
 MARGIN_TEXELS = PCSS_MAX_RADIUS + 2
@@ -500,12 +529,13 @@ class ShadowMap(Technique):
             self._depth_key = key
             self.counters["depth_passes"] += 1
 
-        # slot uniform block
+        # slot uniform block: SlotData records, then per light one LightSlots (2 x 4 ints: the
+        # +X -X +Y -Y slots | +Z -Z slots, slot_layout, padding)
         data = np.zeros(MAX_SLOTS * SLOT_FLOATS, np.float32)
         faces = np.full((gpu_util.MAX_LIGHTS * 2, 4), -1, np.int32)
         index = 0
         for li, (layout, ls) in enumerate(zip(layouts, slots)):
-            faces[2 * li + 1, 2:] = (1 if layout == "cube" else 0, 0)
+            faces[2 * li + 1, 2:] = (LAYOUT_CODE[layout], 0)
             for fi, s in enumerate(ls):
                 if s is None:
                     continue
@@ -529,17 +559,13 @@ class ShadowMap(Technique):
             vsh.uniform_sampler("g_position", ctx.gbuffer.position)
             vsh.uniform_sampler("g_normal", ctx.gbuffer.normal)
             vsh.uniform_sampler("shadow_depth", depth_tex)
-            vsh.uniform_float(
-                "params_f", (settings["bias_constant"], settings["bias_slope"], settings["normal_offset"], 0.0)
-            )
-            batch = gpu_util.fullscreen_batch(vsh)
+            values = {name: settings[name] for name in ("kernel", "bias_constant", "bias_slope", "normal_offset")}
+            values["map_size"] = size
             for li, fb in enumerate(vis_fbs):
-                with fb.bind():
-                    gpu.state.viewport_set(0, 0, width, height)
-                    gpu.state.depth_test_set("NONE")
-                    gpu.state.blend_set("NONE")
-                    vsh.uniform_int("params_i", (li, 0, settings["kernel"], size))
-                    batch.draw(vsh)
+                gpu_util.set_push_constants(
+                    vsh, visibility_push_constants(settings["filter"]), values | {"light_index": li}
+                )
+                gpu_util.draw_fullscreen(vsh, fb, (width, height))
 
         if settings["cull_front"] and any(not o.mesh.report.closed for objs in casters for o in objs if not o.is_floor):
             info["warnings"].append("shadow-map: front-face culling applies to closed meshes only; open ones cull none")
@@ -585,7 +611,8 @@ class ShadowMap(Technique):
                             w = float(axis[:3] @ m[:3, 3] + axis[3])
                             dsh.uniform_float("mvp", mathutils.Matrix((vp @ m).tolist()))
                             dsh.uniform_float("axis", (*a, w))
-                            dsh.uniform_float("depth_map", (s.near, 1.0 / (s.far - s.near), 0.0, 0.0))
+                            dsh.uniform_float("depth_near", s.near)
+                            dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
                             batches[id(o)].draw(dsh)
                     finally:
                         gpu.state.face_culling_set("NONE")
