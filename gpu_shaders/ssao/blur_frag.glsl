@@ -1,8 +1,9 @@
 /* SSAO blur: average the raw AO over one noise tile, optionally edge-aware.
  *
- * The rotation noise repeats every `config.w` AO pixels, so a box of exactly that side
- * (offsets -side/2 .. side/2 - 1; the original's "radius 2" 4x4 box for the default 4x4
- * noise) sums every rotation once and cancels the banding on flat surfaces.
+ * The rotation noise repeats every noise-side AO pixels and `blur_side` is that side (at
+ * least 2), so the box (offsets -side/2 .. side/2 - 1; the original's "radius 2" 4x4 box
+ * for the default 4x4 noise) sums every rotation once and cancels the banding on flat
+ * surfaces.
  *
  * BOX (the original): every tap counts, background included, so AO bleeds across
  * silhouettes (a light or dark halo around objects).
@@ -13,6 +14,8 @@
  *   w_normal = max(N_c . N_t, 0)^BILATERAL_NORMAL_POWER  (creases separate)
  * and background taps not at all, so the average never mixes surfaces across a depth
  * discontinuity.  The centre always has weight 1, so the sum is never empty.
+ *
+ * Settings (push constants): ao_scale, blur_side.
  */
 #define BILATERAL_PLANE_PIXELS 2.0
 #define BILATERAL_NORMAL_POWER 8.0
@@ -20,8 +23,8 @@
 void main()
 {
   ivec2 px = ivec2(gl_FragCoord.xy);
-  int scale = config.x;
-  int side = max(config.w, 1);
+  int scale = ao_scale;
+  int side = max(blur_side, 1);
   ivec2 ao_size = textureSize(ao_raw, 0);
   ivec2 g_px = gbuffer_texel(px, scale);
   vec4 world = texelFetch(g_position, g_px, 0);

@@ -19,21 +19,18 @@
  * is there.  The kernel (std140 vec4 array, KERNEL_LIMIT entries) is built once on the
  * CPU from a seeded RNG; its scale grows quadratically with the index, so more samples
  * lie near P where occlusion matters most.
+ *
+ * Settings (push constants): ao_scale, kernel_size, noise_side, radius, bias.
  */
 void main()
 {
   ivec2 ao_px = ivec2(gl_FragCoord.xy);
-  ivec2 g_px = gbuffer_texel(ao_px, config.x);
+  ivec2 g_px = gbuffer_texel(ao_px, ao_scale);
   vec4 world = texelFetch(g_position, g_px, 0);
   if (world.w == 0.0) {
     out_ao = 1.0; /* background: nothing to occlude */
     return;
   }
-  float radius = params.x;
-  float bias = params.y;
-  int kernel_size = config.y;
-  int noise_side = config.w;
-
   vec3 p = to_view_point(world.xyz);
   vec3 n = safe_normalize(to_view_dir(texelFetch(g_normal, g_px, 0).xyz), view_vector(p));
 

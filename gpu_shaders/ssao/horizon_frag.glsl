@@ -45,6 +45,8 @@
  * Dividing by the sum of the same integral with nothing occluded (a ratio estimator)
  * makes an open surface exactly 1 with any slice count and keeps raw values in [0, 1],
  * so no clamp biases the blur; it converges to the same value as slices grow.
+ *
+ * Settings (push constants): ao_scale, slices, steps, noise_side, radius.
  */
 #define COLUMN_THICKNESS 0.25          /* solid depth behind a visible sample, in radii */
 #define SAMPLE_DISTRIBUTION_POWER 1.5  /* step spacing: s^1.5 puts more steps near the pixel */
@@ -88,17 +90,12 @@ bool slice_point(vec2 sp, out vec3 q)
 void main()
 {
   ivec2 ao_px = ivec2(gl_FragCoord.xy);
-  ivec2 g_px = gbuffer_texel(ao_px, config.x);
+  ivec2 g_px = gbuffer_texel(ao_px, ao_scale);
   vec4 world = texelFetch(g_position, g_px, 0);
   if (world.w == 0.0) {
     out_ao = 1.0;
     return;
   }
-  float radius = params.x;
-  int slices = config.y;
-  int steps = config.z;
-  int noise_side = config.w;
-
   vec3 p = to_view_point(world.xyz);
   vec3 v = view_vector(p);
   vec3 nrm = safe_normalize(to_view_dir(texelFetch(g_normal, g_px, 0).xyz), v);

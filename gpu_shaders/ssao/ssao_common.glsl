@@ -5,9 +5,11 @@
  * projection are simplest there.  The view matrix is rigid, so world-unit radii and
  * biases are view-unit radii and biases too.
  *
- * Every AO pass runs at the AO resolution (full, or half with `config.x == 2`); the
- * G-buffer texel that stands for AO pixel `p` is `p * config.x` (the lower-left texel
+ * Every AO pass runs at the AO resolution (full, or half with `ao_scale == 2`); the
+ * G-buffer texel that stands for AO pixel `p` is `p * ao_scale` (the lower-left texel
  * of its 2x2 block), so all passes agree on which surface point an AO pixel describes.
+ * Settings are named push constants, declared with their meaning per shader in
+ * PUSH_CONSTANTS of passes/ssao.py (ao_scale in every pass).
  */
 #define PI 3.14159265358979
 #define HALF_PI 1.57079632679490

@@ -7,6 +7,8 @@
  * AO does not leak across silhouettes the way plain bilinear filtering in the composite
  * would.  If every tap is rejected (a thin feature seen only at full resolution) the
  * best-matching tap is used regardless of its bilinear weight.
+ *
+ * Settings (push constants): ao_scale.
  */
 #define UPSAMPLE_PLANE_PIXELS 2.0
 #define UPSAMPLE_NORMAL_POWER 8.0
@@ -20,7 +22,7 @@ void main()
     out_ao = 1.0;
     return;
   }
-  int scale = config.x;
+  int scale = ao_scale;
   ivec2 ao_size = textureSize(ao_low, 0);
   vec3 n_c = safe_normalize(texelFetch(g_normal, px, 0).xyz, vec3(0.0, 0.0, 1.0));
   float sigma = UPSAMPLE_PLANE_PIXELS * float(scale) / pixels_per_unit(to_view_point(world.xyz));

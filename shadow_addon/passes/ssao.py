@@ -114,52 +114,65 @@ def horizon_layout(samples: int) -> tuple[int, int]:
 # -- shaders ----------------------------------------------------------------------------------------
 
 
-def _ao_shader(mode: str) -> gpu.types.GPUShader:
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        hemisphere = mode == "hemisphere"
-        info.typedef_source(gpu_util.VIEW_BLOCK_GLSL + (KERNEL_BLOCK_GLSL if hemisphere else ""))
-        info.uniform_buf(0, "ViewBlock", "view_data")
-        if hemisphere:
-            info.uniform_buf(1, "KernelBlock", "kernel_data")
-        info.push_constant("IVEC4", "config")  # x: AO scale (1|2), y: kernel size | slices, z: steps, w: noise side
-        info.push_constant("VEC4", "params")  # x: radius, y: bias
-        info.sampler(0, "FLOAT_2D", "g_position")
-        info.sampler(1, "FLOAT_2D", "g_normal")
-        info.sampler(2, "FLOAT_2D", "noise_tex")
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("ssao_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "FLOAT", "out_ao")
-        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("ssao/ssao_common.glsl", f"ssao/{mode}_frag.glsl"))
-        return info
+def _ssao_shader(key: str, stage: str, third_sampler: str, *, push_constants, defines=None, kernel=False):
+    """One SSAO pass: ``ssao_common.glsl`` + ``ssao/<stage>_frag.glsl``, the view block, the
+    G-buffer position and normal, and one more sampler; ``kernel`` adds the hemisphere block."""
+    return gpu_util.fullscreen_shader(
+        key,
+        ["ssao/ssao_common.glsl", f"ssao/{stage}_frag.glsl"],
+        defines=defines,
+        typedefs=[gpu_util.VIEW_BLOCK_GLSL, KERNEL_BLOCK_GLSL if kernel else ""],
+        uniform_bufs=[("ViewBlock", "view_data")] + ([("KernelBlock", "kernel_data")] if kernel else []),
+        push_constants=push_constants,
+        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("FLOAT_2D", third_sampler)],
+        outputs=[("FLOAT", "out_ao")],
+    )
 
-    return gpu_util.cached_shader(f"ssao_{mode}", build)
+
+_AO_SCALE = ("INT", "ao_scale")  # G-buffer texels per AO pixel along x and y: 1 full resolution, 2 half
+_NOISE_SIDE = ("INT", "noise_side")  # side of the tiled rotation-noise texture, AO pixels
+_RADIUS = ("FLOAT", "radius")  # occlusion radius, world units
+
+PUSH_CONSTANTS = {
+    "hemisphere": (
+        _AO_SCALE,
+        ("INT", "kernel_size"),  # hemisphere samples per pixel: entries of kernel_data used
+        _NOISE_SIDE,
+        _RADIUS,
+        ("FLOAT", "bias"),  # a sample is occluded by a surface this much nearer the camera, world units
+    ),
+    "horizon": (
+        _AO_SCALE,
+        ("INT", "slices"),  # slice planes through the view vector per pixel
+        ("INT", "steps"),  # depth samples per slice and side (see horizon_layout)
+        _NOISE_SIDE,
+        _RADIUS,
+    ),
+    "blur": (
+        _AO_SCALE,
+        ("INT", "blur_side"),  # side of the square blur window, AO pixels (one noise tile)
+    ),
+    "upsample": (_AO_SCALE,),
+}
+"""The settings each SSAO shader reads, one push constant each, by mode or filter stage;
+:meth:`SSAO.run` fills every shader's from one dict of values."""
+
+
+def _ao_shader(mode: str) -> gpu.types.GPUShader:
+    return _ssao_shader(
+        f"ssao_{mode}", mode, "noise_tex", kernel=mode == "hemisphere", push_constants=PUSH_CONSTANTS[mode]
+    )
 
 
 def _filter_shader(stage: str, bilateral: bool = False) -> gpu.types.GPUShader:
     """``stage`` 'blur' (box or bilateral variant) or 'upsample'."""
-    sampler = "ao_raw" if stage == "blur" else "ao_low"
-
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        if bilateral:
-            info.define("BILATERAL")
-        info.typedef_source(gpu_util.VIEW_BLOCK_GLSL)
-        info.uniform_buf(0, "ViewBlock", "view_data")
-        info.push_constant("IVEC4", "config")  # x: AO scale, w: blur window side (noise side)
-        info.sampler(0, "FLOAT_2D", "g_position")
-        info.sampler(1, "FLOAT_2D", "g_normal")
-        info.sampler(2, "FLOAT_2D", sampler)
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("ssao_filter_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "FLOAT", "out_ao")
-        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("ssao/ssao_common.glsl", f"ssao/{stage}_frag.glsl"))
-        return info
-
-    key = f"ssao_{stage}" + ("_bilateral" if bilateral else "")
-    return gpu_util.cached_shader(key, build)
+    return _ssao_shader(
+        f"ssao_{stage}" + ("_bilateral" if bilateral else ""),
+        stage,
+        "ao_raw" if stage == "blur" else "ao_low",
+        defines={"BILATERAL": None} if bilateral else None,
+        push_constants=PUSH_CONSTANTS[stage],
+    )
 
 
 # -- render targets -----------------------------------------------------------------------------------
@@ -185,14 +198,6 @@ class _Targets:
     def bytes(self) -> int:
         textures = [t for t in (self.raw, self.blurred, self.full) if t is not None]
         return sum(gpu_util.texture_bytes(t) for t in textures)
-
-
-def _draw_fullscreen(fb, width: int, height: int, shader) -> None:
-    with fb.bind():
-        gpu.state.viewport_set(0, 0, width, height)
-        gpu.state.depth_test_set("NONE")
-        gpu.state.blend_set("NONE")
-        gpu_util.fullscreen_batch(shader).draw(shader)
 
 
 def _upsample_nearest(a: np.ndarray, height: int, width: int, scale: int) -> np.ndarray:
@@ -333,48 +338,44 @@ class SSAO(Technique):
         tg = self._render_targets(gbuf.width, gbuf.height, s["half_res"])
         noise = self._noise_texture(s["noise"], s["seed"])
         kernel = None
-        if s["mode"] == "horizon":
-            slices, steps = horizon_layout(s["samples"])
-            config = (tg.scale, slices, steps, s["noise"])
-        else:
-            config = (tg.scale, s["samples"], 0, s["noise"])
+        slices, steps = horizon_layout(s["samples"]) if s["mode"] == "horizon" else (0, 0)
+        if s["mode"] == "hemisphere":
             kernel = self._kernel_ubo(s["samples"], s["seed"])
+        values = {
+            "ao_scale": tg.scale,
+            "kernel_size": s["samples"],
+            "slices": slices,
+            "steps": steps,
+            "noise_side": s["noise"],
+            "radius": s["radius"],
+            "bias": s["bias"],
+            "blur_side": max(s["noise"], 2),
+        }
 
-        sh = _ao_shader(s["mode"])
-        with ctx.timer.section("ssao", tg.raw_fb):
+        def draw(sh, stage, sampler, texture, framebuffer, size):
+            """One SSAO pass: the inputs every one reads (see _ssao_shader), then the draw."""
             sh.bind()
             sh.uniform_block("view_data", ctx.view_ubo)
-            if kernel is not None:
+            if stage == "hemisphere":
                 sh.uniform_block("kernel_data", kernel)
-            sh.uniform_int("config", config)
-            sh.uniform_float("params", (s["radius"], s["bias"], 0.0, 0.0))
+            gpu_util.set_push_constants(sh, PUSH_CONSTANTS[stage], values)
             sh.uniform_sampler("g_position", gbuf.position)
             sh.uniform_sampler("g_normal", gbuf.normal)
-            sh.uniform_sampler("noise_tex", noise)
-            _draw_fullscreen(tg.raw_fb, tg.ao_width, tg.ao_height, sh)
+            sh.uniform_sampler(sampler, texture)
+            gpu_util.draw_fullscreen(sh, framebuffer, size)
 
+        ao_size = (tg.ao_width, tg.ao_height)
+        with ctx.timer.section("ssao", tg.raw_fb):
+            draw(_ao_shader(s["mode"]), s["mode"], "noise_tex", noise, tg.raw_fb, ao_size)
         result = tg.raw
         if s["blur"] != "none":
             bl = _filter_shader("blur", bilateral=s["blur"] == "bilateral")
             with ctx.timer.section("ssao_blur", tg.blurred_fb):
-                bl.bind()
-                bl.uniform_block("view_data", ctx.view_ubo)
-                bl.uniform_int("config", (tg.scale, 0, 0, max(s["noise"], 2)))
-                bl.uniform_sampler("g_position", gbuf.position)
-                bl.uniform_sampler("g_normal", gbuf.normal)
-                bl.uniform_sampler("ao_raw", tg.raw)
-                _draw_fullscreen(tg.blurred_fb, tg.ao_width, tg.ao_height, bl)
+                draw(bl, "blur", "ao_raw", tg.raw, tg.blurred_fb, ao_size)
             result = tg.blurred
         if tg.scale > 1:
-            up = _filter_shader("upsample")
             with ctx.timer.section("ssao_upsample", tg.full_fb):
-                up.bind()
-                up.uniform_block("view_data", ctx.view_ubo)
-                up.uniform_int("config", (tg.scale, 0, 0, 0))
-                up.uniform_sampler("g_position", gbuf.position)
-                up.uniform_sampler("g_normal", gbuf.normal)
-                up.uniform_sampler("ao_low", result)
-                _draw_fullscreen(tg.full_fb, tg.width, tg.height, up)
+                draw(_filter_shader("upsample"), "upsample", "ao_low", result, tg.full_fb, (tg.width, tg.height))
             result = tg.full
 
         arrays = {}
@@ -382,13 +383,13 @@ class SSAO(Technique):
             arrays["ao_raw"] = _upsample_nearest(gpu_util.read_texture(tg.raw), tg.height, tg.width, tg.scale)
         info = {
             "mode": s["mode"],
-            "samples_per_pixel": s["samples"] if s["mode"] == "hemisphere" else 2 * config[1] * config[2],
+            "samples_per_pixel": s["samples"] if s["mode"] == "hemisphere" else 2 * slices * steps,
             "kernel_limit": KERNEL_LIMIT,
             "ao_resolution": [tg.ao_width, tg.ao_height],
             "gpu_bytes": tg.bytes() + gpu_util.texture_bytes(noise),
         }
         if s["mode"] == "horizon":
-            info.update(slices=config[1], steps=config[2])
+            info.update(slices=slices, steps=steps)
         return TechniqueResult(ao=result, arrays=arrays, info=info)
 
     def free(self) -> None:
