@@ -4,9 +4,9 @@
  * vertices (xyz), face planes (n.xyz, d), caster triangles (a, b, c, face) and edge records
  * (u, v, f0, f1) where f = +/-(face + 1) carries the face's walking direction along the edge
  * and 0 marks an empty slot; face signs (R16F) per light.  Indices are exact float integers
- * (< 2^24).
+ * (< 2^24).  DATA_WIDTH = 1 << DATA_SHIFT and DATA_SHIFT are defines from
+ * passes/shadow_volume.py.
  */
-#define DATA_WIDTH (1 << DATA_SHIFT)
 
 vec4 fetch(sampler2D tex, int i)
 {

@@ -3,7 +3,7 @@
  * Two draws per mesh share this stage: edge records with an indexed 4-vertex quad template
  * (`corner` 0..3, triangles 0-1-2 and 0-2-3: four vertex invocations per quad) and caster
  * triangles with a 6-vertex template (`corner` 0..5).  Instance `gl_InstanceID +
- * instance_offset` below vol.counts.x is an edge record, the rest are triangles:
+ * instance_offset` below vol.edge_records is an edge record, the rest are triangles:
  *   edge record: the quad (v, u, u_inf, v_inf), outward for a light-facing face walking
  *                u -> v, weighted by the edge multiplicity m = sum d(t) s(t) of its faces;
  *   triangle:    near cap (a, b, c) and far cap (a_inf, c_inf, b_inf), weighted by s(t).
@@ -31,7 +31,7 @@ void main()
   float w = 0.0;
   int vid;
   bool at_inf;
-  if (inst < vol.counts.x) {
+  if (inst < vol.edge_records) {
     vec4 rec = fetch(records, inst);
     for (int slot = 0; slot < 2; slot++) {
       float code = (slot == 0) ? rec.z : rec.w;
@@ -43,7 +43,7 @@ void main()
     at_inf = (k >= 2);
   }
   else {
-    vec4 tri = fetch(triangles, inst - vol.counts.x);
+    vec4 tri = fetch(triangles, inst - vol.edge_records);
     w = face_sign(int(tri.w));
     /* near cap a, b, c; far cap a, c, b (reversed: it faces away from the light) */
     vid = int((k == 0 || k == 3) ? tri.x : ((k == 1 || k == 5) ? tri.y : tri.z));

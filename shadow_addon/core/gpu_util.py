@@ -313,13 +313,14 @@ def fullscreen_batch(shader) -> gpu.types.GPUBatch:
     return batch
 
 
-def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = None) -> None:
+def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = None, blend: str = "NONE") -> None:
     """Run a full-screen pass: ``shader`` (bound, its inputs set) once over every pixel.
 
     With ``framebuffer`` and its ``size`` ``(width, height)``: into that target, viewport
-    set to all of it, no depth test and no blending (what every pass of the renderer
-    wants).  Without: into the framebuffer bound now, with the current viewport and state
-    (the overlay's blit, which blends into Blender's own buffer).
+    set to all of it, no depth test, blending ``blend`` (``NONE`` for every pass of the
+    renderer but the soft shadow volumes, which add samples up; reset to ``NONE`` after).
+    Without: into the framebuffer bound now, with the current viewport and state (the
+    overlay's blit, which blends into Blender's own buffer).
     """
     if framebuffer is None:
         fullscreen_batch(shader).draw(shader)
@@ -327,8 +328,9 @@ def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = Non
     with framebuffer.bind():
         gpu.state.viewport_set(0, 0, size[0], size[1])
         gpu.state.depth_test_set("NONE")
-        gpu.state.blend_set("NONE")
+        gpu.state.blend_set(blend)
         fullscreen_batch(shader).draw(shader)
+        gpu.state.blend_set("NONE")
 
 
 def texture_bytes(tex, layers: int = 1) -> int:

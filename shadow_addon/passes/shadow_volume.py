@@ -48,7 +48,12 @@ from .technique import Technique, TechniqueResult
 
 DATA_SHIFT = 12
 DATA_WIDTH = 1 << DATA_SHIFT
-"""Width of the mesh data textures (index i sits at (i % width, i // width))."""
+"""Width of the mesh data textures (index i sits at (i % width, i // width)); the shaders get
+both as defines."""
+
+COUNT_EPS = 0.5
+"""A z-fail count further than this from 0 means shadowed (counts are exact small integers in
+float32); the resolve shader and :func:`debug_image` both test it (the shader as a define)."""
 
 FAR_EPSILON = 1e-3
 """The volume projection maps z to (1 - eps) w - (2 - eps) near: points at infinity (w = 0 in
@@ -68,8 +73,14 @@ struct VolumeBlock {
   vec4 depth_obj;    /* row: mesh point (homogeneous) -> view depth (distance along the view axis) */
   vec4 depth_world;  /* row: world point -> view depth */
   vec4 light;        /* light in mesh coordinates: (position, 1) or (direction towards the sun, 0) */
-  vec4 params;       /* x plane tolerance, y orientation sign (det of the model), z depth bias, w mode */
-  ivec4 counts;      /* x edge records (instances below are edges), y front-only casting */
+  float plane_tolerance;  /* a face whose plane passes this close to the light is edge-on: casts nothing */
+  float orientation;      /* +1, or -1 for a mirroring model matrix (it turns the windings) */
+  float depth_bias;       /* test point moved this far towards the camera (view depth units) */
+  int debug_fog;          /* 0: count faces behind the surface (z-fail); 1: faces in front, as fog */
+  int edge_records;       /* instances below this are edge records, the rest caster triangles */
+  int front_only;         /* 1: only light-facing faces cast (closed mesh, light outside it) */
+  int _pad0;
+  int _pad1;
 };
 """
 
@@ -186,76 +197,72 @@ class VolumeMesh:
 # -- shaders ----------------------------------------------------------------------------------------
 
 
-def volume_shader() -> gpu.types.GPUShader:
+def _mesh_data_shader(key: str, stage: str, samplers, varyings, output: str, push_constants=()):
+    """A shader whose vertex stage reads the mesh data textures (``volume_lib.glsl`` +
+    ``<stage>_vert.glsl``, fragment ``<stage>_frag.glsl``): the VolumeBlock at slot 0, the
+    data-texture layout as defines, one float attribute ``corner``."""
+
     def build():
         info = gpu.types.GPUShaderCreateInfo()
         info.define("DATA_SHIFT", str(DATA_SHIFT))
+        info.define("DATA_WIDTH", str(DATA_WIDTH))
         info.typedef_source(VOLUME_BLOCK_GLSL)
         info.uniform_buf(0, "VolumeBlock", "vol")
-        info.push_constant("INT", "instance_offset")
-        info.sampler(0, "FLOAT_2D", "vertices")
-        info.sampler(1, "FLOAT_2D", "signs")
-        info.sampler(2, "FLOAT_2D", "triangles")
-        info.sampler(3, "FLOAT_2D", "records")
-        info.sampler(4, "FLOAT_2D", "g_position")
+        for pc in push_constants:
+            info.push_constant(*pc)
+        for slot, name in enumerate(samplers):
+            info.sampler(slot, "FLOAT_2D", name)
         info.vertex_in(0, "FLOAT", "corner")
-        info.vertex_out(
-            gpu_util.interface("sv_volume_iface", ("smooth", "VEC2", "depth_h"), ("flat", "FLOAT", "weight"))
-        )
-        info.fragment_out(0, "VEC4", "out_count")
-        info.vertex_source(gpu_util.shader_source("shadow_volume/volume_lib.glsl", "shadow_volume/volume_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
+        info.vertex_out(gpu_util.interface(f"{key}_iface", *varyings))
+        info.fragment_out(0, "VEC4", output)
+        info.vertex_source(gpu_util.shader_source("shadow_volume/volume_lib.glsl", f"shadow_volume/{stage}_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source(f"shadow_volume/{stage}_frag.glsl"))
         return info
 
-    return gpu_util.cached_shader("shadow_volume", build)
+    return gpu_util.cached_shader(key, build)
+
+
+def volume_shader() -> gpu.types.GPUShader:
+    return _mesh_data_shader(
+        "shadow_volume",
+        "volume",
+        ["vertices", "signs", "triangles", "records", "g_position"],
+        [("smooth", "VEC2", "depth_h"), ("flat", "FLOAT", "weight")],
+        "out_count",
+        push_constants=[("INT", "instance_offset")],  # first instance of this draw (edges, then triangles)
+    )
 
 
 def sign_shader() -> gpu.types.GPUShader:
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        info.define("DATA_SHIFT", str(DATA_SHIFT))
-        info.typedef_source(VOLUME_BLOCK_GLSL)
-        info.uniform_buf(0, "VolumeBlock", "vol")
-        info.sampler(0, "FLOAT_2D", "planes")
-        info.vertex_in(0, "FLOAT", "corner")
-        info.vertex_out(gpu_util.interface("sv_sign_iface", ("flat", "FLOAT", "face_s")))
-        info.fragment_out(0, "VEC4", "out_sign")
-        info.vertex_source(gpu_util.shader_source("shadow_volume/volume_lib.glsl", "shadow_volume/sign_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("shadow_volume/sign_frag.glsl"))
-        return info
-
-    return gpu_util.cached_shader("shadow_volume_sign", build)
+    return _mesh_data_shader("shadow_volume_sign", "sign", ["planes"], [("flat", "FLOAT", "face_s")], "out_sign")
 
 
 def resolve_shader() -> gpu.types.GPUShader:
-    def build():
-        info = gpu.types.GPUShaderCreateInfo()
-        info.push_constant("FLOAT", "weight")  # share of the light this sample stands for (1: hard shadows)
-        info.sampler(0, "FLOAT_2D", "counts")
-        info.sampler(1, "FLOAT_2D", "g_position")
-        info.vertex_in(0, "VEC2", "pos")
-        info.vertex_out(gpu_util.interface("sv_fullscreen_iface", ("smooth", "VEC2", "uv")))
-        info.fragment_out(0, "VEC4", "out_visibility")
-        info.vertex_source(gpu_util.shader_source("composite/fullscreen_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("shadow_volume/resolve_frag.glsl"))
-        return info
-
-    return gpu_util.cached_shader("shadow_volume_resolve", build)
+    return gpu_util.fullscreen_shader(
+        "shadow_volume_resolve",
+        "shadow_volume/resolve_frag.glsl",
+        defines={"COUNT_EPS": COUNT_EPS},
+        push_constants=[("FLOAT", "weight")],  # share of the light this sample stands for (1: hard shadows)
+        samplers=[("FLOAT_2D", "counts"), ("FLOAT_2D", "g_position")],
+        outputs=[("VEC4", "out_visibility")],
+    )
 
 
 def volume_block_data(
-    mvp, depth_obj, depth_world, light_obj, tolerance, orientation, bias, mode, records, front
+    mvp, depth_obj, depth_world, light_obj, tolerance, orientation, bias, debug_fog, records, front
 ) -> bytes:
+    """The bytes of one ``VolumeBlock`` (std140: the scalars after ``light`` pack four to 16 bytes)."""
     floats = np.concatenate(
         [
             gpu_util.mat_std140(mvp),
             np.asarray(depth_obj, np.float32),
             np.asarray(depth_world, np.float32),
             np.asarray(light_obj, np.float32),
-            np.array([tolerance, orientation, bias, mode], np.float32),
+            np.array([tolerance, orientation, bias], np.float32),
         ]
     ).astype(np.float32)
-    return floats.tobytes() + np.array([records, int(front), 0, 0], np.int32).tobytes()
+    ints = np.array([int(debug_fog), records, int(front), 0, 0], np.int32)
+    return floats.tobytes() + ints.tobytes()
 
 
 # -- the technique ------------------------------------------------------------------------------------
@@ -387,7 +394,7 @@ class ShadowVolume(Technique):
         counts_np, layers_np = [], []
 
         def block(index, obj, vm, light_index, light, mode_value):
-            """The uniform block of one mesh and light (mode 0: count, 1: debug fog)."""
+            """The uniform block of one mesh and light (mode 0: count, 1: debug fog: ``debug_fog``)."""
             light_obj = light_in_object(light, obj.matrix)
             if settings["casters"] == "auto":
                 front = vm.closed and not vm.light_inside_bounds(light_obj)
@@ -422,7 +429,7 @@ class ShadowVolume(Technique):
             with vm.sign_fb.bind():
                 gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
                 signer.bind()
-                signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0.0))
+                signer.uniform_block("vol", block(index, obj, vm, light_index, light, 0))
                 signer.uniform_sampler("planes", vm.planes)
                 vm.sign_points(signer).draw(signer)
 
@@ -465,23 +472,21 @@ class ShadowVolume(Technique):
                     with self._count_fb.bind():
                         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                         self._count_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-                        draw_volumes(i, sample, 0.0)
-                    with self._layer_fbs[i].bind():
-                        gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
-                        gpu.state.blend_set("ADDITIVE_PREMULT" if soft else "NONE")
-                        resolve.bind()
-                        resolve.uniform_float("weight", 1.0 / len(points))
-                        resolve.uniform_sampler("counts", self._counts)
-                        resolve.uniform_sampler("g_position", gbuf.position)
-                        gpu_util.fullscreen_batch(resolve).draw(resolve)
-                        gpu.state.blend_set("NONE")
+                        draw_volumes(i, sample, 0)
+                    resolve.bind()
+                    resolve.uniform_float("weight", 1.0 / len(points))
+                    resolve.uniform_sampler("counts", self._counts)
+                    resolve.uniform_sampler("g_position", gbuf.position)
+                    size = (gbuf.width, gbuf.height)
+                    blend = "ADDITIVE_PREMULT" if soft else "NONE"
+                    gpu_util.draw_fullscreen(resolve, self._layer_fbs[i], size, blend=blend)
                 if debug:
                     counts_np.append(gpu_util.read_framebuffer_layer(self._count_fb, gbuf.width, gbuf.height))
                     fb = self._debug_target()
                     with fb.bind():
                         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
                         fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-                        draw_volumes(i, light, 1.0)
+                        draw_volumes(i, light, 1)
                     layers_np.append(gpu_util.read_framebuffer_layer(fb, gbuf.width, gbuf.height))
             if not lights:
                 with self._layer_fbs[0].bind():
@@ -526,6 +531,6 @@ def debug_image(counts: np.ndarray, layers: np.ndarray, lights) -> np.ndarray:
         tint = np.asarray(light.color, np.float32)
         tint = tint / max(float(tint.max()), 1e-6)
         fog = 1.0 - np.exp(-0.15 * layers[i])
-        shadowed = (np.abs(counts[i]) > 0.5).astype(np.float32)
+        shadowed = (np.abs(counts[i]) > COUNT_EPS).astype(np.float32)
         img += tint * (0.5 * fog + 0.35 * shadowed)[..., None]
     return np.clip(img, 0.0, 1.0)
