@@ -215,7 +215,7 @@ void main()
   vec4 p = texelFetch(g_position, px, 0);
   bool surface = (p.w != 0.0);
   LightData L = light_data.lights[light_index];
-  bool sun = (L.position.w == 0.0);
+  bool sun = (L.position.w == LIGHT_SUN);
 
   vec3 n_raw = texelFetch(g_normal, px, 0).xyz;
   vec3 n = (dot(n_raw, n_raw) > 0.0) ? normalize(n_raw) : vec3(0.0, 0.0, 1.0);
@@ -276,7 +276,7 @@ void main()
 #elif FILTER == FILTER_POISSON
   float v = filter_poisson(R, 0.5 * float(kernel), map_size, run_filter);
 #else
-  float v = filter_pcss(R, L.params.x, sun, 0.5 * float(kernel), map_size, run_filter);
+  float v = filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, run_filter);
 #endif
   v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
   if (!surface || slot < 0 || !on_map) {

@@ -125,18 +125,26 @@ struct ViewBlock {
 };
 """
 
+_LIGHT_TYPE_DEFINES = "".join(f"#define LIGHT_{name.upper()} {code}\n" for name, code in LIGHT_TYPE_CODE.items())
+
 LIGHT_BLOCK_GLSL = f"""
 #define MAX_LIGHTS {MAX_LIGHTS}
-struct LightData {{
-  vec4 position;   /* xyz world position, w = type: 0 sun, 1 point, 2 spot, 3 area */
+{_LIGHT_TYPE_DEFINES}struct LightData {{
+  vec4 position;   /* xyz world position, w = type: LIGHT_SUN, LIGHT_POINT, LIGHT_SPOT or LIGHT_AREA */
   vec4 direction;  /* xyz unit direction the light shines along, w = cos(outer half angle) */
   vec4 color;      /* rgb = colour * energy, w = cos(inner half angle) */
-  vec4 params;     /* x = radius (soft shadows), y = 1 casts shadows / 0 does not, zw reserved */
+  float radius;    /* light size for soft shadows (a sun: tangent of its angular radius) */
+  float casts_shadow; /* 1 casts shadows, 0 does not (the composite ignores its visibility layer) */
+  float _pad0;
+  float _pad1;
 }};
 struct LightBlock {{
   LightData lights[MAX_LIGHTS];
   vec4 ambient;    /* rgb ambient irradiance */
-  ivec4 count;     /* x = number of lights */
+  int light_count; /* lights[0 .. light_count - 1] are in use */
+  int _pad0;
+  int _pad1;
+  int _pad2;
 }};
 """
 
