@@ -39,12 +39,12 @@ void main()
   if (!gl_FrontFacing) {
     n = -n;
   }
-  vec3 albedo = (image_mode != 0) ? sample_image(tex_uv) : color.rgb;
-  if (color.a > 0.0) {
-    /* checker: color.a is the square size in local units; alternate by integer cell parity */
-    ivec2 cell = ivec2(floor(local_pos.xy / color.a));
+  vec3 albedo = (image_mode != 0) ? sample_image(tex_uv) : base_color;
+  if (checker_size > 0.0) {
+    /* checker: squares of checker_size local units; alternate by integer cell parity */
+    ivec2 cell = ivec2(floor(local_pos.xy / checker_size));
     bool odd = ((cell.x + cell.y) & 1) != 0;
-    albedo = odd ? checker_dark.rgb : color.rgb;
+    albedo = odd ? checker_dark : base_color;
   }
   out_albedo = vec4(albedo, 1.0);
   out_position = vec4(world_pos, 1.0);

@@ -19,9 +19,10 @@ def shader() -> gpu.types.GPUShader:
         info = gpu.types.GPUShaderCreateInfo()
         info.typedef_source(gpu_util.VIEW_BLOCK_GLSL)
         info.uniform_buf(0, "ViewBlock", "view_data")
-        info.push_constant("MAT4", "model")
-        info.push_constant("VEC4", "color")  # rgb albedo, a = checker square size (0: none)
-        info.push_constant("VEC4", "checker_dark")
+        info.push_constant("MAT4", "model")  # raw mesh coordinates -> world
+        info.push_constant("VEC3", "base_color")  # albedo, or the checker's light squares
+        info.push_constant("FLOAT", "checker_size")  # checker square side in local units (0: plain base_color)
+        info.push_constant("VEC3", "checker_dark")  # albedo of the checker's dark squares
         info.push_constant("INT", "image_mode")  # 0: no image, 1: bilinear, 2: closest texel
         info.sampler(0, "FLOAT_2D", "albedo_image")
         info.vertex_in(0, "VEC3", "pos")
@@ -78,21 +79,23 @@ def _dummy_image() -> gpu.types.GPUTexture:
 
 
 def draw_scene(sh, resources, scene) -> None:
-    """Draw every object with ``sh``, one draw per material: colour or image, the checker floor."""
+    """Draw every object with ``sh``, one draw per material: colour or image, the checker floor
+    (push constants ``model``, ``base_color``, ``checker_size``, ``checker_dark``, ``image_mode``)."""
     try:
         for obj in scene.objects:
             # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
             # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
             gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
             sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-            sh.uniform_float("checker_dark", (*obj.checker_colors[1], 1.0))
+            sh.uniform_float("checker_dark", tuple(obj.checker_colors[1]))
+            sh.uniform_float("checker_size", float(obj.checker))
             for index, batch in resources.gbuffer_batches(sh, obj.mesh):
                 mat = obj.material(index)
                 if obj.checker > 0:
                     base, image = obj.checker_colors[0], None
                 else:
                     base, image = (mat.color, mat.image) if mat is not None else (obj.color, None)
-                sh.uniform_float("color", (*base, float(obj.checker)))
+                sh.uniform_float("base_color", tuple(base))
                 if image is not None:
                     sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
                     sh.uniform_sampler("albedo_image", resources.image_texture(image))
