@@ -47,6 +47,7 @@ def test_zip_contents(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "shadow_addon/render/renderer.py" in names and "gpu_shaders/composite/composite_frag.glsl" in names
+    assert "gpu_shaders/common/fullscreen_vert.glsl" in names  # the one vertex stage of every full-screen pass
     assert any(n.startswith("wheels/trimesh-") for n in names)
     assert "assets/dodecahedron.obj" in names  # the demo scene's mesh
     assert any(n.startswith("gpu_shaders/shadow_volume/") for n in names) and "shadow_addon/passes/ssao.py" in names
