@@ -16,26 +16,63 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
+PUSH_CONSTANT_CASES = [
+    ([("INT", "a"), ("FLOAT", "b"), ("VEC2", "c")], 24),
+    ([("FLOAT", "a"), ("VEC4", "b")], 32),
+    ([("MAT4", "m"), ("VEC3", "v"), ("FLOAT", "f")], 104),
+    ([("FLOAT", "a", 3)], 24),
+    ([("MAT4", "a"), ("MAT4", "b"), ("FLOAT", "c")], 136),
+    ([("MAT4", "m"), ("VEC3", "a"), ("FLOAT", "b"), ("VEC3", "c"), ("INT", "d")], 136),
+    ([("VEC3", "a"), ("VEC3", "b"), ("MAT4", "m"), ("FLOAT", "c"), ("INT", "d")], 112),
+]
 
-def test_push_constant_bytes_follow_std430_and_the_limit_is_checked_before_compiling():
+
+def _blender_push_constant_report(push_constants, capfd) -> str:
+    """What Blender prints while these push constants are declared (its own 128-byte check)."""
+    import ctypes
+
+    import gpu
+
+    capfd.readouterr()
+    info = gpu.types.GPUShaderCreateInfo()
+    for pc in push_constants:
+        info.push_constant(*pc)
+    ctypes.CDLL(None).fflush(None)  # Blender prints with C stdio
+    return capfd.readouterr().out
+
+
+@pytest.mark.parametrize("push_constants, size", PUSH_CONSTANT_CASES)
+def test_push_constant_bytes_count_as_blender_does(gpu_ready, capfd, push_constants, size):
+    """push_constant_bytes is Blender's own sum: Blender complains exactly when it passes 128."""
     from shadow_addon.core import gpu_util
 
-    assert gpu_util.push_constant_bytes([("INT", "a"), ("FLOAT", "b"), ("VEC2", "c")]) == 16
-    assert gpu_util.push_constant_bytes([("FLOAT", "a"), ("VEC4", "b")]) == 32  # vec4 aligns to 16
-    assert gpu_util.push_constant_bytes([("MAT4", "m"), ("VEC3", "v"), ("FLOAT", "f")]) == 80
-    assert gpu_util.push_constant_bytes([("FLOAT", "a", 3)]) == 48  # array elements counted at 16 bytes
+    assert gpu_util.push_constant_bytes(push_constants) == size
+    report = _blender_push_constant_report(push_constants, capfd)
+    if size > gpu_util.PUSH_CONSTANT_LIMIT:
+        assert f"reach {size} bytes" in report
+    else:
+        assert "Push constants" not in report
+
+
+def test_fullscreen_shader_refuses_push_constants_over_the_limit_before_compiling():
+    from shadow_addon.core import gpu_util
+
     too_many = [("MAT4", "a"), ("MAT4", "b"), ("FLOAT", "c")]
-    with pytest.raises(ValueError, match="132 bytes of push constants"):
+    with pytest.raises(ValueError, match="136 bytes of push constants"):
         gpu_util.fullscreen_shader("test_too_many_push_constants", "does/not/exist.glsl", push_constants=too_many)
 
 
-def test_every_fullscreen_shader_fits_the_push_constant_limit():
+def test_every_declared_push_constant_list_fits_blenders_limit():
+    """Every shader's settings, counted as Blender counts them (see the test above)."""
     from shadow_addon.core import gpu_util
-    from shadow_addon.passes import shadow_map
+    from shadow_addon.passes import composite, gbuffer, shadow_map, ssao
 
-    for name in shadow_map.FILTERS:
-        pcs = shadow_map.visibility_push_constants(name)
-        assert gpu_util.push_constant_bytes(pcs) <= gpu_util.PUSH_CONSTANT_LIMIT
+    lists = {"composite": composite.PUSH_CONSTANTS, "gbuffer": gbuffer.PUSH_CONSTANTS}
+    lists["shadow_map_depth"] = shadow_map.DEPTH_PUSH_CONSTANTS
+    lists.update({f"visibility_{f}": shadow_map.visibility_push_constants(f) for f in shadow_map.FILTERS})
+    lists.update({f"ssao_{stage}": pcs for stage, pcs in ssao.PUSH_CONSTANTS.items()})
+    for name, pcs in lists.items():
+        assert gpu_util.push_constant_bytes(pcs) <= gpu_util.PUSH_CONSTANT_LIMIT, name
     assert "kernel" not in {pc[1] for pc in shadow_map.visibility_push_constants("hard")}
 
 

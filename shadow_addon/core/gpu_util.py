@@ -199,34 +199,33 @@ PUSH_CONSTANT_LIMIT = 128
 """Bytes of push constants one shader may declare: Blender's limit (the least a Vulkan device
 must offer); anything larger belongs in a uniform buffer."""
 
-_PUSH_CONSTANT_SIZE = {
-    "BOOL": (4, 4),
-    "INT": (4, 4),
-    "UINT": (4, 4),
-    "FLOAT": (4, 4),
-    "MAT3": (48, 16),
-    "MAT4": (64, 16),
-}
-"""(size, alignment) in bytes of each push-constant type, as std430 lays them out (vectors below)."""
-_PUSH_CONSTANT_SIZE.update(
-    {f"{kind}VEC{n}": (4 * n, 8 if n == 2 else 16) for kind in ("", "I", "U") for n in (2, 3, 4)}
-)
+_PUSH_CONSTANT_SIZE = {"BOOL": 4, "INT": 4, "UINT": 4, "FLOAT": 4, "MAT3": 48, "MAT4": 64}
+"""Bytes Blender counts for each push-constant type (vectors added below)."""
+_PUSH_CONSTANT_SIZE.update({f"{kind}VEC{n}": 4 * n for kind in ("", "I", "U") for n in (2, 3, 4)})
 
 
 def push_constant_bytes(push_constants: Sequence[tuple]) -> int:
-    """Bytes that ``(type, name[, array_size])`` push constants take, laid out in order.
+    """Bytes Blender counts for ``(type, name[, array_size])`` push constants, in this order.
 
-    Scalars and vectors as std430 aligns them; array elements rounded up to 16 bytes each
-    (std140's stride), so the figure errs on the large side rather than passing a layout
-    a backend would refuse."""
-    offset = 0
+    The same sum ``GPUShaderCreateInfo.push_constant`` makes before it prints that 128 bytes
+    are exceeded (``constants_calc_size`` in Blender's ``gpu_py_shader_create_info.cc``):
+    padding between constants of different sizes, 4 bytes after a ``vec3``, plus the total
+    modulo 16.  It is more than a tight layout needs and depends on the order (a ``vec3``
+    then a scalar costs 12 bytes of padding), so a declaration that a tight count would
+    pass can still be over Blender's limit."""
+    total = last = 0
     for pc in push_constants:
-        typ, count = pc[0], (pc[2] if len(pc) > 2 else 0)
-        size, align = _PUSH_CONSTANT_SIZE[typ]
-        if count:
-            size, align = max(size, 16) * count, 16
-        offset = -(-offset // align) * align + size
-    return offset
+        size = _PUSH_CONSTANT_SIZE[pc[0]]
+        count = pc[2] if len(pc) > 2 else 0
+        pad = 0
+        if last and last != size:
+            pack = 8 if size == 8 else 16
+            pad = pack - last % pack if last < size else total % pack
+        elif size == 12:
+            pad = 4
+        total += pad + size * max(1, count)
+        last = size
+    return total + total % 16
 
 
 def fullscreen_shader(

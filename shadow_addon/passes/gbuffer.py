@@ -13,17 +13,24 @@ import numpy as np
 
 from ..core import gpu_util
 
+PUSH_CONSTANTS = (
+    ("VEC3", "base_color"),  # albedo, or the checker's light squares
+    ("VEC3", "checker_dark"),  # albedo of the checker's dark squares
+    ("MAT4", "model"),  # raw mesh coordinates -> world
+    ("FLOAT", "checker_size"),  # checker square side in local units (0: plain base_color)
+    ("INT", "image_mode"),  # 0: no image, 1: bilinear, 2: closest texel
+)
+"""The G-buffer pass's per-object settings, one push constant each: 112 of Blender's 128 bytes in this
+order (model first would count 136, see gpu_util.push_constant_bytes)."""
+
 
 def shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
         info.typedef_source(gpu_util.VIEW_BLOCK_GLSL)
         info.uniform_buf(0, "ViewBlock", "view_data")
-        info.push_constant("MAT4", "model")  # raw mesh coordinates -> world
-        info.push_constant("VEC3", "base_color")  # albedo, or the checker's light squares
-        info.push_constant("FLOAT", "checker_size")  # checker square side in local units (0: plain base_color)
-        info.push_constant("VEC3", "checker_dark")  # albedo of the checker's dark squares
-        info.push_constant("INT", "image_mode")  # 0: no image, 1: bilinear, 2: closest texel
+        for pc in PUSH_CONSTANTS:
+            info.push_constant(*pc)
         info.sampler(0, "FLOAT_2D", "albedo_image")
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_in(1, "VEC3", "nor")

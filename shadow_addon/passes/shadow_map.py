@@ -237,13 +237,20 @@ def light_below_plane(light, obj) -> bool:
     return float(np.dot(light.position - origin, normal)) < 0.0
 
 
+DEPTH_PUSH_CONSTANTS = (
+    ("MAT4", "mvp"),  # raw mesh coordinates -> clip of the slot (model matrix included)
+    ("VEC4", "axis"),  # distance along the slot axis of a raw mesh point: dot(xyz, p) + w
+    ("FLOAT", "depth_near"),  # slot distance stored as depth 0
+    ("FLOAT", "depth_inv_range"),  # 1 / (far - near): the slot's far distance stores 1
+)
+"""The depth pass's per-caster settings, one push constant each."""
+
+
 def depth_shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
-        info.push_constant("MAT4", "mvp")  # raw mesh coordinates -> clip of the slot (model matrix included)
-        info.push_constant("VEC4", "axis")  # distance along the slot axis of a raw mesh point: dot(xyz, p) + w
-        info.push_constant("FLOAT", "depth_near")  # slot distance stored as depth 0
-        info.push_constant("FLOAT", "depth_inv_range")  # 1 / (far - near): the slot's far distance stores 1
+        for pc in DEPTH_PUSH_CONSTANTS:
+            info.push_constant(*pc)
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
         info.depth_write("ANY")
