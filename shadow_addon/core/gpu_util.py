@@ -3,7 +3,9 @@
 - reading textures back into numpy correctly (``Buffer`` exposes Fortran strides in 5.0.1),
 - loading GLSL stage sources from ``gpu_shaders/`` and caching compiled shaders,
 - packing matrices and light lists into std140 uniform buffers,
-- a full-screen triangle batch and a GPU sync for timings,
+- the full-screen pass: one shader builder (:func:`fullscreen_shader`) and one draw
+  (:func:`draw_fullscreen`) for every pass that shades each pixel of a target once,
+- a GPU sync for timings,
 - one registry of the GPU objects cached at module level (:func:`register_cache`, :func:`free_all`).
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 import atexit
 import os
 import time
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 
 import gpu
@@ -177,18 +180,26 @@ struct ViewBlock {
 };
 """
 
+_LIGHT_TYPE_DEFINES = "".join(f"#define LIGHT_{name.upper()} {code}\n" for name, code in LIGHT_TYPE_CODE.items())
+
 LIGHT_BLOCK_GLSL = f"""
 #define MAX_LIGHTS {MAX_LIGHTS}
-struct LightData {{
-  vec4 position;   /* xyz world position, w = type: 0 sun, 1 point, 2 spot, 3 area */
+{_LIGHT_TYPE_DEFINES}struct LightData {{
+  vec4 position;   /* xyz world position, w = type: LIGHT_SUN, LIGHT_POINT, LIGHT_SPOT or LIGHT_AREA */
   vec4 direction;  /* xyz unit direction the light shines along, w = cos(outer half angle) */
   vec4 color;      /* rgb = colour * energy, w = cos(inner half angle) */
-  vec4 params;     /* x = radius (soft shadows), y = 1 casts shadows / 0 does not, zw reserved */
+  float radius;    /* light size for soft shadows (a sun: tangent of its angular radius) */
+  float casts_shadow; /* 1 casts shadows, 0 does not (the composite ignores its visibility layer) */
+  float _pad0;
+  float _pad1;
 }};
 struct LightBlock {{
   LightData lights[MAX_LIGHTS];
   vec4 ambient;    /* rgb ambient irradiance */
-  ivec4 count;     /* x = number of lights */
+  int light_count; /* lights[0 .. light_count - 1] are in use */
+  int _pad0;
+  int _pad1;
+  int _pad2;
 }};
 """
 
@@ -233,7 +244,121 @@ def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
     return gpu.types.GPUUniformBuf(raw)
 
 
-# -- geometry -----------------------------------------------------------------------------------
+# -- full-screen passes ---------------------------------------------------------------------------
+
+FULLSCREEN_VERTEX = "common/fullscreen_vert.glsl"
+"""The one vertex stage of every full-screen pass: attribute ``pos`` (VEC2, clip space) in,
+varying ``uv`` ([0, 1] over the viewport) out."""
+
+PUSH_CONSTANT_LIMIT = 128
+"""Bytes of push constants one shader may declare: Blender's limit (the least a Vulkan device
+must offer); anything larger belongs in a uniform buffer."""
+
+_PUSH_CONSTANT_SIZE = {"BOOL": 4, "INT": 4, "UINT": 4, "FLOAT": 4, "MAT3": 48, "MAT4": 64}
+"""Bytes Blender counts for each push-constant type (vectors added below)."""
+_PUSH_CONSTANT_SIZE.update({f"{kind}VEC{n}": 4 * n for kind in ("", "I", "U") for n in (2, 3, 4)})
+
+
+def push_constant_bytes(push_constants: Sequence[tuple]) -> int:
+    """Bytes Blender counts for ``(type, name[, array_size])`` push constants, in this order.
+
+    The same sum ``GPUShaderCreateInfo.push_constant`` makes before it prints that 128 bytes
+    are exceeded (``constants_calc_size`` in Blender's ``gpu_py_shader_create_info.cc``):
+    padding between constants of different sizes, 4 bytes after a ``vec3``, plus the total
+    modulo 16.  It is more than a tight layout needs and depends on the order (a ``vec3``
+    then a scalar costs 12 bytes of padding), so a declaration that a tight count would
+    pass can still be over Blender's limit."""
+    total = last = 0
+    for pc in push_constants:
+        size = _PUSH_CONSTANT_SIZE[pc[0]]
+        count = pc[2] if len(pc) > 2 else 0
+        pad = 0
+        if last and last != size:
+            pack = 8 if size == 8 else 16
+            pad = pack - last % pack if last < size else total % pack
+        elif size == 12:
+            pad = 4
+        total += pad + size * max(1, count)
+        last = size
+    return total + total % 16
+
+
+def fullscreen_shader(
+    key: str,
+    fragment: str | Sequence[str],
+    *,
+    samplers: Sequence[tuple[str, str]] = (),
+    push_constants: Sequence[tuple] = (),
+    uniform_bufs: Sequence[tuple[str, str]] = (),
+    defines: Mapping[str, object] | None = None,
+    typedefs: str | Sequence[str] = "",
+    outputs: Sequence[tuple[str, str]] = (("VEC4", "out_color"),),
+) -> gpu.types.GPUShader:
+    """The cached shader of a full-screen pass (compiled once per process under ``key``).
+
+    The vertex stage is :data:`FULLSCREEN_VERTEX` (drawn by :func:`draw_fullscreen`); the
+    fragment stage reads ``uv`` and ``gl_FragCoord``.  ``fragment`` is one GLSL file of
+    ``gpu_shaders/`` or several, concatenated in order (shared snippets first).
+
+    - ``samplers``: ``(type, name)`` pairs, bound to slots 0, 1, ... in order;
+    - ``push_constants``: ``(type, name)`` or ``(type, name, array_size)``, at most
+      :data:`PUSH_CONSTANT_LIMIT` bytes in all (ValueError otherwise, before compiling);
+    - ``uniform_bufs``: ``(struct type, name)`` pairs, slots 0, 1, ... in order; the structs
+      come from ``typedefs`` (GLSL source, or several pieces concatenated);
+    - ``defines``: ``{name: value}``, each value written with ``str`` (``None``: defined
+      without a value); how Python hands the shader a constant both sides must agree on;
+    - ``outputs``: ``(type, name)`` per colour attachment, slots 0, 1, ... in order.
+    """
+    size = push_constant_bytes(push_constants)
+    if size > PUSH_CONSTANT_LIMIT:
+        raise ValueError(
+            f"shader {key!r}: {size} bytes of push constants, more than Blender's {PUSH_CONSTANT_LIMIT}: "
+            "move some into a uniform buffer"
+        )
+    fragment_files = (fragment,) if isinstance(fragment, str) else tuple(fragment)
+    typedef_source = typedefs if isinstance(typedefs, str) else "".join(typedefs)
+
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        for name, value in (defines or {}).items():
+            if value is None:
+                info.define(name)
+            else:
+                info.define(name, str(value))
+        if typedef_source:
+            info.typedef_source(typedef_source)
+        for slot, (typ, name) in enumerate(uniform_bufs):
+            info.uniform_buf(slot, typ, name)
+        for pc in push_constants:
+            info.push_constant(*pc)
+        for slot, (typ, name) in enumerate(samplers):
+            info.sampler(slot, typ, name)
+        info.vertex_in(0, "VEC2", "pos")
+        info.vertex_out(interface("fullscreen_iface", ("smooth", "VEC2", "uv")))
+        for slot, (typ, name) in enumerate(outputs):
+            info.fragment_out(slot, typ, name)
+        info.vertex_source(shader_source(FULLSCREEN_VERTEX))
+        info.fragment_source(shader_source(*fragment_files))
+        return info
+
+    return cached_shader(key, build)
+
+
+def set_push_constants(shader, push_constants: Sequence[tuple], values: Mapping[str, object]) -> None:
+    """Set every declared ``(type, name[, array_size])`` push constant of the bound ``shader``
+    to ``values[name]``, with the setter its type needs.
+
+    Driven by the same declaration list the shader was built from, so a variant that
+    declares fewer settings (one that would not use them) is set with exactly those."""
+    for typ, name, *_ in push_constants:
+        value = values[name]
+        if typ == "BOOL":
+            shader.uniform_bool(name, bool(value))
+        elif typ.startswith(("INT", "IVEC", "UINT", "UVEC")):
+            shader.uniform_int(name, value)
+        else:
+            shader.uniform_float(name, value)
+
 
 _FULLSCREEN: dict[int, gpu.types.GPUBatch] = {}
 register_cache("gpu_util.shaders", _SHADERS)
@@ -250,6 +375,26 @@ def fullscreen_batch(shader) -> gpu.types.GPUBatch:
         batch = batch_for_shader(shader, "TRIS", {"pos": [(-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0)]})
         _FULLSCREEN[key] = batch
     return batch
+
+
+def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = None, blend: str = "NONE") -> None:
+    """Run a full-screen pass: ``shader`` (bound, its inputs set) once over every pixel.
+
+    With ``framebuffer`` and its ``size`` ``(width, height)``: into that target, viewport
+    set to all of it, no depth test, blending ``blend`` (``NONE`` for every pass of the
+    renderer but the soft shadow volumes, which add samples up; reset to ``NONE`` after).
+    Without: into the framebuffer bound now, with the current viewport and state (the
+    overlay's blit, which blends into Blender's own buffer).
+    """
+    if framebuffer is None:
+        fullscreen_batch(shader).draw(shader)
+        return
+    with framebuffer.bind():
+        gpu.state.viewport_set(0, 0, size[0], size[1])
+        gpu.state.depth_test_set("NONE")
+        gpu.state.blend_set(blend)
+        fullscreen_batch(shader).draw(shader)
+        gpu.state.blend_set("NONE")
 
 
 def texture_bytes(tex, layers: int = 1) -> int:
