@@ -36,7 +36,7 @@ import gpu
 import mathutils
 import numpy as np
 
-from ..core import gpu_util
+from ..core import compat, gpu_util
 from ..core.view import look_at, orthographic
 from .technique import Technique, TechniqueResult
 
@@ -230,7 +230,7 @@ def depth_shader() -> gpu.types.GPUShader:
         info.push_constant("VEC4", "depth_map")
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
-        info.depth_write("ANY")
+        compat.depth_write(info, "ANY")
         info.fragment_out(0, "VEC4", "out_unused")
         info.vertex_source(gpu_util.shader_source("shadow_map/depth_vert.glsl"))
         info.fragment_source(gpu_util.shader_source("shadow_map/depth_frag.glsl"))
@@ -367,7 +367,7 @@ class ShadowMap(Technique):
     def _depth_array(self, size: int, layers: int):
         if self._depth is None or self._depth[0] != size or self._depth[1] != layers:
             tex = gpu.types.GPUTexture((size, size), layers=layers, format="DEPTH_COMPONENT32F")
-            fbs = [gpu.types.GPUFrameBuffer(depth_slot={"texture": tex, "layer": i}) for i in range(layers)]
+            fbs = [gpu.types.GPUFrameBuffer(depth_slot=compat.layer_attachment(tex, i)) for i in range(layers)]
             self._depth = (size, layers, tex, fbs)
             self._depth_key = None
             self.counters["depth_arrays_built"] += 1
@@ -379,7 +379,7 @@ class ShadowMap(Technique):
         item = self._vis.get(key)
         if item is None:
             tex = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
-            fbs = [gpu.types.GPUFrameBuffer(color_slots={"texture": tex, "layer": i}) for i in range(layers)]
+            fbs = [gpu.types.GPUFrameBuffer(color_slots=compat.layer_attachment(tex, i)) for i in range(layers)]
             item = self._vis[key] = (tex, fbs)
             self.counters["visibility_arrays_built"] += 1
             while len(self._vis) > VISIBILITY_ARRAYS_KEPT:

@@ -40,7 +40,7 @@ from __future__ import annotations
 import gpu
 import numpy as np
 
-from ..core import gpu_util
+from ..core import compat, gpu_util
 from ..core.adjacency import build_adjacency
 from .technique import Technique, TechniqueResult
 
@@ -321,7 +321,7 @@ class ShadowVolume(Technique):
             self._layers_tex = self._layers_fb = None
             self._visibility = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
             self._layer_fbs = [
-                gpu.types.GPUFrameBuffer(color_slots=({"texture": self._visibility, "layer": i},))
+                gpu.types.GPUFrameBuffer(color_slots=(compat.layer_attachment(self._visibility, i),))
                 for i in range(layers)
             ]
             self._size = (width, height, layers)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import gpu_util
+from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
 from ..passes import composite, gbuffer
 from ..passes.technique import TechniqueResult
@@ -206,6 +206,6 @@ def read_array(tex, layers: int) -> np.ndarray:
     """
     out = np.empty((layers, tex.height, tex.width), np.float32)
     for i in range(layers):
-        fb = gpu_util.gpu.types.GPUFrameBuffer(color_slots=({"texture": tex, "layer": i},))
+        fb = gpu_util.gpu.types.GPUFrameBuffer(color_slots=(compat.layer_attachment(tex, i),))
         out[i] = gpu_util.read_framebuffer_layer(fb, tex.width, tex.height)
     return out
