@@ -2,10 +2,17 @@
 PY := .venv/bin/python
 ARGS ?=
 
-.PHONY: render test lint bench extension bootstrap
+.PHONY: render test test-lts lint bench extension bootstrap bootstrap-lts
+# The version matrix: `make test` runs the whole suite on Blender 5.0 (.venv), then the tests marked
+# `lts` (render, fidelity, add-on install and F12) on each of these LTS releases (.venv-<X.Y>).
+LTS_VERSIONS ?= 4.2 4.5
+LTS_ARGS ?=
 
 bootstrap:
 	@bash scripts/bootstrap.sh
+
+bootstrap-lts:
+	@bash scripts/bootstrap.sh lts
 
 render: bootstrap
 	$(PY) scripts/render.py $(ARGS)
@@ -13,6 +20,13 @@ render: bootstrap
 test: bootstrap
 	$(PY) -m ruff check .
 	$(PY) -m pytest $(ARGS)
+	@$(MAKE) --no-print-directory test-lts
+
+test-lts: bootstrap-lts
+	@status=0; for v in $(LTS_VERSIONS); do \
+	  echo "== Blender $$v LTS: pytest -m lts"; \
+	  .venv-$$v/bin/python -m pytest -m lts $(LTS_ARGS) || status=1; \
+	done; exit $$status
 
 lint: bootstrap
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Idempotent set-up: Debian packages Blender's bpy wheel needs for a headless GPU context
 # (Mesa EGL/GL and the X libraries it links against), Python 3.11, and .venv with
-# requirements.txt.  Fast when everything is already there (checks, then returns).
+# requirements.txt (with `lts`: also .venv-4.2 and .venv-4.5, see the end).  Fast when everything
+# is already there (checks, then returns).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,15 +31,27 @@ if [ ${#missing[@]} -gt 0 ]; then
   PY=${PY:-$(find_python)}
 fi
 
-stamp=.venv/.requirements.sha256
-want=$(sha256sum requirements.txt | cut -d' ' -f1)
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
-  echo "bootstrap: creating .venv with $PY" >&2
-  rm -rf .venv
-  "$PY" -m venv .venv
-fi
-if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  echo "bootstrap: installing requirements.txt into .venv (bpy is about 820 MB the first time)" >&2
-  .venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt
-  echo "$want" > "$stamp"
+# make_venv DIR REQUIREMENTS: DIR is a Python 3.11 venv holding REQUIREMENTS (a stamp file remembers
+# which; nothing is installed when it matches).
+make_venv() {
+  local dir=$1 req=$2 stamp want
+  stamp=$dir/.requirements.sha256
+  want=$(sha256sum "$req" | cut -d' ' -f1)
+  if [ ! -x "$dir/bin/python" ] || ! "$dir/bin/python" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+    echo "bootstrap: creating $dir with $PY" >&2
+    rm -rf "$dir"
+    "$PY" -m venv "$dir"
+  fi
+  if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+    echo "bootstrap: installing $req into $dir (bpy is about 820 MB the first time)" >&2
+    "$dir/bin/python" -m pip install -q --disable-pip-version-check -r "$req"
+    echo "$want" > "$stamp"
+  fi
+}
+
+# .venv: the project's environment (Blender 5.0).  `bootstrap.sh lts` also makes .venv-4.2 and
+# .venv-4.5 (Blender 4.2 LTS and 4.5 LTS, requirements-4.X.txt) for the version matrix.
+make_venv .venv requirements.txt
+if [ "${1:-}" = "lts" ]; then
+  for v in 4.2 4.5; do make_venv ".venv-$v" "requirements-$v.txt"; done
 fi
