@@ -160,11 +160,12 @@ def test_texture_array_readback_reads_every_layer(gpu_ready):
     """GPUTexture.read() on an array returns only layer 0 in 5.0.1; read_array must read all."""
     import gpu
 
+    from shadow_addon.core import compat
     from shadow_addon.render.renderer import read_array
 
     tex = gpu.types.GPUTexture((4, 3), layers=3, format="R32F")
     for i in range(3):
-        fb = gpu.types.GPUFrameBuffer(color_slots=({"texture": tex, "layer": i},))
+        fb = gpu.types.GPUFrameBuffer(color_slots=(compat.layer_attachment(tex, i),))
         with fb.bind():
             fb.clear(color=(float(i + 1), 0.0, 0.0, 0.0))
     a = read_array(tex, 3)

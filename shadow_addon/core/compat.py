@@ -115,3 +115,20 @@ def depth_write(info, mode: str = "ANY") -> None:
     declare = getattr(info, "depth_write", None)
     if declare is not None:
         declare(mode)
+
+
+# -- render engines -----------------------------------------------------------------------------------
+
+
+@functools.cache
+def engine_id(name: str) -> str:
+    """The running Blender's identifier of a built-in render engine named as in 5.0.
+
+    EEVEE is ``BLENDER_EEVEE`` in 5.0 and ``BLENDER_EEVEE_NEXT`` in 4.2 and 4.5.
+    """
+    import bpy
+
+    known = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
+    if name == "BLENDER_EEVEE" and name not in known and "BLENDER_EEVEE_NEXT" in known:
+        return "BLENDER_EEVEE_NEXT"
+    return name

@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from ..bridge import scene_build
+from ..core import compat
 from ..output import files
 
 ENGINES = {"workbench": "BLENDER_WORKBENCH", "eevee": "BLENDER_EEVEE", "cycles": "CYCLES"}
@@ -67,7 +68,7 @@ class PeerScene:
     # -- engine set-up ------------------------------------------------------------------------------
     def configure(self, engine: str, samples: int = 16) -> None:
         sc = self.bl
-        sc.render.engine = ENGINES[engine]
+        sc.render.engine = compat.engine_id(ENGINES[engine])
         if engine == "cycles":
             sc.cycles.device = "CPU"
             sc.cycles.samples = samples
