@@ -19,6 +19,8 @@ import traceback
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 W, H = 160, 120

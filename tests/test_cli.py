@@ -21,6 +21,7 @@ def run_cli(args, capsys):
     return code, out.out, out.err
 
 
+@pytest.mark.lts
 def test_script_renders_default_scene_in_a_fresh_process(tmp_path):
     """The README's render command path: a new interpreter running scripts/render.py."""
     proc = subprocess.run(
@@ -214,6 +215,7 @@ def test_sv_debug_writes_the_volumes_picture(tmp_path, capsys, gpu_ready):
     assert counts.shape == (3, 72, 96) and (np.abs(counts) > 0.5).any()
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize("technique", ["shadow-map", "shadow-volume", "ssao", "ssao+shadow-map"])
 def test_technique_passes_in_the_npz_and_settings_in_the_sidecar(tmp_path, capsys, gpu_ready, technique):
     code, _, err = run_cli(["--technique", technique, "--size", "96x72", "--out", tmp_path, "--passes"], capsys)

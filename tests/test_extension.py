@@ -10,6 +10,8 @@ import zipfile
 import pytest
 from conftest import ROOT
 
+pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
+
 INSTALL_SCRIPT = r"""
 import os, sys, bpy
 zip_path = sys.argv[-1]

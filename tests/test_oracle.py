@@ -10,6 +10,8 @@ from shadow_addon.core.scene import light_from_placement, light_mask
 from shadow_addon.reference import metrics
 from shadow_addon.reference.oracle import Oracle
 
+pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
+
 
 @pytest.fixture(scope="module")
 def overhead(renderer):

@@ -8,6 +8,8 @@ from conftest import load_scene
 
 from shadow_addon.core.scene import light_from_placement
 
+pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
+
 
 def test_gpu_context_is_idempotent(gpu_ready):
     from shadow_addon.core.gpu_context import ensure_gpu

@@ -88,6 +88,7 @@ SWEEP_CASES = [
 ]
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize("mesh,light_type,elev", FAST_CASES)
 def test_defaults_meet_targets(renderer, mesh, light_type, elev):
     scene = scene_with(mesh, [(light_type, elev, 30.0, 4.0)])
@@ -104,6 +105,7 @@ def test_defaults_meet_targets_sweep(renderer, mesh, light_type, elev):
     check_targets(fidelity(scene, render(renderer, scene)))
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize(
     "mesh,light_type,elev",
     [("fandisk", "sun", 15.0), ("stanford-bunny", "spot", 30.0), ("suzanne", "point", 60.0)],
@@ -114,6 +116,7 @@ def test_hard_4096_meets_target(renderer, mesh, light_type, elev):
     check_targets(fidelity(scene, frame), interior=TARGET_INTERIOR_HARD_4096)
 
 
+@pytest.mark.lts
 def test_several_lights_each_meet_targets(renderer):
     """Three lights of three types in one frame: one visibility layer each, each on target."""
     scene = scene_with("fandisk", [("sun", 15.0, 0.0, 4.0), ("spot", 45.0, 120.0, 4.0), ("point", 60.0, 240.0, 3.0)])
@@ -126,6 +129,7 @@ def test_several_lights_each_meet_targets(renderer):
     assert np.mean(np.abs(vis[0] - vis[1])) > 0.01 and np.mean(np.abs(vis[1] - vis[2])) > 0.01
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize("filt", ["poisson", "pcss"])
 def test_other_filters_meet_targets(renderer, filt):
     scene = scene_with("stanford-bunny", [("sun", 20.0, 30.0, 4.0), ("point", 50.0, 200.0, 4.0)])
@@ -421,6 +425,7 @@ def test_too_many_layers_is_a_clear_error(renderer):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize("resolution", [1024, 1023, 2047])
 def test_layer_lookup_lands_on_the_texels_the_depth_pass_drew(resolution):
     """World -> layer lookup agrees with the slot's viewport, centred exactly or not (odd margins)."""

@@ -129,6 +129,7 @@ def three_light_scene(name):
     return scene
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize(
     "name",
     [
@@ -246,6 +247,7 @@ def test_second_frame_rebuilds_nothing_and_settings_are_uniforms(renderer):
     assert after.get("sv_mesh_built", 0) == before.get("sv_mesh_built", 0) > 0
 
 
+@pytest.mark.lts
 def test_many_lights_layers_are_independent(renderer):
     scene = load_scene(
         "teapot.obj",

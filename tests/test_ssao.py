@@ -261,6 +261,7 @@ def test_composite_multiplies_ao_into_the_lighting(renderer):
     assert f.passes["ao"][k].min() < 0.6
 
 
+@pytest.mark.lts
 def test_combines_with_a_shadow_technique(renderer):
     from shadow_addon.render.registry import REGISTRY
 
@@ -409,6 +410,7 @@ def _check_fidelity(m: dict, name: str) -> None:
     assert m["hori16_band"]["pixels"] > 1000
 
 
+@pytest.mark.lts
 @pytest.mark.parametrize("name", FAST_MESHES)
 def test_fidelity_against_ray_traced_ao(renderer, name):
     m = _fidelity(renderer, name)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import bpy
 
+from ..core import compat
 from . import engine, operators, overlay, panels, properties
 
 _registered: list[type] = []
@@ -24,6 +25,9 @@ def build_classes() -> tuple[type, ...]:
 
 
 def register():
+    problem = compat.version_problem()  # older than the oldest tested Blender: say so, register nothing
+    if problem:
+        raise RuntimeError(problem)
     for cls in build_classes():
         bpy.utils.register_class(cls)
         _registered.append(cls)
