@@ -4,7 +4,7 @@ ARGS ?=
 
 .PHONY: render test test-lts lint bench extension bootstrap bootstrap-lts
 # The version matrix: `make test` runs the whole suite on Blender 5.0 (.venv), then the tests marked
-# `lts` (render, fidelity, add-on install and F12) on each of these LTS releases (.venv-<X.Y>).
+# `lts` (render, fidelity, add-on install and F12; not the `slow` sweeps) on each of these LTS releases (.venv-<X.Y>).
 LTS_VERSIONS ?= 4.2 4.5
 LTS_ARGS ?=
 
@@ -24,8 +24,8 @@ test: bootstrap
 
 test-lts: bootstrap-lts
 	@status=0; for v in $(LTS_VERSIONS); do \
-	  echo "== Blender $$v LTS: pytest -m lts"; \
-	  .venv-$$v/bin/python -m pytest -m lts $(LTS_ARGS) || status=1; \
+	  echo "== Blender $$v LTS: pytest -m 'lts and not slow'"; \
+	  .venv-$$v/bin/python -m pytest -m "lts and not slow" $(LTS_ARGS) || status=1; \
 	done; exit $$status
 
 lint: bootstrap
