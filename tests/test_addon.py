@@ -33,9 +33,12 @@ PKG = "bl_ext.user_default.shadow_toolkit"
 
 def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - one scripted session
     import importlib
+    import warnings
 
     import bpy
 
+    # as pyproject.toml does for the suite: what Blender deprecates must not be used by the installed add-on
+    warnings.filterwarnings("error", category=DeprecationWarning, module=PKG.replace(".", r"\."))
     rec: dict = {"errors": {}}
 
     def check(name):
