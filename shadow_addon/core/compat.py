@@ -18,9 +18,12 @@ Differences handled here:
   array, the same shaders.  :func:`layer_attachment` probes which spelling the running
   Blender reads correctly (clearing two layers of a tiny array and reading them back) and
   builds that one.
+- **``GPUShaderCreateInfo.depth_write``** exists in 4.5 and 5.0, not in 4.2: :func:`depth_write`.
+- **EEVEE's engine id** is ``BLENDER_EEVEE_NEXT`` in 4.2 and 4.5: :func:`engine_id`.
 
 Checked and found equal on all three (no entry needed): the reversed strides of
-``numpy.asarray(gpu.types.Buffer)`` (see ``core/gpu_util.buffer_to_numpy``).
+``numpy.asarray(gpu.types.Buffer)`` (see ``core/gpu_util.buffer_to_numpy``), ``GPUTexture.read()``
+of an array returning layer 0 only.  The decision and measurements are in ``docs/compat.md``.
 """
 
 from __future__ import annotations
