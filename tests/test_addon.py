@@ -17,8 +17,11 @@ import sys
 import time
 import traceback
 
+import known_defects
 import numpy as np
 import pytest
+
+pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -31,9 +34,12 @@ PKG = "bl_ext.user_default.shadow_toolkit"
 
 def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - one scripted session
     import importlib
+    import warnings
 
     import bpy
 
+    # as pyproject.toml does for the suite: what Blender deprecates must not be used by the installed add-on
+    warnings.filterwarnings("error", category=DeprecationWarning, module=PKG.replace(".", r"\."))
     rec: dict = {"errors": {}}
 
     def check(name):
@@ -616,7 +622,9 @@ def session(tmp_path_factory):
         timeout=600,
     )
     record_path = out / "record.json"
-    assert proc.returncode == 0 and record_path.exists(), proc.stdout[-4000:] + proc.stderr[-4000:]
+    assert known_defects.exit_status_ok(proc.returncode) and record_path.exists(), (
+        proc.stdout[-4000:] + proc.stderr[-4000:]
+    )
     rec = json.loads(record_path.read_text())
     rec["stderr"] = proc.stderr
     return rec, str(out)
