@@ -144,7 +144,7 @@ def test_light_and_camera_placement_in_the_scene_frame(tmp_path, capsys, gpu_rea
         ("binary.obj", bytes(range(256)) * 8, "binary"),
         ("nofaces.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
         ("nan.obj", b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "NaN"),
-        ("range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "out of range"),
+        ("range.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "line 4: face refers to vertex 4, but the file has 3"),
     ],
 )
 def test_bad_input_one_line_exit_2_no_output(tmp_path, capsys, gpu_ready, name, content, problem):

@@ -1,4 +1,4 @@
-"""Mesh model: OBJ loading through trimesh, welding, axis conversion, manifold report, Blender objects."""
+"""Mesh model: OBJ loading (the project's own reader), welding, axis conversion, manifold report, Blender objects."""
 
 from __future__ import annotations
 
@@ -29,14 +29,20 @@ def test_manifold_report_matches_asset_readme(name):
     assert report["degenerate_triangles"] == 0
 
 
-def test_spot_is_open_until_welded():
-    from trimesh.exchange.obj import load_obj as raw_load
+def test_uv_seams_do_not_split_and_duplicates_weld():
+    """The reader indexes ``v`` lines (spot's 3225 ``vt`` do not split its 2930 positions, as trimesh's
+    reader did); positions the file repeats are still welded and unused ones dropped (the bunny's 35947
+    ``v`` lines)."""
+    from shadow_addon.core.obj_reader import parse
 
     with open(asset("spot.obj"), "rb") as fh:
-        raw = next(iter(raw_load(fh, skip_materials=True)["geometry"].values()))
-    assert len(raw["vertices"]) == 3225  # split at UV seams in the file
+        raw = parse(fh.read())
+    assert len(raw.positions) == 2930
     mesh, _ = load_obj(asset("spot.obj"))
     assert len(mesh.positions) == 2930 and mesh.report.closed
+    with open(asset("stanford-bunny.obj"), "rb") as fh:
+        assert len(parse(fh.read()).positions) == 35947
+    assert len(load_obj(asset("stanford-bunny.obj"))[0].positions) == 34834
 
 
 def test_ngons_are_triangulated(tmp_path):
@@ -82,7 +88,7 @@ def test_degenerate_triangles_are_reported(tmp_path):
         ("v 0 0 0\nv 1 0 0\n", "no faces"),
         ("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "NaN or infinite"),
         ("v inf 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "NaN or infinite"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "out of range"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "line 4: face refers to vertex 9, but the file has 3 vertices"),
     ],
 )
 def test_bad_obj_files_raise_one_line_naming_the_file(tmp_path, content, problem):

@@ -8,9 +8,8 @@ mesh's own raw coordinates; the object that places the mesh in the world carries
 the 4x4 matrix.
 
 Sources:
-- OBJ files, parsed by trimesh's OBJ reader (n-gons triangulated) without its
-  texture machinery (that needs Pillow, which Blender does not ship), then welded
-  here in numpy.
+- OBJ files, parsed by the project's own numpy reader (:mod:`.obj_reader`: no trimesh,
+  which a stock Blender does not have; n-gons fan-triangulated), then welded here.
 - Blender mesh objects through the evaluated depsgraph (``from_blender_object``),
   read with ``foreach_get``.
 """
@@ -19,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -84,6 +84,8 @@ class TriMesh:
     triangles: np.ndarray  # (T, 3) int32
     name: str = "mesh"
     source: dict = field(default_factory=dict)
+    colors: np.ndarray | None = None  # (V, 3) per-vertex colours from the file (``v x y z r g b``), if all have one
+    warnings: list = field(default_factory=list)  # what the loader skipped, one line each
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)
@@ -224,78 +226,80 @@ def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.n
     return positions[first], remap[np.asarray(triangles)].astype(np.int32)
 
 
-def _check_file(path: str) -> bytes:
-    if not os.path.exists(path):
-        raise MeshError(f"{path}: no such file")
-    if os.path.isdir(path):
+MAX_OBJ_BYTES = 2_000_000_000
+"""OBJ files larger than this (bytes) are refused before they are read; ``load_obj(max_bytes=...)`` overrides."""
+
+
+def _kind_of(mode: int) -> str:
+    for test, kind in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device")):
+        if test(mode):
+            return kind
+    return "a block device" if stat.S_ISBLK(mode) else "not a regular file"
+
+
+def _size_text(n: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{int(n)} bytes"
+
+
+def read_obj_bytes(path: str, max_bytes: int | None = None) -> bytes:
+    """The bytes of an OBJ file, after checking it is a regular file of an acceptable size."""
+    max_bytes = MAX_OBJ_BYTES if max_bytes is None else max_bytes
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise MeshError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise MeshError(f"{path}: cannot read ({exc.strerror or 'not accessible'})") from None
+    if stat.S_ISDIR(st.st_mode):
         raise MeshError(f"{path}: is a directory, not an OBJ file")
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshError(f"{path}: is {_kind_of(st.st_mode)}, not an OBJ file")
+    if st.st_size > max_bytes:
+        raise MeshError(
+            f"{path}: is {_size_text(st.st_size)}; OBJ files above {_size_text(max_bytes)} are refused "
+            "(MAX_OBJ_BYTES in shadow_addon/core/mesh.py)"
+        )
     try:
         with open(path, "rb") as fh:
-            data = fh.read()
+            data = fh.read(max_bytes + 1)
     except OSError as exc:
-        raise MeshError(f"{path}: cannot read ({exc.strerror})") from exc
-    if not data.strip():
-        raise MeshError(f"{path}: file is empty")
-    if b"\0" in data[:65536]:
-        raise MeshError(f"{path}: binary data, not a text OBJ file")
-    try:
-        data.decode("utf-8")
-    except UnicodeDecodeError:
-        try:
-            data.decode("latin-1")
-        except UnicodeDecodeError as exc:  # pragma: no cover - latin-1 decodes anything
-            raise MeshError(f"{path}: not a text file") from exc
+        raise MeshError(f"{path}: cannot read ({exc.strerror or 'read error'})") from None
+    if len(data) > max_bytes:
+        raise MeshError(f"{path}: grew beyond {_size_text(max_bytes)} while being read")
     return data
 
 
-def load_obj(path: str, keep_axes: bool = False) -> tuple[TriMesh, np.ndarray]:
+def load_obj(path: str, keep_axes: bool = False, max_bytes: int | None = None) -> tuple[TriMesh, np.ndarray]:
     """Read an OBJ file into a welded :class:`TriMesh`.
 
     Returns ``(mesh, axis_matrix)``: the mesh in the file's raw coordinates and the 4x4
     matrix that converts them to Blender's Z-up frame (identity with ``keep_axes``).
-    Raises :class:`MeshError` with a one-line message for anything unusable.
+    Raises :class:`MeshError` with a one-line message for anything unusable; what the
+    reader skipped is in ``mesh.warnings`` (one line).  What is accepted and refused is
+    listed in :mod:`shadow_addon.core.obj_reader`.
     """
-    import io
-    import re
+    from .obj_reader import ObjError, parse
 
-    from trimesh.exchange.obj import load_obj as trimesh_load_obj
-
-    data = _check_file(path)
-    # trimesh's fast path reads a file whose faces all have the same number (> 4) of
-    # corners as if they were triangles (garbage); its per-line path fan-triangulates
-    # n-gons correctly.  A trailing one-vertex-repeated face makes the face lines mixed,
-    # which selects that path; the extra face is dropped below as degenerate.
-    ngon_hack = re.search(rb"^f(?:[ \t]+\S+){5,}", data, flags=re.MULTILINE) is not None
-    if ngon_hack:
-        data = data + b"\nf 1 1 1 1\n"
+    data = read_obj_bytes(path, max_bytes)
     try:
-        parsed = trimesh_load_obj(io.BytesIO(data), skip_materials=True)
-    except IndexError as exc:
-        raise MeshError(f"{path}: a face refers to a vertex index out of range") from exc
-    except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds; all mean "bad file"
-        raise MeshError(f"{path}: cannot parse OBJ ({type(exc).__name__}: {exc})") from exc
-    geometry = parsed.get("geometry", {"": parsed}) if isinstance(parsed, dict) else {}
-    parts_v, parts_f, offset = [], [], 0
-    for part in geometry.values():
-        v = np.asarray(part.get("vertices", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
-        f = np.asarray(part.get("faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
-        if len(f) and (f.min() < 0 or f.max() >= len(v)):
-            raise MeshError(f"{path}: a face refers to a vertex index out of range")
-        parts_v.append(v)
-        parts_f.append(f + offset)
-        offset += len(v)
-    faces = np.concatenate(parts_f) if parts_f else np.zeros((0, 3), np.int64)
-    if ngon_hack:
-        faces = faces[~((faces[:, 0] == faces[:, 1]) & (faces[:, 1] == faces[:, 2]))]
-    if len(faces) == 0:
-        raise MeshError(f"{path}: no faces")
-    verts = np.concatenate(parts_v)
-    used = verts[np.unique(faces)]
-    if not np.all(np.isfinite(used)):
-        raise MeshError(f"{path}: NaN or infinite vertex coordinates")
-    positions, triangles = weld(verts, faces)
+        obj = parse(data)
+    except ObjError as exc:
+        raise MeshError(f"{path}: {exc}") from None
+    except MemoryError:
+        raise MeshError(f"{path}: not enough memory to read this file ({_size_text(len(data))})") from None
+    # vertices no face uses are dropped (file order kept), then coincident positions weld
+    used, compact = np.unique(obj.triangles, return_inverse=True)
+    first, remap = weld_index(obj.positions[used])
+    positions = obj.positions[used][first]
+    triangles = remap[compact.reshape(-1, 3)]
+    colors = obj.colors[used][first] if obj.colors is not None else None
     stem = os.path.splitext(os.path.basename(path))[0]
     mesh = TriMesh(positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)})
+    mesh.colors = colors
+    mesh.warnings = list(obj.warnings)
     if len(mesh.triangles) == np.count_nonzero(mesh.degenerate_mask):
         raise MeshError(f"{path}: every face is degenerate (zero area)")
     axes = np.eye(4) if keep_axes else Y_UP_TO_Z_UP.copy()
