@@ -330,6 +330,15 @@ def render_scene(
     return written
 
 
+def mesh_warnings(scene: Scene) -> list[str]:
+    """What the OBJ reader skipped in the scene's meshes, one line per mesh, naming the file."""
+    out = []
+    for obj in scene.objects:
+        for w in getattr(obj.mesh, "warnings", ()):
+            out.append(f"{obj.mesh.source.get('path', obj.mesh.name)}: {w}")
+    return out
+
+
 def _expand(patterns: list[str]) -> list[str]:
     out = []
     for pat in patterns:
@@ -400,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
                     if kind == "default":
                         stem = "default"
                     size, techs, sets = args.size, techniques, settings
+                for warning in mesh_warnings(scene):
+                    log(f"{PROG}: warning: {warning}")
                 render_scene(renderer, scene, stem, args.out, techs, sets, size, args.passes, log=log)
             except (MeshError, InputError) as exc:
                 fail(str(exc))

@@ -209,3 +209,61 @@ def texture_bytes(tex, layers: int = 1) -> int:
         "RGBA8": 4,
     }.get(tex.format, 4)
     return tex.width * tex.height * bpp * layers
+
+
+# -- allocation ---------------------------------------------------------------------------------
+
+FORMAT_BYTES = {
+    "RGBA32F": 16,
+    "RGBA16F": 8,
+    "RG32F": 8,
+    "RG16F": 4,
+    "RGBA8": 4,
+    "R32F": 4,
+    "R32I": 4,
+    "R32UI": 4,
+    "R16F": 2,
+    "DEPTH_COMPONENT32F": 4,
+}
+
+
+class GPUResourceError(ValueError):
+    """The GPU cannot hold a texture the frame needs; ``str()`` is one line naming what and how big."""
+
+
+def memory_text(nbytes: float) -> str:
+    """Bytes as people read them: ``3.2 GB``, ``48 MB``."""
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.1f} {unit}"
+    return f"{int(nbytes)} bytes"
+
+
+def new_texture(size, what: str, *, layers: int = 0, format: str = "RGBA8", data=None):
+    """``gpu.types.GPUTexture(size, layers=..., format=..., data=...)``, or a :class:`GPUResourceError`.
+
+    ``what`` names the texture for the message (``"G-buffer position"``).  Sizes beyond the
+    GPU's limits are refused before asking; an allocation the driver refuses (llvmpipe refuses
+    textures above 1 GiB) becomes the same one-line error instead of ``RuntimeError``.
+    """
+    w, h = int(size[0]), int(size[1])
+    shape = f"{w}x{h}" + (f"x{layers} layers" if layers else "")
+    nbytes = w * h * max(int(layers), 1) * FORMAT_BYTES.get(format, 4)
+    limit = int(gpu.capabilities.max_texture_size_get())
+    if not (1 <= w <= limit and 1 <= h <= limit):
+        raise GPUResourceError(f"{shape} for the {what}: the GPU's textures are at most {limit}x{limit}")
+    if layers:
+        max_layers = int(gpu.capabilities.max_texture_layers_get())
+        if layers > max_layers:
+            raise GPUResourceError(f"{shape} for the {what}: the GPU's texture arrays have at most {max_layers} layers")
+    kwargs = {"format": format}
+    if layers:
+        kwargs["layers"] = int(layers)
+    if data is not None:
+        kwargs["data"] = data
+    try:
+        return gpu.types.GPUTexture((w, h), **kwargs)
+    except (RuntimeError, MemoryError, OverflowError) as exc:
+        raise GPUResourceError(
+            f"{shape} {format} needs {memory_text(nbytes)} of GPU memory for the {what}; the GPU refused it"
+        ) from exc

@@ -53,7 +53,7 @@ class Target:
 
     def __init__(self, width: int, height: int):
         self.width, self.height = width, height
-        self.color = gpu.types.GPUTexture((width, height), format="RGBA16F")
+        self.color = gpu_util.new_texture((width, height), "composite colour", format="RGBA16F")
         self.framebuffer = gpu.types.GPUFrameBuffer(color_slots=(self.color,))
 
 

@@ -47,10 +47,10 @@ class GBuffer:
 
     def __init__(self, width: int, height: int):
         self.width, self.height = width, height
-        self.albedo = gpu.types.GPUTexture((width, height), format="RGBA16F")
-        self.position = gpu.types.GPUTexture((width, height), format="RGBA32F")
-        self.normal = gpu.types.GPUTexture((width, height), format="RGBA16F")
-        self.depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
+        self.albedo = gpu_util.new_texture((width, height), "G-buffer albedo", format="RGBA16F")
+        self.position = gpu_util.new_texture((width, height), "G-buffer position", format="RGBA32F")
+        self.normal = gpu_util.new_texture((width, height), "G-buffer normal", format="RGBA16F")
+        self.depth = gpu_util.new_texture((width, height), "G-buffer depth", format="DEPTH_COMPONENT32F")
         self.framebuffer = gpu.types.GPUFrameBuffer(
             depth_slot=self.depth, color_slots=(self.albedo, self.position, self.normal)
         )

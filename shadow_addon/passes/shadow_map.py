@@ -366,7 +366,7 @@ class ShadowMap(Technique):
     # -- GPU resources ----------------------------------------------------------------------------
     def _depth_array(self, size: int, layers: int):
         if self._depth is None or self._depth[0] != size or self._depth[1] != layers:
-            tex = gpu.types.GPUTexture((size, size), layers=layers, format="DEPTH_COMPONENT32F")
+            tex = gpu_util.new_texture((size, size), "shadow maps", layers=layers, format="DEPTH_COMPONENT32F")
             fbs = [gpu.types.GPUFrameBuffer(depth_slot={"texture": tex, "layer": i}) for i in range(layers)]
             self._depth = (size, layers, tex, fbs)
             self._depth_key = None
@@ -378,7 +378,7 @@ class ShadowMap(Technique):
         key = (width, height, layers)
         item = self._vis.get(key)
         if item is None:
-            tex = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
+            tex = gpu_util.new_texture((width, height), "shadow-map visibility", layers=layers, format="R16F")
             fbs = [gpu.types.GPUFrameBuffer(color_slots={"texture": tex, "layer": i}) for i in range(layers)]
             item = self._vis[key] = (tex, fbs)
             self.counters["visibility_arrays_built"] += 1

@@ -121,7 +121,7 @@ def data_texture(rows: np.ndarray) -> gpu.types.GPUTexture:
     data = np.zeros((height * DATA_WIDTH, 4), np.float32)
     data[:n] = rows
     buf = gpu.types.Buffer("FLOAT", data.size, data.reshape(-1))
-    return gpu.types.GPUTexture((DATA_WIDTH, height), format="RGBA32F", data=buf)
+    return gpu_util.new_texture((DATA_WIDTH, height), "shadow-volume mesh data", format="RGBA32F", data=buf)
 
 
 class VolumeMesh:
@@ -145,7 +145,7 @@ class VolumeMesh:
         self.records = data_texture(recs)
         self.n_faces = len(mesh.triangles)
         rows = max(1, -(-self.n_faces // DATA_WIDTH))
-        self.signs = gpu.types.GPUTexture((DATA_WIDTH, rows), format="R16F")  # s(t) of the light being drawn
+        self.signs = gpu_util.new_texture((DATA_WIDTH, rows), "shadow-volume signs", format="R16F")  # s(t) per face
         self.sign_fb = gpu.types.GPUFrameBuffer(color_slots=(self.signs,))
         self._sign_points = None
         self.n_records = adj.records
@@ -316,10 +316,10 @@ class ShadowVolume(Technique):
     # -- resources ------------------------------------------------------------------------------
     def _targets(self, width: int, height: int, layers: int):
         if self._size != (width, height, layers):
-            self._counts = gpu.types.GPUTexture((width, height), format="R32F")
+            self._counts = gpu_util.new_texture((width, height), "shadow-volume counts", format="R32F")
             self._count_fb = gpu.types.GPUFrameBuffer(color_slots=(self._counts,))
             self._layers_tex = self._layers_fb = None
-            self._visibility = gpu.types.GPUTexture((width, height), layers=layers, format="R16F")
+            self._visibility = gpu_util.new_texture((width, height), "shadow volumes", layers=layers, format="R16F")
             self._layer_fbs = [
                 gpu.types.GPUFrameBuffer(color_slots=({"texture": self._visibility, "layer": i},))
                 for i in range(layers)
@@ -330,7 +330,7 @@ class ShadowVolume(Technique):
     def _debug_target(self):
         if self._layers_tex is None:
             w, h, _ = self._size
-            self._layers_tex = gpu.types.GPUTexture((w, h), format="R32F")
+            self._layers_tex = gpu_util.new_texture((w, h), "shadow-volume debug view", format="R32F")
             self._layers_fb = gpu.types.GPUFrameBuffer(color_slots=(self._layers_tex,))
         return self._layers_fb
 

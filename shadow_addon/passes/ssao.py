@@ -172,13 +172,13 @@ class _Targets:
         self.width, self.height = width, height
         self.ao_width, self.ao_height = -(-width // self.scale), -(-height // self.scale)
         size = (self.ao_width, self.ao_height)
-        self.raw = gpu.types.GPUTexture(size, format="R16F")
-        self.blurred = gpu.types.GPUTexture(size, format="R16F")
+        self.raw = gpu_util.new_texture(size, "SSAO raw", format="R16F")
+        self.blurred = gpu_util.new_texture(size, "SSAO blurred", format="R16F")
         self.raw_fb = gpu.types.GPUFrameBuffer(color_slots=(self.raw,))
         self.blurred_fb = gpu.types.GPUFrameBuffer(color_slots=(self.blurred,))
         self.full = self.full_fb = None
         if half_res:
-            self.full = gpu.types.GPUTexture((width, height), format="R16F")
+            self.full = gpu_util.new_texture((width, height), "SSAO full size", format="R16F")
             self.full_fb = gpu.types.GPUFrameBuffer(color_slots=(self.full,))
 
     def bytes(self) -> int:

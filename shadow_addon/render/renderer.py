@@ -101,9 +101,10 @@ class Renderer:
         max_size = int(gpu_util.gpu.capabilities.max_texture_size_get())
         if not (1 <= width <= max_size and 1 <= height <= max_size):
             raise ValueError(f"image size {width}x{height} is outside 1..{max_size} (the GPU's texture limit)")
-        if self._gbuffer is None or (self._gbuffer.width, self._gbuffer.height) != (width, height):
+        if self._target is None or (self._gbuffer.width, self._gbuffer.height) != (width, height):
             if self._gbuffer is not None:
                 self._gbuffer.free()
+            self._gbuffer = self._target = None  # a refused allocation (GPUResourceError) leaves none half-made
             self._gbuffer = gbuffer.GBuffer(width, height)
             self._target = composite.Target(width, height)
             self.resources.stats["targets_built"] += 1
