@@ -11,7 +11,7 @@ and the visibility pass (``sm_visibility``) separately, and the whole frame.  Ra
 technique ``none`` (the bare lit render) measured in the same run on the same scene; the
 ``static`` column is a frame whose maps were reused (nothing moved), the viewport's idle case.
 
-Fidelity: every mesh in ``../shared/assets``, sun / spot / point lights at elevations 15, 45
+Fidelity: every mesh in ``assets/``, sun / spot / point lights at elevations 15, 45
 and 75 degrees, 640x480, against the exact ray-cast oracle: the worst mismatch and interior
 mismatch per mesh and light type, with default settings (2048^2) and with hard 4096^2 maps.
 """
@@ -29,7 +29,7 @@ if ROOT not in sys.path:
 
 from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
-ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
 TECH = "shadow-map"
 

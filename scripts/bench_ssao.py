@@ -32,7 +32,7 @@ if ROOT not in sys.path:
 
 from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
-ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
 RADIUS = 0.5
 SPEED_CONFIGS = {

@@ -1,7 +1,7 @@
 """Build the extension zip with Blender's own extension CLI (``blender_ext.py build``).
 
-Fetches the trimesh wheel the manifest bundles into ``wheels/`` if it is missing, then
-validates and builds ``build/shadow_toolkit-<version>.zip``.  Prints the zip's path.
+Validates and builds ``build/shadow_toolkit-<version>.zip`` (no wheels: the add-on needs only
+numpy, which Blender ships).  Prints the zip's path.
 Works with the ``bpy`` wheel's copy of the CLI; with a Blender executable the same is
 ``blender --command extension build``.
 """
@@ -14,7 +14,6 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TRIMESH_WHEEL = "trimesh-5.2.5-py3-none-any.whl"
 
 
 def blender_ext_cli() -> str:
@@ -27,31 +26,9 @@ def blender_ext_cli() -> str:
     return cli
 
 
-def ensure_wheel() -> None:
-    wheels = os.path.join(ROOT, "wheels")
-    if os.path.exists(os.path.join(wheels, TRIMESH_WHEEL)):
-        return
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "download",
-            "-q",
-            "--no-deps",
-            "--only-binary=:all:",
-            "-d",
-            wheels,
-            "trimesh==5.2.5",
-        ],
-        check=True,
-    )
-
-
 def build(out_dir: str | None = None) -> str:
     out_dir = out_dir or os.path.join(ROOT, "build")
     os.makedirs(out_dir, exist_ok=True)
-    ensure_wheel()
     cli = blender_ext_cli()
     subprocess.run([sys.executable, cli, "validate", ROOT], check=True, stdout=subprocess.DEVNULL)
     subprocess.run(

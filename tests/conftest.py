@@ -12,16 +12,17 @@ import sys
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ASSETS = os.path.join(ROOT, "assets")
 SHARED_ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 
 def asset(name: str) -> str:
-    """Path of a test mesh in ../shared/assets (the project's own copy for the dodecahedron)."""
-    path = os.path.join(SHARED_ASSETS, name)
-    if not os.path.exists(path) and name == "dodecahedron.obj":
-        path = os.path.join(ROOT, "assets", name)
+    """Path of a test mesh: the repository's ``assets/`` first, then the workspace's ../shared/assets."""
+    path = os.path.join(ASSETS, name)
+    if not os.path.exists(path):
+        path = os.path.join(SHARED_ASSETS, name)
     return path
 
 

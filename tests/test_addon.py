@@ -484,7 +484,7 @@ def session(tmp_path_factory):
     out = base / "out"
     out.mkdir()
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
-    assets = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+    assets = os.path.join(ROOT, "assets")
     proc = subprocess.run(
         [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out), assets],
         env=env,

@@ -47,8 +47,8 @@ def test_zip_contents(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "shadow_addon/render/renderer.py" in names and "gpu_shaders/composite/composite_frag.glsl" in names
-    assert any(n.startswith("wheels/trimesh-") for n in names)
-    assert "assets/dodecahedron.obj" in names  # the demo scene's mesh
+    assert not any(n.startswith("wheels/") for n in names)  # nothing bundled: the OBJ reader is our own
+    assert [n for n in names if n.startswith("assets/")] == ["assets/dodecahedron.obj"]  # the demo mesh only
     assert any(n.startswith("gpu_shaders/shadow_volume/") for n in names) and "shadow_addon/passes/ssao.py" in names
     assert not any(n.startswith((".venv/", "tests/", ".git/")) for n in names)
 

@@ -8,7 +8,7 @@ from conftest import asset
 
 from shadow_addon.core.mesh import MeshError, load_obj, weld
 
-# counts from ../shared/assets/README.md (after welding)
+# counts from assets/README.md (after welding)
 EXPECTED = {
     "dodecahedron.obj": dict(triangles=36, open_edges=0, nonmanifold_edges=0, closed=True),
     "spot.obj": dict(triangles=5856, open_edges=0, nonmanifold_edges=0, closed=True, vertices=2930),

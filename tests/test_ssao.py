@@ -2,7 +2,7 @@
 
 Fidelity runs at 640x480 on three meshes (spot, fandisk, suzanne: a closed scan, a CAD part
 with flat walls, an open non-manifold mesh); the slow test repeats it on every mesh in
-../shared/assets.  The oracle is evaluated on a seeded subset of surface pixels plus
+assets/.  The oracle is evaluated on a seeded subset of surface pixels plus
 pixels within 3 pixels of depth discontinuities (where the blurs differ), with 256
 cosine-weighted rays each, at the same radius as the SSAO pass.
 """

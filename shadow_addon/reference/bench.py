@@ -22,7 +22,7 @@ from ..render import registry as technique_registry
 from . import metrics
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SHARED_ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
+ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
 
 class Plan:
@@ -44,10 +44,7 @@ class Plan:
 def mesh_for(name: str):
     if name == "sphere-1M":
         return sphere_for(1_000_000), np.eye(4)
-    path = os.path.join(SHARED_ASSETS, name + ".obj")
-    if not os.path.exists(path):
-        path = os.path.join(ROOT, "assets", name + ".obj")
-    return load_obj(path)
+    return load_obj(os.path.join(ASSETS, name + ".obj"))
 
 
 def technique_sets() -> list[tuple[str, ...]]:
