@@ -65,8 +65,8 @@ class ObjData:
 
 
 def _line_text(raw: bytes, limit: int = 40) -> str:
-    text = raw.decode("utf-8", errors="replace").strip()
-    text = " ".join(text.split())
+    text = raw.decode("utf-8", errors="replace")
+    text = " ".join("".join(ch if ch.isprintable() else "?" for ch in text).split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -177,6 +177,10 @@ def _strip_after_slash(buf: bytes) -> bytes:
     d[stop] -= 1
     keep = np.cumsum(d[:-1], dtype=np.int8) == 0
     return b[keep].tobytes()
+
+
+def _index_text(k: float) -> str:
+    return f"{k:.0f}" if abs(k) < 1e15 else f"{k:.3g}"
 
 
 def _count_note(n: int, what: tuple[str, str], first_line: int) -> str:
@@ -348,9 +352,10 @@ def _faces(a, starts, nl, is_f, line_no, v_lines, nv):
             raise ObjError(f"{where}: face refers to vertex 0, but OBJ counts vertices from 1")
         if k < 0:
             raise ObjError(
-                f"{where}: face refers to vertex {k:.0f} (counted back), but only {before[f]} vertices come before it"
+                f"{where}: face refers to vertex {_index_text(k)} (counted back), but only {before[f]} vertices "
+                "come before it"
             )
-        raise ObjError(f"{where}: face refers to vertex {k:.0f}, but the file has {nv} vertices")
+        raise ObjError(f"{where}: face refers to vertex {_index_text(k)}, but the file has {nv} vertices")
     corners = idx.astype(np.int64)
     k = counts[keep]
     off = np.cumsum(k) - k
