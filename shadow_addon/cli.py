@@ -62,9 +62,33 @@ def _floats(text: str, n: int, what: str) -> list[float]:
         values = [float(p) for p in parts]
     except ValueError:
         raise InputError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
-    if len(values) != n or not all(np.isfinite(values)):
-        raise InputError(f"{what} must be {n} finite comma-separated numbers, got {text!r}")
+    if len(values) != n or not all(np.isfinite(values)) or max(abs(v) for v in values) > MAX_PLACEMENT:
+        raise InputError(
+            f"{what} must be {n} finite comma-separated numbers (within +-{MAX_PLACEMENT:g}), got {text!r}"
+        )
     return values
+
+
+MAX_PLACEMENT = 1e6
+"""Largest distance (bounding radii) or coordinate (world units) a --light/--camera spec may give."""
+
+
+def _spec_numbers(kv: dict[str, str], keys, what: str) -> dict[str, float]:
+    """The numeric keys of a spec as finite floats, or an InputError in plain words."""
+    out = {}
+    for k in keys:
+        if k not in kv:
+            continue
+        try:
+            value = float(kv[k])
+        except ValueError:
+            raise InputError(f"{what}: {k} must be a number, got {kv[k]!r}") from None
+        if not np.isfinite(value):
+            raise InputError(f"{what}: {k} must be a finite number, got {kv[k]!r}")
+        if abs(value) > MAX_PLACEMENT:
+            raise InputError(f"{what}: {k} must be within +-{MAX_PLACEMENT:g}, got {kv[k]!r}")
+        out[k] = value
+    return out
 
 
 def _keyvalues(text: str, what: str) -> dict[str, str]:
@@ -92,10 +116,7 @@ def parse_light(spec: str, center, radius) -> Light:
         raise InputError(
             f"--light {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(LIGHT_KEYS)})"
         )
-    try:
-        num = {k: float(v) for k, v in kv.items() if k != "color"}
-    except ValueError as exc:
-        raise InputError(f"--light {spec!r}: {exc}") from None
+    num = _spec_numbers(kv, [k for k in LIGHT_KEYS if k != "color"], f"--light {spec!r}")
     kwargs = dict(
         elev=num.get("elev", 45.0),
         azim=num.get("azim", 30.0),
@@ -109,7 +130,7 @@ def parse_light(spec: str, center, radius) -> Light:
         kwargs["color"] = _floats(kv["color"], 3, f"--light {spec!r} color")
     try:
         return light_from_placement(type_, np.asarray(center), radius, **kwargs)
-    except ValueError as exc:
+    except (ValueError, OverflowError) as exc:
         raise InputError(f"--light {spec!r}: {exc}") from None
 
 
@@ -123,10 +144,7 @@ def parse_camera(spec: str, center, radius) -> CameraSpec:
         raise InputError(
             f"--camera {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(CAMERA_KEYS)})"
         )
-    try:
-        kwargs = {k: float(v) for k, v in kv.items() if k in ("elev", "azim", "dist", "fov")}
-    except ValueError as exc:
-        raise InputError(f"--camera {spec!r}: {exc}") from None
+    kwargs = _spec_numbers(kv, ("elev", "azim", "dist", "fov"), f"--camera {spec!r}")
     if "pos" in kv:
         kwargs["pos"] = _floats(kv["pos"], 3, "--camera pos")
     if "target" in kv:
@@ -202,6 +220,86 @@ def scene_for_obj(path: str, args) -> tuple[Scene, str]:
     return scene, mesh.name
 
 
+def _numbers_field(value, shape: tuple, name: str) -> None:
+    """A sidecar field that must be finite numbers of ``shape``; InputError text without the path."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"field {name} must be numbers") from None
+    if arr.shape != shape:
+        want = "x".join(str(n) for n in shape) if len(shape) > 1 else f"{shape[0]} numbers"
+        raise InputError(f"field {name} must be {want}, got shape {arr.shape or 'a single value'}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"field {name} has NaN or infinite numbers")
+
+
+def _optional_number(d: dict, key: str, name: str, allow_null: bool = False) -> None:
+    if key not in d or (allow_null and d[key] is None):
+        return
+    value = d[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+        raise InputError(f"field {name} must be a finite number >= 0")
+
+
+def check_sidecar(data) -> None:
+    """The fields :func:`scene_from_sidecar` reads, with a plain message for the first bad one."""
+
+    def need(d, key, kind, name):
+        if not isinstance(d, dict) or key not in d:
+            raise InputError(f"missing field {name}")
+        if not isinstance(d[key], kind):
+            raise InputError(f"field {name} has the wrong type")
+        return d[key]
+
+    if not isinstance(data, dict):
+        raise InputError("a sidecar is a JSON object, this file holds something else")
+    for i, o in enumerate(need(data, "objects", list, "objects")):
+        src = need(o, "source", dict, f"objects[{i}].source")
+        kind = need(src, "type", str, f"objects[{i}].source.type")
+        if kind == "floor":
+            size = need(src, "size", (int, float), f"objects[{i}].source.size")
+            if not (np.isfinite(size) and size > 0):
+                raise InputError(f"field objects[{i}].source.size must be a positive number")
+        elif kind == "obj":
+            need(src, "path", str, f"objects[{i}].source.path")
+        elif kind != "blender":
+            raise InputError(f"field objects[{i}].source.type must be floor, obj or blender, got {kind!r}")
+        _numbers_field(need(o, "matrix", list, f"objects[{i}].matrix"), (4, 4), f"objects[{i}].matrix")
+        _numbers_field(need(o, "color", list, f"objects[{i}].color"), (3,), f"objects[{i}].color")
+        _optional_number(o, "checker", f"objects[{i}].checker")
+    cam = need(data, "camera", dict, "camera")
+    for key in ("world_to_view", "view_to_clip"):
+        _numbers_field(need(cam, key, list, f"camera.{key}"), (4, 4), f"camera.{key}")
+    for i, light in enumerate(need(data, "lights", list, "lights")):
+        type_ = need(light, "type", str, f"lights[{i}].type")
+        if type_ not in LIGHT_TYPES:
+            raise InputError(f"field lights[{i}].type must be one of {', '.join(LIGHT_TYPES)}, got {type_!r}")
+        for key in ("position", "direction"):
+            _numbers_field(need(light, key, list, f"lights[{i}].{key}"), (3,), f"lights[{i}].{key}")
+        if "color" in light:
+            _numbers_field(light["color"], (3,), f"lights[{i}].color")
+        for key in ("energy", "spot_angle", "spot_blend", "radius"):
+            _optional_number(light, key, f"lights[{i}].{key}", allow_null=key.startswith("spot"))
+    for key in ("ambient", "background"):
+        _numbers_field(need(data, key, list, key), (3,), key)
+    frame = need(data, "frame", dict, "frame")
+    _numbers_field(need(frame, "center", list, "frame.center"), (3,), "frame.center")
+    radius = need(frame, "radius", (int, float), "frame.radius")
+    if not (np.isfinite(radius) and radius > 0):
+        raise InputError("field frame.radius must be a positive number")
+    stem = data.get("stem", "scene")
+    if not isinstance(stem, str) or not stem or os.sep in stem or (os.altsep and os.altsep in stem):
+        raise InputError("field stem must be a file name (no folders)")
+    if not isinstance(data.get("technique", "none"), str):
+        raise InputError("field technique must be a technique name such as ssao+shadow-map")
+    if not isinstance(data.get("settings", {}), dict):
+        raise InputError("field settings must be an object of technique settings")
+    for key in ("width", "height"):
+        value = need(data, key, int, key)
+        if not 1 <= value <= 1 << 20:
+            raise InputError(f"field {key} must be a positive whole number, got {value}")
+
+
 def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
     """Rebuild the scene, view size and technique of a sidecar written by :func:`sidecar`."""
     import json
@@ -211,8 +309,20 @@ def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
             data = json.load(fh)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: not a readable JSON sidecar ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: line {exc.lineno}: not a readable JSON sidecar ({exc.msg.lower()})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a readable JSON sidecar (not UTF-8 text)") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, not a JSON sidecar") from None
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable JSON sidecar ({exc.strerror or 'cannot read'})") from None
+    except (ValueError, RecursionError):
+        raise InputError(f"{path}: not a readable JSON sidecar") from None
+    try:
+        check_sidecar(data)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
     try:
         objects = []
         for o in data["objects"]:
@@ -237,10 +347,12 @@ def scene_from_sidecar(path: str) -> tuple[Scene, dict]:
             radius=float(data["frame"]["radius"]),
         )
         data["size"] = (int(data["width"]), int(data["height"]))
-    except MeshError:
-        raise
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise InputError(f"{path}: sidecar is missing or has bad fields ({type(exc).__name__}: {exc})") from None
+    except MeshError as exc:  # an OBJ the sidecar names: both files in the line
+        raise InputError(f"{path}: {exc}") from None
+    except KeyError as exc:
+        raise InputError(f"{path}: sidecar is missing field {exc.args[0]!r}") from None
+    except (TypeError, ValueError, IndexError):
+        raise InputError(f"{path}: sidecar has a field of the wrong type or shape") from None
     return scene, data
 
 
