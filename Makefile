@@ -1,6 +1,9 @@
 # The two commands of the README: `make render` and `make test`; each bootstraps first.
 PY := .venv/bin/python
 ARGS ?=
+# what `make render` renders first: the default scene with shadows and ambient occlusion (ARGS come after it, so
+# ARGS="--technique shadow-map" wins)
+RENDER_ARGS ?= --technique ssao+shadow-volume
 
 .PHONY: render test lint bench extension bootstrap
 
@@ -8,7 +11,7 @@ bootstrap:
 	@bash scripts/bootstrap.sh
 
 render: bootstrap
-	$(PY) scripts/render.py $(ARGS)
+	$(PY) scripts/render.py $(RENDER_ARGS) $(ARGS)
 
 test: bootstrap
 	$(PY) -m ruff check .

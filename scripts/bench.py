@@ -4,7 +4,9 @@
 
 Writes ``bench/results.json`` (machine, renderer, Blender version, every figure) and
 ``docs/benchmarks.md`` (tables), and prints a short table last.  ``--quick`` is the CI
-smoke mode (under two minutes); the full run records its duration in both files.
+smoke mode (under two minutes); it writes beside them, ``bench/results.quick.json`` and
+``docs/benchmarks.quick.md``, so the committed full results stay.  The full run records its
+duration in both files.
 The work is in :mod:`shadow_addon.reference.bench`.
 """
 
@@ -20,14 +22,24 @@ from shadow_addon.output import files  # noqa: E402
 from shadow_addon.reference import bench  # noqa: E402
 
 
+def output_paths(quick: bool, json_path=None, markdown_path=None) -> tuple[str, str]:
+    """Where results go: the committed full results, or beside them for a quick run."""
+    tail = ".quick" if quick else ""
+    return (
+        json_path or os.path.join(ROOT, "bench", f"results{tail}.json"),
+        markdown_path or os.path.join(ROOT, "docs", f"benchmarks{tail}.md"),
+    )
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="bench.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="small plan for CI smoke runs (under two minutes)")
     p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
-    p.add_argument("--json", default=os.path.join(ROOT, "bench", "results.json"), help="results file")
-    p.add_argument("--markdown", default=os.path.join(ROOT, "docs", "benchmarks.md"), help="tables file")
+    p.add_argument("--json", help="results file (default bench/results.json, with --quick bench/results.quick.json)")
+    p.add_argument("--markdown", help="tables file (default docs/benchmarks.md, with --quick docs/benchmarks.quick.md)")
     p.add_argument("--from-json", metavar="FILE", help="only rewrite the tables from an earlier results file")
     args = p.parse_args(argv)
+    args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
     if args.from_json:
         import json
 

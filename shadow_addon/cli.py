@@ -501,6 +501,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_NO_GPU
 
     status = 0
+    written: list[str] = []
     try:
         if args.scene:
             jobs = [("scene", args.scene)]
@@ -523,7 +524,7 @@ def main(argv: list[str] | None = None) -> int:
                     size, techs, sets = args.size, techniques, settings
                 for warning in mesh_warnings(scene):
                     log(f"{PROG}: warning: {warning}")
-                render_scene(renderer, scene, stem, args.out, techs, sets, size, args.passes, log=log)
+                written += render_scene(renderer, scene, stem, args.out, techs, sets, size, args.passes, log=log)
             except (MeshError, InputError) as exc:
                 fail(str(exc))
                 status = EXIT_BAD_INPUT
@@ -538,7 +539,16 @@ def main(argv: list[str] | None = None) -> int:
                 log(f"{path}: done in {time.perf_counter() - start:.2f} s")
     finally:
         renderer.free()
+    log(written_summary(args.out, written))
     return status
+
+
+def written_summary(out_dir: str, written: list[str]) -> str:
+    """The run's last line: the folder and the files written there."""
+    if not written:
+        return f"{PROG}: wrote nothing to {out_dir}"
+    names = ", ".join(os.path.relpath(p, out_dir) for p in written)
+    return f"{PROG}: wrote {len(written)} file{'s' if len(written) != 1 else ''} to {out_dir}{os.sep}: {names}"
 
 
 def blender_argv() -> list[str]:
