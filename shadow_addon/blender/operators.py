@@ -79,7 +79,7 @@ def _object_mode(context) -> bool:
 
 
 class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
-    """Import an OBJ file through the toolkit's loader (trimesh, vertices welded at seams)"""
+    """Import an OBJ file through the toolkit's loader (its own reader, vertices welded at seams)"""
 
     bl_idname = "shadowtk.import_obj"
     bl_label = "Import OBJ (Shadow Toolkit)"
