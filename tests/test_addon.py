@@ -553,7 +553,9 @@ def test_bad_input_reports_and_leaves_the_scene_alone(session):
     assert "no active camera" in rec["no_camera"]
     assert "no visible mesh" in rec["empty_scene"]
     assert "not a mesh" in rec["non_mesh"]
-    assert "broken.obj" in rec["broken_obj"] and "out of range" in rec["broken_obj"]
+    assert (
+        "broken.obj" in rec["broken_obj"] and "line 3: face refers to vertex 7, but the file has 2" in rec["broken_obj"]
+    )
     assert rec["unchanged_after_bad_input"] and rec["no_render_image"]
     assert "Traceback" not in rec["stderr"]
 
