@@ -125,7 +125,7 @@ def _tokens(buf: bytes, n_lines: int, split: bool = True) -> tuple[list[bytes] |
     start = ~ws
     start[1:] &= ws[:-1]
     starts = np.flatnonzero(start)
-    before = np.cumsum(start.view(np.uint8), dtype=np.int32)[np.flatnonzero(b == NEWLINE)]  # tokens up to each line end
+    before = np.searchsorted(starts, np.flatnonzero(b == NEWLINE))  # tokens before each line end
     counts = np.diff(before, prepend=0)[:n_lines]
     if not split:
         return None, counts, starts
@@ -172,10 +172,11 @@ def _strip_after_slash(buf: bytes) -> bytes:
     first[1:] = k[1:] != k[:-1]
     cut = slashes[first]
     stop = ws_at[k[first]]  # the whitespace that ends the token (the buffer ends with an LF)
-    d = np.zeros(len(b) + 1, np.int8)
-    d[cut] = 1
-    d[stop] -= 1
-    keep = np.cumsum(d[:-1], dtype=np.int8) == 0
+    # keep, drop, keep, drop, ...: runs between 0, cut0, stop0, cut1, stop1, ..., the end
+    bounds = np.empty(2 * len(cut) + 2, np.int64)
+    bounds[0], bounds[-1] = 0, len(b)
+    bounds[1:-1:2], bounds[2:-1:2] = cut, stop
+    keep = np.repeat(np.arange(len(bounds) - 1) % 2 == 0, np.diff(bounds))
     return b[keep].tobytes()
 
 
