@@ -1,6 +1,9 @@
 # The two commands of the README: `make render` and `make test`; each bootstraps first.
 PY := .venv/bin/python
 ARGS ?=
+# what `make render` renders first: the default scene with shadows and ambient occlusion (ARGS come after it, so
+# ARGS="--technique shadow-map" wins)
+RENDER_ARGS ?= --technique ssao+shadow-volume
 
 .PHONY: render test test-lts lint bench extension bootstrap bootstrap-lts
 # The version matrix: `make test` runs the whole suite on Blender 5.0 (.venv), then the tests marked
@@ -15,7 +18,7 @@ bootstrap-lts:
 	@bash scripts/bootstrap.sh lts
 
 render: bootstrap
-	$(PY) scripts/render.py $(ARGS)
+	$(PY) scripts/render.py $(RENDER_ARGS) $(ARGS)
 
 test: bootstrap
 	$(PY) -m ruff check .
