@@ -26,6 +26,8 @@ pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 W, H = 160, 120
+CYCLES = 100
+"""Disable/enable cycles of the installed add-on: nothing may be left behind by any of them."""
 PKG = "bl_ext.user_default.shadow_toolkit"
 
 
@@ -438,10 +440,15 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         import addon_utils
 
         leftovers, seen, armed = [], [], []
-        for _i in range(20):
+        for _i in range(CYCLES):
             addon_utils.disable(PKG, default_set=True)
             mod = sys.modules.get(PKG + ".shadow_addon.blender.overlay")
             seen.append(mod is not None)
+            if mod is not None and bpy.app.timers.is_registered(mod._refine_timer):
+                leftovers.append("timer:refine")
+            gu_mod = sys.modules.get(PKG + ".shadow_addon.core.gpu_util")
+            held = {k: v for k, v in (gu_mod.cached_objects() if gu_mod else {}).items() if v}
+            leftovers += [f"gpu:{k}={v}" for k, v in held.items()]
             left = [n for n in dir(bpy.types) if n.startswith("SHADOWTK")]
             left += [
                 f"{h}:{f.__name__}"
@@ -464,8 +471,8 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
             mod = sys.modules.get(PKG + ".shadow_addon.blender.overlay")
             armed.append(bool(mod and "draw" in mod._HANDLES))
         rec["cycle_leftovers"] = leftovers
-        rec["cycle_module_seen"] = all(seen) and len(seen) == 20
-        rec["cycle_rearmed"] = all(armed) and len(armed) == 20
+        rec["cycle_module_seen"] = all(seen) and len(seen) == CYCLES
+        rec["cycle_rearmed"] = all(armed) and len(armed) == CYCLES
         rec["engine_listed"] = "SHADOW_TOOLKIT" in [
             getattr(e, "bl_idname", None) for e in bpy.types.RenderEngine.__subclasses__()
         ]

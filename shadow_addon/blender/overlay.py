@@ -168,6 +168,9 @@ def render_view(
         "technique": frame.technique,
         "warnings": frame.warnings,
         "triangles": sync.triangle_count(req.scene),
+        # what this frame's renderer holds on the GPU: its targets and its techniques' textures and buffers
+        "gpu_bytes": renderer.target_bytes() + sum(int(i.get("gpu_bytes", 0)) for i in frame.info.values()),
+        "cached_items": len(renderer.resources),
     }
     return renderer, frame
 
