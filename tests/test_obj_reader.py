@@ -93,7 +93,7 @@ def test_vertex_colours_are_kept_when_every_vertex_has_one(tmp_path):
     p.write_text(text + "f 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
     mesh, _ = load_obj(str(p))
     assert mesh.colors is not None and mesh.colors.shape == (4, 3)
-    np.testing.assert_allclose(mesh.colors[:, 1], 0.5)
+    np.testing.assert_allclose(mesh.colors[:, 1], ((0.5 + 0.055) / 1.055) ** 2.4)  # sRGB in the file, linear here
     np.testing.assert_allclose(mesh.colors[:, 0], mesh.positions[:, 0])  # each colour stays with its vertex
     p.write_text(text.replace(" 0 0.5 0\n", "\n", 1) + "f 1 2 3\n")  # one vertex without: no colours
     assert load_obj(str(p))[0].colors is None
@@ -257,3 +257,22 @@ def test_parse_error_type_is_a_value_error():
     with pytest.raises(ObjError):
         parse(b"v 1 2\nf 1 2 3\n")
     assert issubclass(ObjError, ValueError)
+
+
+def test_file_normals_shade_the_mesh_when_every_corner_names_one(tmp_path):
+    """``f v//vn`` and ``f v/vt/vn`` corners (relative indices too) give the mesh its corner normals."""
+    p = tmp_path / "vn.obj"
+    p.write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 2\nvn 0.6 0 0.8\n"
+        "f 1//1 2//2 3//2\nf 1/1/1 3/1/2 -3/1/-2\n"
+    )
+    mesh, _ = load_obj(str(p))
+    assert mesh.normals is not None and mesh.normals.shape == (2, 3, 3)
+    np.testing.assert_allclose(mesh.normals[0], [[0, 0, 1], [0.6, 0, 0.8], [0.6, 0, 0.8]], atol=1e-6)
+    np.testing.assert_allclose(mesh.corner_normals[1], [[0, 0, 1], [0.6, 0, 0.8], [0, 0, 1]], atol=1e-6)
+    # one corner without a normal, a normal index out of range: the crease rule shades it, the file still loads
+    for faces in ("f 1//1 2//2 3\nf 1 3 4\n", "f 1//1 2//2 3//9\n"):
+        p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 1\n" + faces)
+        mesh, _ = load_obj(str(p))
+        assert mesh.normals is None and len(mesh.triangles) >= 1
+    assert load_obj(asset("suzanne.obj"))[0].normals is not None  # Blender's export writes every corner's vn

@@ -220,3 +220,26 @@ def test_shadow_factor_is_the_shadowed_over_the_lit_frame(renderer):
     from shadow_addon.core.gpu_util import read_texture
 
     assert np.all(read_texture(renderer.factor_texture) == 1.0)
+
+
+def test_vertex_colours_are_the_albedo(renderer, tmp_path):
+    """An OBJ whose every vertex has a colour (``v x y z r g b``, sRGB) renders with those colours, linear."""
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import camera_from_placement, scene_from_mesh
+
+    path = tmp_path / "coloured.obj"
+    path.write_text(
+        "v -1 -1 0 1 0 0\nv 1 -1 0 1 0 0\nv 1 1 0 0 0.5 0\nv -1 1 0 0 0.5 0\nf 1 2 3\nf 1 3 4\n", encoding="utf-8"
+    )
+    mesh, axes = load_obj(str(path), keep_axes=True)
+    assert mesh.colors is not None and np.allclose(mesh.colors[0], (1.0, 0.0, 0.0))
+    scene = scene_from_mesh(mesh, axes, n_lights=1)
+    scene.objects = scene.objects[:1]  # no floor
+    scene.camera = camera_from_placement(scene.center, scene.radius, elev=89.0, azim=-90.0)
+    albedo = renderer.render(scene, scene.camera.view(64, 48), passes=True).passes["albedo"]
+    hit = np.isfinite(albedo[..., 0])
+    assert hit.mean() > 0.1
+    a = albedo[hit]
+    half_green = ((0.5 + 0.055) / 1.055) ** 2.4  # sRGB 0.5 decoded
+    assert a[:, 2].max() < 1e-3 and a[:, 0].max() > 0.9 and a[:, 1].max() == pytest.approx(half_green, abs=0.02)
+    assert np.all(np.abs(a[:, 0] / max(a[:, 0].max(), 1e-6) + a[:, 1] / half_green - 1.0) < 0.05)

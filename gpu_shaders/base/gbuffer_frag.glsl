@@ -8,7 +8,8 @@
  * Cleared pixels stay (0, 0, 0, 0): w = 0 means "nothing here".
  *
  * Albedo: the material's linear colour, or its image at the corner UVs (repeating, as
- * Blender's Image Texture node does by default): image_mode 1 filters bilinearly between
+ * Blender's Image Texture node does by default) or the mesh's vertex colours (image_mode 3,
+ * interpolated across each triangle): image_mode 1 filters bilinearly between
  * texel centres, 2 takes the closest texel.  Filtering is done here with texelFetch so the
  * result does not depend on the texture's sampler state.
  */
@@ -39,7 +40,7 @@ void main()
   if (!gl_FrontFacing) {
     n = -n;
   }
-  vec3 albedo = (image_mode != 0) ? sample_image(tex_uv) : base_color;
+  vec3 albedo = (image_mode == 3) ? vertex_color : (image_mode != 0) ? sample_image(tex_uv) : base_color;
   if (checker_size > 0.0) {
     /* checker: squares of checker_size local units; alternate by integer cell parity */
     ivec2 cell = ivec2(floor(local_pos.xy / checker_size));

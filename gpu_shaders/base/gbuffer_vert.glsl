@@ -12,5 +12,6 @@ void main()
   world_nor = transpose(inverse(mat3(model))) * nor;
   local_pos = pos;
   tex_uv = uv;
+  vertex_color = vcol;
   gl_Position = view_data.view_proj * world;
 }

@@ -114,7 +114,7 @@ class TriMesh:
         h = hashlib.blake2b(digest_size=16)
         h.update(self.positions.tobytes())
         h.update(self.triangles.tobytes())
-        for extra in (self.normals, self.uvs, self.material_index):
+        for extra in (self.normals, self.uvs, self.material_index, self.colors):
             h.update(b"-" if extra is None else extra.tobytes())
         return h.hexdigest()
 
@@ -326,9 +326,14 @@ def load_obj(path: str, keep_axes: bool = False, max_bytes: int | None = None) -
     first, remap = weld_index(obj.positions[used])
     positions = obj.positions[used][first]
     triangles = remap[compact.reshape(-1, 3)]
-    colors = obj.colors[used][first] if obj.colors is not None else None
+    colors = None
+    if obj.colors is not None:  # exporters write display (sRGB) values, as Blender's importer reads them
+        c = np.clip(np.nan_to_num(obj.colors[used][first]), 0.0, 1.0)
+        colors = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
     stem = os.path.splitext(os.path.basename(path))[0]
-    mesh = TriMesh(positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)})
+    mesh = TriMesh(
+        positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)}, normals=obj.normals
+    )
     mesh.colors = colors
     mesh.warnings = list(obj.warnings)
     if len(mesh.triangles) == np.count_nonzero(mesh.degenerate_mask):

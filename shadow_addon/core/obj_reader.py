@@ -14,7 +14,8 @@ Accepted (what real exporters write, and what Blender's own importer reads):
   every vertex has them);
 - ``f`` with ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` corners, positive or negative
   (relative) indices, any number of corners (n-gons are fanned from their first corner);
-- ``vn``/``vt``/``vp`` anywhere (not used: shading normals come from the welded mesh),
+- ``vn``/``vt``/``vp`` anywhere; when every face corner names a ``vn`` (``v//vn``, ``v/vt/vn``),
+  those normals shade the mesh (else the welded mesh's crease rule does),
   ``o``, ``g``, ``s``, ``usemtl``, ``mtllib`` (no other file is ever opened), comments.
 
 Skipped with one warning line saying how many and where the first was: faces with fewer than
@@ -62,6 +63,7 @@ class ObjData:
     triangles: np.ndarray  # (T, 3) int64 indices into positions
     colors: np.ndarray | None = None  # (V, 3) float64 when every vertex has r g b
     warnings: list[str] = field(default_factory=list)
+    normals: np.ndarray | None = None  # (T, 3, 3) float64 unit corner normals when every corner names a ``vn``
 
 
 def _line_text(raw: bytes, limit: int = 40) -> str:
@@ -230,7 +232,10 @@ def parse(data: bytes) -> ObjData:
     positions, colors = _vertices(a, starts, nl, is_v, line_no)
     nv = len(positions)
     v_lines = np.flatnonzero(is_v)
-    triangles, tri_faces, skipped = _faces(a, starts, nl, is_f, line_no, v_lines, nv)
+    is_vn = is_vn_vt & (c1 == ord("n"))
+    vn = _normals_of(a, starts, nl, is_vn) if is_vn.any() else None
+    vn_lines = np.flatnonzero(is_vn) if vn is not None else None
+    triangles, tri_faces, skipped, tri_normals = _faces(a, starts, nl, is_f, line_no, v_lines, nv, vn_lines)
 
     if skipped[0]:
         warnings.append(_count_note(skipped[0], _FACE_WORDS, skipped[1]))
@@ -255,6 +260,11 @@ def parse(data: bytes) -> ObjData:
             f"({np.abs(positions[v]).max():.3g}), too large to render"
         )
     out = ObjData(positions, triangles, colors)
+    if tri_normals is not None:
+        n = vn[tri_normals]
+        length = np.linalg.norm(n, axis=-1, keepdims=True)
+        if np.all(length > 1e-12):  # a zero or broken normal anywhere: the crease rule shades the mesh
+            out.normals = n / length
     if warnings:
         out.warnings.append("skipped " + "; ".join(warnings))
     return out
@@ -284,26 +294,58 @@ def _vertices(a, starts, nl, is_v, line_no) -> tuple[np.ndarray, np.ndarray | No
     return positions, colors
 
 
-def _gather_keyword_blanked(a, starts, nl, mask) -> bytes:
-    """Gather the lines of ``mask`` with their one-character keyword turned into a space."""
+def _gather_keyword_blanked(a, starts, nl, mask, width: int = 1) -> bytes:
+    """Gather the lines of ``mask`` with their keyword (``width`` characters) turned into spaces."""
     lines = np.flatnonzero(mask)
     lead = starts[lines].copy()
     more = np.flatnonzero(a[lead] == SPACE)
     while len(more):
         lead[more] += 1
         more = more[a[lead[more]] == SPACE]
-    saved = a[lead].copy()
-    a[lead] = SPACE
+    at = (lead[:, None] + np.arange(width)[None, :]).reshape(-1)
+    saved = a[at].copy()
+    a[at] = SPACE
     try:
         return _gather(a, starts, nl, mask)
     finally:
-        a[lead] = saved
+        a[at] = saved
 
 
-def _faces(a, starts, nl, is_f, line_no, v_lines, nv):
-    """Fan-triangulated faces: ``(triangles (T,3) int64, face of each triangle, (skipped, first line))``."""
+def _normals_of(a, starts, nl, is_vn) -> np.ndarray | None:
+    """Every ``vn`` line's (x, y, z), or None when one is malformed (normals are a shading hint:
+    a broken one makes the mesh shade by the crease rule, it never refuses the file)."""
+    buf = _gather_keyword_blanked(a, starts, nl, is_vn, width=2)
+    tokens, counts, _ = _tokens(buf, int(is_vn.sum()))
+    if not np.all(counts == 3):
+        return None
+    values, _bad = _numbers(tokens)
+    if values is None or not np.all(np.isfinite(values)):
+        return None
+    return values.reshape(-1, 3)
+
+
+def _corner_normal_indices(raw_tokens, kept_corner, corner_face, f_lines, vn_lines) -> np.ndarray | None:
+    """The ``vn`` index of every kept face corner (``v//vn``, ``v/vt/vn``), 0-based; None unless all have one."""
+    text = [raw_tokens[i].split(b"/", 2) for i in np.flatnonzero(kept_corner)]
+    if not text or any(len(t) < 3 or not t[2] for t in text):
+        return None
+    try:
+        n = np.array([t[2] for t in text], dtype=np.float64)
+    except ValueError:
+        return None
+    before = np.searchsorted(vn_lines, f_lines)[corner_face]  # normals defined above each face line
+    idx = np.where(n < 0, before + n, n - 1)
+    if np.any((n == 0) | (np.floor(n) != n) | (idx < 0) | (idx >= len(vn_lines))):
+        return None
+    return idx.astype(np.int64)
+
+
+def _faces(a, starts, nl, is_f, line_no, v_lines, nv, vn_lines=None):
+    """Fan-triangulated faces: ``(triangles (T,3) int64, face of each triangle, (skipped, first line),
+    normal indices (T,3) or None)``; normal indices only where ``vn_lines`` is given and every kept
+    corner names a normal."""
     f_lines = np.flatnonzero(is_f)
-    empty = (np.zeros((0, 3), np.int64), np.zeros(0, np.int64), (0, 0))
+    empty = (np.zeros((0, 3), np.int64), np.zeros(0, np.int64), (0, 0), None)
     if len(f_lines) == 0:
         return empty
     buf = _gather_keyword_blanked(a, starts, nl, is_f)
@@ -315,6 +357,7 @@ def _faces(a, starts, nl, is_f, line_no, v_lines, nv):
         line = f_lines[np.count_nonzero(b[: tok_starts[bad_corner[0]]] == NEWLINE)]
         word = buf[tok_starts[bad_corner[0]] :].split(None, 1)[0]
         raise ObjError(f"line {line_no[line]}: face corner '{_line_text(word)}' has no vertex index")
+    raw_tokens = buf.split() if vn_lines is not None and b"/" in buf else None
     buf = _strip_after_slash(buf)
     tokens, counts, _ = _tokens(buf, len(f_lines))
     assert np.array_equal(counts, counts_raw)
@@ -365,7 +408,12 @@ def _faces(a, starts, nl, is_f, line_no, v_lines, nv):
     j = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
     base = off[face]
     tris = np.stack([corners[base], corners[base + j + 1], corners[base + j + 2]], axis=1)
-    return tris, face, skip_note
+    normals = None
+    if raw_tokens is not None:
+        nidx = _corner_normal_indices(raw_tokens, kept_corner, corner_face, f_lines, vn_lines)
+        if nidx is not None:
+            normals = np.stack([nidx[base], nidx[base + j + 1], nidx[base + j + 2]], axis=1)
+    return tris, face, skip_note, normals
 
 
 def _float_or_nan(token: bytes) -> float:

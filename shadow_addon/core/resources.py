@@ -33,7 +33,7 @@ class Resources:
         return item
 
     def gbuffer_batches(self, shader, mesh) -> list[tuple[int, gpu.types.GPUBatch]]:
-        """Non-indexed triangle lists with per-corner shading normals and UVs, one per material.
+        """Non-indexed triangle lists with per-corner shading normals, UVs and vertex colours, one per material.
 
         ``[(material index, batch), ...]`` in the order of :attr:`TriMesh.material_groups`;
         each batch is cached (kind ``gbuffer_batch``) under the mesh's content key."""
@@ -49,7 +49,12 @@ class Resources:
                     uvs = mesh.uvs[tris].reshape(-1, 2).astype(np.float32)
                 else:
                     uvs = np.zeros((len(corners), 2), np.float32)
-                return batch_for_shader(shader, "TRIS", {"pos": corners, "nor": normals, "uv": uvs})
+                if mesh.colors is not None:
+                    vcol = mesh.colors[mesh.triangles[tris]].reshape(-1, 3).astype(np.float32)
+                else:
+                    vcol = np.ones((len(corners), 3), np.float32)
+                attrs = {"pos": corners, "nor": normals, "uv": uvs, "vcol": vcol}
+                return batch_for_shader(shader, "TRIS", attrs)
 
             out.append((index, self.cache("gbuffer_batch", f"{mesh.key}/{index}", build)))
         return out

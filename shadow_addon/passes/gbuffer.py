@@ -18,7 +18,7 @@ PUSH_CONSTANTS = (
     ("VEC3", "checker_dark"),  # albedo of the checker's dark squares
     ("MAT4", "model"),  # raw mesh coordinates -> world
     ("FLOAT", "checker_size"),  # checker square side in local units (0: plain base_color)
-    ("INT", "image_mode"),  # 0: no image, 1: bilinear, 2: closest texel
+    ("INT", "image_mode"),  # 0: base_color, 1: image bilinear, 2: image closest texel, 3: the mesh's vertex colours
 )
 """The G-buffer pass's per-object settings, one push constant each: 112 of Blender's 128 bytes in this
 order (model first would count 136, see gpu_util.push_constant_bytes)."""
@@ -35,6 +35,7 @@ def shader() -> gpu.types.GPUShader:
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_in(1, "VEC3", "nor")
         info.vertex_in(2, "VEC2", "uv")
+        info.vertex_in(3, "VEC3", "vcol")
         info.vertex_out(
             gpu_util.interface(
                 "gbuffer_iface",
@@ -42,6 +43,7 @@ def shader() -> gpu.types.GPUShader:
                 ("smooth", "VEC3", "world_nor"),
                 ("smooth", "VEC3", "local_pos"),
                 ("smooth", "VEC2", "tex_uv"),
+                ("smooth", "VEC3", "vertex_color"),
             )
         )
         info.fragment_out(0, "VEC4", "out_albedo")
@@ -86,7 +88,8 @@ def _dummy_image() -> gpu.types.GPUTexture:
 
 
 def draw_scene(sh, resources, scene) -> None:
-    """Draw every object with ``sh``, one draw per material: colour or image, the checker floor
+    """Draw every object with ``sh``, one draw per material: colour or image, the checker floor, or the
+    mesh's vertex colours (an OBJ's ``v x y z r g b``) when it has no material
     (push constants ``model``, ``base_color``, ``checker_size``, ``checker_dark``, ``image_mode``)."""
     try:
         for obj in scene.objects:
@@ -106,8 +109,9 @@ def draw_scene(sh, resources, scene) -> None:
                 if image is not None:
                     sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
                     sh.uniform_sampler("albedo_image", resources.image_texture(image))
-                else:
-                    sh.uniform_int("image_mode", 0)
+                else:  # the mesh's own vertex colours where no material and no checker says otherwise
+                    own = mat is None and obj.checker <= 0 and obj.mesh.colors is not None
+                    sh.uniform_int("image_mode", 3 if own else 0)
                     sh.uniform_sampler("albedo_image", _dummy_image())
                 batch.draw(sh)
     finally:
