@@ -1,7 +1,7 @@
 # A demo sweep: python scripts/sweep.py sweeps/demo.yaml, then python scripts/sweep.py --report sweeps/demo.yaml
 # Relative paths are relative to this file's folder (sweeps/): outputs go to sweeps/demo/.
 out: demo
-meshes: [../../shared/assets/spot.obj, "../../shared/assets/*.obj"]   # spot.obj is matched twice: rendered once
+meshes: [../assets/spot.obj, "../assets/*.obj"]   # the repository's test meshes; spot.obj is matched twice: rendered once
 techniques: [shadow-map, shadow-volume, ssao+shadow-map]
 sizes: [320x240]
 lights: ["default", "sun:elev=30 point:elev=60:dist=3"]   # a rig: "default" (3 spots), "default:N", or --light specs

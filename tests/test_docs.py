@@ -84,14 +84,15 @@ def test_every_command_the_docs_name_exists():
 
 
 def test_make_render_renders_shadows_and_ao_by_default():
-    proc = subprocess.run(["make", "-n", "render"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    make = ["make", "--no-print-directory", "-n"]  # under `make test`, a nested make would print directories
+    proc = subprocess.run([*make, "render"], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     line = next(ln for ln in proc.stdout.splitlines() if "scripts/render.py" in ln)
     technique = re.search(r"--technique (\S+)", line).group(1)
     names = registry.parse_technique(technique)
     kinds = {registry.REGISTRY[n].kind for n in names}
     assert kinds == {"shadow", "ao"}, technique
-    proc = subprocess.run(["make", "-n", "render", "ARGS=--technique ssao"], cwd=ROOT, capture_output=True, text=True)
+    proc = subprocess.run([*make, "render", "ARGS=--technique ssao"], cwd=ROOT, capture_output=True, text=True)
     assert proc.stdout.strip().splitlines()[-1].endswith("--technique ssao")  # ARGS come last and win
 
 

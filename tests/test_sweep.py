@@ -212,13 +212,13 @@ ao_pixels: 400
 
 def test_shipped_demo_sweep_expands():
     """sweeps/demo.yaml (the issue's form): its meshes are found from its own folder, spot.obj once."""
-    from conftest import ROOT, SHARED_ASSETS
+    from conftest import ROOT
 
     s = sweep_spec.load(os.path.join(ROOT, "sweeps", "demo.yaml"))
     assert s.out == os.path.join(ROOT, "sweeps", "demo")
     names = [os.path.basename(m) for m in s.meshes]
     assert names[0] == "spot.obj" and names.count("spot.obj") == 1
-    assert len(names) == len([f for f in os.listdir(SHARED_ASSETS) if f.endswith(".obj")])
+    assert len(names) == len([f for f in os.listdir(os.path.join(ROOT, "assets")) if f.endswith(".obj")])
     assert s.fidelity and s.lights == ["default", "sun:elev=30 point:elev=60:dist=3"]
     assert len(sweep_spec.plan(s)) == len(names) * 2 * (4 + 2 + 4)
 
