@@ -263,8 +263,7 @@ def test_file_normals_shade_the_mesh_when_every_corner_names_one(tmp_path):
     """``f v//vn`` and ``f v/vt/vn`` corners (relative indices too) give the mesh its corner normals."""
     p = tmp_path / "vn.obj"
     p.write_text(
-        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 2\nvn 0.6 0 0.8\n"
-        "f 1//1 2//2 3//2\nf 1/1/1 3/1/2 -3/1/-2\n"
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 2\nvn 0.6 0 0.8\nf 1//1 2//2 3//2\nf 1/1/1 3/1/2 -3/1/-2\n"
     )
     mesh, _ = load_obj(str(p))
     assert mesh.normals is not None and mesh.normals.shape == (2, 3, 3)
