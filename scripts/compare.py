@@ -70,19 +70,10 @@ def main(argv=None) -> int:
     figures["tiles"] = boxes
     figures["scene"] = scene.to_dict()
     base = os.path.join(args.out, f"{stem}_sheet")
-    rgba = sheet_rgba(sheet)
-    files.write_png(base + ".png", rgba)
+    compare.write_sheet(base + ".png", sheet)
     files.write_json(base + ".json", figures)
     print(base + ".png")
     return 0
-
-
-def sheet_rgba(sheet):
-    import numpy as np
-
-    out = np.empty(sheet.shape[:2] + (4,), np.uint8)
-    out[..., :3], out[..., 3] = sheet, 255
-    return out
 
 
 if __name__ == "__main__":

@@ -34,7 +34,6 @@ def main(argv=None) -> int:
 
     from shadow_addon.core.mesh import load_obj
     from shadow_addon.core.scene import light_mask, scene_from_mesh
-    from shadow_addon.output import files
     from shadow_addon.reference import compare
     from shadow_addon.reference.metrics import soft_shadow_metrics
     from shadow_addon.reference.oracle import Oracle
@@ -64,10 +63,8 @@ def main(argv=None) -> int:
             tiles.append(Tile(f"{label}: penumbra MAE {m['penumbra_mae']:.3f}", compare.gray(shown), 0, col))
             print(f"{label}: {m}")
         sheet, _ = compare.contact_sheet(tiles, w, h, title="spot.obj, spot light of radius 0.15: light 1 visibility")
-    rgba = np.empty(sheet.shape[:2] + (4,), np.uint8)
-    rgba[..., :3], rgba[..., 3] = sheet, 255
     path = os.path.join(args.out, "soft_penumbra.png")
-    files.write_png(path, rgba)
+    compare.write_sheet(path, sheet)
     print(path)
     return 0
 

@@ -11,7 +11,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-W, H = 240, 160
+from shadow_addon.reference.scenes import H, W
+from shadow_addon.reference.scenes import camera as _camera
+from shadow_addon.reference.scenes import link as _link
+from shadow_addon.reference.scenes import material as _material
+from shadow_addon.reference.scenes import mesh_object as _mesh_object
+from shadow_addon.reference.scenes import user_scene as _user_scene
 
 
 @pytest.fixture
@@ -21,47 +26,6 @@ def fresh(gpu_ready):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     yield bpy.context.scene
     bpy.ops.wm.read_factory_settings(use_empty=True)
-
-
-def _link(scene, obj, collection=None):
-    (collection or scene.collection).objects.link(obj)
-    return obj
-
-
-def _material(name, base, viewport=None):
-    import bpy
-
-    m = bpy.data.materials.new(name)
-    m.diffuse_color = (*(viewport or base), 1.0)
-    if m.node_tree is None:  # Blender 4.x
-        m.use_nodes = True
-    bsdf = next(n for n in m.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-    bsdf.inputs["Base Color"].default_value = (*base, 1.0)
-    return m
-
-
-def _mesh_object(scene, name, maker, location, material=None, **kw):
-    import bpy
-
-    maker(location=location, **kw)
-    obj = bpy.context.active_object
-    obj.name = name
-    if material is not None:
-        obj.data.materials.append(material)
-    return obj
-
-
-def _camera(scene, location, target=(0.0, 0.0, 0.0), lens=35.0):
-    import bpy
-    from mathutils import Vector
-
-    cam = _link(scene, bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam")))
-    cam.data.lens = lens
-    cam.location = location
-    cam.rotation_euler = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
-    scene.camera = cam
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
-    return cam
 
 
 def _read(scene, **kw):
@@ -94,95 +58,6 @@ def _render_engine(scene, engine, tmp_path, name, samples=16):
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
     return files.read_image(path)
-
-
-def _user_scene(scene):
-    """Materials of four kinds, modifiers, a collection instance, geometry-nodes instances, a linked
-    duplicate and a hidden object, laid out in a row so no object covers another."""
-    import bpy
-
-    expected = {}  # object name -> linear albedo (None: checked separately)
-    blue = _material("Blue", (0.1, 0.3, 0.8))
-    suz = _mesh_object(scene, "Suzanne", bpy.ops.mesh.primitive_monkey_add, (-4.5, 0, 1), blue, size=1.4)
-    suz.modifiers.new("sub", "SUBSURF").levels = 1
-    expected["Suzanne"] = (0.1, 0.3, 0.8)
-    twin = suz.copy()  # linked duplicate: same mesh datablock, own modifiers (copied)
-    twin.name = "Twin"
-    twin.location = (-2.2, 0, 1)
-    _link(scene, twin)
-    expected["Twin"] = (0.1, 0.3, 0.8)
-    green = _material("Green", (0.2, 0.7, 0.25), viewport=(0.5, 0.5, 0.5))  # node colour wins
-    cyl = _mesh_object(
-        scene, "Cylinder", bpy.ops.mesh.primitive_cylinder_add, (0.0, -0.6, 0.4), green, radius=0.3, depth=0.8
-    )
-    arr = cyl.modifiers.new("arr", "ARRAY")
-    arr.count, arr.relative_offset_displace = 3, (0.0, 2.0, 0.0)
-    expected["Cylinder"] = (0.2, 0.7, 0.25)
-    # an image texture: 2x1 texels, left red, right blue, sampled Closest on a plane with UVs 0..1
-    img = bpy.data.images.new("LeftRight", 2, 1, alpha=True)
-    img.colorspace_settings.name = "sRGB"  # before the pixels: a colour space change regenerates them
-    img.pixels.foreach_set(np.array([0.8, 0.1, 0.1, 1.0, 0.1, 0.1, 0.8, 1.0], np.float32))
-    img.pack()  # keep the pixels with the file, as a user's packed image
-    tex_mat = _material("Textured", (1.0, 1.0, 1.0), viewport=(0.3, 0.3, 0.3))
-    tex = tex_mat.node_tree.nodes.new("ShaderNodeTexImage")
-    tex.image, tex.interpolation = img, "Closest"
-    bsdf = next(n for n in tex_mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-    tex_mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
-    plane = _mesh_object(scene, "Plane", bpy.ops.mesh.primitive_plane_add, (2.2, 0, 1), tex_mat, size=1.6)
-    plane.rotation_euler = (np.radians(90), 0, 0)  # facing -Y, the camera
-    expected["Plane"] = None
-    # a collection instance of an icosphere whose material the reader does not understand
-    coll = bpy.data.collections.new("Holder")
-    scene.collection.children.link(coll)
-    odd = bpy.data.materials.new("Odd")
-    odd.diffuse_color = (0.9, 0.5, 0.1, 1.0)
-    if odd.node_tree is None:
-        odd.use_nodes = True
-    noise = odd.node_tree.nodes.new("ShaderNodeTexNoise")
-    bsdf = next(n for n in odd.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-    odd.node_tree.links.new(noise.outputs["Color"], bsdf.inputs["Base Color"])
-    ico = bpy.data.objects.new("Ico", bpy.data.meshes.new("IcoMesh"))
-    import bmesh
-
-    bm = bmesh.new()
-    bmesh.ops.create_icosphere(bm, subdivisions=2, radius=0.6)
-    bm.to_mesh(ico.data)
-    bm.free()
-    ico.data.materials.append(odd)
-    coll.objects.link(ico)
-    coll.hide_render = False
-    scene.view_layers[0].layer_collection.children["Holder"].exclude = True  # only its instance shows
-    inst = _link(scene, bpy.data.objects.new("IcoInstance", None))
-    inst.instance_type, inst.instance_collection, inst.location = "COLLECTION", coll, (4.6, 0, 1)
-    expected["Ico"] = (0.9, 0.5, 0.1)
-    # geometry nodes: a small grid of points, a cube on each (no material: the object colour)
-    cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("CubeMesh"))
-    bm = bmesh.new()
-    bmesh.ops.create_cube(bm, size=0.35)
-    bm.to_mesh(cube.data)
-    bm.free()
-    grid = _mesh_object(
-        scene, "Grid", bpy.ops.mesh.primitive_grid_add, (0.0, 0.0, 2.3), x_subdivisions=2, y_subdivisions=2
-    )
-    grid.scale = (0.45, 0.45, 1.0)
-    grid.color = (0.2, 0.9, 0.3, 1.0)
-    ng = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
-    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    gi, go = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
-    iop, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
-    info.inputs["Object"].default_value = cube
-    ng.links.new(gi.outputs[0], iop.inputs["Points"])
-    ng.links.new(info.outputs["Geometry"], iop.inputs["Instance"])
-    ng.links.new(iop.outputs[0], go.inputs[0])
-    grid.modifiers.new("gn", "NODES").node_group = ng
-    expected["Grid"] = (0.2, 0.9, 0.3)
-    hidden = _mesh_object(scene, "Hidden", bpy.ops.mesh.primitive_cube_add, (0.0, 0.0, 1.0), size=5.0)
-    hidden.hide_render = True  # a huge cube in front of everything: must not be drawn
-    sun = _link(scene, bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN")))
-    sun.rotation_euler = (np.radians(40), 0, np.radians(30))
-    _camera(scene, (0.0, -14.0, 1.3), target=(0.0, 0.0, 1.2), lens=42.0)
-    return expected
 
 
 def _solo_masks(renderer, scene, view):

@@ -334,3 +334,12 @@ def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -
     blended = sheet * (1 - alpha) + text[..., :3] * alpha
     sheet = np.where(strips, np.round(blended), sheet).astype(np.uint8)
     return sheet, boxes
+
+
+def write_sheet(path: str, sheet: np.ndarray) -> None:
+    """Write a contact sheet (H, W, 3 uint8) as an opaque RGBA PNG (atomically)."""
+    from ..output import files
+
+    rgba = np.empty(sheet.shape[:2] + (4,), np.uint8)
+    rgba[..., :3], rgba[..., 3] = sheet, 255
+    files.write_png(path, rgba)
