@@ -49,3 +49,33 @@ def load_scene(name: str, **kwargs):
 
     mesh, axes = load_obj(asset(name))
     return scene_from_mesh(mesh, axes, **kwargs)
+
+
+def run_installed_child(script: str, label: str, tmp_path_factory, *args: str):
+    """Build the extension zip and run ``python SCRIPT --child ZIP OUT *args`` in a child process with
+    its own Blender user folder, as a user's fresh install: ``(process, out folder, record or None)``,
+    the record being the JSON the child wrote to ``OUT/record.json``."""
+    import json
+    import subprocess
+
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    try:
+        import build_extension
+    finally:
+        sys.path.pop(0)
+    base = tmp_path_factory.mktemp(label)
+    zip_path = build_extension.build(str(base / "zip"))
+    out = base / "out"
+    out.mkdir()
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
+    proc = subprocess.run(
+        [sys.executable, os.path.abspath(script), "--child", zip_path, str(out), *args],
+        env=env,
+        cwd=str(base),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    record_path = out / "record.json"
+    record = json.loads(record_path.read_text()) if record_path.exists() else None
+    return proc, out, record

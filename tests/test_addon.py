@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 import traceback
@@ -609,30 +608,10 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     """Build the zip, run the child once, return (record, out_dir)."""
-    sys.path.insert(0, os.path.join(ROOT, "scripts"))
-    try:
-        import build_extension
-    finally:
-        sys.path.pop(0)
-    base = tmp_path_factory.mktemp("addon")
-    zip_path = build_extension.build(str(base / "zip"))
-    out = base / "out"
-    out.mkdir()
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
-    assets = os.path.join(ROOT, "assets")
-    proc = subprocess.run(
-        [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out), assets],
-        env=env,
-        cwd=str(base),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    record_path = out / "record.json"
-    assert known_defects.exit_status_ok(proc.returncode) and record_path.exists(), (
-        proc.stdout[-4000:] + proc.stderr[-4000:]
-    )
-    rec = json.loads(record_path.read_text())
+    from conftest import run_installed_child
+
+    proc, out, rec = run_installed_child(__file__, "addon", tmp_path_factory, os.path.join(ROOT, "assets"))
+    assert known_defects.exit_status_ok(proc.returncode) and rec is not None, proc.stdout[-4000:] + proc.stderr[-4000:]
     rec["stderr"] = proc.stderr
     return rec, str(out)
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 import traceback
@@ -148,27 +147,11 @@ def _child(zip_path: str, out_dir: str) -> None:
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    sys.path.insert(0, os.path.join(ROOT, "scripts"))
-    try:
-        import build_extension
-    finally:
-        sys.path.pop(0)
-    base = tmp_path_factory.mktemp("engine_output")
-    zip_path = build_extension.build(str(base / "zip"))
-    out = base / "out"
-    out.mkdir()
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
-    proc = subprocess.run(
-        [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out)],
-        env=env,
-        cwd=str(base),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    record_path = out / "record.json"
-    assert proc.returncode == 0 and record_path.exists(), proc.stdout[-4000:] + proc.stderr[-4000:]
-    return json.loads(record_path.read_text()), str(out)
+    from conftest import run_installed_child
+
+    proc, out, rec = run_installed_child(__file__, "engine_output", tmp_path_factory)
+    assert proc.returncode == 0 and rec is not None, proc.stdout[-4000:] + proc.stderr[-4000:]
+    return rec, str(out)
 
 
 def _no_error(rec, name):

@@ -159,27 +159,10 @@ def _cli_child(out_dir: str) -> None:
 
 
 def _run(tmp_path_factory, mode: str):
-    sys.path.insert(0, os.path.join(ROOT, "scripts"))
-    try:
-        import build_extension
-    finally:
-        sys.path.pop(0)
-    base = tmp_path_factory.mktemp(f"exit_{mode}")
-    zip_path = build_extension.build(str(base / "zip"))
-    out = base / "out"
-    out.mkdir()
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(base / "user"))
-    proc = subprocess.run(
-        [sys.executable, os.path.abspath(__file__), "--child", zip_path, str(out), mode],
-        env=env,
-        cwd=str(base),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    record_path = out / "record.json"
-    rec = json.loads(record_path.read_text()) if record_path.exists() else {}
-    return proc, rec
+    from conftest import run_installed_child
+
+    proc, _out, rec = run_installed_child(__file__, f"exit_{mode}", tmp_path_factory, mode)
+    return proc, rec or {}
 
 
 def _check(proc, rec, tags, disabled=False):

@@ -36,10 +36,8 @@ class RenderRequest:
 
 
 def render_size(bl_scene, scale: float = 1.0) -> tuple[int, int]:
-    """The size Blender renders the scene at (resolution x percentage, as Blender rounds it), times ``scale``."""
-    r = bl_scene.render
-    width = max(1, r.resolution_x * r.resolution_percentage // 100)
-    height = max(1, r.resolution_y * r.resolution_percentage // 100)
+    """The size Blender renders the scene at (:func:`~shadow_addon.bridge.sync.render_size`), times ``scale``."""
+    width, height = sync.render_size(bl_scene)
     if scale != 1.0:
         width, height = max(1, round(width * scale)), max(1, round(height * scale))
     return width, height

@@ -370,14 +370,17 @@ class SceneTooLarge(ValueError):
     """The scene has more triangles than the caller's limit (checked before any mesh is read)."""
 
 
-def evaluated_triangles(obj) -> int:
-    """Triangles of an evaluated mesh object without triangulating: loops - 2 * polygons."""
-    me = obj.data
-    return len(me.loops) - 2 * len(me.polygons) if me is not None else 0
-
-
 def _mesh_triangles(me) -> int:
+    """Triangles of an evaluated mesh without triangulating: loops - 2 * polygons."""
     return len(me.loops) - 2 * len(me.polygons)
+
+
+def render_size(bl_scene) -> tuple[int, int]:
+    """The size Blender renders the scene at: resolution x percentage, rounded down as Blender does."""
+    r = bl_scene.render
+    return max(1, r.resolution_x * r.resolution_percentage // 100), max(
+        1, r.resolution_y * r.resolution_percentage // 100
+    )
 
 
 def _holdout_collections(view_layer) -> set[str]:
@@ -474,9 +477,8 @@ def scene_from_blender(
     before any mesh is read.  The placement frame (center, radius) is the bounding box of the
     meshes, for the techniques' defaults.
     """
-    r = bl_scene.render
-    width = width or r.resolution_x * r.resolution_percentage // 100
-    height = height or r.resolution_y * r.resolution_percentage // 100
+    if not (width and height):
+        width, height = render_size(bl_scene)
     names = {o.name for o in objects} if objects is not None else None
     if max_triangles is not None:  # a first pass counts, so nothing is read above the limit
         per_mesh: dict[int, int] = {}

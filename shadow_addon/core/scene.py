@@ -310,6 +310,14 @@ def light_from_placement(
         raise ValueError(f"light dist must be > 0 bounding radii, got {dist:g}")
     d = spherical(elev, azim)
     position = center + d * dist * radius
+    # a sun's size is an angle (its radius reads as tan of the angular radius), the others' a length in
+    # bounding radii; an area light without a radius of its own softens by half its side
+    if type == "sun":
+        light_size = light_radius
+    elif type == "area" and not light_radius:
+        light_size = 0.5 * size * radius
+    else:
+        light_size = light_radius * radius
     if energy is None:
         energy = DEFAULT_IRRADIANCE * (1.0 if type == "sun" else (dist * radius) ** 2)
     return Light(
@@ -320,9 +328,7 @@ def light_from_placement(
         energy=energy,
         spot_angle=np.radians(angle),
         spot_blend=blend,
-        # a sun's size is an angle (its radius reads as tan of the angular radius), the others' a length;
-        # an area light's side (bounding radii) also sets its PCSS radius, half the side
-        radius=light_radius if type == "sun" else (light_radius or 0.5 * size * (type == "area")) * radius,
+        radius=light_size,
         size=(size * radius, size * radius),
     )
 

@@ -18,6 +18,7 @@ import numpy as np
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
+from ..core import lightshape
 from ..core.scene import light_mask
 
 RAY_OFFSET = 1e-4
@@ -68,7 +69,7 @@ class Oracle:
         if mask is None:
             mask = light_mask(light, position, normal, min_ndotl=0.0)
         out = np.full(mask.shape, np.nan, dtype=np.float32)
-        if not getattr(light, "cast_shadow", True):  # a light with shadows off lights everything it reaches
+        if not light.cast_shadow:  # a light with shadows off lights everything it reaches
             out[mask] = 1.0
             return out
         p = position[mask].astype(np.float64)
@@ -110,19 +111,12 @@ class Oracle:
         limits the work; others are NaN, as is everything outside ``mask`` (default: what the
         light can light, :func:`light_mask`).  A light without a size gives the hard answer.
         """
-        from ..core import lightshape
-
         if mask is None:
             mask = light_mask(light, position, normal, min_ndotl=0.0)
-        if not lightshape.has_size(light) or not getattr(light, "cast_shadow", True):
+        if not lightshape.has_size(light) or not light.cast_shadow:
             return self.shadow_visibility(position, normal, light, mask=mask)
         h, w = mask.shape
-        if pixels is None:
-            rows, cols = np.nonzero(mask)
-        else:
-            pixels = np.asarray(pixels)
-            keep = mask[pixels[:, 0], pixels[:, 1]]
-            rows, cols = pixels[keep, 0], pixels[keep, 1]
+        rows, cols = _subset(mask, pixels)
         p = position[rows, cols].astype(np.float64)
         n = normal[rows, cols].astype(np.float64)
         pixel_id = rows.astype(np.uint64) * np.uint64(w) + cols.astype(np.uint64)
@@ -138,9 +132,9 @@ class Oracle:
             d = pts - receivers
             dist = np.linalg.norm(d, axis=-1)
             d = d / np.maximum(dist, 1e-12)[..., None]
-        side = np.sign(np.einsum("nc,nrc->nr", n, d))
-        side[side == 0] = 1.0
         facing = np.einsum("nc,nrc->nr", n, d)  # a ray below the surface's tangent plane arrives nowhere
+        side = np.sign(facing)
+        side[side == 0] = 1.0
         origin = receivers + n[:, None, :] * side[..., None] * self.eps
         limit = np.maximum(dist - self.eps, 0.0)
         cast = self.tree.ray_cast
@@ -166,13 +160,7 @@ class Oracle:
         full image would be slow); other pixels are NaN.  Returns (H, W) float32, 1 = open.
         """
         h, w = position.shape[:2]
-        valid = np.all(np.isfinite(position), axis=-1)
-        if pixels is None:
-            rows, cols = np.nonzero(valid)
-        else:
-            pixels = np.asarray(pixels)
-            keep = valid[pixels[:, 0], pixels[:, 1]]
-            rows, cols = pixels[keep, 0], pixels[keep, 1]
+        rows, cols = _subset(np.all(np.isfinite(position), axis=-1), pixels)
         p = position[rows, cols].astype(np.float64)
         n = normal[rows, cols].astype(np.float64)
         # cosine-weighted directions in a local frame: z = sqrt(1 - u), r = sqrt(u); the random
@@ -185,10 +173,7 @@ class Oracle:
         r = np.sqrt(u1)
         phi = 2.0 * np.pi * u2
         local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, 0.0))], axis=-1)
-        helper = np.where(np.abs(n[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-        t = np.cross(helper, n)
-        t /= np.linalg.norm(t, axis=1, keepdims=True)
-        b = np.cross(n, t)
+        t, b = lightshape.frame(n)
         dirs = local[..., 0:1] * t[:, None] + local[..., 1:2] * b[:, None] + local[..., 2:3] * n[:, None]
         origin = p + n * self.eps
         cast = self.tree.ray_cast
@@ -201,6 +186,15 @@ class Oracle:
         out = np.full((h, w), np.nan, dtype=np.float32)
         out[rows, cols] = open_.mean(axis=1)
         return out
+
+
+def _subset(valid: np.ndarray, pixels) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the ``valid`` pixels, or of those among ``pixels`` ((N, 2) rows/cols) that are valid."""
+    if pixels is None:
+        return np.nonzero(valid)
+    pixels = np.asarray(pixels)
+    keep = valid[pixels[:, 0], pixels[:, 1]]
+    return pixels[keep, 0], pixels[keep, 1]
 
 
 def _uniform(x: np.ndarray) -> np.ndarray:
