@@ -79,3 +79,15 @@ def run_installed_child(script: str, label: str, tmp_path_factory, *args: str):
     record_path = out / "record.json"
     record = json.loads(record_path.read_text()) if record_path.exists() else None
     return proc, out, record
+
+
+def no_error(record: dict, name: str) -> None:
+    """The child's check ``name`` ran without an exception (its record keeps them under ``errors``)."""
+    assert name not in record["errors"], record["errors"].get(name)
+
+
+def png16(path: str):
+    """A PNG as int16 (H, W, 4), row 0 at the top: differences of two images do not wrap around."""
+    from shadow_addon.output.files import read_png
+
+    return read_png(path).astype("int16")

@@ -19,6 +19,7 @@ import traceback
 import known_defects
 import numpy as np
 import pytest
+from conftest import no_error, png16
 
 pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
 
@@ -616,19 +617,9 @@ def session(tmp_path_factory):
     return rec, str(out)
 
 
-def _no_error(rec, name):
-    assert name not in rec["errors"], rec["errors"].get(name)
-
-
-def _png(path):
-    from shadow_addon.output.files import read_png
-
-    return read_png(path).astype(np.int16)
-
-
 def test_installs_from_the_zip_and_exposes_every_setting(session):
     rec, _ = session
-    _no_error(rec, "properties")
+    no_error(rec, "properties")
     assert rec["enabled"] and rec["from_install"]
     items = rec["technique_items"]
     assert items[0] == "none" and set(rec["registry"]) <= set(items)
@@ -647,7 +638,7 @@ def test_register_does_no_gpu_work(session):
 
 def test_light_selection(session):
     rec, _ = session
-    _no_error(rec, "lights")
+    no_error(rec, "lights")
     assert rec["lights_all"] == 3 and rec["lights_one_off"] == 2
     nl = rec["no_lights"]
     assert nl["result"] == ["FINISHED"] and nl["error"] is None and any("no lights" in w for w in nl["warnings"])
@@ -657,7 +648,7 @@ def test_compare_ao(session):
     rec, _ = session
     if "ssao" not in rec["registry"]:
         pytest.skip("the ssao technique is not in this checkout")
-    _no_error(rec, "compare_ao_and_lights")
+    no_error(rec, "compare_ao_and_lights")
     ao = rec["compare_ao"]
     assert ao["error"] is None and ao["figures"]["technique"] == "ssao"
     assert ao["figures"]["ao"]["pixels"] > 500 and ao["figures"]["ao"]["mae"] < 0.15
@@ -665,7 +656,7 @@ def test_compare_ao(session):
 
 def test_bad_input_reports_and_leaves_the_scene_alone(session):
     rec, _ = session
-    _no_error(rec, "bad_input_empty")
+    no_error(rec, "bad_input_empty")
     assert "no active camera" in rec["no_camera"]
     assert "no visible mesh" in rec["empty_scene"]
     assert "not a mesh" in rec["non_mesh"]
@@ -678,7 +669,7 @@ def test_bad_input_reports_and_leaves_the_scene_alone(session):
 
 def test_add_operators_create_objects_and_undo_restores(session):
     rec, _ = session
-    _no_error(rec, "undo")
+    no_error(rec, "undo")
     assert rec["floor_added"] == 1 and rec["floor_checker"] == pytest.approx(0.5)
     assert rec["demo_added"] == 6 and rec["demo_camera"] == "ShadowTK Camera"
     assert all(rec["undo_flags"].values())
@@ -688,7 +679,7 @@ def test_add_operators_create_objects_and_undo_restores(session):
 
 def test_import_obj_and_check_mesh(session):
     rec, _ = session
-    _no_error(rec, "import")
+    no_error(rec, "import")
     assert rec["import"]["result"] == ["FINISHED"] and rec["import"]["added"] == 1
     assert rec["import_triangles"] == 5856  # spot.obj, welded (the asset README)
     dims, raw = rec["import_dims"], rec["raw_extent"]
@@ -700,12 +691,12 @@ def test_import_obj_and_check_mesh(session):
 
 def test_render_image_matches_the_command_line_and_shows_shadows(session):
     rec, out = session
-    _no_error(rec, "cli_reference")
-    _no_error(rec, "render_image")
+    no_error(rec, "cli_reference")
+    no_error(rec, "render_image")
     assert rec["cli_none"] == 0 and rec["cli_shadow-map"] == 0
     assert rec["render_image"]["result"] == ["FINISHED"]
-    ours = _png(os.path.join(out, "render_image.png"))
-    cli = _png(os.path.join(out, "default_shadow-map.png"))
+    ours = png16(os.path.join(out, "render_image.png"))
+    cli = png16(os.path.join(out, "default_shadow-map.png"))
     assert ours.shape == cli.shape == (H, W, 4)
     # surfaces match the command line's render; off the objects Blender's render shows the scene's
     # world (the demo's world is the command line's ambient colour, not its darker background)
@@ -713,7 +704,7 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
     assert 0.3 < surface.mean() < 1.0
     diff = np.abs(ours - cli)[..., :3][surface]
     assert diff.mean() < 0.05 and np.mean(diff.max(axis=-1) > 2) < 0.001
-    lit = _png(os.path.join(out, "render_image_none.png"))
+    lit = png16(os.path.join(out, "render_image_none.png"))
     darker = (lit - ours)[..., :3].sum(axis=-1)
     assert np.mean(darker > 30) > 0.03  # shadows: a visible share of pixels is clearly darker
     assert np.mean(darker < -6) < 0.002  # and nothing gets brighter
@@ -728,7 +719,7 @@ def test_render_image_matches_the_command_line_and_shows_shadows(session):
 
 def test_compare_with_reference_figures(session):
     rec, _ = session
-    _no_error(rec, "compare")
+    no_error(rec, "compare")
     assert rec["compare"]["result"] == ["FINISHED"]
     fig = rec["compare_figures"]
     assert fig["technique"] == "shadow-map" and len(fig["lights"]) == 3
@@ -739,11 +730,11 @@ def test_compare_with_reference_figures(session):
 
 def test_overlay_matches_the_command_line_and_caches(session):
     rec, out = session
-    _no_error(rec, "overlay")
+    no_error(rec, "overlay")
     first, idle = rec["overlay_first"], rec["overlay_idle"]
     assert first["ok"] and idle["ok"]
     img = np.load(os.path.join(out, "overlay_first.npy"))
-    cli = _png(os.path.join(out, "default_shadow-map.png"))
+    cli = png16(os.path.join(out, "default_shadow-map.png"))
     ours = np.round(img * 255.0).astype(np.int16) if img.dtype.kind == "f" else img.astype(np.int16)
     surface = np.load(os.path.join(out, "render_image_pixels.npy"))[..., 3] > 0  # the same camera view
     diff = np.abs(ours[..., :3] - cli[..., :3])[surface]  # off the objects the overlay shows the world
@@ -784,7 +775,7 @@ def test_overlay_several_views_share_batches(session):
 
 def test_panels_draw_and_cache_the_mesh_report(session):
     rec, _ = session
-    _no_error(rec, "panels")
+    no_error(rec, "panels")
     assert rec["panel_reports_idle"] == 1 and rec["panel_reports_after_edit"] == 2
     assert rec["panel_large_computed"] == 0 and rec["panel_large_button"]
     assert "Open edges: 0" in rec["panel_labels"] and "Closed (2-manifold)" in rec["panel_labels"]
@@ -796,13 +787,13 @@ def test_panels_draw_and_cache_the_mesh_report(session):
 
 def test_file_load_rearms_the_overlay(session):
     rec, _ = session
-    _no_error(rec, "file_load")
+    no_error(rec, "file_load")
     assert rec["load_armed"] and rec["load_sync_cleared"] and rec["load_draw_ok"]
 
 
 def test_overlay_survives_deletes_huge_meshes_and_undo(session):
     rec, _ = session
-    _no_error(rec, "overlay")
+    no_error(rec, "overlay")
     assert rec["overlay_deleted"]["ok"]
     assert not rec["overlay_huge"]["ok"] and "triangle limit" in rec["overlay_huge"]["error"]
     assert "triangle limit" in rec["huge_render"]
@@ -811,20 +802,20 @@ def test_overlay_survives_deletes_huge_meshes_and_undo(session):
 
 def test_render_engine_renders_an_animation(session):
     rec, out = session
-    _no_error(rec, "engine")
+    no_error(rec, "engine")
     assert rec["anim_files"] == ["anim_0001.png", "anim_0002.png"]
-    a, b = (_png(os.path.join(out, f)) for f in rec["anim_files"])
+    a, b = (png16(os.path.join(out, f)) for f in rec["anim_files"])
     assert a.shape == (H, W, 4)
     assert np.abs(a - b).max() > 50  # the dodecahedron moved between the frames
-    ref = _png(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
+    ref = png16(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
     assert np.abs(a - ref)[..., :3].max() <= 2
-    ref = _png(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
+    ref = png16(os.path.join(out, "engine_reference.png"))  # Render Image of frame 1
     assert np.abs(a - ref)[..., :3].max() <= 2
 
 
 def test_enable_disable_cycles_leave_nothing_behind(session):
     rec, _ = session
-    _no_error(rec, "cycles")
+    no_error(rec, "cycles")
     assert rec["cycle_leftovers"] == []
     assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
     assert rec["cycle_module_seen"] and rec["cycle_rearmed"]
@@ -860,7 +851,7 @@ def _display(overlay, image):
 
 def test_shadows_mode_multiplies_blenders_view_by_the_factor(session):
     rec, out = session
-    _no_error(rec, "viewport")
+    no_error(rec, "viewport")
     assert rec["mode_items"] == ["SHADOWS", "REPLACE"] and rec["default_mode"] == "SHADOWS"
     first = rec["vp_shadows"]
     assert first["ok"] and first["stats"] == {"renders": 1} and first["passes"] > 0
@@ -885,7 +876,7 @@ def test_shadows_mode_multiplies_blenders_view_by_the_factor(session):
 
 def test_idle_redraws_are_a_blit(session):
     rec, out = session
-    _no_error(rec, "viewport")
+    no_error(rec, "viewport")
     for tag in ("shadows_idle", "half", "replace", "refined_idle", "engine_idle"):
         got = rec[f"vp_{tag}"]
         assert got["ok"] and got["passes"] == 0 and got["stats"] == {"blits": 1}, (tag, got)
@@ -913,7 +904,7 @@ def test_idle_redraws_are_a_blit(session):
 
 def test_navigation_renders_reduced_then_refines(session):
     rec, out = session
-    _no_error(rec, "viewport")
+    no_error(rec, "viewport")
     moved = rec["vp_moved"]
     assert moved["ok"] and moved["stats"] == {"navigate_renders": 1} and moved["passes"] > 0
     assert rec["vp_moved_size"] == [W // 2, H // 2] and rec["vp_moved_refine"]
@@ -928,7 +919,7 @@ def test_navigation_renders_reduced_then_refines(session):
 
 def test_rendered_shading_draws_the_linear_frame_through_draw_view(session):
     rec, out = session
-    _no_error(rec, "viewport")
+    no_error(rec, "viewport")
     assert rec["vp_engine"]["ok"] and rec["vp_engine"]["stats"] == {"renders": 1}
     img, ref = _vp(out, "engine"), _vp(out, "ref_shaded")
     on = ref[..., 3] > 0
@@ -943,7 +934,7 @@ def test_rendered_shading_draws_the_linear_frame_through_draw_view(session):
 
 def test_refine_timer_waits_for_the_view_to_stop(session):
     rec, _ = session
-    _no_error(rec, "viewport")
+    no_error(rec, "viewport")
     assert rec["refine_registered"] and 0.0 < rec["refine_wait"] <= 0.3
     assert rec["refine_done"] is None and rec["refine_unregistered"]
 

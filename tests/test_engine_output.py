@@ -21,6 +21,7 @@ import traceback
 
 import numpy as np
 import pytest
+from conftest import no_error, png16
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -154,22 +155,12 @@ def session(tmp_path_factory):
     return rec, str(out)
 
 
-def _no_error(rec, name):
-    assert name not in rec["errors"], rec["errors"].get(name)
-
-
-def _png(path):
-    from shadow_addon.output.files import read_png
-
-    return read_png(path).astype(np.int16)
-
-
 def test_film_transparent_alpha_is_object_coverage(session):
     rec, out = session
-    _no_error(rec, "transparent")
-    clear = _png(os.path.join(out, "engine_transparent_True.png"))
-    opaque = _png(os.path.join(out, "engine_transparent_False.png"))
-    workbench = _png(os.path.join(out, "workbench_transparent.png"))
+    no_error(rec, "transparent")
+    clear = png16(os.path.join(out, "engine_transparent_True.png"))
+    opaque = png16(os.path.join(out, "engine_transparent_False.png"))
+    workbench = png16(os.path.join(out, "workbench_transparent.png"))
     assert clear.shape == opaque.shape == workbench.shape == (H, W, 4)
     assert set(np.unique(clear[..., 3])) <= {0, 255}
     covered = clear[..., 3] == 255
@@ -182,7 +173,7 @@ def test_film_transparent_alpha_is_object_coverage(session):
 
 def test_animation_of_a_static_scene_reads_and_uploads_its_meshes_once(session):
     rec, _ = session
-    _no_error(rec, "static_animation")
+    no_error(rec, "static_animation")
     assert rec["static_triangles"] >= 100_000
     assert rec["static_files"] == [f"static_{i:04d}.png" for i in range(1, 11)]
     job = rec["static_job"]
@@ -196,15 +187,15 @@ def test_animation_of_a_static_scene_reads_and_uploads_its_meshes_once(session):
 
 def test_animation_of_a_deforming_object_rereads_it_and_renders_each_frame_right(session):
     rec, out = session
-    _no_error(rec, "deforming_animation")
+    no_error(rec, "deforming_animation")
     job = rec["deform_job"]
     assert job["frames"] == 3 and job["renderers_made"] == 1
     # the deforming dodecahedron is read every frame, every other mesh once
     assert job["mesh_reads"] == rec["deform_objects"] + 2
-    first, last = (_png(os.path.join(out, f"deform_{f:04d}.png")) for f in (1, 3))
+    first, last = (png16(os.path.join(out, f"deform_{f:04d}.png")) for f in (1, 3))
     assert np.abs(first - last).max() > 50  # the shape changed
     for frame, image in ((1, first), (3, last)):
-        ref = _png(os.path.join(out, f"deform_reference_{frame}.png"))
+        ref = png16(os.path.join(out, f"deform_reference_{frame}.png"))
         assert np.abs(image - ref)[..., :3].max() <= 2, frame
 
 
