@@ -28,11 +28,10 @@ from __future__ import annotations
 
 import atexit
 
-import bpy
 from bpy.app.handlers import persistent
 
 from ..core import gpu_util
-from .state import RENDER_JOB, STATE
+from .state import RENDER_JOB, STATE, add_app_handlers, remove_app_handlers
 
 
 def free_gpu() -> None:
@@ -70,19 +69,13 @@ _APP_HANDLERS = (
 
 
 def register() -> None:
-    for name, fn in _APP_HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        if fn not in handlers:
-            handlers.append(fn)
+    add_app_handlers(_APP_HANDLERS)
     atexit.register(_at_exit)
 
 
 def unregister() -> None:
     atexit.unregister(_at_exit)
-    for name, fn in _APP_HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        while fn in handlers:
-            handlers.remove(fn)
+    remove_app_handlers(_APP_HANDLERS)
     free_gpu()
     # this copy of the modules is being unloaded: its core caches' exit hook goes too
     # (a renderer made after re-enabling registers the new copy's)

@@ -48,7 +48,7 @@ from bpy.app.handlers import persistent
 from ..bridge import sync
 from ..core import gpu_util
 from . import properties, request
-from .state import REPORTS, STATE, ViewEntry, tag_redraw
+from .state import REPORTS, STATE, ViewEntry, add_app_handlers, remove_app_handlers, tag_redraw
 
 ENGINE_ID = "SHADOW_TOOLKIT"
 """The render engine's ``bl_idname`` (:mod:`.engine`), whose Rendered shading replaces the overlay."""
@@ -437,17 +437,11 @@ def arm() -> None:
 
 def register() -> None:
     arm()
-    for name, fn in _APP_HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        if fn not in handlers:
-            handlers.append(fn)
+    add_app_handlers(_APP_HANDLERS)
 
 
 def unregister() -> None:
-    for name, fn in _APP_HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        while fn in handlers:
-            handlers.remove(fn)
+    remove_app_handlers(_APP_HANDLERS)
     handle = _HANDLES.pop("draw", None)
     if handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")

@@ -105,6 +105,22 @@ def settings_changed() -> None:
     tag_redraw()
 
 
+def add_app_handlers(pairs) -> None:
+    """Append each ``(handler list name, function)`` to ``bpy.app.handlers`` once (idempotent)."""
+    for name, fn in pairs:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def remove_app_handlers(pairs) -> None:
+    """Remove every occurrence of each ``(handler list name, function)`` from ``bpy.app.handlers``."""
+    for name, fn in pairs:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+
+
 def tag_redraw() -> None:
     """Redraw every 3D view (settings changed)."""
     wm = getattr(bpy.context, "window_manager", None)
