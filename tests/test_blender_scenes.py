@@ -278,6 +278,7 @@ def test_direct_light_matches_cycles(fresh, renderer, tmp_path, light_type):
         ours, theirs = frame.color[inner][:, :3].mean(axis=0), cycles[inner][:, :3].mean(axis=0)
         assert theirs.max() > 0.01, (name, theirs)
         rel = np.abs(ours - theirs).max() / theirs.max()
+        print(f"{light_type} {name}: {100 * rel:.2f} % from Cycles")  # shown with pytest -s
         assert rel < 0.08, (light_type, name, ours, theirs, rel)
 
 
