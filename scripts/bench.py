@@ -3,8 +3,9 @@
     .venv/bin/python scripts/bench.py [--quick] [--no-peers]
 
 Writes ``bench/results.json`` (machine, renderer, Blender version, every figure) and
-``docs/benchmarks.md`` (tables), and prints a short table last.  ``--quick`` is the CI
-smoke mode (under two minutes); it writes beside them, ``bench/results.quick.json`` and
+``docs/benchmarks.md`` (tables), and prints a short table last, with the targets that are
+not met.  ``--quick`` is the CI smoke mode (a few minutes: small frame tables, the targets
+with fewer frames); it writes beside them, ``bench/results.quick.json`` and
 ``docs/benchmarks.quick.md``, so the committed full results stay.  The full run records its
 duration in both files.
 The work is in :mod:`shadow_addon.reference.bench`.
@@ -33,7 +34,7 @@ def output_paths(quick: bool, json_path=None, markdown_path=None) -> tuple[str, 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="bench.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="small plan for CI smoke runs (under two minutes)")
+    p.add_argument("--quick", action="store_true", help="small plan for CI smoke runs (a few minutes)")
     p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
     p.add_argument("--json", help="results file (default bench/results.json, with --quick bench/results.quick.json)")
     p.add_argument("--markdown", help="tables file (default docs/benchmarks.md, with --quick docs/benchmarks.quick.md)")

@@ -54,8 +54,29 @@ def test_bench_quick_writes_every_field(tmp_path):
         assert (row["technique_bytes"] > 0) == (row["technique"] != "none"), row
     by = {(m["technique"], m["lights"]): m["technique_bytes"] for m in r["memory"]}
     assert by[("shadow-map", 4)] > by[("shadow-map", 1)]  # a depth layer and a visibility layer per light
+    # issue 15's section: the bunny at 1280x720 (spot rig 1, 4, 8 lights; 4 point lights) and sphere-1M
+    target_rows = {(f["scene"], f["lights"], f["rig"], f["technique"]) for f in r["target_frames"]}
+    for rig, lights in (("spot", 1), ("spot", 4), ("spot", 8), ("point", 4)):
+        for t in techniques | {"ssao (horizon)"}:
+            assert ("stanford-bunny", lights, rig, t) in target_rows
+    assert ("sphere-1M", 8, "spot", "shadow-volume") in target_rows
+    tp = r["target_peers"]
+    assert (tp["width"], tp["height"], tp["lights"]) == (1280, 720, 4)
+    assert {e["engine"] for e in tp["engines"]} == {"workbench", "eevee"}
+    for e in tp["engines"]:
+        assert set(e["ratio_to_ours"]) == techniques | {"ssao (horizon)"}
+    fidelity = {t["technique"]: t for t in tp["ours"]}
+    assert fidelity["shadow-volume"]["shadow"]["mismatch"] < 0.001  # exact, on the bench's own scene too
+    assert fidelity["ssao"]["ao"]["correlation"] > 0.8
+    names = [c["target"] for c in r["targets"]]
+    assert len(names) == len(set(names)) and all(isinstance(c["met"], bool) for c in r["targets"])
+    assert any(n.startswith("eevee / ") for n in names) and any(n.startswith("shadow-map x bare") for n in names)
+    scaled = {s["technique"]: s for s in r["scaling"]}
+    assert set(scaled) == techniques - {"none"}
+    assert scaled["shadow-map"]["ms_per_light"]["stanford-bunny"] > 0  # every light adds a depth and a lookup pass
     md = out_md.read_text()
     assert "## Frame time by technique" in md and "## Blender's engines" in md
+    assert "## Targets" in md and "## Scaling" in md and "## Blender's engines on the bunny" in md
     assert "x" in proc.stdout.strip().splitlines()[-1]  # the short table comes last
 
 

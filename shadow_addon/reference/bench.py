@@ -26,7 +26,7 @@ ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repositor
 
 
 class Plan:
-    """What one run measures; ``quick`` fits a CI smoke run (under two minutes)."""
+    """What one run measures; ``quick`` fits a CI smoke run (a few minutes; the targets with fewer frames)."""
 
     def __init__(self, quick: bool):
         self.quick = quick
@@ -39,6 +39,10 @@ class Plan:
         self.peer_size = (320, 180) if quick else (640, 360)
         self.peer_samples = 4 if quick else 16
         self.peer_engines = ["workbench", "cycles", "eevee"]
+        # issue 15's targets: the bunny at 1280x720 in both modes (fewer frames when quick)
+        self.target_lights = [1, 4, 8]
+        self.target_frames = 3 if quick else 5
+        self.target_peer_frames = 1 if quick else 3
 
 
 def mesh_for(name: str):
@@ -58,6 +62,28 @@ on a scene that does not move (the viewport's idle case, timed by bench_shadow_m
 
 def _configs(sets) -> list[tuple]:
     return [(names, {n: TIMED_SETTINGS[n] for n in names if n in TIMED_SETTINGS}) for names in sets]
+
+
+TARGET_SCENE = "stanford-bunny"
+TARGET_SIZE = (1280, 720)
+PEER_LIGHTS = 4
+"""The targets' scene: the bunny (69k triangles) at 1280x720; Blender's engines with 4 point lights."""
+HORIZON = "ssao (horizon)"
+"""The label of SSAO's horizon mode (default settings otherwise) among the target configurations."""
+
+
+def target_configs() -> tuple[list[tuple], list[str]]:
+    """Every technique and combination (as ``_configs``), then SSAO's horizon mode; and their labels."""
+    sets = technique_sets()
+    configs = _configs(sets) + [(("ssao",), {"ssao": {"mode": "horizon"}})]
+    return configs, [technique_registry.technique_label(n) for n in sets] + [HORIZON]
+
+
+def target_scene(mesh, axes, n_lights: int, rig: str):
+    scene = scene_from_mesh(mesh, axes, n_lights=n_lights)
+    if rig != "spot":
+        scene.lights = default_rig(n_lights, scene.center, scene.radius, type=rig)
+    return scene
 
 
 def script_parser(prog: str, doc: str, frames: int, warmup: int):
@@ -129,6 +155,219 @@ def measure_frames(renderer, plan: Plan, log) -> list[dict]:
                         f"  x{row['ratio_to_none']:.2f}"
                     )
     return rows
+
+
+def _timed_rows(scene_name, triangles, n_lights, rig, size, labels, timed, log) -> list[dict]:
+    base = timed[0]["total"]
+    rows = []
+    for label, t in zip(labels, timed):
+        rows.append(
+            {
+                "scene": scene_name,
+                "triangles": int(triangles),
+                "lights": n_lights,
+                "rig": rig,
+                "width": size[0],
+                "height": size[1],
+                "technique": label,
+                "frame_ms": t["total"],
+                "ratio_to_none": t["total"] / base if base else None,
+                "passes_ms": {k: v for k, v in t.items() if k != "total"},
+            }
+        )
+        ratio = rows[-1]["ratio_to_none"]
+        log(f"  {scene_name:15s} L={n_lights} {rig:5s} {label:20s} {t['total']:8.1f} ms  x{ratio:.2f}")
+    return rows
+
+
+def volume_quads(renderer, scene, view) -> dict:
+    """What shadow volumes drew per light (quads, caps, counting mode), from the technique's ``info``."""
+    frame = renderer.render(scene, view, "shadow-volume", read_color=False)
+    info = frame.info.get("shadow-volume", {})
+    keep = ("volume_quads_per_light", "silhouette_edges_per_light", "caps_per_light", "counting_per_light")
+    return {k: info[k] for k in keep if k in info}
+
+
+def measure_target_frames(renderer, plan: Plan, log) -> list[dict]:
+    """The frames issue 15's targets name: the bunny at 1280x720 with the spot rig (1, 4, 8 lights) and 4
+    point lights, every technique and combination and SSAO's horizon mode; sphere-1M with 8 lights."""
+    configs, labels = target_configs()
+    mesh, axes = mesh_for(TARGET_SCENE)
+    rows = []
+    for rig, n in [("spot", n) for n in plan.target_lights] + [("point", PEER_LIGHTS)]:
+        scene = target_scene(mesh, axes, n, rig)
+        view = scene.camera.view(*TARGET_SIZE)
+        timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.warmup)
+        new = _timed_rows(TARGET_SCENE, len(mesh.triangles), n, rig, TARGET_SIZE, labels, timed, log)
+        quads = volume_quads(renderer, scene, view)
+        for row in new:
+            if row["technique"] == "shadow-volume":
+                row.update(quads)
+        rows += new
+    mesh, axes = mesh_for("sphere-1M")
+    scene = target_scene(mesh, axes, 8, "spot")
+    view = scene.camera.view(*TARGET_SIZE)
+    configs = _configs([(), ("shadow-volume",)])
+    timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.warmup)
+    new = _timed_rows("sphere-1M", len(mesh.triangles), 8, "spot", TARGET_SIZE, ["none", "shadow-volume"], timed, log)
+    new[1].update(volume_quads(renderer, scene, view))
+    return rows + new
+
+
+def measure_target_peers(renderer, plan: Plan, log) -> dict:
+    """Workbench (shadows on) and EEVEE (1 sample) against every technique: the bunny, 4 point lights, 1280x720.
+
+    Ours: wall-clock of ``Renderer.render`` with the colour read back to numpy, frames of all
+    configurations interleaved.  Theirs: wall-clock of ``bpy.ops.render.render`` (the image left in the
+    Render Result, no file written) after one warm-up frame.  Fidelity as on the dodecahedron: light 0's
+    visibility against exact ray casts, AO against cosine-weighted rays at SSAO's radius."""
+    from ..core.settings import defaults
+    from .oracle import Oracle
+    from .peers import PeerScene
+
+    configs, labels = target_configs()
+    mesh, axes = mesh_for(TARGET_SCENE)
+    scene = target_scene(mesh, axes, PEER_LIGHTS, "point")
+    w, h = TARGET_SIZE
+    view = scene.camera.view(w, h)
+    walls = [[] for _ in configs]
+    for i in range(plan.warmup + plan.target_frames):
+        for j, (names, settings) in enumerate(configs):
+            start = time.perf_counter()
+            renderer.render(scene, view, names, settings, read_color=True)
+            if i >= plan.warmup:
+                walls[j].append((time.perf_counter() - start) * 1000.0)
+    ours = {label: statistics.median(t) for label, t in zip(labels, walls)}
+    base = renderer.render(scene, view, "none", passes=True)
+    pos, nor = base.passes["position"], base.passes["normal"]
+    oracle = Oracle(scene)
+    exact = oracle.shadow_visibility(pos, nor, scene.lights[0])
+    mask = light_mask(scene.lights[0], pos, nor)
+    ao_radius = defaults(technique_registry.REGISTRY["ssao"].SETTINGS)["radius"]
+    rows_px = np.argwhere(np.all(np.isfinite(pos), axis=-1))
+    subset = rows_px[np.random.default_rng(0).permutation(len(rows_px))[:2000]]
+    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=64, pixels=subset)
+    techniques = []
+    for label, (names, settings) in zip(labels, configs):
+        row = {"technique": label, "frame_ms": ours[label]}
+        if label != "none":
+            frame = renderer.render(scene, view, names, settings, passes=True)
+            if "visibility" in frame.passes:
+                row["shadow"] = metrics.shadow_metrics(frame.passes["visibility"][0], exact, mask)
+            if "ao" in frame.passes:
+                row["ao"] = metrics.continuous_metrics(frame.passes["ao"], ao_ref)
+        techniques.append(row)
+        log(f"  ours {label:20s} {ours[label]:8.1f} ms (with read-back)")
+    engines = []
+    with PeerScene(scene, w, h) as peer:
+        for engine in ("workbench", "eevee"):
+            peer.configure(engine, 1)
+            peer.time_frame()  # warm-up (EEVEE compiles its shaders here)
+            ms = statistics.median(peer.time_frame() for _ in range(plan.target_peer_frames)) * 1000.0
+            row = {
+                "engine": engine,
+                "samples": 1 if engine == "eevee" else None,
+                "frame_ms": ms,
+                "ratio_to_ours": {k: ms / v for k, v in ours.items() if v > 0},
+                "shadow": metrics.shadow_metrics(peer.visibility(engine, 0, 1), exact, mask),
+            }
+            if engine == "eevee":
+                ee = peer.bl.eevee
+                row["settings"] = {
+                    k: getattr(ee, k)
+                    for k in ("shadow_resolution_scale", "shadow_ray_count", "shadow_step_count", "use_shadows")
+                    if hasattr(ee, k)
+                }
+                row["ao_samples"] = 64
+                row["ao"] = metrics.continuous_metrics(peer.ambient_occlusion(engine, ao_radius, samples=64), ao_ref)
+            engines.append(row)
+            log(f"  peer {engine:10s} {ms:9.1f} ms  mismatch {row['shadow']['mismatch']:.4f}")
+    return {
+        "scene": TARGET_SCENE,
+        "triangles": int(len(mesh.triangles)),
+        "lights": PEER_LIGHTS,
+        "rig": "point",
+        "width": w,
+        "height": h,
+        "ours": techniques,
+        "engines": engines,
+    }
+
+
+def target_checks(frames: list[dict], peers: dict | None) -> list[dict]:
+    """Issue 15's targets, each ``{"target", "measured", "limit", "met"}`` (a ratio: lower or higher is better)."""
+    checks = []
+
+    def add(target, measured, limit, higher=False):
+        met = measured is not None and (measured >= limit if higher else measured <= limit)
+        checks.append({"target": target, "measured": measured, "limit": limit, "higher_is_better": higher, "met": met})
+
+    def ratio(scene, lights, rig, technique):
+        for r in frames:
+            if (r["scene"], r["lights"], r.get("rig", "spot"), r["technique"]) == (scene, lights, rig, technique):
+                return r["ratio_to_none"]
+        return None
+
+    b = TARGET_SCENE
+    for rig, lights in (("spot", 1), ("spot", 4), ("point", 4)):
+        add(f"ssao (hemisphere 64) x bare, {lights} {rig}", ratio(b, lights, rig, "ssao"), 2.5)
+        add(f"ssao (horizon) x bare, {lights} {rig}", ratio(b, lights, rig, HORIZON), 2.0)
+    for rig, lights in (("spot", 1), ("spot", 4), ("spot", 8), ("point", 4)):
+        add(f"shadow-map x bare, {lights} {rig}", ratio(b, lights, rig, "shadow-map"), 1.0 + 0.5 * lights)
+    add("shadow-volume x bare, sphere-1M, 8 spot", ratio("sphere-1M", 8, "spot", "shadow-volume"), 10.0)
+    for rig in ("spot", "point"):
+        add(f"shadow-volume x bare, 4 {rig}", ratio(b, 4, rig, "shadow-volume"), 4.0)
+    for r in frames:
+        if r["technique"] == "shadow-volume" and "volume_quads_per_light" in r and "silhouette_edges_per_light" in r:
+            add(
+                f"volume quads = silhouette edges, {r['scene']} {r['lights']} {r.get('rig', 'spot')}",
+                float(r["volume_quads_per_light"] == r["silhouette_edges_per_light"]),
+                1.0,
+                higher=True,
+            )
+    if peers:
+        for e in peers["engines"]:
+            limit = 3.0 if e["engine"] == "workbench" else 10.0
+            for label, x in e["ratio_to_ours"].items():
+                if label != "none":
+                    add(f"{e['engine']} / {label}, {peers['lights']} point", x, limit, higher=True)
+    return checks
+
+
+def scaling(frames: list[dict]) -> list[dict]:
+    """Per technique and size: the cost over the bare render, per light (slope over light counts, per scene)
+    and per million triangles (slope over scenes, per light count)."""
+    out = []
+    extra = {}
+    for r in frames:
+        base = next(
+            (
+                b["frame_ms"]
+                for b in frames
+                if b["technique"] == "none"
+                and (b["scene"], b["lights"], b["width"]) == (r["scene"], r["lights"], r["width"])
+            ),
+            None,
+        )
+        if r["technique"] != "none" and base is not None:
+            extra.setdefault((r["technique"], r["width"], r["height"]), []).append(
+                (r["scene"], r["triangles"], r["lights"], r["frame_ms"] - base)
+            )
+    for (technique, w, h), pts in extra.items():
+        per_light = {}
+        for scene in sorted({p[0] for p in pts}):
+            xs = [(p[2], p[3]) for p in pts if p[0] == scene]
+            if len({x for x, _ in xs}) > 1:
+                per_light[scene] = float(np.polyfit(*zip(*xs), 1)[0])
+        per_mtri = {}
+        for lights in sorted({p[2] for p in pts}):
+            xs = [(p[1] / 1e6, p[3]) for p in pts if p[2] == lights]
+            if len({x for x, _ in xs}) > 1:
+                per_mtri[lights] = float(np.polyfit(*zip(*xs), 1)[0])
+        out.append(
+            {"technique": technique, "width": w, "height": h, "ms_per_light": per_light, "ms_per_mtriangles": per_mtri}
+        )
+    return out
 
 
 def measure_peers(renderer, plan: Plan, log) -> list[dict]:
@@ -269,6 +508,9 @@ def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None)
         log("frames (median ms, ratio to the bare lit render)")
         results["frames"] = measure_frames(renderer, plan, log)
         checkpoint(results)
+        log("targets: the bunny at 1280x720, sphere-1M with 8 lights")
+        results["target_frames"] = measure_target_frames(renderer, plan, log)
+        checkpoint(results)
         log("mesh preparation")
         results["mesh_prep"] = measure_prep(renderer, plan, log)
         log("memory")
@@ -278,6 +520,11 @@ def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None)
             log("peers (Blender's engines)")
             results["peers"] = measure_peers(renderer, plan, log)
             checkpoint(results)
+            log(f"peers on the bunny, {PEER_LIGHTS} point lights, {TARGET_SIZE[0]}x{TARGET_SIZE[1]}")
+            results["target_peers"] = measure_target_peers(renderer, plan, log)
+            checkpoint(results)
+        results["targets"] = target_checks(results["target_frames"], results.get("target_peers"))
+        results["scaling"] = scaling(results["frames"])
     if sweep is not None:
         log("sweep throughput (items per second)")
         results["sweep"] = sweep(log)
@@ -311,6 +558,7 @@ def markdown(results: dict) -> str:
             f"| {r['scene']} | {r['triangles']} | {r['lights']} | {r['width']}x{r['height']} | {r['technique']} | "
             f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} |"
         )
+    out += targets_markdown(results)
     if results.get("peers"):
         labels = [t for t in results["techniques"] if t != "none"] or ["none"]
         out += [
@@ -361,6 +609,93 @@ def markdown(results: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+def _fidelity_cells(r: dict) -> str:
+    sh, ao = r.get("shadow"), r.get("ao")
+    cells = [f"{sh['mismatch']:.4f}", f"{sh['interior_mismatch']:.4f}"] if sh else ["-", "-"]
+    cells += [f"{ao['mae']:.3f}", f"{ao['correlation']:.3f}"] if ao else ["-", "-"]
+    return " | ".join(cells)
+
+
+def targets_markdown(results: dict) -> list[str]:
+    """The targets table, the bunny's frames, Blender's engines on the bunny and the scaling table."""
+    out = []
+    if results.get("targets"):
+        met = sum(c["met"] for c in results["targets"])
+        out += [
+            "",
+            "## Targets",
+            "",
+            f"{met} of {len(results['targets'])} met. Ratios to the bare render (`none`) of the same run and scene, "
+            "1280x720, every pass rendered in every frame; engine ratios are the engine's frame time over ours.",
+            "",
+            "| target | measured | limit | met |",
+            "| --- | ---: | ---: | --- |",
+        ]
+        for c in results["targets"]:
+            sign = ">=" if c["higher_is_better"] else "<="
+            value = "-" if c["measured"] is None else f"{c['measured']:.2f}"
+            out.append(f"| {c['target']} | {value} | {sign} {c['limit']:.2f} | {'yes' if c['met'] else '**no**'} |")
+    if results.get("target_frames"):
+        out += [
+            "",
+            "## The bunny at 1280x720 and sphere-1M with 8 lights",
+            "",
+            "`spot`: the default rig of spot lights; `point`: the same placements as point lights (cube maps).",
+            "",
+            "| scene | triangles | lights | rig | technique | frame ms | × none | passes (ms) | volume quads / light |",
+            "| --- | ---: | ---: | --- | --- | ---: | ---: | --- | --- |",
+        ]
+        for r in results["target_frames"]:
+            passes = ", ".join(f"{k} {v:.1f}" for k, v in r["passes_ms"].items())
+            quads = r.get("volume_quads_per_light")
+            out.append(
+                f"| {r['scene']} | {r['triangles']} | {r['lights']} | {r['rig']} | {r['technique']} | "
+                f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} | "
+                f"{', '.join(str(q) for q in quads) if quads else '-'} |"
+            )
+    tp = results.get("target_peers")
+    if tp:
+        labels = [t["technique"] for t in tp["ours"]]
+        out += [
+            "",
+            f"## Blender's engines on the bunny ({tp['lights']} point lights, {tp['width']}x{tp['height']})",
+            "",
+            "Wall-clock per frame: ours is `Renderer.render` with the colour read back to numpy; Blender's is "
+            "`bpy.ops.render.render` (no file written) after a warm-up frame. Workbench with shadows on (its one "
+            "directional shadow), EEVEE at 1 sample (its shadow settings at their defaults, listed in "
+            "`bench/results.json`; its AO column at 64 samples). Fidelity columns as on the dodecahedron: light 0 "
+            "against exact ray casts, AO against ray-traced AO at SSAO's radius.",
+            "",
+            "| renderer | frame ms | "
+            + " | ".join(f"× {t}" for t in labels if t != "none")
+            + " | mismatch | interior mismatch | AO MAE | AO correlation |",
+            "| --- | ---: | " + " | ".join("---:" for t in labels if t != "none") + " | ---: | ---: | ---: | ---: |",
+        ]
+        for e in tp["engines"]:
+            ratios = " | ".join(f"{e['ratio_to_ours'][t]:.1f}" for t in labels if t != "none")
+            name = e["engine"] + (f" ({e['samples']} sample)" if e.get("samples") else "")
+            out.append(f"| {name} | {e['frame_ms']:.0f} | {ratios} | {_fidelity_cells(e)} |")
+        blanks = " | ".join("" for t in labels if t != "none")
+        for t in tp["ours"]:
+            out.append(f"| ours: {t['technique']} | {t['frame_ms']:.0f} | {blanks} | {_fidelity_cells(t)} |")
+    if results.get("scaling"):
+        out += [
+            "",
+            "## Scaling",
+            "",
+            "Cost over the bare render: per light (the slope over 1, 4, 8 lights on one scene) and per million "
+            "triangles (the slope over the scenes at one light count), from the frame table above.",
+            "",
+            "| technique | size | ms per light (by scene) | ms per M triangles (by light count) |",
+            "| --- | --- | --- | --- |",
+        ]
+        for r in results["scaling"]:
+            per_light = ", ".join(f"{k} {v:.1f}" for k, v in r["ms_per_light"].items()) or "-"
+            per_m = ", ".join(f"{k} lights {v:.0f}" for k, v in r["ms_per_mtriangles"].items()) or "-"
+            out.append(f"| {r['technique']} | {r['width']}x{r['height']} | {per_light} | {per_m} |")
+    return out
+
+
 def short_table(results: dict) -> str:
     """The last thing the script prints: the biggest scene and size per technique."""
     frames = results["frames"]
@@ -370,6 +705,10 @@ def short_table(results: dict) -> str:
     rows = [r for r in frames if (r["scene"], r["lights"], r["width"]) == (big["scene"], big["lights"], big["width"])]
     lines = [f"{big['scene']}, {big['lights']} lights, {big['width']}x{big['height']}:"]
     lines += [f"  {r['technique']:22s} {r['frame_ms']:8.1f} ms  x{r['ratio_to_none']:.2f}" for r in rows]
+    checks = results.get("targets") or []
+    if checks:
+        lines.append(f"targets: {sum(c['met'] for c in checks)} of {len(checks)} met")
+        lines += [f"  not met: {c['target']}: {c['measured']}" for c in checks if not c["met"]]
     return "\n".join(lines)
 
 

@@ -94,6 +94,13 @@ class PeerScene:
         seconds = time.perf_counter() - start
         return files.read_image(path), seconds
 
+    def time_frame(self) -> float:
+        """Seconds of one render of the current set-up, the image left in Blender's Render Result
+        (no file written: what a user waits for after F12)."""
+        start = time.perf_counter()
+        bpy.ops.render.render(scene=self.bl.name, write_still=False)
+        return time.perf_counter() - start
+
     # -- measurements --------------------------------------------------------------------------------
     def frame(self, engine: str, samples: int = 16) -> tuple[np.ndarray, float]:
         """A normal frame of the whole scene (all lights, shadows on)."""
