@@ -347,9 +347,9 @@ def test_face_sign_pass_matches_numpy(renderer):
 
     scene = three_light_scene("suzanne.obj")
     scene.lights = scene.lights[2:]  # the point light: the sign texture holds the last light drawn
-    render(renderer, scene, 64, 48)
+    render(renderer, scene, 64, 48, method="all-edges")
     obj = scene.objects[0]
-    vm = renderer.resources.cache("sv_mesh", obj.mesh.key, lambda: None)
+    vm = renderer.resources.cache("sv_mesh_gpu", obj.mesh.key, lambda: None)
     signs = gpu_util.read_texture(vm.signs, flip=False).reshape(-1)[: vm.n_faces]
     light = np.linalg.inv(obj.matrix) @ np.append(scene.lights[0].position, 1.0)
     planes = vm.adjacency.planes
