@@ -1,4 +1,4 @@
-"""Benchmark of the shadow-volume technique: adjacency build, frame time, per-frame CPU time.
+"""Benchmark of the shadow-volume technique: adjacency build, frame time by method, per-frame CPU time.
 
     .venv/bin/python scripts/bench_shadow_volume.py [--quick] [--json PATH] [--frames N]
 
@@ -7,18 +7,21 @@ the same edge -> faces incidence through ``bmesh`` (:func:`build_adjacency_bmesh
 closed tori of about 10k, 100k and 1M triangles generated at run time (a regular grid,
 welded by construction), and on the bunny.
 
-Frame time: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
-lights); each configuration is warmed up, then the median of several GPU-synced frames
-(``Frame.timings``, interleaved with the baseline's so a shared machine's load weighs on
-both alike) is taken.  Ratios are to technique ``none`` (the bare lit render) measured in
-the same run on the same scene.
+Frame time at 1280x720: the Stanford bunny with 1, 4 and 8 lights of the default spot rig and
+with 4 point lights, and sphere-1M (1,002,252 triangles) with 8 spot lights; each configuration
+is warmed up, then the median of several GPU-synced frames (``Frame.timings``) is taken, the
+frames of ``none`` (the bare lit render), ``method=silhouette`` and ``method=all-edges``
+interleaved so a shared machine's load weighs on all alike.  Ratios are to ``none`` in the
+same run.  Every frame finds its silhouettes anew (nothing light-dependent is cached).  Also
+reported: volume quads and caps drawn per light, z-pass / z-fail per light, and the numpy
+time of the silhouettes (``silhouette_ms``, all lights).
 
 Per-frame CPU time, on the tori (10k -> 1M triangles), one light, 320x240:
-``python_ms``  the technique's own CPU work per frame (matrices, uniform blocks, state,
-               binds) with the instanced draw call itself stubbed out: what must stay flat;
+``python_ms``  all-edges: the technique's own CPU work per frame (matrices, uniform blocks,
+               state, binds) with the instanced draw call itself stubbed out;
+``silhouette_ms`` silhouette: the numpy work per frame (signs, multiplicities, index arrays);
 ``submit_ms``  the whole ``run()`` without a GPU sync (what the caller waits for before it
-               can go on); on llvmpipe vertex shading runs in the submitting thread, so this
-               grows with the instance count there, unlike on a hardware GPU;
+               can go on); on llvmpipe vertex shading runs in the submitting thread;
 ``gpu_ms``     the GPU-synced section time, for scale.
 """
 
@@ -36,6 +39,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+from shadow_addon.passes.shadow_volume import METHODS  # noqa: E402
 from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
@@ -93,27 +97,54 @@ def adjacency_rows(sizes, bmesh_limit):
     return rows, meshes
 
 
-def frame_rows(renderer, light_counts, frames, warmup):
-    from shadow_addon.core.mesh import load_obj
-    from shadow_addon.core.scene import scene_from_mesh
+FRAME_CASES = [
+    ("stanford-bunny", 1, "spot"),
+    ("stanford-bunny", 4, "spot"),
+    ("stanford-bunny", 8, "spot"),
+    ("stanford-bunny", 4, "point"),
+    ("sphere-1M", 8, "spot"),
+]
+QUICK_CASES = [("stanford-bunny", 1, "spot"), ("stanford-bunny", 4, "spot"), ("stanford-bunny", 4, "point")]
 
-    mesh, axes = load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))
+
+def frame_rows(renderer, cases, frames, warmup):
+    from shadow_addon.core.scene import default_rig, scene_from_mesh
+    from shadow_addon.reference.bench import mesh_for
+
     rows = []
-    for n in light_counts:
+    meshes = {}
+    for name, n, kind in cases:
+        if name not in meshes:
+            meshes[name] = mesh_for(name)
+        mesh, axes = meshes[name]
         scene = scene_from_mesh(mesh, axes, n_lights=n)
+        if kind != "spot":
+            scene.lights = default_rig(n, scene.center, scene.radius, type=kind)
         view = scene.camera.view(1280, 720)
-        base, sv = interleaved_timings(renderer, scene, view, [("none", {}), (TECH, {})], frames, warmup)
-        row = {
-            "lights": n,
-            "none_ms": base["total"],
-            "sv_ms": sv.get("shadow_volume", 0.0),
-            "total_ms": sv["total"],
-            "ratio": sv["total"] / base["total"],
-        }
+        configs = [("none", {})] + [(TECH, {TECH: {"method": m}}) for m in METHODS]
+        base, *timed = interleaved_timings(renderer, scene, view, configs, frames, warmup)
+        row = {"scene": name, "triangles": int(len(mesh.triangles)), "lights": n, "light_type": kind}
+        row["none_ms"] = base["total"]
+        for method, t in zip(METHODS, timed):
+            frame = renderer.render(scene, view, TECH, {TECH: {"method": method}}, read_color=False)
+            info = frame.info[TECH]
+            row[method] = {
+                "sv_ms": t.get("shadow_volume", 0.0),
+                "total_ms": t["total"],
+                "ratio": t["total"] / base["total"],
+                "quads_per_light": info["volume_quads_per_light"],
+                "caps_per_light": info["caps_per_light"],
+                "counting_per_light": info["counting_per_light"],
+                "silhouette_ms": info["silhouette_ms"],
+            }
         rows.append(row)
+        sil, old = row["silhouette"], row["all-edges"]
         print(
-            f"  bunny 1280x720 {n} lights: none {row['none_ms']:7.1f} ms | shadow volumes {row['sv_ms']:7.1f} ms | "
-            f"frame {row['total_ms']:7.1f} ms = x{row['ratio']:.2f}",
+            f"  {name:15s} {n} {kind:5s} 1280x720: none {row['none_ms']:7.1f} ms | silhouette {sil['total_ms']:7.1f} ms"
+            f" = x{sil['ratio']:.2f} (pass {sil['sv_ms']:.1f}, numpy {sil['silhouette_ms']:.1f}, quads/light "
+            f"{np.mean(sil['quads_per_light']):.0f}, caps {sum(sil['caps_per_light'])}, "
+            f"{'/'.join(sorted(set(sil['counting_per_light'])))}) | all-edges {old['total_ms']:7.1f} ms "
+            f"= x{old['ratio']:.2f} (quads/light {np.mean(old['quads_per_light']):.0f})",
             flush=True,
         )
     return rows
@@ -150,13 +181,21 @@ def cpu_rows(renderer, meshes, frames):
     from shadow_addon.render.renderer import FrameContext
 
     tech = renderer.technique(TECH)
-    settings = tech.resolve({})
+    settings = tech.resolve({"method": "all-edges"})
     rows = []
     for mesh in meshes:
         scene = scene_from_mesh(mesh, np.eye(4), n_lights=1)
         view = scene.camera.view(320, 240)
         renderer.render(scene, view, technique=TECH, read_color=False)  # builds and warms up
-        frame = renderer.render(scene, view, technique=TECH, read_color=False)
+        sil = renderer.render(scene, view, technique=TECH, read_color=False)
+        sil_settings = {TECH: {"method": "silhouette"}}
+        sil_ms = statistics.median(
+            renderer.render(scene, view, TECH, sil_settings, read_color=False).info[TECH]["silhouette_ms"]
+            for _ in range(frames)
+        )
+        all_edges = {TECH: {"method": "all-edges"}}
+        renderer.render(scene, view, TECH, all_edges, read_color=False)
+        frame = renderer.render(scene, view, TECH, all_edges, read_color=False)
         gbuf = renderer._gbuffer
         ctx = FrameContext(
             renderer,
@@ -188,11 +227,17 @@ def cpu_rows(renderer, meshes, frames):
             "python_ms": python,
             "submit_ms": submit,
             "gpu_ms": gpu_ms,
+            "silhouette": {
+                "silhouette_ms": sil_ms,
+                "gpu_ms": sil.timings.get("shadow_volume", 0.0),
+                "quads": sil.info[TECH]["volume_quads_per_light"][0],
+            },
         }
         rows.append(row)
         print(
-            f"  {row['mesh']:16s} {row['triangles']:8d} tris: python {python:6.2f} ms | submit {submit:8.2f} ms | "
-            f"gpu-synced {gpu_ms:8.1f} ms",
+            f"  {row['mesh']:16s} {row['triangles']:8d} tris: all-edges python {python:6.2f} ms | submit "
+            f"{submit:8.2f} ms | gpu-synced {gpu_ms:8.1f} ms || silhouette numpy {sil_ms:6.2f} ms | gpu-synced "
+            f"{row['silhouette']['gpu_ms']:8.1f} ms ({row['silhouette']['quads']} quads)",
             flush=True,
         )
     return rows
@@ -212,9 +257,9 @@ def main(argv=None) -> int:
         print(f"GPU: {renderer.renderer_string}")
         print("adjacency build (best of 3; bmesh once):")
         results["adjacency"], meshes = adjacency_rows(sizes, bmesh_limit=200_000 if args.quick else 2_000_000)
-        print("frame time (bunny, 1280x720, spot-light rig, ratio to 'none'):")
+        print("frame time (1280x720, ratio to 'none' in the same run):")
         frames = min(args.frames, 3) if args.quick else args.frames
-        results["frames"] = frame_rows(renderer, (1, 4) if args.quick else (1, 4, 8), frames, args.warmup)
+        results["frames"] = frame_rows(renderer, QUICK_CASES if args.quick else FRAME_CASES, frames, args.warmup)
         print("per-frame CPU time (1 light, 320x240):")
         results["cpu"] = cpu_rows(renderer, meshes[: len(sizes)], frames)
     return finish_script(results, start, args.json)

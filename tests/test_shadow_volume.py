@@ -412,3 +412,189 @@ def test_uniform_blocks_of_removed_lights_are_released(renderer):
     scene.lights = scene.lights[:1]
     render(renderer, scene, 64, 48)
     assert {k[1] for k in tech._ubos} == {0}
+
+
+# -- the silhouette method ------------------------------------------------------------------------------
+
+
+def independent_silhouette_edges(mesh, matrix, light, front: bool) -> tuple[int, int, float]:
+    """(edges with a non-zero multiplicity, faces that cast, smallest |plane side| / tolerance) from the
+    triangles alone: winding normals in mesh space, each unique edge's m = sum of d(t) s(t)."""
+    p = mesh.positions[mesh.triangles]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    inv = np.linalg.inv(matrix)
+    if light.type == "sun":
+        lo = inv[:3, :3] @ -light.direction
+        side = n @ (lo / np.linalg.norm(lo))
+        tol = 1e-5
+    else:
+        lo = (inv @ np.append(light.position, 1.0))[:3]
+        side = np.einsum("ij,ij->i", n, lo - p.mean(axis=1))
+        size = np.linalg.norm(mesh.positions.max(axis=0) - mesh.positions.min(axis=0))
+        tol = 1e-5 * (np.linalg.norm(lo) + size)
+    s = np.sign(side).astype(int)
+    if front:
+        s = np.maximum(s, 0)
+    t = mesh.triangles
+    a, b = t.reshape(-1), np.roll(t, -1, axis=1).reshape(-1)
+    d = np.where(a < b, 1, -1)
+    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    _, edge = np.unique(pairs, axis=0, return_inverse=True)
+    m = np.bincount(edge.reshape(-1), weights=d * np.repeat(s, 3))
+    return int(np.count_nonzero(m)), int(np.count_nonzero(s)), float(np.abs(side).min() / tol)
+
+
+@pytest.mark.parametrize("name", ["dodecahedron.obj", "teapot.obj"])
+def test_quads_per_light_are_the_silhouette_edges(renderer, name):
+    scene = three_light_scene(name)
+    obj = scene.objects[0]
+    assert obj.mesh.report.nonmanifold_edges == 0  # one record per edge: edges and quads count alike
+    frame = render(renderer, scene, 160, 120)
+    info = frame.info[TECH]
+    front = info["caster_modes"] == ["front"]
+    assert info["method"] == "silhouette" and info["counting_per_light"] == ["z-pass"] * 3
+    for i, light in enumerate(scene.lights):
+        quads, _, clearance = independent_silhouette_edges(obj.mesh, obj.matrix, light, front)
+        assert clearance > 1.5  # no face is within the edge-on tolerance: it decides nothing here
+        assert info["volume_quads_per_light"][i] == quads > 0, (i, info["volume_quads_per_light"], quads)
+        assert info["caps_per_light"][i] == 0  # z-pass: no caps
+    # z-fail draws the same quads, and a near and a far cap per face that casts
+    frame = render(renderer, scene, 160, 120, counting="z-fail")
+    info = frame.info[TECH]
+    assert info["counting_per_light"] == ["z-fail"] * 3
+    for i, light in enumerate(scene.lights):
+        quads, casting, _ = independent_silhouette_edges(obj.mesh, obj.matrix, light, front)
+        assert (info["volume_quads_per_light"][i], info["caps_per_light"][i]) == (quads, 2 * casting)
+    # the all-edges path instances every record
+    info = render(renderer, scene, 160, 120, method="all-edges").info[TECH]
+    assert info["volume_quads_per_light"] == [obj.mesh.report.edges] * 3
+
+
+def test_zpass_for_an_outside_camera_zfail_inside_a_volume(renderer):
+    scene = load_scene("teapot.obj", n_lights=1)
+    light = light_from_placement("point", scene.center, scene.radius, elev=30.0, azim=40.0, dist=4.0)
+    scene.lights = [light]
+    frame = render(renderer, scene, 160, 120)
+    assert frame.info[TECH]["counting_per_light"] == ["z-pass"]
+    assert frame.info[TECH]["caps_per_light"] == [0]
+    scene.camera = umbra_camera(scene, light)
+    frame = render(renderer, scene, 160, 120)
+    assert frame.info[TECH]["counting_per_light"] == ["z-fail"]
+    assert frame.info[TECH]["caps_per_light"][0] > 0
+    # orthographic views have no near plane to start z-pass from
+    cam = scene.camera.view(160, 120)
+    view = View(160, 120, cam.view_matrix, orthographic(-2.2, 2.2, -1.65, 1.65, 0.1, 40.0))
+    frame = renderer.render(scene, view, technique=TECH)
+    assert frame.info[TECH]["counting_per_light"] == ["z-fail"]
+
+
+def _segment_hits_box(a, b, lo, hi) -> bool:
+    """Slab test: does the segment a-b (b may be a direction to infinity: ``b = (dir, 0)``) meet the box?"""
+    if b[3] == 0.0:
+        d, t1 = b[:3], np.inf
+    else:
+        d, t1 = b[:3] - a, 1.0
+    t0 = 0.0
+    for k in range(3):
+        if abs(d[k]) < 1e-15:
+            if not lo[k] <= a[k] <= hi[k]:
+                return False
+            continue
+        u, v = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+        if t0 > t1:
+            return False
+    return True
+
+
+def test_zpass_hull_is_conservative():
+    """Whenever the test says an object's box misses the hull, no segment from a point of the near-plane
+    rectangle to the light (a ray towards a sun) meets the box; boxes in the way are always caught."""
+    from shadow_addon.passes.shadow_volume import box_corners, near_rectangle, outside_hull, zpass_hull
+
+    rng = np.random.default_rng(7)
+    scene = load_scene("dodecahedron.obj", n_lights=1)
+    view = scene.camera.view(320, 240)
+    quad = near_rectangle(view)
+    uv = rng.random((400, 2))
+    starts = quad[0] + uv[:, :1] * (quad[1] - quad[0]) + uv[:, 1:] * (quad[3] - quad[0])
+    said_outside = caught = 0
+    for trial in range(300):
+        kind = ("point", "sun")[trial % 2]
+        pos = view.position + rng.normal(size=3) * 3.0
+        light = Light(kind, pos, rng.normal(size=3))
+        end = np.append(-light.direction, 0.0) if kind == "sun" else np.append(light.position, 1.0)
+        centre = view.position + rng.normal(size=3) * 2.0
+        if trial % 5 == 0:  # right between the camera and the light
+            target = end[:3] if kind == "point" else view.position + 2.0 * end[:3]
+            centre = 0.5 * (view.position + target)
+        lo, hi = centre - rng.random(3) * 0.5, centre + rng.random(3) * 0.5
+        hull = zpass_hull(quad, light, 1e-4)
+        outside = outside_hull(hull, box_corners(lo, hi, np.eye(4)))
+        hits = any(_segment_hits_box(s, end, lo, hi) for s in starts)
+        assert not (outside and hits), (trial, kind, lo, hi)
+        said_outside += outside
+        caught += hits and not outside
+    assert said_outside > 100 and caught > 20  # the test does say "outside" often, and catches boxes in the way
+
+
+MESHES = ["dodecahedron.obj", "teapot.obj", "suzanne.obj"]  # closed, open, non-manifold
+
+
+@pytest.mark.parametrize("name", MESHES)
+def test_silhouette_and_all_edges_agree(renderer, name):
+    """Silhouette with z-fail is bit for bit the all-edges path (counts too); with z-pass and clipping the
+    visibility is the same but for pixels exactly on a volume edge, where rounding decides."""
+    scene = three_light_scene(name)
+    scene.lights[1] = light_from_placement("point", scene.center, scene.radius, elev=20.0, azim=100.0, dist=2.5)
+    old = render(renderer, scene, 320, 240, method="all-edges", debug=True)
+    zfail = render(renderer, scene, 320, 240, counting="z-fail", debug=True)
+    auto = render(renderer, scene, 320, 240, debug=True)
+    assert auto.info[TECH]["counting_per_light"] == ["z-pass"] * 3
+    assert (old.passes["visibility"] < 0.5).mean() > 0.02
+    assert np.array_equal(zfail.passes["visibility"], old.passes["visibility"])
+    assert np.array_equal(zfail.passes["sv_count"], old.passes["sv_count"])
+    differ = auto.passes["visibility"] != old.passes["visibility"]
+    assert differ.sum() <= 4, differ.sum(axis=(1, 2))
+
+
+@pytest.mark.parametrize(
+    "name,light_type,elev",
+    [("dodecahedron.obj", "sun", 40.0), ("teapot.obj", "point", 30.0), ("suzanne.obj", "spot", 55.0)],
+)
+def test_silhouette_and_all_edges_agree_inside_the_umbra(renderer, name, light_type, elev):
+    scene = load_scene(name, n_lights=1)
+    light = light_from_placement(light_type, scene.center, scene.radius, elev=elev, azim=40.0, dist=4.0, angle=80.0)
+    scene.lights = [light]
+    scene.camera = umbra_camera(scene, light)
+    old = render(renderer, scene, 320, 240, method="all-edges")
+    new = render(renderer, scene, 320, 240)
+    assert new.info[TECH]["counting_per_light"] == ["z-fail"]
+    assert np.array_equal(new.passes["visibility"], old.passes["visibility"])
+
+
+def test_mirrored_duplicates_in_perspective(renderer):
+    """Two copies of one mesh, one mirrored: each gets its own signs (orientation) on the CPU path."""
+    scene = three_light_scene("suzanne.obj")
+    obj = scene.objects[0]
+    left = SceneObject(obj.mesh, obj.matrix.copy())
+    right = SceneObject(obj.mesh, np.diag([-1.0, 1.0, 1.0, 1.0]) @ obj.matrix)
+    left.matrix[0, 3] -= 1.2
+    right.matrix[0, 3] += 1.2
+    scene.objects = [left, right, scene.objects[1]]
+    frame = render(renderer, scene, 320, 240)
+    old = render(renderer, scene, 320, 240, method="all-edges")
+    assert (frame.passes["visibility"] != old.passes["visibility"]).sum() <= 4
+    for i, m in enumerate(metrics_per_light(scene, frame)):
+        assert m["shadowed_fraction"] > 0.005 and m["interior_mismatch"] <= MAX_INTERIOR, (i, m)
+        assert m["mismatch"] <= MAX_MISMATCH, (i, m)
+
+
+@pytest.mark.parametrize("method", ["silhouette", "all-edges"])
+def test_debug_outputs_of_both_methods(renderer, method):
+    scene = three_light_scene("teapot.obj")
+    frame = render(renderer, scene, 160, 120, debug=True, method=method)
+    counts, img = frame.passes["sv_count"], frame.images["volumes"]
+    assert np.array_equal(np.abs(counts) > 0.5, frame.passes["visibility"] < 0.5)
+    assert np.isfinite(img).all() and img.max() > 0.2
