@@ -598,3 +598,22 @@ def test_debug_outputs_of_both_methods(renderer, method):
     counts, img = frame.passes["sv_count"], frame.images["volumes"]
     assert np.array_equal(np.abs(counts) > 0.5, frame.passes["visibility"] < 0.5)
     assert np.isfinite(img).all() and img.max() > 0.2
+
+
+def test_zpass_and_zfail_objects_in_one_light(renderer):
+    """Each object's volumes are closed on their own, so one light may count one object z-fail (the
+    camera in its umbra) and another z-pass: the sum is still exact."""
+    scene = load_scene("teapot.obj", n_lights=1)
+    light = light_from_placement("point", scene.center, scene.radius, elev=30.0, azim=40.0, dist=4.0)
+    scene.lights = [light]
+    scene.camera = umbra_camera(scene, light)
+    obj = scene.objects[0]
+    second = SceneObject(obj.mesh, np.diag([0.5, 0.5, 0.5, 1.0]) @ obj.matrix)
+    second.matrix[:3, 3] += [-2.0, -2.0, 0.0]
+    scene.objects.append(second)
+    frame = render(renderer, scene, 320, 240)
+    assert frame.info[TECH]["counting_per_light"] == ["mixed"]
+    old = render(renderer, scene, 320, 240, method="all-edges")
+    assert (frame.passes["visibility"] != old.passes["visibility"]).sum() <= 4
+    (m,) = metrics_per_light(scene, frame)
+    assert m["interior_mismatch"] <= MAX_INTERIOR and m["mismatch"] <= MAX_MISMATCH, m

@@ -21,6 +21,7 @@ void main()
   }
   depth_h = vec2(dot(vol.depth_obj, ph), ph.w);
   gl_Position = vol.mvp * ph;
+#ifdef USE_CLIP_DISTANCES
   /* constant indices: GLSL leaves gl_ClipDistance unsized here.
    * z-pass only (enabled by gpu.state.clip_distances_set): the box of every receiver and the
    * near-plane rectangle; nothing outside it can lie between the camera and a surface */
@@ -30,4 +31,5 @@ void main()
   gl_ClipDistance[3] = dot(vol.clip_planes[3], ph);
   gl_ClipDistance[4] = dot(vol.clip_planes[4], ph);
   gl_ClipDistance[5] = dot(vol.clip_planes[5], ph); /* CLIP_PLANES = 6 */
+#endif
 }

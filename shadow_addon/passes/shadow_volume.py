@@ -469,13 +469,21 @@ def volume_shader() -> gpu.types.GPUShader:
     )
 
 
-def silhouette_shader() -> gpu.types.GPUShader:
-    """The silhouette method's volume shader: indexed triangles of a mesh's vertex buffer
-    (``pos``: xyz, w = 1 in place / 0 at infinity), weight magnitude as a push constant."""
+_CLIP_SUPPORT: list = []
+"""[bool] once known: whether the silhouette shader compiled with gl_ClipDistance writes."""
 
-    def build():
+
+def silhouette_shader() -> tuple[gpu.types.GPUShader, bool]:
+    """The silhouette method's volume shader and whether it clips: indexed triangles of a mesh's
+    vertex buffer (``pos``: xyz, w = 1 in place / 0 at infinity), weight magnitude as a push
+    constant.  A backend that refuses the clip-distance writes gets the shader without them (z-pass
+    then draws unclipped: the same counts, more fill)."""
+
+    def build(clip):
         info = gpu.types.GPUShaderCreateInfo()
         _count_defines(info)
+        if clip:
+            info.define("USE_CLIP_DISTANCES")
         info.typedef_source(VOLUME_BLOCK_GLSL)
         info.uniform_buf(0, "VolumeBlock", "vol")
         info.push_constant("FLOAT", "group_weight")
@@ -489,7 +497,15 @@ def silhouette_shader() -> gpu.types.GPUShader:
         info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
         return info
 
-    return gpu_util.cached_shader("shadow_volume_silhouette", build)
+    if not _CLIP_SUPPORT:
+        try:
+            gpu_util.cached_shader("shadow_volume_silhouette", lambda: build(True))
+            _CLIP_SUPPORT.append(hasattr(gpu.state, "clip_distances_set"))
+        except Exception:
+            _CLIP_SUPPORT.append(False)
+    if _CLIP_SUPPORT[0]:
+        return gpu_util.cached_shader("shadow_volume_silhouette", lambda: build(True)), True
+    return gpu_util.cached_shader("shadow_volume_silhouette_noclip", lambda: build(False)), False
 
 
 def sign_shader() -> gpu.types.GPUShader:
@@ -674,7 +690,7 @@ class ShadowVolume(Technique):
             if not obj.is_floor and invertible(obj.matrix)
         ]
         visibility = self._targets(gbuf.width, gbuf.height, n_lights)
-        sh = silhouette_shader() if silhouette else volume_shader()
+        sh, can_clip = silhouette_shader() if silhouette else (volume_shader(), False)
         signer = None if silhouette else sign_shader()
         resolve = resolve_shader()
         template = None if silhouette else self._template_batch(sh)
@@ -683,7 +699,7 @@ class ShadowVolume(Technique):
         bias = settings["bias"] * scene.radius
         debug = settings["debug"]
         near_quad = near_rectangle(view) if silhouette and settings["counting"] == "auto" else None
-        clip = receiver_box_planes(resources, scene, near_quad) if near_quad is not None else None
+        clip = receiver_box_planes(resources, scene, near_quad) if near_quad is not None and can_clip else None
         modes = set()
         counts_np, layers_np = [], []
         quads = [0] * len(lights)
@@ -751,7 +767,8 @@ class ShadowVolume(Technique):
                     continue
                 mode_value = COUNT_FOG if fog else (COUNT_ZPASS if zpass else COUNT_ZFAIL)
                 clipped = mode_value == COUNT_ZPASS and clip is not None
-                gpu.state.clip_distances_set(CLIP_PLANES if clipped else 0)
+                if can_clip:
+                    gpu.state.clip_distances_set(CLIP_PLANES if clipped else 0)
                 vbo = vm.vertex_buffer()
                 sh.bind()
                 sh.uniform_block(
@@ -811,7 +828,8 @@ class ShadowVolume(Technique):
                 try:
                     draw_silhouettes(light_index, geometry, fog)
                 finally:
-                    gpu.state.clip_distances_set(0)
+                    if can_clip:
+                        gpu.state.clip_distances_set(0)
             else:
                 draw_all_edges(light_index, light, fog)
             if not (silhouette or fog):
