@@ -352,6 +352,7 @@ class SilhouetteMesh(_MeshShape):
         self.n_vertices = len(mesh.positions)
         self._positions = np.nan_to_num(mesh.positions, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
         self._vbo = None
+        self._scratch = None
         self.bytes = 0
 
     def vertex_buffer(self) -> gpu.types.GPUVertBuf:
@@ -386,8 +387,14 @@ class SilhouetteMesh(_MeshShape):
 
     def silhouette(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(records with m != 0, their m): m = d0 s(f0) + d1 s(f1) per record (int8, |m| <= 2)."""
-        m = self.d0 * s[self.f0]
-        m += self.d1 * s[self.f1]
+        if self._scratch is None:
+            self._scratch = (np.empty(self.n_records, np.int8), np.empty(self.n_records, np.int8))
+        m, other = self._scratch  # in place: the two gathers are most of the time at 1M triangles
+        np.take(s, self.f0, out=m)
+        np.multiply(m, self.d0, out=m)
+        np.take(s, self.f1, out=other)
+        np.multiply(other, self.d1, out=other)
+        np.add(m, other, out=m)
         records = np.flatnonzero(m)
         return records, m[records]
 
