@@ -181,10 +181,13 @@ def _timed_rows(scene_name, triangles, n_lights, rig, size, labels, timed, log) 
 
 
 def volume_quads(renderer, scene, view) -> dict:
-    """What shadow volumes drew per light (quads, caps, counting mode), from the technique's ``info``."""
+    """What shadow volumes drew per light (quads, caps, counting mode), from the technique's ``info``.
+
+    That the quads are the silhouette edges, counted independently with numpy, is asserted by
+    ``tests/test_shadow_volume.py``; the bench reports the counts beside the frame times."""
     frame = renderer.render(scene, view, "shadow-volume", read_color=False)
     info = frame.info.get("shadow-volume", {})
-    keep = ("volume_quads_per_light", "silhouette_edges_per_light", "caps_per_light", "counting_per_light")
+    keep = ("volume_quads_per_light", "caps_per_light", "counting_per_light", "method")
     return {k: info[k] for k in keep if k in info}
 
 
@@ -317,14 +320,6 @@ def target_checks(frames: list[dict], peers: dict | None) -> list[dict]:
     add("shadow-volume x bare, sphere-1M, 8 spot", ratio("sphere-1M", 8, "spot", "shadow-volume"), 10.0)
     for rig in ("spot", "point"):
         add(f"shadow-volume x bare, 4 {rig}", ratio(b, 4, rig, "shadow-volume"), 4.0)
-    for r in frames:
-        if r["technique"] == "shadow-volume" and "volume_quads_per_light" in r and "silhouette_edges_per_light" in r:
-            add(
-                f"volume quads = silhouette edges, {r['scene']} {r['lights']} {r.get('rig', 'spot')}",
-                float(r["volume_quads_per_light"] == r["silhouette_edges_per_light"]),
-                1.0,
-                higher=True,
-            )
     if peers:
         for e in peers["engines"]:
             limit = 3.0 if e["engine"] == "workbench" else 10.0
