@@ -36,7 +36,7 @@
  *   darken the floor seen past a silhouette.  The entry point moves continuously onto the
  *   visible sample as that sample enters the sphere, so the cutoff does not pop.
  * Samples off screen or on the background are skipped.  Step positions are jittered per
- * pixel (noise .b) and spread as s^SAMPLE_DISTRIBUTION_POWER so close occluders get more
+ * pixel (noise .b) and spread as s^1.5 so close occluders get more
  * steps.
  *
  * Normalisation (our change to XeGTAO, which divides by the slice count): one slice's
@@ -46,63 +46,90 @@
  * makes an open surface exactly 1 with any slice count and keeps raw values in [0, 1],
  * so no clamp biases the blur; it converges to the same value as slices grow.
  *
- * Settings (push constants): ao_scale, slices, steps, noise_side, radius.
+ * Interleaved sampling (`interleave` 1): the 2x2 block's four pixels share 4 x `slices`
+ * slice angles, the pixel in slot b = (x & 1) + 2 (y & 1) taking b, b + 4, ...: each
+ * marches `slices` of them (a quarter of the block's taps), and the blur, whose window
+ * covers whole blocks, recombines them.
+ *
+ * Writes `out_ao` (the raw AO) and `out_packed` (see ssao_common).
+ * Settings (push constants): ao_scale, slices, steps, interleave, noise_side, radius.
  */
 #define COLUMN_THICKNESS 0.25          /* solid depth behind a visible sample, in radii */
-#define SAMPLE_DISTRIBUTION_POWER 1.5  /* step spacing: s^1.5 puts more steps near the pixel */
+/* step spacing: s^1.5 (as s sqrt(s)) puts more steps near the pixel */
 #define MIN_STEP_PIXELS 1.3            /* XeGTAO's pixel-too-close threshold: skip the pixel itself */
 #define MIN_SCREEN_RADIUS 1.0          /* a radius under one pixel resolves nothing: open */
-#define MAX_BLEND_PIXELS 2.0           /* see slice_point */
+#define MAX_BLEND_PIXELS 2.0           /* see tap_horizon */
+#define NO_HORIZON -2.0                /* below every horizon cosine: a tap that raises none */
 
-/* The surface point seen at the exact (sub-pixel) slice position `sp` (full-resolution
- * pixels), in view space; false where that pixel shows the background.
- * Rounding to texel centres moves samples off the slice plane, and on a grazing floor an
- * off-slice point of the same plane can sit above the slice's tangent line: false
- * occlusion that grows with the step count.  Bilinear interpolation of the four
- * surrounding world positions stays on a planar surface (whatever the shading normals
- * say); across a depth discontinuity the mix would float in mid-air, so when a tap is
- * background or the mix lies more than MAX_BLEND_PIXELS footprints from the nearest
- * texel's point, that point is used as is. */
-bool slice_point(vec2 sp, out vec3 q)
+/* The cosine of the elevation (seen from `p`, against `v`) by which the tap at the exact
+ * (sub-pixel) slice position `sp` (full-resolution pixels) raises its side's horizon, or
+ * NO_HORIZON where it raises none (off screen, background, or beyond the radius with no
+ * column reaching into it).
+ *
+ * The surface point there: rounding to texel centres moves samples off the slice plane,
+ * and on a grazing floor an off-slice point of the same plane can sit above the slice's
+ * tangent line: false occlusion that grows with the step count.  The four surrounding
+ * depths (one textureGather) are interpolated bilinearly and the point at `sp` with that
+ * depth is taken: window depth is affine on a plane, so the point lies on a planar surface
+ * exactly (whatever the shading normals say).  Across a depth discontinuity the mix would
+ * float in mid-air, so when a tap is background or the mix lies more than
+ * MAX_BLEND_PIXELS footprints from the nearest texel's point, that point is used as is.
+ *
+ * Written without early exits: every test is a select.  llvmpipe (and any SIMD GPU) runs
+ * all lanes through both sides of a divergent branch anyway, and the masks of a chain of
+ * `continue`s cost more than computing both; this form took 40 % less time per pass. */
+float tap_horizon(vec2 sp, vec3 p, vec3 v)
 {
   vec2 st = sp - 0.5;
-  ivec2 base = ivec2(floor(st));
-  vec2 f = st - vec2(base);
-  ivec2 hi = ivec2(view_data.size.xy) - 1;
-  vec4 p00 = texelFetch(g_position, clamp(base, ivec2(0), hi), 0);
-  vec4 p10 = texelFetch(g_position, clamp(base + ivec2(1, 0), ivec2(0), hi), 0);
-  vec4 p01 = texelFetch(g_position, clamp(base + ivec2(0, 1), ivec2(0), hi), 0);
-  vec4 p11 = texelFetch(g_position, clamp(base + ivec2(1, 1), ivec2(0), hi), 0);
-  vec4 nearest = (f.y < 0.5) ? ((f.x < 0.5) ? p00 : p10) : ((f.x < 0.5) ? p01 : p11);
-  if (nearest.w == 0.0) {
-    return false;
-  }
-  q = to_view_point(nearest.xyz);
-  if (p00.w * p10.w * p01.w * p11.w != 0.0) {
-    vec3 blend = to_view_point(mix(mix(p00.xyz, p10.xyz, f.x), mix(p01.xyz, p11.xyz, f.x), f.y));
-    if (distance(blend, q) < MAX_BLEND_PIXELS / pixels_per_unit(q)) {
-      q = blend;
-    }
-  }
-  return true;
+  vec2 base = floor(st);
+  vec2 f = st - base;
+  vec4 d = textureGather(g_depth, (base + 1.0) * view_data.size.zw);
+  float d00 = d.w, d10 = d.z, d01 = d.x, d11 = d.y;
+  vec2 pick = step(0.5, f);
+  float nearest = mix(mix(d00, d10, pick.x), mix(d01, d11, pick.x), pick.y);
+  vec3 q = view_point_from_depth(base + pick + 0.5, nearest);
+  vec3 blend = view_point_from_depth(sp, mix(mix(d00, d10, f.x), mix(d01, d11, f.x), f.y));
+  vec3 gap = blend - q;
+  float reach = MAX_BLEND_PIXELS / pixels_per_unit_at_unit_depth();
+  float depth_q = is_perspective() ? max(-q.z, MIN_VIEW_DEPTH) : 1.0;
+  bool all_surface = max(max(d00, d10), max(d01, d11)) < 1.0;
+  q = (all_surface && dot(gap, gap) < reach * reach * depth_q * depth_q) ? blend : q;
+  bool valid = inside_gbuffer(ivec2(floor(sp))) && !is_background(nearest);
+
+  vec3 delta = q - p;
+  float dist2 = dot(delta, delta);
+  valid = valid && dist2 >= MIN_VIEW_DEPTH * MIN_VIEW_DEPTH;
+  float shc = dot(delta, v) * inversesqrt(max(dist2, 1e-30));
+  /* beyond the radius: the column behind the sample, where it enters the radius sphere */
+  vec3 u = is_perspective() ? q * inversesqrt(max(dot(q, q), 1e-30)) : vec3(0.0, 0.0, -1.0);
+  float b = dot(delta, u);
+  float disc = b * b - (dist2 - radius * radius);
+  float t_enter = -b - sqrt(max(disc, 0.0));
+  bool column = b < 0.0 && disc > 0.0 && t_enter <= COLUMN_THICKNESS * radius;
+  float shc_column = dot(delta + t_enter * u, v) / radius;
+  bool beyond = dist2 > radius * radius;
+  shc = beyond ? shc_column : shc;
+  return (valid && (!beyond || column)) ? shc : NO_HORIZON;
 }
 
 void main()
 {
   ivec2 ao_px = ivec2(gl_FragCoord.xy);
   ivec2 g_px = gbuffer_texel(ao_px, ao_scale);
-  vec4 world = texelFetch(g_position, g_px, 0);
-  if (world.w == 0.0) {
+  float depth = texelFetch(g_depth, g_px, 0).r;
+  if (is_background(depth)) {
     out_ao = 1.0;
+    out_packed = PACKED_BACKGROUND;
     return;
   }
-  vec3 p = to_view_point(world.xyz);
+  vec3 p = view_point_from_depth(vec2(g_px) + 0.5, depth);
   vec3 v = view_vector(p);
   vec3 nrm = safe_normalize(to_view_dir(texelFetch(g_normal, g_px, 0).xyz), v);
 
   float screen_radius = radius * pixels_per_unit(p); /* full-resolution pixels */
   if (screen_radius < MIN_SCREEN_RADIUS) {
     out_ao = 1.0;
+    out_packed = pack_ao(1.0, p, nrm);
     return;
   }
   vec4 noise = texelFetch(noise_tex, ao_px % noise_side, 0);
@@ -112,10 +139,18 @@ void main()
   float min_s = MIN_STEP_PIXELS / screen_radius;
   vec2 center = vec2(g_px) + 0.5;
 
+  /* interleaved: this pixel takes slices slot, slot + 4, ... of the block's 4 x slices */
+  int slot = 0;
+  int stride = 1;
+  if (interleave != 0) {
+    slot = (ao_px.x & 1) + 2 * (ao_px.y & 1);
+    stride = 4;
+  }
+  float slice_angle = PI / float(slices * stride);
   float visibility = 0.0;
   float open_weight = 0.0;
   for (int slice = 0; slice < slices; slice++) {
-    float phi = (float(slice) + slice_jitter) * (PI / float(slices));
+    float phi = (float(slice * stride + slot) + slice_jitter) * slice_angle;
     vec2 omega = vec2(cos(phi), sin(phi));
 
     /* the slice plane and the normal projected into it */
@@ -132,50 +167,18 @@ void main()
     float n = sign_n * acos(cos_n);
 
     /* horizons start at the tangent plane ("low horizon") and rise with each occluder */
-    float low_cos0 = cos(n + HALF_PI);
-    float low_cos1 = cos(n - HALF_PI);
+    float sin_n = sin(n);
+    float low_cos0 = -sin_n; /* cos(n + pi/2) */
+    float low_cos1 = sin_n;  /* cos(n - pi/2) */
     float horizon_cos0 = low_cos0;
     float horizon_cos1 = low_cos1;
 
     for (int step = 0; step < steps; step++) {
       float s = (float(step) + step_jitter) / float(steps);
-      s = pow(s, SAMPLE_DISTRIBUTION_POWER) + min_s;
+      s = s * sqrt(s) + min_s; /* s^1.5 */
       vec2 offset = s * screen_radius * omega;
-      for (int side = 0; side < 2; side++) {
-        vec2 sp = center + (side == 0 ? offset : -offset);
-        vec3 q;
-        if (!inside_gbuffer(ivec2(floor(sp))) || !slice_point(sp, q)) {
-          continue; /* off screen or background: nothing known there */
-        }
-        vec3 delta = q - p;
-        float dist = length(delta);
-        if (dist < MIN_VIEW_DEPTH) {
-          continue;
-        }
-        if (dist > radius) {
-          /* beyond the radius: the solid column behind the sample (along the view ray u)
-           * occludes where it enters the radius sphere, if it does within its thickness */
-          vec3 u = is_perspective() ? normalize(q) : vec3(0.0, 0.0, -1.0);
-          float b = dot(delta, u);
-          float disc = b * b - (dist * dist - radius * radius);
-          if (b >= 0.0 || disc <= 0.0) {
-            continue; /* the ray behind the sample misses the sphere */
-          }
-          float t_enter = -b - sqrt(disc);
-          if (t_enter > COLUMN_THICKNESS * radius) {
-            continue;
-          }
-          delta += t_enter * u;
-          dist = radius;
-        }
-        float shc = dot(delta / dist, v);
-        if (side == 0) {
-          horizon_cos0 = max(horizon_cos0, shc);
-        }
-        else {
-          horizon_cos1 = max(horizon_cos1, shc);
-        }
-      }
+      horizon_cos0 = max(horizon_cos0, tap_horizon(center + offset, p, v));
+      horizon_cos1 = max(horizon_cos1, tap_horizon(center - offset, p, v));
     }
 
     /* horizon angles (h0 on the -omega side is negative), clamped to the normal's hemisphere */
@@ -185,11 +188,12 @@ void main()
     h1 = n + clamp(h1 - n, -HALF_PI, HALF_PI);
 
     /* closed-form integral of cos(theta - n) * |sin(theta)| over each visible arc */
-    float sin_n = sin(n);
     float iarc0 = (cos_n + 2.0 * h0 * sin_n - cos(2.0 * h0 - n)) * 0.25;
     float iarc1 = (cos_n + 2.0 * h1 * sin_n - cos(2.0 * h1 - n)) * 0.25;
     visibility += proj_len * (iarc0 + iarc1);
     open_weight += proj_len * (cos_n + n * sin_n); /* the same integral with nothing occluded */
   }
-  out_ao = (open_weight > 0.0) ? clamp(visibility / open_weight, 0.0, 1.0) : 1.0;
+  float ao = (open_weight > 0.0) ? clamp(visibility / open_weight, 0.0, 1.0) : 1.0;
+  out_ao = ao;
+  out_packed = pack_ao(ao, p, nrm);
 }

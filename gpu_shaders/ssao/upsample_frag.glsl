@@ -8,24 +8,27 @@
  * would.  If every tap is rejected (a thin feature seen only at full resolution) the
  * best-matching tap is used regardless of its bilinear weight.
  *
+ * Inputs: this pixel's depth and normal from the G-buffer, and per tap one texel of the
+ * packed AO texture (AO, distance, normal; see ssao_common).
+ *
  * Settings (push constants): ao_scale.
  */
 #define UPSAMPLE_PLANE_PIXELS 2.0
-#define UPSAMPLE_NORMAL_POWER 8.0
 #define MIN_WEIGHT 1e-4
 
 void main()
 {
   ivec2 px = ivec2(gl_FragCoord.xy);
-  vec4 world = texelFetch(g_position, px, 0);
-  if (world.w == 0.0) {
+  float depth = texelFetch(g_depth, px, 0).r;
+  if (is_background(depth)) {
     out_ao = 1.0;
     return;
   }
   int scale = ao_scale;
   ivec2 ao_size = textureSize(ao_low, 0);
-  vec3 n_c = safe_normalize(texelFetch(g_normal, px, 0).xyz, vec3(0.0, 0.0, 1.0));
-  float sigma = UPSAMPLE_PLANE_PIXELS * float(scale) / pixels_per_unit(to_view_point(world.xyz));
+  vec3 p = view_point_from_depth(vec2(px) + 0.5, depth);
+  vec3 n_c = safe_normalize(to_view_dir(texelFetch(g_normal, px, 0).xyz), vec3(0.0, 0.0, 1.0));
+  float sigma = UPSAMPLE_PLANE_PIXELS * float(scale) / pixels_per_unit(p);
 
   vec2 q = vec2(px) / float(scale);
   ivec2 base = ivec2(floor(q));
@@ -37,20 +40,17 @@ void main()
   for (int j = 0; j < 2; j++) {
     for (int i = 0; i < 2; i++) {
       ivec2 t = clamp(base + ivec2(i, j), ivec2(0), ao_size - 1);
-      ivec2 gt = gbuffer_texel(t, scale);
-      vec4 tw = texelFetch(g_position, gt, 0);
-      if (tw.w == 0.0) {
-        continue;
-      }
-      vec3 n_t = safe_normalize(texelFetch(g_normal, gt, 0).xyz, n_c);
-      float edge = edge_weight(world.xyz, n_c, tw.xyz, n_t, sigma, UPSAMPLE_NORMAL_POWER);
+      vec4 tap = texelFetch(ao_low, t, 0);
+      vec3 p_t = view_point_from_z(vec2(gbuffer_texel(t, scale)) + 0.5, -tap.y);
+      /* a select, not an early exit (see horizon_frag's tap_horizon): background taps weigh 0 */
+      float edge = (tap.y != 0.0) ? edge_weight(p, n_c, p_t, oct_decode(tap.zw), sigma) : -1.0;
       float bilinear = (i == 1 ? f.x : 1.0 - f.x) * (j == 1 ? f.y : 1.0 - f.y);
-      float a = texelFetch(ao_low, t, 0).r;
-      sum += edge * bilinear * a;
-      weight_sum += edge * bilinear;
+      float w = max(edge, 0.0) * bilinear;
+      sum += w * tap.x;
+      weight_sum += w;
       if (edge > best_w) {
         best_w = edge;
-        best_ao = a;
+        best_ao = tap.x;
       }
     }
   }

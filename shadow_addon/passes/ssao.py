@@ -44,7 +44,8 @@ NOISE_LIMIT = 64
 """Largest side of the tiled rotation-noise texture."""
 
 MODES = ("hemisphere", "horizon")
-BLURS = ("none", "box", "bilateral")
+BLURS = ("none", "box", "bilateral", "bilateral-2d")
+INTERLEAVE = ("auto", "on", "off")
 
 KERNEL_BLOCK_GLSL = f"""
 #define KERNEL_LIMIT {KERNEL_LIMIT}
@@ -111,12 +112,25 @@ def horizon_layout(samples: int) -> tuple[int, int]:
     return slices, steps
 
 
+def interleaved(settings: dict) -> bool:
+    """Whether a frame with these (resolved) settings samples interleaved: ``on``, or ``auto`` in horizon mode."""
+    mode = settings["interleave"]
+    return mode == "on" or (mode == "auto" and settings["mode"] == "horizon")
+
+
+def blur_side(noise: int, interleave: bool) -> int:
+    """Side of the blur window, AO pixels: one noise tile (at least 2), even when interleaved so that
+    the window holds whole 2x2 blocks (every quarter of the samples alike)."""
+    side = max(noise, 2)
+    return side + (side % 2) if interleave else side
+
+
 # -- shaders ----------------------------------------------------------------------------------------
 
 
-def _ssao_shader(key: str, stage: str, third_sampler: str, *, push_constants, defines=None, kernel=False):
-    """One SSAO pass: ``ssao_common.glsl`` + ``ssao/<stage>_frag.glsl``, the view block, the
-    G-buffer position and normal, and one more sampler; ``kernel`` adds the hemisphere block."""
+def _ssao_shader(key: str, stage: str, samplers, outputs, *, push_constants, defines=None, kernel=False):
+    """One SSAO pass: ``ssao_common.glsl`` + ``ssao/<stage>_frag.glsl``, the view block and the
+    named ``(type, name)`` samplers and outputs; ``kernel`` adds the hemisphere block."""
     return gpu_util.fullscreen_shader(
         key,
         ["ssao/ssao_common.glsl", f"ssao/{stage}_frag.glsl"],
@@ -124,19 +138,22 @@ def _ssao_shader(key: str, stage: str, third_sampler: str, *, push_constants, de
         typedefs=[gpu_util.VIEW_BLOCK_GLSL, KERNEL_BLOCK_GLSL if kernel else ""],
         uniform_bufs=[("ViewBlock", "view_data")] + ([("KernelBlock", "kernel_data")] if kernel else []),
         push_constants=push_constants,
-        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("FLOAT_2D", third_sampler)],
-        outputs=[("FLOAT", "out_ao")],
+        samplers=[("FLOAT_2D", name) for name in samplers],
+        outputs=outputs,
     )
 
 
 _AO_SCALE = ("INT", "ao_scale")  # G-buffer texels per AO pixel along x and y: 1 full resolution, 2 half
 _NOISE_SIDE = ("INT", "noise_side")  # side of the tiled rotation-noise texture, AO pixels
 _RADIUS = ("FLOAT", "radius")  # occlusion radius, world units
+_INTERLEAVE = ("INT", "interleave")  # 1: each pixel of a 2x2 block takes a quarter of the samples
+_BLUR_SIDE = ("INT", "blur_side")  # side of the square blur window, AO pixels (one noise tile)
 
 PUSH_CONSTANTS = {
     "hemisphere": (
         _AO_SCALE,
-        ("INT", "kernel_size"),  # hemisphere samples per pixel: entries of kernel_data used
+        ("INT", "kernel_size"),  # hemisphere samples per block of pixels: entries of kernel_data used
+        _INTERLEAVE,
         _NOISE_SIDE,
         _RADIUS,
         ("FLOAT", "bias"),  # a sample is occluded by a surface this much nearer the camera, world units
@@ -145,33 +162,69 @@ PUSH_CONSTANTS = {
         _AO_SCALE,
         ("INT", "slices"),  # slice planes through the view vector per pixel
         ("INT", "steps"),  # depth samples per slice and side (see horizon_layout)
+        _INTERLEAVE,
         _NOISE_SIDE,
         _RADIUS,
     ),
     "blur": (
         _AO_SCALE,
-        ("INT", "blur_side"),  # side of the square blur window, AO pixels (one noise tile)
+        _BLUR_SIDE,
+        ("INT", "blur_axis"),  # the separable pass's direction: 0 along x, 1 along y
     ),
+    "blur_box": (_BLUR_SIDE, ("INT", "blur_axis")),  # the box weighs no surfaces: no ao_scale
+    "blur_2d": (_AO_SCALE, _BLUR_SIDE),
     "upsample": (_AO_SCALE,),
 }
 """The settings each SSAO shader reads, one push constant each, by mode or filter stage;
 :meth:`SSAO.run` fills every shader's from one dict of values."""
 
+_AO_OUTPUTS = [("FLOAT", "out_ao"), ("VEC4", "out_packed")]
+"""The AO pass writes the raw AO and the packed ``(ao, distance, oct normal)`` texel (ssao_common)."""
+
 
 def _ao_shader(mode: str) -> gpu.types.GPUShader:
     return _ssao_shader(
-        f"ssao_{mode}", mode, "noise_tex", kernel=mode == "hemisphere", push_constants=PUSH_CONSTANTS[mode]
+        f"ssao_{mode}",
+        mode,
+        ("g_depth", "g_normal", "noise_tex"),
+        _AO_OUTPUTS,
+        kernel=mode == "hemisphere",
+        push_constants=PUSH_CONSTANTS[mode],
     )
 
 
-def _filter_shader(stage: str, bilateral: bool = False) -> gpu.types.GPUShader:
-    """``stage`` 'blur' (box or bilateral variant) or 'upsample'."""
+def _blur_shader(blur: str, packed_out: bool) -> gpu.types.GPUShader:
+    """The blur ``blur`` (box, bilateral: one separable pass, run along x then y; bilateral-2d: one
+    2-D pass) writing the packed texel (``packed_out``, for the next pass) or the AO alone."""
+    defines = {}
+    if blur.startswith("bilateral"):
+        defines["BILATERAL"] = None
+    if blur == "bilateral-2d":
+        defines["BLUR_2D"] = None
+    if packed_out:
+        defines["OUT_PACKED"] = None
     return _ssao_shader(
-        f"ssao_{stage}" + ("_bilateral" if bilateral else ""),
-        stage,
-        "ao_raw" if stage == "blur" else "ao_low",
-        defines={"BILATERAL": None} if bilateral else None,
-        push_constants=PUSH_CONSTANTS[stage],
+        f"ssao_blur_{blur}" + ("_packed" if packed_out else ""),
+        "blur",
+        ("ao_in",),
+        [("VEC4", "out_packed")] if packed_out else [("FLOAT", "out_ao")],
+        defines=defines,
+        push_constants=PUSH_CONSTANTS[_blur_stage(blur)],
+    )
+
+
+def _blur_stage(blur: str) -> str:
+    """The PUSH_CONSTANTS entry of blur ``blur``."""
+    return {"box": "blur_box", "bilateral": "blur", "bilateral-2d": "blur_2d"}[blur]
+
+
+def _upsample_shader() -> gpu.types.GPUShader:
+    return _ssao_shader(
+        "ssao_upsample",
+        "upsample",
+        ("g_depth", "g_normal", "ao_low"),
+        [("FLOAT", "out_ao")],
+        push_constants=PUSH_CONSTANTS["upsample"],
     )
 
 
@@ -179,7 +232,13 @@ def _filter_shader(stage: str, bilateral: bool = False) -> gpu.types.GPUShader:
 
 
 class _Targets:
-    """AO textures of one frame size: raw and blurred at AO resolution, full-size output when halved."""
+    """AO textures of one frame size.
+
+    At the AO resolution: ``raw`` (R16F) and ``packed`` (RGBA32F: ao, distance, oct normal),
+    both written by the AO pass; ``packed_x``, the separable blur's first pass; ``blurred``, the
+    blur's result (R16F at full resolution, where it is the output; packed at half, where the
+    upsampling reads it).  At half resolution also ``full`` (R16F), the upsampled output.
+    """
 
     def __init__(self, width: int, height: int, half_res: bool):
         self.scale = 2 if half_res else 1
@@ -187,8 +246,11 @@ class _Targets:
         self.ao_width, self.ao_height = -(-width // self.scale), -(-height // self.scale)
         size = (self.ao_width, self.ao_height)
         self.raw = gpu_util.new_texture(size, "SSAO raw", format="R16F")
-        self.blurred = gpu_util.new_texture(size, "SSAO blurred", format="R16F")
-        self.raw_fb = gpu.types.GPUFrameBuffer(color_slots=(self.raw,))
+        self.packed = gpu_util.new_texture(size, "SSAO packed", format="RGBA32F")
+        self.packed_x = gpu_util.new_texture(size, "SSAO blur pass 1", format="RGBA32F")
+        self.blurred = gpu_util.new_texture(size, "SSAO blurred", format="RGBA32F" if half_res else "R16F")
+        self.raw_fb = gpu.types.GPUFrameBuffer(color_slots=(self.raw, self.packed))
+        self.packed_x_fb = gpu.types.GPUFrameBuffer(color_slots=(self.packed_x,))
         self.blurred_fb = gpu.types.GPUFrameBuffer(color_slots=(self.blurred,))
         self.full = self.full_fb = None
         if half_res:
@@ -196,7 +258,7 @@ class _Targets:
             self.full_fb = gpu.types.GPUFrameBuffer(color_slots=(self.full,))
 
     def bytes(self) -> int:
-        textures = [t for t in (self.raw, self.blurred, self.full) if t is not None]
+        textures = [t for t in (self.raw, self.packed, self.packed_x, self.blurred, self.full) if t is not None]
         return sum(gpu_util.texture_bytes(t) for t in textures)
 
 
@@ -271,17 +333,30 @@ class SSAO(Technique):
         Setting(
             "blur",
             "bilateral",
-            "blur after the AO pass",
+            "blur after the AO pass (box, bilateral: two 1-D passes; bilateral-2d: one 2-D pass)",
             choices=BLURS,
             flag="--ao-blur",
-            trades="Bilateral keeps silhouettes sharp; box is cheaper but bleeds across edges",
+            trades="Bilateral keeps silhouettes sharp; box is cheaper but bleeds across edges; "
+            "bilateral-2d weighs every tap against the centre (the separable form approximates that "
+            "at edges) at n^2 instead of 2n taps for an n x n noise tile",
         ),
         Setting(
             "half_res",
-            False,
-            "compute AO at half resolution, then upsample",
-            flag="--ao-half-res",
-            trades="Half resolution: about 4x fewer AO pixels, small loss at edges",
+            True,
+            "compute AO at half resolution, then upsample edge-aware (the flag: at full resolution)",
+            flag="--ao-full-res",
+            trades="Half resolution: about 4x fewer AO pixels, a little error at edges; full resolution costs "
+            "about twice the frame",
+        ),
+        Setting(
+            "interleave",
+            "auto",
+            "interleaved sampling, each pixel of a 2x2 block taking a quarter of the samples (auto: in horizon "
+            "mode only)",
+            choices=INTERLEAVE,
+            flag="--ao-interleave",
+            trades="Interleaved: a quarter of the AO pass's work, the blur recombines the block; a little more "
+            "noise (hemisphere mode's 64 random directions lose most: off there by default)",
         ),
         Setting("seed", 0, "random seed of the kernel and noise", trades="Same seed, same image"),
     )
@@ -338,58 +413,77 @@ class SSAO(Technique):
         tg = self._render_targets(gbuf.width, gbuf.height, s["half_res"])
         noise = self._noise_texture(s["noise"], s["seed"])
         kernel = None
+        interleave = interleaved(s)
         slices, steps = horizon_layout(s["samples"]) if s["mode"] == "horizon" else (0, 0)
+        pixel_slices = -(-slices // 4) if interleave else slices  # a block shares 4 x pixel_slices
         if s["mode"] == "hemisphere":
             kernel = self._kernel_ubo(s["samples"], s["seed"])
         values = {
             "ao_scale": tg.scale,
             "kernel_size": s["samples"],
-            "slices": slices,
+            "interleave": int(interleave),
+            "slices": pixel_slices,
             "steps": steps,
             "noise_side": s["noise"],
             "radius": s["radius"],
             "bias": s["bias"],
-            "blur_side": max(s["noise"], 2),
+            "blur_side": blur_side(s["noise"], interleave),
+            "blur_axis": 0,
         }
 
-        def draw(sh, stage, sampler, texture, framebuffer, size):
-            """One SSAO pass: the inputs every one reads (see _ssao_shader), then the draw."""
+        def draw(sh, stage, textures, framebuffer, size):
+            """One SSAO pass: the view block (and kernel), its push constants and textures, then the draw."""
             sh.bind()
             sh.uniform_block("view_data", ctx.view_ubo)
             if stage == "hemisphere":
                 sh.uniform_block("kernel_data", kernel)
             gpu_util.set_push_constants(sh, PUSH_CONSTANTS[stage], values)
-            sh.uniform_sampler("g_position", gbuf.position)
-            sh.uniform_sampler("g_normal", gbuf.normal)
-            sh.uniform_sampler(sampler, texture)
+            for name, texture in textures.items():
+                sh.uniform_sampler(name, texture)
             gpu_util.draw_fullscreen(sh, framebuffer, size)
 
         ao_size = (tg.ao_width, tg.ao_height)
+        half = tg.scale > 1
         with ctx.timer.section("ssao", tg.raw_fb):
-            draw(_ao_shader(s["mode"]), s["mode"], "noise_tex", noise, tg.raw_fb, ao_size)
-        result = tg.raw
+            inputs = {"g_depth": gbuf.depth, "g_normal": gbuf.normal, "noise_tex": noise}
+            draw(_ao_shader(s["mode"]), s["mode"], inputs, tg.raw_fb, ao_size)
+        result, packed = tg.raw, tg.packed
         if s["blur"] != "none":
-            bl = _filter_shader("blur", bilateral=s["blur"] == "bilateral")
             with ctx.timer.section("ssao_blur", tg.blurred_fb):
-                draw(bl, "blur", "ao_raw", tg.raw, tg.blurred_fb, ao_size)
-            result = tg.blurred
-        if tg.scale > 1:
+                stage = _blur_stage(s["blur"])
+                if s["blur"] == "bilateral-2d":
+                    draw(_blur_shader(s["blur"], half), stage, {"ao_in": tg.packed}, tg.blurred_fb, ao_size)
+                else:  # separable: along x into packed_x, then along y
+                    draw(_blur_shader(s["blur"], True), stage, {"ao_in": tg.packed}, tg.packed_x_fb, ao_size)
+                    values["blur_axis"] = 1
+                    draw(_blur_shader(s["blur"], half), stage, {"ao_in": tg.packed_x}, tg.blurred_fb, ao_size)
+            result = packed = tg.blurred
+        if half:
             with ctx.timer.section("ssao_upsample", tg.full_fb):
-                draw(_filter_shader("upsample"), "upsample", "ao_low", result, tg.full_fb, (tg.width, tg.height))
+                inputs = {"g_depth": gbuf.depth, "g_normal": gbuf.normal, "ao_low": packed}
+                draw(_upsample_shader(), "upsample", inputs, tg.full_fb, (tg.width, tg.height))
             result = tg.full
 
         arrays = {}
         if ctx.want_passes:
             arrays["ao_raw"] = _upsample_nearest(gpu_util.read_texture(tg.raw), tg.height, tg.width, tg.scale)
+        if s["mode"] == "hemisphere":
+            block = s["samples"]
+            per_pixel = -(-block // 4) if interleave and block >= 4 else block
+        else:
+            per_pixel = 2 * pixel_slices * steps
+            block = 4 * per_pixel if interleave else per_pixel
         info = {
             "mode": s["mode"],
-            "samples_per_pixel": s["samples"] if s["mode"] == "hemisphere" else 2 * slices * steps,
+            "samples_per_pixel": per_pixel,
+            "samples_per_block": block,
+            "interleave": interleave,
             "kernel_limit": KERNEL_LIMIT,
             "ao_resolution": [tg.ao_width, tg.ao_height],
             "gpu_bytes": tg.bytes() + gpu_util.texture_bytes(noise),
         }
         if s["mode"] == "horizon":
-            info.update(slices=slices, steps=steps)
+            info.update(slices=slices if not interleave else 4 * pixel_slices, steps=steps)
         return TechniqueResult(ao=result, arrays=arrays, info=info)
 
     def free(self) -> None:
