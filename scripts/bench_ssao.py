@@ -1,20 +1,22 @@
-"""Benchmark of SSAO: per-pass frame times against a bare lit render, and the half-resolution error cost.
+"""Benchmark of SSAO: per-pass frame times against a bare lit render, and what each fast option costs in fidelity.
 
     .venv/bin/python scripts/bench_ssao.py [--quick] [--frames N] [--json PATH] [--no-fidelity] [--no-speed]
 
-Speed: the Stanford bunny (69k triangles, default three-light rig) at 1280x720 and
-1920x1080; hemisphere mode with 16, 32 and 64 samples, horizon mode with 16, 32 and 64
-depth taps, both with the bilateral blur, the original's box blur at 64, and half
-resolution for hemisphere 64 and horizon 16.  Each configuration is warmed up, then the
-median of several frames (interleaved with the baseline's, so a shared machine's load
-weighs on all alike) is taken of every GPU-synced section of ``Frame.timings``: the AO pass
-(``ssao``), the blur (``ssao_blur``), the upsampling (``ssao_upsample``, half resolution
-only) and the whole frame.  Ratios are to technique ``none`` (the bare lit render: G-buffer
-and composite) measured in the same run on the same scene and size.
+Speed: the Stanford bunny (69k triangles) under the default rig of 1 and 4 lights at
+1280x720, and of 1 light at 1920x1080; each mode at its defaults (half resolution,
+bilateral blur; horizon mode interleaved), and one option changed at a time: the blurs
+(box, bilateral-2d), interleaving on or off, full resolution, fewer samples.  Each
+configuration is warmed up, then the median of several frames (interleaved with the
+baseline's, so a shared machine's load weighs on all alike) is taken of every GPU-synced
+section of ``Frame.timings``: the AO pass (``ssao``), the blur (``ssao_blur``, both 1-D
+passes), the upsampling (``ssao_upsample``, half resolution only) and the whole frame.
+Ratios are to technique ``none`` (the bare lit render: G-buffer and composite) measured in
+the same run on the same scene, lights and size.
 
-Fidelity: at 640x480, full against half resolution, for both modes, on three meshes:
-mean absolute error and correlation of ``ao`` against the ray-traced oracle (256 rays, a
-seeded subset of 2000 surface pixels, the same radius), i.e. what half resolution costs.
+Fidelity: at 640x480 on three meshes (all seven with ``--all-meshes``), the defaults of both
+modes against full resolution and against interleaving on / off: mean absolute error and
+correlation of ``ao`` against the ray-traced oracle (256 rays, a seeded subset of 2000 surface
+pixels, the same radius).
 """
 
 from __future__ import annotations
@@ -36,39 +38,60 @@ ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repositor
 
 RADIUS = 0.5
 SPEED_CONFIGS = {
-    "hemisphere 16": {"mode": "hemisphere", "samples": 16},
-    "hemisphere 32": {"mode": "hemisphere", "samples": 32},
-    "hemisphere 64": {"mode": "hemisphere", "samples": 64},
-    "hemisphere 64 box": {"mode": "hemisphere", "samples": 64, "blur": "box"},
-    "hemisphere 64 half": {"mode": "hemisphere", "samples": 64, "half_res": True},
+    "hemisphere 64 (default)": {},
+    "hemisphere 64 interleaved": {"interleave": "on"},
+    "hemisphere 64 box": {"blur": "box"},
+    "hemisphere 64 bilateral-2d": {"blur": "bilateral-2d"},
+    "hemisphere 64 full res": {"half_res": False},
+    "hemisphere 16": {"samples": 16},
+    "horizon 64 (default)": {"mode": "horizon"},
+    "horizon 64 not interleaved": {"mode": "horizon", "interleave": "off"},
     "horizon 16": {"mode": "horizon", "samples": 16},
-    "horizon 32": {"mode": "horizon", "samples": 32},
-    "horizon 64": {"mode": "horizon", "samples": 64},
-    "horizon 16 half": {"mode": "horizon", "samples": 16, "half_res": True},
+    "horizon 64 full res": {"mode": "horizon", "half_res": False},
+    "horizon 64 full res not interleaved": {"mode": "horizon", "half_res": False, "interleave": "off"},
 }
-QUICK_CONFIGS = ("hemisphere 16", "hemisphere 64", "hemisphere 64 half", "horizon 16", "horizon 16 half")
+QUICK_CONFIGS = ("hemisphere 64 (default)", "hemisphere 64 full res", "horizon 64 (default)")
 PASSES = ("ssao", "ssao_blur", "ssao_upsample")
+FIDELITY_CONFIGS = {
+    "hemisphere default": {},
+    "hemisphere full res": {"half_res": False},
+    "hemisphere interleaved": {"interleave": "on"},
+    "horizon default": {"mode": "horizon"},
+    "horizon not interleaved": {"mode": "horizon", "interleave": "off"},
+    "horizon full res, not interleaved": {"mode": "horizon", "half_res": False, "interleave": "off"},
+}
+MESHES = ("spot.obj", "stanford-bunny.obj", "suzanne.obj")
+ALL_MESHES = (
+    "spot.obj",
+    "fandisk.obj",
+    "rocker-arm.obj",
+    "stanford-bunny.obj",
+    "teapot.obj",
+    "suzanne.obj",
+    "dodecahedron.obj",
+)
 
 
-def load(name: str):
+def load(name: str, n_lights: int = 3):
     from shadow_addon.core.mesh import load_obj
     from shadow_addon.core.scene import scene_from_mesh
 
     mesh, axes = load_obj(os.path.join(ASSETS, name))
-    return scene_from_mesh(mesh, axes)
+    return scene_from_mesh(mesh, axes, n_lights=n_lights)
 
 
-def speed(renderer, sizes, names, frames, warmup):
-    scene = load("stanford-bunny.obj")
+def speed(renderer, plan, names, frames, warmup):
     rows = []
-    for width, height in sizes:
+    for (width, height), n_lights in plan:
+        scene = load("stanford-bunny.obj", n_lights)
         view = scene.camera.view(width, height)
         configs = [("none", {})] + [("ssao", {"ssao": {"radius": RADIUS, **SPEED_CONFIGS[n]}}) for n in names]
         base, *timed = interleaved_timings(renderer, scene, view, configs, frames, warmup)
-        print(f"  {width}x{height}: none {base['total']:.1f} ms (gbuffer + composite)", flush=True)
+        print(f"  {width}x{height}, {n_lights} light(s): none {base['total']:.1f} ms (gbuffer + composite)", flush=True)
         for name, t in zip(names, timed):
             row = {
                 "size": [width, height],
+                "lights": n_lights,
                 "config": name,
                 "settings": SPEED_CONFIGS[name],
                 "none_ms": base["total"],
@@ -80,7 +103,7 @@ def speed(renderer, sizes, names, frames, warmup):
                 row[f"{p}_ratio"] = t.get(p, 0.0) / base["total"]
             rows.append(row)
             print(
-                f"    {name:20s} ssao {row['ssao_ms']:7.1f} ms (x{row['ssao_ratio']:.2f}) | blur "
+                f"    {name:36s} ssao {row['ssao_ms']:7.1f} ms (x{row['ssao_ratio']:.2f}) | blur "
                 f"{row['ssao_blur_ms']:6.1f} ms | upsample {row['ssao_upsample_ms']:5.1f} ms | frame "
                 f"{row['total_ms']:7.1f} ms x{row['ratio']:.2f}",
                 flush=True,
@@ -104,27 +127,22 @@ def fidelity(renderer, meshes, width, height):
         pick = rng.choice(len(rows_), min(2000, len(rows_)), replace=False)
         pixels = np.stack([rows_[pick], cols[pick]], 1)
         ref = Oracle(scene).ambient_occlusion(pos, nor, radius=RADIUS, rays=256, pixels=pixels, seed=3)
-        for mode, samples in (("hemisphere", 64), ("horizon", 16)):
-            row = {"mesh": name, "mode": mode, "samples": samples}
-            for half in (False, True):
-                s = {"ssao": {"radius": RADIUS, "mode": mode, "samples": samples, "half_res": half}}
-                f = renderer.render(scene, view, "ssao", settings=s, passes=True)
-                m = continuous_metrics(f.passes["ao"], ref)
-                key = "half" if half else "full"
-                row[f"{key}_mae"], row[f"{key}_correlation"] = m["mae"], m["correlation"]
-            rows.append(row)
-            print(
-                f"  {name:18s} {mode:10s} {samples:2d}: MAE full {row['full_mae']:.4f} half {row['half_mae']:.4f} "
-                f"| correlation full {row['full_correlation']:.3f} half {row['half_correlation']:.3f}",
-                flush=True,
-            )
+        row = {"mesh": name}
+        for label, settings in FIDELITY_CONFIGS.items():
+            f = renderer.render(scene, view, "ssao", settings={"ssao": {"radius": RADIUS, **settings}}, passes=True)
+            m = continuous_metrics(f.passes["ao"], ref)
+            row[label] = {"mae": m["mae"], "correlation": m["correlation"]}
+        rows.append(row)
+        cells = " | ".join(f"{k} {v['correlation']:.3f} / {v['mae']:.4f}" for k, v in row.items() if k != "mesh")
+        print(f"  {name:18s} {cells}", flush=True)
     return rows
 
 
 def main(argv=None) -> int:
-    p = script_parser("bench_ssao.py", __doc__, frames=3, warmup=1)
+    p = script_parser("bench_ssao.py", __doc__, frames=5, warmup=1)
     p.add_argument("--no-speed", action="store_true")
     p.add_argument("--no-fidelity", action="store_true")
+    p.add_argument("--all-meshes", action="store_true", help="fidelity on every test mesh")
     args = p.parse_args(argv)
 
     from shadow_addon.render.renderer import Renderer
@@ -135,14 +153,14 @@ def main(argv=None) -> int:
         results["renderer"] = renderer.renderer_string
         print(f"GPU: {renderer.renderer_string}")
         if not args.no_speed:
-            print("speed (bunny, three lights, radius 0.5, bilateral blur unless named):")
-            sizes = ((640, 360),) if args.quick else ((1280, 720), (1920, 1080))
+            print("speed (bunny, default rig, radius 0.5, defaults unless named):")
+            plan = [((640, 360), 1)] if args.quick else [((1280, 720), 1), ((1280, 720), 4), ((1920, 1080), 1)]
             names = QUICK_CONFIGS if args.quick else tuple(SPEED_CONFIGS)
             frames = min(args.frames, 2) if args.quick else args.frames
-            results["speed"] = speed(renderer, sizes, names, frames, args.warmup)
+            results["speed"] = speed(renderer, plan, names, frames, args.warmup)
         if not args.no_fidelity:
-            print("half-resolution error cost (640x480, vs the ray-traced oracle):")
-            meshes = ("spot.obj",) if args.quick else ("spot.obj", "stanford-bunny.obj", "suzanne.obj")
+            print("fidelity (640x480, vs the ray-traced oracle): correlation / MAE")
+            meshes = ("spot.obj",) if args.quick else (ALL_MESHES if args.all_meshes else MESHES)
             results["fidelity"] = fidelity(renderer, meshes, 640, 480)
     return finish_script(results, start, args.json)
 

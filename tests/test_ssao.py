@@ -1,10 +1,12 @@
-"""SSAO (issue 5): fidelity against the ray-traced oracle, blur, half resolution, caching, bad input.
+"""SSAO (issues 5 and 15): fidelity against the ray-traced oracle, blurs, half resolution,
+interleaved sampling, caching, bad input.
 
 Fidelity runs at 640x480 on three meshes (spot, fandisk, suzanne: a closed scan, a CAD part
 with flat walls, an open non-manifold mesh); the slow test repeats it on every mesh in
-assets/.  The oracle is evaluated on a seeded subset of surface pixels plus
-pixels within 3 pixels of depth discontinuities (where the blurs differ), with 256
-cosine-weighted rays each, at the same radius as the SSAO pass.
+assets/.  The defaults (half resolution; interleaved in horizon mode) must correlate with the
+oracle at DEFAULT_CORRELATION or better on every mesh.  The oracle is evaluated on a seeded
+subset of surface pixels plus pixels within 3 pixels of depth discontinuities (where the
+blurs differ), with 256 cosine-weighted rays each, at the same radius as the SSAO pass.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ ORACLE_RAYS = 256
 SURFACE_PIXELS = 2000
 BAND_PIXELS = 1500
 BAND = 3
+DEFAULT_CORRELATION = 0.85  # issue 15: what the fast defaults keep on every test mesh
 FAST_MESHES = ("spot.obj", "fandisk.obj", "suzanne.obj")
 ALL_MESHES = (
     "spot.obj",
@@ -163,6 +166,8 @@ def test_horizon_layout_fits_the_sample_budget(gpu_ready):
         ({"blur": "gauss"}, "blur"),
         ({"mode": "horizon", "samples": 1}, "horizon"),
         ({"half_res": "no"}, "half_res"),
+        ({"interleave": True}, "interleave"),
+        ({"blur": "separable"}, "blur"),
         ({"kernel": 3}, "unknown"),
     ],
 )
@@ -191,7 +196,7 @@ def test_cli_flags_map_to_settings(gpu_ready):
     assert cls.settings_from_args(parser.parse_args([])) == {}
     args = parser.parse_args(
         "--ao-mode horizon --ao-samples 32 --ao-radius 0.3 --ao-bias 0.01 --ao-noise 8 --ao-blur box"
-        " --ao-half-res".split()
+        " --ao-full-res --ao-interleave on".split()
     )
     got = cls.settings_from_args(args)
     assert got == {
@@ -201,24 +206,27 @@ def test_cli_flags_map_to_settings(gpu_ready):
         "bias": 0.01,
         "noise": 8,
         "blur": "box",
-        "half_res": True,
+        "half_res": False,
+        "interleave": "on",
     }
     assert cls.resolve(got)["samples"] == 32
+    assert cls.resolve({})["half_res"] is True and cls.resolve({})["interleave"] == "auto"  # the fast defaults
 
 
 # -- shader behaviour on known images ------------------------------------------------------------------
 
 
 def test_passes_and_box_blur_average_one_noise_tile(renderer):
-    """``ao`` with blur none equals ``ao_raw``; the box blur is the 4x4 tile mean of ``ao_raw``."""
+    """``ao`` with blur none equals ``ao_raw``; the box blur, two 1-D passes, is the 2-D 4x4 tile
+    mean of ``ao_raw`` on every surface pixel, silhouettes included (full resolution)."""
     c = load_scene("spot.obj")
     view = c.camera.view(160, 120)
-    f_none = renderer.render(c, view, "ssao", settings=ssao_settings(blur="none"), passes=True)
+    f_none = renderer.render(c, view, "ssao", settings=ssao_settings(blur="none", half_res=False), passes=True)
     raw = f_none.passes["ao_raw"]
     assert raw.shape == (120, 160) and f_none.passes["ao"].shape == (120, 160)
     assert np.allclose(f_none.passes["ao"], raw)
     assert raw.min() < 0.7  # there is occlusion to blur
-    f_box = renderer.render(c, view, "ssao", settings=ssao_settings(blur="box"), passes=True)
+    f_box = renderer.render(c, view, "ssao", settings=ssao_settings(blur="box", half_res=False), passes=True)
     assert np.array_equal(f_box.passes["ao_raw"], raw)
     # GL offsets -2..1 in x and y; image rows run top-down, so GL dy = -2..1 is rows +2..-1
     pad = np.pad(raw, 2, mode="edge")
@@ -232,6 +240,91 @@ def test_passes_and_box_blur_average_one_noise_tile(renderer):
     inner[3:-3, 3:-3] = True
     k = surface & inner
     assert np.abs(f_box.passes["ao"][k] - box[k]).max() < 4e-3  # R16F storage
+
+
+def _flat_floor_inside(frame, margin: int = 4) -> np.ndarray:
+    """Pixels of the (planar, +Z) floor at least ``margin`` pixels from anything else."""
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    surface = np.all(np.isfinite(pos), axis=-1)
+    z = np.nan_to_num(pos[..., 2], nan=np.inf)
+    floor = surface & (np.nan_to_num(nor[..., 2]) > 0.999) & (np.abs(z - z.min()) < 1e-4)
+    return floor & ~dilate(~floor, margin)
+
+
+@pytest.mark.parametrize("half", [False, True])
+def test_separable_bilateral_blur_equals_the_2d_one_on_one_surface(renderer, half):
+    """Two 1-D passes give the 2-D bilateral window's result where every tap lies on one plane
+    with one normal (the floor, away from the mesh): all weights are 1 there in both."""
+    scene = load_scene("spot.obj")
+    view = scene.camera.view(160, 120)
+    sep = renderer.render(scene, view, "ssao", settings=ssao_settings(blur="bilateral", half_res=half), passes=True)
+    two = renderer.render(scene, view, "ssao", settings=ssao_settings(blur="bilateral-2d", half_res=half), passes=True)
+    inside = _flat_floor_inside(sep)
+    assert inside.sum() > 5000 and sep.passes["ao"][inside].min() < 0.9  # a floor with occlusion on it
+    assert np.abs(sep.passes["ao"][inside] - two.passes["ao"][inside]).max() < 2e-3  # R16F storage
+    surface = np.all(np.isfinite(sep.passes["position"]), axis=-1)
+    assert np.abs(sep.passes["ao"] - two.passes["ao"])[surface].mean() < 2e-3  # near edges: close
+
+
+@pytest.mark.parametrize("mode", ["hemisphere", "horizon"])
+def test_interleaved_sampling_gives_each_pixel_a_quarter_of_the_block(renderer, mode):
+    """Interleaved: 16 of the 64 samples per pixel, 64 per 2x2 block; the blur recombines them
+    into nearly the image of 64 samples per pixel."""
+    scene = load_scene("spot.obj")
+    view = scene.camera.view(160, 120)
+    frames = {}
+    for inter in ("on", "off"):
+        for blur in ("none", "bilateral"):
+            kw = dict(mode=mode, interleave=inter, blur=blur, half_res=False)
+            frames[inter, blur] = renderer.render(scene, view, "ssao", settings=ssao_settings(**kw), passes=True)
+    info_on, info_off = frames["on", "none"].info["ssao"], frames["off", "none"].info["ssao"]
+    assert info_on["interleave"] and not info_off["interleave"]
+    assert (info_on["samples_per_pixel"], info_on["samples_per_block"]) == (16, 64)
+    assert (info_off["samples_per_pixel"], info_off["samples_per_block"]) == (64, 64)
+    surface = np.all(np.isfinite(frames["on", "none"].passes["position"]), axis=-1)
+    raw_on, raw_off = frames["on", "none"].passes["ao_raw"], frames["off", "none"].passes["ao_raw"]
+    if mode == "hemisphere":  # 16 samples: AO in steps of 1/16 (64 would give finer ones)
+        assert np.abs(raw_on * 16 - np.round(raw_on * 16)).max() < 1e-3
+        assert np.abs(raw_off * 16 - np.round(raw_off * 16)).max() > 0.2
+    blurred = np.abs(frames["on", "bilateral"].passes["ao"] - frames["off", "bilateral"].passes["ao"])[surface]
+    assert blurred.mean() < 0.4 * np.abs(raw_on - raw_off)[surface].mean() and blurred.mean() < 0.01
+    # auto: interleaved in horizon mode only
+    auto = renderer.render(scene, view, "ssao", settings=ssao_settings(mode=mode), passes=False)
+    assert auto.info["ssao"]["interleave"] == (mode == "horizon")
+
+
+def test_half_resolution_upsampling_ignores_taps_across_silhouettes(renderer):
+    """Each full-resolution pixel mixes its four AO texels by their surfaces: where a pixel's taps
+    straddle a depth discontinuity (or the background), its AO stays within the range of the taps
+    on its own surface, which plain bilinear filtering leaves on many of them."""
+    scene = load_scene("spot.obj")
+    w, h = 320, 240
+    view = scene.camera.view(w, h)
+    f = renderer.render(scene, view, "ssao", settings=ssao_settings(blur="none"), passes=True)
+    assert f.info["ssao"]["ao_resolution"] == [w // 2, h // 2]
+    z = view_depth(f.passes["position"], view)[::-1]  # rows bottom-up from here: GL rows
+    ao, raw_full = f.passes["ao"][::-1], f.passes["ao_raw"][::-1]
+    low, low_z = raw_full[::2, ::2], z[::2, ::2]  # AO texel t stands for G-buffer texel 2t
+    ys, xs = np.mgrid[0:h, 0:w]
+    taps, tap_z, weights = [], [], []
+    for j in (0, 1):
+        for i in (0, 1):
+            ty, tx = np.minimum(ys // 2 + j, h // 2 - 1), np.minimum(xs // 2 + i, w // 2 - 1)
+            taps.append(low[ty, tx])
+            tap_z.append(low_z[ty, tx])
+            weights.append(((xs % 2) / 2 if i else 1 - (xs % 2) / 2) * ((ys % 2) / 2 if j else 1 - (ys % 2) / 2))
+    taps, tap_z, weights = np.stack(taps), np.stack(tap_z), np.stack(weights)
+    live = weights > 0
+    with np.errstate(invalid="ignore"):
+        gap = np.abs(tap_z - z) / z
+    same, across = live & (gap < 0.02), live & ~(gap < 0.2)  # across: another surface or the background
+    mixed = np.isfinite(z) & same.any(0) & across.any(0) & ~(live & ~same & ~across).any(0)
+    assert mixed.sum() > 200
+    hi = np.where(same, taps, -np.inf).max(0)[mixed]
+    lo = np.where(same, taps, np.inf).min(0)[mixed]
+    assert np.all(ao[mixed] <= hi + 2e-3) and np.all(ao[mixed] >= lo - 2e-3)
+    plain = (weights * taps).sum(0)[mixed]
+    assert ((plain > hi + 0.03) | (plain < lo - 0.03)).sum() > 20  # the test is not vacuous
 
 
 def test_flat_floor_is_open_in_both_modes(renderer):
@@ -249,16 +342,19 @@ def test_flat_floor_is_open_in_both_modes(renderer):
         assert ao.min() > 0.97 and ao.mean() > 0.995, (mode, samples, ao.min(), ao.mean())
 
 
-def test_composite_multiplies_ao_into_the_lighting(renderer):
+@pytest.mark.parametrize("half, darkest", [(False, 0.6), (True, 0.7)])
+def test_composite_multiplies_ao_into_the_lighting(renderer, half, darkest):
+    """At full resolution as before; at half (the default) the same product, with a little less
+    contrast in Suzanne's deepest creases at this small size (80x60 AO pixels)."""
     scene = load_scene("suzanne.obj")
     view = scene.camera.view(160, 120)
     bare = renderer.render(scene, view, "none", passes=True)
-    f = renderer.render(scene, view, "ssao", settings=ssao_settings(), passes=True)
+    f = renderer.render(scene, view, "ssao", settings=ssao_settings(half_res=half), passes=True)
     lum_bare, lum = bare.color[..., :3].sum(-1), f.color[..., :3].sum(-1)
     k = lum_bare > 0.05
     ratio = lum[k] / lum_bare[k]
     assert np.abs(ratio - f.passes["ao"][k]).max() < 0.01
-    assert f.passes["ao"][k].min() < 0.6
+    assert f.passes["ao"][k].min() < darkest
 
 
 @pytest.mark.lts
@@ -360,20 +456,26 @@ def test_second_frame_rebuilds_nothing_and_settings_rebuild_only_their_part(gpu_
     scene = load_scene("dodecahedron.obj")
     view = scene.camera.view(64, 48)
     with Renderer() as r:
-        r.render(scene, view, "ssao", settings=ssao_settings())
+        f = r.render(scene, view, "ssao", settings=ssao_settings())
+        assert f.info["ssao"]["ao_resolution"] == [32, 24]  # half resolution by default
         tech = r.technique("ssao")
         first = dict(tech.builds)
         assert first == {"kernel": 1, "noise": 1, "targets": 1}
         r.render(scene, view, "ssao", settings=ssao_settings())
-        r.render(scene, view, "ssao", settings=ssao_settings(radius=0.3, bias=0.01, blur="box", mode="horizon"))
+        r.render(
+            scene,
+            view,
+            "ssao",
+            settings=ssao_settings(radius=0.3, bias=0.01, blur="box", mode="horizon", interleave="on"),
+        )
         assert dict(tech.builds) == first
         r.render(scene, view, "ssao", settings=ssao_settings(samples=32))
         assert dict(tech.builds) == {"kernel": 2, "noise": 1, "targets": 1}
         r.render(scene, view, "ssao", settings=ssao_settings(samples=32, noise=8))
         assert dict(tech.builds) == {"kernel": 2, "noise": 2, "targets": 1}
-        f = r.render(scene, view, "ssao", settings=ssao_settings(samples=32, noise=8, half_res=True), passes=True)
+        f = r.render(scene, view, "ssao", settings=ssao_settings(samples=32, noise=8, half_res=False), passes=True)
         assert dict(tech.builds) == {"kernel": 2, "noise": 2, "targets": 2}
-        assert f.info["ssao"]["ao_resolution"] == [32, 24]
+        assert f.info["ssao"]["ao_resolution"] == [64, 48]
         assert f.passes["ao"].shape == (48, 64) and f.passes["ao_raw"].shape == (48, 64)
     assert tech._targets is None and tech._kernel is None and tech._noise is None  # freed
 
@@ -385,6 +487,8 @@ def _fidelity(renderer, name: str) -> dict:
     c = case(renderer, name)
     out = {}
     for label, kw in {
+        "default": {},
+        "default_horizon": dict(mode="horizon"),
         "hemi64": dict(mode="hemisphere", samples=64, blur="bilateral"),
         "hemi64_box": dict(mode="hemisphere", samples=64, blur="box"),
         "hori16": dict(mode="horizon", samples=16, blur="bilateral"),
@@ -399,6 +503,9 @@ def _fidelity(renderer, name: str) -> dict:
 
 def _check_fidelity(m: dict, name: str) -> None:
     summary = {k: (round(v["mae"], 4), round(v["correlation"], 3)) for k, v in m.items()}
+    # the fast defaults (half resolution; interleaved in horizon mode) keep issue 15's correlation
+    assert m["default"]["correlation"] >= DEFAULT_CORRELATION, (name, summary)
+    assert m["default_horizon"]["correlation"] >= DEFAULT_CORRELATION, (name, summary)
     # hemisphere at 64 samples correlates with the ray-traced AO
     assert m["hemi64"]["correlation"] >= 0.75, (name, summary)
     assert m["hemi64_box"]["correlation"] >= 0.75, (name, summary)
@@ -427,7 +534,7 @@ def test_fidelity_on_every_mesh(renderer, name):
 def test_half_resolution_costs_little_error(renderer):
     c = case(renderer, "spot.obj")
     for mode, samples in (("hemisphere", 64), ("horizon", 16)):
-        full = c.frame(renderer, mode=mode, samples=samples)
+        full = c.frame(renderer, mode=mode, samples=samples, half_res=False)
         half = c.frame(renderer, mode=mode, samples=samples, half_res=True)
         assert half.info["ssao"]["ao_resolution"] == [W // 2, H // 2]
         assert "ssao_upsample" in half.timings and "ssao_upsample" not in full.timings
