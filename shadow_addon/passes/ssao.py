@@ -1,17 +1,20 @@
 """Screen-space ambient occlusion: the original's hemisphere kernel and a horizon-based mode.
 
-Reads the frame's G-buffer (world position and normal; view space through the view
+Reads the frame's G-buffer (hardware depth and world normal; view space through the view
 UBO) and returns an AO texture (1 = open) that the composite multiplies into every
 light and the ambient term.  Passes, each timed:
 
 ``ssao``          raw AO at the AO resolution: ``hemisphere`` (the original's normal-
                   oriented kernel with range check, :data:`KERNEL_LIMIT` samples at most,
                   kept in a uniform buffer) or ``horizon`` (GTAO slices with an analytic
-                  cosine-weighted integral);
+                  cosine-weighted integral); optionally interleaved (each pixel of a 2x2
+                  block takes a quarter of the samples); it also writes the packed texel
+                  (ao, view distance, octahedral normal) every later pass reads;
 ``ssao_blur``     ``box`` (the original's 4x4 average over one noise tile) or
                   ``bilateral`` (the same window, weighted by tangent-plane distance and
-                  normal similarity: no halos across silhouettes); ``none`` skips it;
-``ssao_upsample`` only at half resolution: joint bilateral upsampling to full size.
+                  normal similarity: no halos across silhouettes), each as two 1-D passes;
+                  ``bilateral-2d`` in one 2-D pass; ``none`` skips it;
+``ssao_upsample`` at half resolution (the default): joint bilateral upsampling to full size.
 
 Half resolution renders AO for every second G-buffer texel in x and y (the full-size
 G-buffer is read directly, so nothing is downsampled) and upsamples edge-aware.
@@ -19,8 +22,8 @@ G-buffer is read directly, so nothing is downsampled) and upsamples edge-aware.
 What is cached on the technique and rebuilt only when its inputs change: the sample
 kernel UBO (``samples``, ``seed``), the rotation-noise texture (``noise``, ``seed``),
 the AO render targets (frame size, ``half_res``).  ``builds`` counts each rebuild.
-Radius, bias, mode and blur are push constants or shader variants: changing them
-rebuilds nothing.
+Radius, bias, mode, blur and interleaving are push constants or shader variants:
+changing them rebuilds nothing.
 """
 
 from __future__ import annotations
