@@ -698,12 +698,17 @@ def short_table(results: dict) -> str:
         return ""
     big = max(frames, key=lambda r: (r["triangles"], r["width"] * r["height"], r["lights"]))
     rows = [r for r in frames if (r["scene"], r["lights"], r["width"]) == (big["scene"], big["lights"], big["width"])]
-    lines = [f"{big['scene']}, {big['lights']} lights, {big['width']}x{big['height']}:"]
-    lines += [f"  {r['technique']:22s} {r['frame_ms']:8.1f} ms  x{r['ratio_to_none']:.2f}" for r in rows]
+    lines = []
     checks = results.get("targets") or []
-    if checks:
+    if checks:  # the targets first, so the frame table stays last
         lines.append(f"targets: {sum(c['met'] for c in checks)} of {len(checks)} met")
-        lines += [f"  not met: {c['target']}: {c['measured']}" for c in checks if not c["met"]]
+        lines += [
+            f"  not met: {c['target']}: {c['measured']:.2f} (limit {c['limit']:.2f})"
+            for c in checks
+            if not c["met"] and c["measured"] is not None
+        ]
+    lines.append(f"{big['scene']}, {big['lights']} lights, {big['width']}x{big['height']}:")
+    lines += [f"  {r['technique']:22s} {r['frame_ms']:8.1f} ms  x{r['ratio_to_none']:.2f}" for r in rows]
     return "\n".join(lines)
 
 
