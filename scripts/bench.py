@@ -74,9 +74,22 @@ def main(argv=None) -> int:
     with files.atomic_path(args.markdown) as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(bench.markdown(results))
+    if not results["quick"] and results.get("target_peers") and args.json == output_paths(False)[0]:
+        write_readme_table(results)
+        wrote += " and README.md's speed table"
     print(f"wrote {wrote} (benchmark took {results['duration_s']:.0f} s)")
     print(bench.short_table(results))
     return 0
+
+
+def write_readme_table(results: dict) -> None:
+    """Replace README.md's speed table (between its two marker comments) with this run's."""
+    path = os.path.join(ROOT, "README.md")
+    with open(path, encoding="utf-8") as fh:
+        text = bench.with_speed_table(fh.read(), results)
+    with files.atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
 
 
 def measure_sweep(log) -> dict:

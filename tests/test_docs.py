@@ -159,3 +159,19 @@ def test_test_meshes_ship_with_their_origins(name):
     readme = open(os.path.join(ROOT, "assets", "README.md"), encoding="utf-8").read()
     row = next(ln for ln in readme.splitlines() if ln.startswith(f"| {name}.obj"))
     assert row.count("|") >= 6 and row.split("|")[-2].strip()  # an origin (and licence) column filled in
+
+
+def test_readme_speed_table_is_the_committed_benchmark():
+    """The README's speed table is what bench/results.json says (scripts/bench.py writes both in one run)."""
+    import json
+
+    from shadow_addon.reference import bench
+
+    with open(os.path.join(ROOT, "bench", "results.json"), encoding="utf-8") as fh:
+        results = json.load(fh)
+    assert bench.SPEED_BEGIN in README and bench.SPEED_END in README
+    assert bench.with_speed_table(README, results) == README
+    # every technique and combination has a row, with its ratios to Workbench and EEVEE
+    table = bench.speed_table(results)
+    for label in results["techniques"]:
+        assert f"| `{label}` |" in table

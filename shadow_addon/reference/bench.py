@@ -554,6 +554,8 @@ def markdown(results: dict) -> str:
             f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} |"
         )
     out += targets_markdown(results)
+    if results.get("target_peers"):
+        out += ["", "## Speed against Blender's engines (the README's table)", "", speed_table(results)]
     if results.get("peers"):
         labels = [t for t in results["techniques"] if t != "none"] or ["none"]
         out += [
@@ -689,6 +691,43 @@ def targets_markdown(results: dict) -> list[str]:
             per_m = ", ".join(f"{k} lights {v:.0f}" for k, v in r["ms_per_mtriangles"].items()) or "-"
             out.append(f"| {r['technique']} | {r['width']}x{r['height']} | {per_light} | {per_m} |")
     return out
+
+
+SPEED_BEGIN = "<!-- speed table: scripts/bench.py writes this block from bench/results.json -->"
+SPEED_END = "<!-- end of speed table -->"
+
+
+def speed_table(results: dict) -> str:
+    """The README's short speed table: each technique on the bunny with 4 point lights at 1280x720, in
+    milliseconds, and how many times faster than Workbench (shadows on) and EEVEE (1 sample) it is."""
+    tp = results.get("target_peers")
+    if not tp:
+        return ""
+    engines = {e["engine"]: e for e in tp["engines"]}
+    wb, ee = engines["workbench"], engines["eevee"]
+    m = results["machine"]
+    lines = [
+        f"The bunny ({tp['triangles']} triangles), {tp['lights']} point lights, {tp['width']}x{tp['height']}, on "
+        f"`{m['gpu_renderer']}` with {m['cpus']} CPUs (`scripts/bench.py`, {results['date']}): Workbench with shadows "
+        f"{wb['frame_ms']:.0f} ms a frame, EEVEE at 1 sample {ee['frame_ms']:.0f} ms, each measured next to ours "
+        "in the same run.",
+        "",
+        "| technique | ms a frame | × faster than Workbench | × faster than EEVEE |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    for t in tp["ours"]:
+        label = t["technique"]
+        lines.append(
+            f"| `{label}` | {t['frame_ms']:.0f} | {wb['ratio_to_ours'][label]:.1f} | {ee['ratio_to_ours'][label]:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def with_speed_table(readme: str, results: dict) -> str:
+    """``readme`` with the block between SPEED_BEGIN and SPEED_END replaced by :func:`speed_table`."""
+    head, rest = readme.split(SPEED_BEGIN, 1)
+    _, tail = rest.split(SPEED_END, 1)
+    return f"{head}{SPEED_BEGIN}\n{speed_table(results)}\n{SPEED_END}{tail}"
 
 
 def short_table(results: dict) -> str:
