@@ -73,9 +73,17 @@ class Resources:
         self._used = set()
 
     def prune(self):
-        """Drop resources no frame used since ``begin_frame`` (objects deleted or edited)."""
+        """Drop the resources of meshes this frame did not draw (objects deleted or edited).
+
+        A resource is kept when this frame used it, or when this frame used anything of the
+        same mesh (keys are ``mesh.key`` or ``mesh.key/<part>``): the G-buffer draws every
+        mesh of the scene, so a technique's per-mesh data (adjacency, caster batches)
+        survives frames of other techniques on the same scene; rebuilding it each time
+        the technique changes cost more than the technique's own passes (shadow volumes'
+        adjacency on a 1M-triangle mesh takes seconds)."""
+        live = {k[1].split("/", 1)[0] for k in self._used}
         for k in list(self._items):
-            if k not in self._used:
+            if k not in self._used and k[1].split("/", 1)[0] not in live:
                 del self._items[k]
                 self.stats[f"{k[0]}_freed"] += 1
 
