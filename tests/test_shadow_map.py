@@ -450,3 +450,159 @@ def test_layer_lookup_lands_on_the_texels_the_depth_pass_drew(resolution):
     layer = pts @ slot.lookup_matrix(size).T
     got = (layer[:, :2] / layer[:, 3:4] + 1.0) / 2.0 * size
     np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+# -- the one-pass visibility pass and back-face culling (issue 15) -----------------------------------
+
+
+def _rig_scene(name, n, light_type="spot"):
+    from shadow_addon.core.scene import default_rig, scene_from_mesh
+
+    mesh, axes = mesh_of(name)
+    scene = scene_from_mesh(mesh, axes, n_lights=n)
+    if light_type != "spot":
+        scene.lights = default_rig(n, scene.center, scene.radius, type=light_type)
+    return scene
+
+
+def _lit_masks(scene, frame):
+    from shadow_addon.core.scene import light_mask
+
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    return [light_mask(light, pos, nor, 0.0) for light in scene.lights]
+
+
+@pytest.mark.lts
+@pytest.mark.parametrize("filt", ["pcf", "hard", "poisson", "pcss"])
+def test_one_pass_equals_the_per_light_passes(renderer, filt):
+    """Eight lights of three types (two draws of the one-pass shader, their layers copied): every
+    layer equals the per-light passes' where the light can light a pixel (gathered PCF against
+    per-texel taps, the plane's closed-form gradient against projected tangent points), up to a
+    handful of rounding flips, and the pictures match."""
+    scene = scene_with(
+        "stanford-bunny",
+        [("sun", 20.0, 0.0, 4.0), ("spot", 45.0, 60.0, 4.0), ("point", 60.0, 120.0, 3.0), ("spot", 15.0, 180.0, 4.0)]
+        + [
+            ("point", 40.0, 240.0, 4.0),
+            ("sun", 70.0, 300.0, 4.0),
+            ("spot", 30.0, 330.0, 3.0),
+            ("point", 25.0, 20.0, 5.0),
+        ],
+    )
+    per_light = render(renderer, scene, {"filter": filt, "one_pass": False})
+    one_pass = render(renderer, scene, {"filter": filt})
+    assert one_pass.passes["visibility"].shape == (8, H, W)
+    for i, mask in enumerate(_lit_masks(scene, per_light)):
+        a, b = per_light.passes["visibility"][i][mask], one_pass.passes["visibility"][i][mask]
+        assert mask.sum() > 5000 and np.mean(a < 0.5) > 0.002, (i, mask.sum())  # lit pixels, and shadows
+        diff = np.abs(a - b)
+        assert np.mean(diff > 0.02) < 2e-4 and diff.mean() < 1e-4, (i, filt, np.sum(diff > 0.02), diff.mean())
+    assert np.mean(np.abs(per_light.color - one_pass.color) > 1e-2) < 1e-4
+
+
+def test_one_pass_draws_six_lights_per_draw(renderer):
+    """Seven lights: a draw of six and a draw of one, each light in its own layer."""
+    scene = _rig_scene("fandisk", 7)
+    frame = render(renderer, scene, width=160, height=120)
+    tech = renderer.technique("shadow-map")
+    draws = tech._fused_targets(160, 120, 7)
+    assert [(first, count) for first, count, _, _ in draws] == [(0, 6), (6, 1)]
+    vis = frame.passes["visibility"]
+    assert vis.shape == (7, 120, 160) and all(np.mean(np.abs(vis[i] - vis[i + 1])) > 0.005 for i in range(6))
+
+
+@pytest.mark.lts
+@pytest.mark.parametrize("name", ["stanford-bunny", "teapot", "fandisk", "suzanne"])
+def test_cull_back_stores_the_same_maps(renderer, name):
+    """Culling the faces turned away from a light changes no map: equal visibility, bit for bit,
+    for spot, point and sun lights around and below the mesh (a light below the floor included)."""
+    scene = scene_with(
+        name,
+        [
+            ("spot", 45.0, 30.0, 4.0),
+            ("point", 15.0, 200.0, 4.0),
+            ("sun", 60.0, 100.0, 4.0),
+            ("spot", -20.0, 300.0, 3.0),
+        ],
+    )
+    drawn = render(renderer, scene, {"cull_back": False, "filter": "hard"})
+    culled = render(renderer, scene, {"filter": "hard"})
+    np.testing.assert_array_equal(drawn.passes["visibility"], culled.passes["visibility"])
+    modes = culled.info["shadow-map"]["face_culling"]
+    if name in ("stanford-bunny", "fandisk"):
+        assert sum(m == "BACK" for ms in modes for m in ms) >= 3, modes  # it does cull
+    if name == "suzanne":
+        assert all(m == "NONE" for ms in modes for m in ms), modes  # a non-manifold edge: never culled
+    assert all(m == "NONE" for ms in drawn.info["shadow-map"]["face_culling"] for m in ms)
+
+
+def test_cull_back_culls_the_default_rig_of_the_bunny(renderer):
+    """The benchmark's scenes: every spot and point light of the rig culls the bunny's back faces
+    (its holes are on its underside, hidden from lights above the floor)."""
+    for light_type in ("spot", "point"):
+        scene = _rig_scene("stanford-bunny", 4, light_type)
+        info = render(renderer, scene, width=64, height=48).info["shadow-map"]
+        assert info["face_culling"] == [["BACK"]] * 4, (light_type, info["face_culling"])
+
+
+def _open_box(n=8):
+    """A unit cube without its top face (a box open upwards), wound outwards."""
+    from shadow_addon.core.mesh import TriMesh, weld
+
+    points, tris = [], []
+    for o, u, v in (
+        ((0, 0, 0), (0, 1, 0), (1, 0, 0)),
+        ((0, 0, 0), (1, 0, 0), (0, 0, 1)),
+        ((1, 1, 0), (-1, 0, 0), (0, 0, 1)),
+        ((0, 1, 0), (0, -1, 0), (0, 0, 1)),
+        ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ):
+        base = len(points)
+        points += [
+            np.add(o, np.add(np.multiply(u, i / n), np.multiply(v, j / n))) for j in range(n + 1) for i in range(n + 1)
+        ]
+        for j in range(n):
+            for i in range(n):
+                a = base + j * (n + 1) + i
+                tris += [(a, a + 1, a + n + 2), (a, a + n + 2, a + n + 1)]
+    pos, tri = weld(np.array(points, float), np.array(tris, np.int32))
+    return TriMesh(pos, tri, name="open box")
+
+
+def test_hole_caps():
+    from shadow_addon.passes.shadow_map import hole_caps
+
+    assert len(hole_caps(mesh_of("fandisk")[0])) == 0  # closed: nothing to cap
+    assert hole_caps(mesh_of("suzanne")[0]) is None  # a non-manifold edge
+    caps = hole_caps(mesh_of("stanford-bunny")[0])
+    assert caps.shape[1:] == (3, 3) and len(caps) > 100
+    box = _open_box()
+    caps = hole_caps(box)
+    # the opening is capped by triangles facing up (outwards), covering the unit square
+    normal = np.cross(caps[:, 1] - caps[:, 0], caps[:, 2] - caps[:, 0])
+    assert np.all(normal[:, 2] > 0) and np.sum(normal[:, 2]) / 2 == pytest.approx(1.0)
+    flipped = type(box)(box.positions, box.triangles[:, ::-1].copy(), name="inside out")
+    assert hole_caps(flipped) is None  # faces pointing inwards
+
+
+@pytest.mark.lts
+def test_a_hole_facing_the_light_is_drawn_with_every_face(renderer):
+    """An open box lit through its opening: its inner faces turn away from the light, so culling
+    them would let the light through the bottom.  The hole check sees the cap and draws the map
+    again with every face."""
+    from shadow_addon.core.scene import light_from_placement, normalising_matrix, scene_from_mesh
+
+    box, axes = _open_box(), np.eye(3)
+    _, center, radius = normalising_matrix(box, axes)
+    tech = renderer.technique("shadow-map")
+    for light_type in ("spot", "sun", "point"):
+        light = light_from_placement(light_type, center, radius, elev=60.0, azim=30.0, dist=4.0)
+        scene = scene_from_mesh(box, axes, lights=[light])
+        before = tech.counters["depth_redrawn"]
+        culled = render(renderer, scene, {"filter": "hard"}, width=320, height=240)
+        drawn = render(renderer, scene, {"filter": "hard", "cull_back": False}, width=320, height=240)
+        assert tech.counters["depth_redrawn"] == before + 1
+        assert culled.info["shadow-map"]["face_culling"] == [["NONE"]]
+        np.testing.assert_array_equal(culled.passes["visibility"], drawn.passes["visibility"])
+        floor = np.abs(culled.passes["position"][..., 2]) < 1e-4
+        assert np.mean(culled.passes["visibility"][0][floor] < 0.5) > 0.02  # the box's shadow is there

@@ -114,10 +114,16 @@ def read_framebuffer_layer(fb, width: int, height: int, channels: int = 1, slot:
     return a[::-1].copy()
 
 
-def sync(fb) -> None:
-    """Wait for the GPU: reading one pixel back forces the queued work to finish."""
+def sync(fb, depth: bool = False) -> None:
+    """Wait for the GPU: reading one pixel back forces the queued work to finish.
+
+    ``depth``: ``fb`` has only a depth attachment, so its depth is read (reading the colour of
+    such a framebuffer reads nothing and waits for nothing: the work would be timed later)."""
     with fb.bind():
-        fb.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
+        if depth:
+            fb.read_depth(0, 0, 1, 1)
+        else:
+            fb.read_color(0, 0, 1, 1, 4, 0, "FLOAT")
 
 
 class Timer:
@@ -128,13 +134,14 @@ class Timer:
         self.times: dict[str, float] = {}
 
     @contextmanager
-    def section(self, name: str, fb=None):
+    def section(self, name: str, fb=None, depth: bool = False):
+        """Time the block, then ``fb`` (``depth``: a depth-only one, see :func:`sync`) is synced."""
         start = time.perf_counter()
         try:
             yield
         finally:
             if self.enabled and fb is not None:
-                sync(fb)
+                sync(fb, depth)
             self.times[name] = self.times.get(name, 0.0) + (time.perf_counter() - start) * 1000.0
 
 

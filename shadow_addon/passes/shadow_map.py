@@ -152,6 +152,13 @@ class Slot:
         o = (array_size - self.resolution) // 2
         return (o, o, self.resolution, self.resolution)
 
+    def texels_per_unit(self, array_size: int) -> float:
+        """Texels of the layer per unit of view x (orthographic) or of view x / distance (perspective).
+
+        Both map to layer x through the projection's x scale times the square's share of the
+        layer (``lookup_matrix``'s k), then half the layer's width per unit of clip x."""
+        return 0.5 * array_size * (self.resolution / array_size) * float(self.proj[0, 0])
+
     @property
     def axis(self) -> np.ndarray:
         """(a, w) with distance along the axis = a . p + w (the view's -Z row)."""
@@ -240,6 +247,128 @@ def light_below_plane(light, obj) -> bool:
     return float(np.dot(light.position - origin, normal)) < 0.0
 
 
+def _ear_clip(pts: np.ndarray) -> list | None:
+    """Triangles ``(i, j, k)`` of a simple polygon ``(N, 2)`` (either winding, kept), or ``None``."""
+    n = len(pts)
+    area = 0.5 * float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    if n < 3 or area == 0.0:
+        return None
+    sign = 1.0 if area > 0.0 else -1.0
+
+    def turn(o, a, b):
+        return sign * (
+            (pts[a, 0] - pts[o, 0]) * (pts[b, 1] - pts[o, 1]) - (pts[a, 1] - pts[o, 1]) * (pts[b, 0] - pts[o, 0])
+        )
+
+    ring = list(range(n))
+    tris = []
+    while len(ring) > 3:
+        m = len(ring)
+        for k in range(m):
+            i, j, l = ring[k - 1], ring[k], ring[(k + 1) % m]
+            if turn(i, j, l) <= 0.0:
+                continue  # a reflex (or straight) corner is no ear
+            if any(
+                turn(i, j, q) >= 0.0 and turn(j, l, q) >= 0.0 and turn(l, i, q) >= 0.0
+                for q in ring
+                if q not in (i, j, l)
+            ):
+                continue  # another corner inside it
+            tris.append((i, j, l))
+            del ring[k]
+            break
+        else:
+            return None  # no ear: the polygon is not simple
+    tris.append(tuple(ring))
+    return tris
+
+
+def hole_caps(mesh) -> np.ndarray | None:
+    """Triangles that close a mesh's holes, ``(K, 3, 3)`` in mesh coordinates, wound like the mesh;
+    ``None`` when the mesh's back faces are never culled (mixed winding, an edge with more than two
+    faces, holes that are not simple loops or not simple polygons in their own plane, or faces
+    pointing inwards).  A closed mesh has no caps (``K = 0``).
+
+    Each boundary loop is triangulated in its best-fitting plane, walking its edges the other way,
+    so that the mesh and its caps form one closed surface wound one way.  Seen from a light outside
+    that surface, the first surface along a ray faces the light; it is one of the mesh's own faces
+    unless the ray enters through a cap facing the light.  So a depth pass that culls the faces
+    turned away from the light stores the same depths as one that draws them all, as long as no
+    cap facing the light is nearer than what it stored: :meth:`ShadowMap._depth_pass` draws those
+    caps against the map to check, and draws the map again with every face when one shows."""
+    tris = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(tris) == 0:
+        return None
+    n = int(mesh.positions.shape[0])
+    a = tris.reshape(-1)
+    b = tris[:, [1, 2, 0]].reshape(-1)
+    keys = a * n + b
+    if len(np.unique(keys)) != len(keys):  # a directed edge twice: mixed winding or a non-manifold edge
+        return None
+    open_ = ~np.isin(b * n + a, keys)
+    starts, ends = a[open_], b[open_]
+    caps = []
+    if len(starts):
+        if len(np.unique(starts)) != len(starts):  # two holes touching at a vertex
+            return None
+        following = dict(zip(starts.tolist(), ends.tolist()))
+        seen = set()
+        for v0 in starts.tolist():
+            if v0 in seen:
+                continue
+            loop = [v0]
+            seen.add(v0)
+            v = following[v0]
+            while v != v0:
+                if v in seen or v not in following:
+                    return None
+                loop.append(v)
+                seen.add(v)
+                v = following[v]
+            loop = loop[::-1]  # a cap walks the hole's edges the other way
+            pts = mesh.positions[loop].astype(np.float64)
+            normal = np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell: the loop's plane
+            if not np.linalg.norm(normal) > 0.0:
+                return None
+            normal /= np.linalg.norm(normal)
+            u = np.cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
+            u /= np.linalg.norm(u)
+            flat = np.stack([(pts - pts[0]) @ u, (pts - pts[0]) @ np.cross(normal, u)], axis=1)
+            fan = _ear_clip(flat)
+            if fan is None:
+                return None
+            caps.extend((loop[i], loop[j], loop[k]) for i, j, k in fan)
+    cap_idx = np.array(caps, dtype=np.int64).reshape(-1, 3)
+    p = mesh.positions[np.concatenate([tris, cap_idx])].astype(np.float64)
+    volume = float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) / 6.0
+    if not volume > 0.0:
+        return None
+    return mesh.positions[cap_idx].astype(np.float64)
+
+
+def outside_bounds(light, obj) -> bool:
+    """Whether a light lies outside the world box around an object's mesh box (then outside the mesh)."""
+    if light.type == "sun":
+        return True
+    lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    w = corners @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
+    lo, hi = w.min(axis=0), w.max(axis=0)
+    pad = 1e-6 * max(float(np.max(hi - lo)), 1e-12)
+    return not (np.all(light.position > lo - pad) and np.all(light.position < hi + pad))
+
+
+def caps_facing(light, obj, caps: np.ndarray) -> np.ndarray:
+    """The caps of ``obj`` (world coordinates, ``(K, 3, 3)``) that face ``light``."""
+    m = obj.matrix
+    w = caps @ m[:3, :3].T + m[:3, 3]
+    normal = np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0])
+    if np.linalg.det(m[:3, :3]) < 0.0:  # a mirroring matrix turns the winding, not the outside
+        normal = -normal
+    to_light = -np.asarray(light.direction)[None, :] if light.type == "sun" else light.position - w[:, 0]
+    return w[np.einsum("ij,ij->i", normal, to_light) >= 0.0]
+
+
 DEPTH_PUSH_CONSTANTS = (
     ("MAT4", "mvp"),  # raw mesh coordinates -> clip of the slot (model matrix included)
     ("VEC4", "axis"),  # distance along the slot axis of a raw mesh point: dot(xyz, p) + w
@@ -273,12 +402,31 @@ VISIBILITY_PUSH_CONSTANTS = (
     ("FLOAT", "bias_slope"),  # slope-scaled depth bias, texels per tan(angle between normal and light)
     ("FLOAT", "normal_offset"),  # lookup point moved off the surface along the normal, texels
 )
-"""The visibility pass's settings, one push constant each (24 bytes)."""
+"""The visibility pass's settings, one push constant each (24 bytes).  The one-pass shader
+names its first one ``light_first``: the first of the lights its draw evaluates."""
+
+PASS_LIGHTS = 6
+"""Most lights one draw of the one-pass visibility shader evaluates (one colour output each)."""
+
+SLOT_FRAME_FLOATS = 8  # vec4 right (xyz, w = texels per unit), vec4 up (xyz, w unused)
+SLOT_FRAME_GLSL = """
+struct SlotFrame {
+  vec4 right; /* xyz: the slot view's x axis (world); w: texels per unit of view x (orthographic)
+                 or of view x / distance (perspective) */
+  vec4 up;    /* xyz: the slot view's y axis (world); w: unused */
+};
+struct SlotFrameBlock {
+  SlotFrame frames[MAX_SLOTS];
+};
+"""
 
 
-def visibility_push_constants(filter_name: str) -> tuple:
+def visibility_push_constants(filter_name: str, one_pass: bool = False) -> tuple:
     """The settings one filter's shader declares: ``hard`` takes one tap and has no ``kernel``."""
-    return tuple(pc for pc in VISIBILITY_PUSH_CONSTANTS if not (filter_name == "hard" and pc[1] == "kernel"))
+    pcs = tuple(pc for pc in VISIBILITY_PUSH_CONSTANTS if not (filter_name == "hard" and pc[1] == "kernel"))
+    if one_pass:
+        pcs = tuple(("INT", "light_first") if pc[1] == "light_index" else pc for pc in pcs)
+    return pcs
 
 
 def visibility_defines(filter_name: str) -> dict:
@@ -290,15 +438,40 @@ def visibility_defines(filter_name: str) -> dict:
 
 
 def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
-    """The visibility shader of one filter (compiled per filter: see the shader's FILTER define)."""
+    """The per-light visibility shader of one filter (compiled per filter: see the shader's FILTER define)."""
     return gpu_util.fullscreen_shader(
         f"shadow_map_visibility_{filter_name}",
-        "shadow_map/visibility_frag.glsl",
+        ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_frag.glsl"),
         defines=visibility_defines(filter_name),
         typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL],
         uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data")],
         push_constants=visibility_push_constants(filter_name),
         samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
+        outputs=[("FLOAT", "out_vis")],
+    )
+
+
+def fused_visibility_shader(filter_name: str, lights: int) -> gpu.types.GPUShader:
+    """The one-pass visibility shader of one filter for ``lights`` lights (1..PASS_LIGHTS outputs)."""
+    defines = visibility_defines(filter_name) | {"PASS_LIGHTS": lights}
+    return gpu_util.fullscreen_shader(
+        f"shadow_map_visibility_fused_{filter_name}_{lights}",
+        ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_fused_frag.glsl"),
+        defines=defines,
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL, SLOT_FRAME_GLSL],
+        uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data"), ("SlotFrameBlock", "slot_frames")],
+        push_constants=visibility_push_constants(filter_name, one_pass=True),
+        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
+        outputs=[("FLOAT", f"out_vis{i}") for i in range(lights)],
+    )
+
+
+def copy_shader() -> gpu.types.GPUShader:
+    """Copies one R16F screen image into the bound target (a layer of the visibility array)."""
+    return gpu_util.fullscreen_shader(
+        "shadow_map_copy",
+        "shadow_map/copy_frag.glsl",
+        samplers=[("FLOAT_2D", "source")],
         outputs=[("FLOAT", "out_vis")],
     )
 
@@ -394,6 +567,20 @@ class ShadowMap(Technique):
             trades="Faster redraws, the same image (benchmarks turn it off to time the depth pass)",
         ),
         Setting(
+            "cull_back",
+            True,
+            "depth pass: cull faces turned away from the light where the depths stay the same",
+            trades="On: about half the depth-pass time on meshes it applies to (closed, or holes facing away "
+            "from the light; the light outside), the same maps; off: every face drawn, as before",
+        ),
+        Setting(
+            "one_pass",
+            True,
+            "evaluate every light in one full-screen pass (up to 6 per draw), PCF by textureGather",
+            trades="Off: the original draw per light with per-texel taps; the same shadows within rounding, "
+            "several times the visibility-pass time",
+        ),
+        Setting(
             "light_sizes",
             None,
             "map resolution per light (empty entries take size)",
@@ -412,10 +599,21 @@ class ShadowMap(Technique):
         super().__init__(renderer)
         self._depth = None  # (size, layers, texture, [framebuffers])
         self._vis = OrderedDict()  # (width, height, layers) -> (texture, [framebuffers]), most recent last
+        self._fused = {}  # (width, height, layers) -> [(first, count, framebuffer, [scratch textures])]
         self._ubo = None
         self._ubo_bytes = None
+        self._frame_ubo = None
+        self._frame_ubo_bytes = None
         self._depth_key = None
-        self.counters = {"depth_arrays_built": 0, "visibility_arrays_built": 0, "depth_passes": 0, "depth_reused": 0}
+        self.counters = {
+            "depth_arrays_built": 0,
+            "visibility_arrays_built": 0,
+            "depth_passes": 0,
+            "depth_reused": 0,
+            "depth_redrawn": 0,
+        }
+        self._cap_target = None  # (size, R8 texture, {layer: framebuffer}) of the hole check
+        self._depth_culling = None  # the face culling the maps were drawn with
 
     # -- GPU resources ----------------------------------------------------------------------------
     def _depth_array(self, size: int, layers: int):
@@ -423,7 +621,7 @@ class ShadowMap(Technique):
             tex = gpu_util.new_texture((size, size), "shadow maps", layers=layers, format="DEPTH_COMPONENT32F")
             fbs = [gpu.types.GPUFrameBuffer(depth_slot=compat.layer_attachment(tex, i)) for i in range(layers)]
             self._depth = (size, layers, tex, fbs)
-            self._depth_key = None
+            self._depth_key = self._cap_target = None
             self.counters["depth_arrays_built"] += 1
         return self._depth[2], self._depth[3]
 
@@ -437,9 +635,39 @@ class ShadowMap(Technique):
             item = self._vis[key] = (tex, fbs)
             self.counters["visibility_arrays_built"] += 1
             while len(self._vis) > VISIBILITY_ARRAYS_KEPT:
-                self._vis.popitem(last=False)
+                self._fused.pop(self._vis.popitem(last=False)[0], None)
         self._vis.move_to_end(key)
         return item
+
+    def _fused_targets(self, width: int, height: int, layers: int) -> list:
+        """The one-pass draws of a frame size: ``(first light, lights, framebuffer, scratch images)``.
+
+        A draw's first light writes its layer of the visibility array; the others write images
+        of their own, copied into their layers after (Blender attaches a texture to one colour
+        slot of a framebuffer only).  Built with the visibility array, kept as long as it is."""
+        key = (width, height, layers)
+        draws = self._fused.get(key)
+        if draws is None:
+            tex, _ = self._visibility_array(width, height, layers)
+            draws = []
+            for first in range(0, layers, PASS_LIGHTS):
+                count = min(PASS_LIGHTS, layers - first)
+                scratch = [
+                    gpu_util.new_texture((width, height), "shadow-map visibility (one pass)", format="R16F")
+                    for _ in range(count - 1)
+                ]
+                fb = gpu.types.GPUFrameBuffer(color_slots=[compat.layer_attachment(tex, first)] + scratch)
+                draws.append((first, count, fb, scratch))
+            self._fused[key] = draws
+        return draws
+
+    def _slot_frame_ubo(self, data: bytes):
+        if self._frame_ubo is None:
+            self._frame_ubo = gpu.types.GPUUniformBuf(data)
+        elif data != self._frame_ubo_bytes:
+            self._frame_ubo.update(data)
+        self._frame_ubo_bytes = data
+        return self._frame_ubo
 
     def _slot_ubo(self, data: bytes):
         if self._ubo is None:
@@ -459,10 +687,15 @@ class ShadowMap(Technique):
 
         return self.renderer.resources.cache("shadow_map_caster", mesh.key, build)
 
+    def _caps(self, mesh):
+        """:func:`hole_caps` of a mesh, once per mesh content (``None``: its back faces are never culled)."""
+        return self.renderer.resources.cache("shadow_map_caps", mesh.key, lambda: [hole_caps(mesh)])[0]
+
     def free(self) -> None:
-        self._depth = self._ubo = None
+        self._depth = self._ubo = self._frame_ubo = self._cap_target = None
         self._vis.clear()
-        self._ubo_bytes = self._depth_key = None
+        self._fused.clear()
+        self._ubo_bytes = self._frame_ubo_bytes = self._depth_key = None
 
     # -- the frame --------------------------------------------------------------------------------
     def plan(self, scene, settings: dict) -> tuple[list, list, list]:
@@ -525,10 +758,29 @@ class ShadowMap(Technique):
         dsh = depth_shader()
         batches = {id(o): self._caster_batch(dsh, o.mesh) for objs in casters for o in objs}
 
+        # face culling per light and caster: FRONT (cull_front, closed meshes), BACK where that
+        # stores the same depths (cull_back, see hole_caps), else NONE
+        culling = []
+        for light, objs in zip(scene.lights, casters):
+            modes = []
+            for o in objs:
+                if settings["cull_front"] and not o.is_floor and o.mesh.report.closed:
+                    modes.append("FRONT")
+                elif (
+                    settings["cull_back"]
+                    and not o.is_floor
+                    and self._caps(o.mesh) is not None
+                    and outside_bounds(light, o)
+                ):
+                    modes.append("BACK")
+                else:
+                    modes.append("NONE")
+            culling.append(modes)
+
         # depth passes (skipped when the maps would come out the same)
         key = (
             size,
-            settings["cull_front"],
+            tuple(map(tuple, culling)),
             tuple(
                 (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
                 + tuple((o.mesh.key, o.matrix.tobytes()) for o in objs)
@@ -540,15 +792,17 @@ class ShadowMap(Technique):
         reused = settings["reuse_depth"] and key == self._depth_key
         if reused:
             self.counters["depth_reused"] += 1
+            culling = self._depth_culling
         else:
-            with ctx.timer.section("sm_depth", depth_fbs[0]):
-                self._depth_pass(dsh, slots, casters, batches, depth_fbs, size, settings["cull_front"])
+            with ctx.timer.section("sm_depth", depth_fbs[0], depth=True):
+                culling = self._depth_pass(dsh, scene.lights, slots, casters, batches, depth_fbs, size, culling)
+            self._depth_culling = culling
             self._depth_key = key
             self.counters["depth_passes"] += 1
-
         # slot uniform block: SlotData records, then per light one LightSlots (2 x 4 ints: the
         # +X -X +Y -Y slots | +Z -Z slots, slot_layout, padding)
         data = np.zeros(MAX_SLOTS * SLOT_FLOATS, np.float32)
+        frames = np.zeros(MAX_SLOTS * SLOT_FRAME_FLOATS, np.float32)
         faces = np.full((gpu_util.MAX_LIGHTS * 2, 4), -1, np.int32)
         index = 0
         for li, (layout, ls) in enumerate(zip(layouts, slots)):
@@ -561,28 +815,54 @@ class ShadowMap(Technique):
                 rec[16:20] = s.axis
                 rec[20:24] = (s.near, 1.0 / (s.far - s.near), 1.0 if s.perspective else 0.0, s.layer)
                 rec[24:28] = (s.texel_const, s.texel_per_dist, 0.0, 0.0)
+                frame = frames[index * SLOT_FRAME_FLOATS : (index + 1) * SLOT_FRAME_FLOATS]
+                frame[:3], frame[4:7] = s.view[0, :3], s.view[1, :3]
+                frame[3] = s.texels_per_unit(size)
                 faces[2 * li + fi // 4, fi % 4] = index
                 index += 1
         ubo = self._slot_ubo(data.tobytes() + faces.tobytes())
 
-        # visibility pass, one layer per light
+        # visibility pass: every light in one draw (6 per draw), or one draw per light
         width, height = ctx.view.width, ctx.view.height
         vis_tex, vis_fbs = self._visibility_array(width, height, len(scene.lights))
-        vsh = visibility_shader(settings["filter"])
+        values = {name: settings[name] for name in ("kernel", "bias_constant", "bias_slope", "normal_offset")}
+        values["map_size"] = size
+        samplers = {"g_position": ctx.gbuffer.position, "g_normal": ctx.gbuffer.normal, "shadow_depth": depth_tex}
+        scratch_bytes = 0
         with ctx.timer.section("sm_visibility", vis_fbs[-1]):
-            vsh.bind()
-            vsh.uniform_block("light_data", ctx.light_ubo)
-            vsh.uniform_block("shadow_data", ubo)
-            vsh.uniform_sampler("g_position", ctx.gbuffer.position)
-            vsh.uniform_sampler("g_normal", ctx.gbuffer.normal)
-            vsh.uniform_sampler("shadow_depth", depth_tex)
-            values = {name: settings[name] for name in ("kernel", "bias_constant", "bias_slope", "normal_offset")}
-            values["map_size"] = size
-            for li, fb in enumerate(vis_fbs):
-                gpu_util.set_push_constants(
-                    vsh, visibility_push_constants(settings["filter"]), values | {"light_index": li}
-                )
-                gpu_util.draw_fullscreen(vsh, fb, (width, height))
+            if settings["one_pass"]:
+                frame_ubo = self._slot_frame_ubo(frames.tobytes())
+
+                draws = self._fused_targets(width, height, len(scene.lights))
+                pcs = visibility_push_constants(settings["filter"], one_pass=True)
+                for first, count, fb, scratch in draws:
+                    vsh = fused_visibility_shader(settings["filter"], count)
+                    vsh.bind()
+                    vsh.uniform_block("light_data", ctx.light_ubo)
+                    vsh.uniform_block("shadow_data", ubo)
+                    vsh.uniform_block("slot_frames", frame_ubo)
+                    for name, tex in samplers.items():
+                        vsh.uniform_sampler(name, tex)
+                    gpu_util.set_push_constants(vsh, pcs, values | {"light_first": first})
+                    gpu_util.draw_fullscreen(vsh, fb, (width, height))
+                    if scratch:
+                        csh = copy_shader()
+                        csh.bind()
+                        for k, image in enumerate(scratch):
+                            csh.uniform_sampler("source", image)
+                            gpu_util.draw_fullscreen(csh, vis_fbs[first + 1 + k], (width, height))
+                    scratch_bytes += sum(gpu_util.texture_bytes(t) for t in scratch)
+            else:
+                vsh = visibility_shader(settings["filter"])
+                vsh.bind()
+                vsh.uniform_block("light_data", ctx.light_ubo)
+                vsh.uniform_block("shadow_data", ubo)
+                for name, tex in samplers.items():
+                    vsh.uniform_sampler(name, tex)
+                pcs = visibility_push_constants(settings["filter"])
+                for li, fb in enumerate(vis_fbs):
+                    gpu_util.set_push_constants(vsh, pcs, values | {"light_index": li})
+                    gpu_util.draw_fullscreen(vsh, fb, (width, height))
 
         if settings["cull_front"] and any(not o.mesh.report.closed for objs in casters for o in objs if not o.is_floor):
             info["warnings"].append("shadow-map: front-face culling applies to closed meshes only; open ones cull none")
@@ -593,47 +873,114 @@ class ShadowMap(Technique):
             depth_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1)),
             visibility_bytes=gpu_util.texture_bytes(vis_tex, len(scene.lights)),
             gpu_bytes=gpu_util.texture_bytes(depth_tex, max(n_layers, 1))
-            + gpu_util.texture_bytes(vis_tex, len(scene.lights)),
+            + gpu_util.texture_bytes(vis_tex, len(scene.lights))
+            + scratch_bytes,
             depth_reused=bool(reused),
+            face_culling=culling,
             light_sizes=[self.light_size(settings, i) for i in range(len(scene.lights))],
             texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in slots],
         )
         return TechniqueResult(visibility=vis_tex, info=info)
 
-    def _depth_pass(self, dsh, slots, casters, batches, fbs, size, cull_front) -> None:
+    def _depth_pass(self, dsh, lights, slots, casters, batches, fbs, size, culling) -> list:
+        """Draw every slot's map; returns the face culling each light's maps were drawn with.
+
+        A map drawn with some caster's back faces culled is checked when that caster has caps
+        facing the light (see :func:`hole_caps`): the caps are drawn against the map, and when
+        any of them is nearer than what the map stored, the map is drawn again with every face."""
         dsh.bind()
-        for ls, objs in zip(slots, casters):
+        checks = []
+        for li, (ls, objs, modes) in enumerate(zip(slots, casters, culling)):
             for s in ls:
                 if s is None:
                     continue
-                fb = fbs[s.layer]
-                with fb.bind():
-                    gpu.state.viewport_set(0, 0, size, size)
-                    fb.clear(depth=1.0)
-                    gpu.state.viewport_set(*s.viewport(size))
-                    gpu.state.depth_test_set("LESS")
-                    gpu.state.depth_mask_set(True)
-                    gpu.state.blend_set("NONE")
-                    gpu.state.color_mask_set(False, False, False, False)
-                    vp = s.view_proj
-                    axis = s.axis
-                    try:
-                        for o in objs:
-                            m = o.matrix
-                            cull = cull_front and not o.is_floor and o.mesh.report.closed
-                            flip = np.linalg.det(m[:3, :3]) < 0.0  # a mirroring model matrix turns windings
-                            gpu.state.face_culling_set("FRONT" if cull else "NONE")
-                            gpu.state.front_facing_set(bool(flip))
-                            a = axis[:3] @ m[:3, :3]
-                            w = float(axis[:3] @ m[:3, 3] + axis[3])
-                            dsh.uniform_float("mvp", mathutils.Matrix((vp @ m).tolist()))
-                            dsh.uniform_float("axis", (*a, w))
-                            dsh.uniform_float("depth_near", s.near)
-                            dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
-                            batches[id(o)].draw(dsh)
-                    finally:
-                        gpu.state.face_culling_set("NONE")
-                        gpu.state.front_facing_set(False)
-                        gpu.state.color_mask_set(True, True, True, True)
-                        gpu.state.depth_test_set("NONE")
-                        gpu.state.depth_mask_set(False)
+                self._draw_slot(dsh, s, objs, modes, batches, fbs[s.layer], size)
+                caps = [
+                    caps_facing(lights[li], o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"
+                ]
+                caps = [c for c in caps if len(c)]
+                if caps:
+                    checks.append((li, s, np.concatenate(caps)))
+        used = [list(modes) for modes in culling]
+        for li, s, caps in checks:
+            if self._caps_show(dsh, s, caps, size):
+                none = ["NONE" if mode == "BACK" else mode for mode in culling[li]]
+                dsh.bind()
+                self._draw_slot(dsh, s, casters[li], none, batches, fbs[s.layer], size)
+                used[li] = none
+                self.counters["depth_redrawn"] += 1
+        return used
+
+    def _caps_show(self, dsh, s, caps: np.ndarray, size: int) -> bool:
+        """Whether any of the world triangles ``caps`` is nearer than the map of slot ``s``."""
+        from gpu_extras.batch import batch_for_shader
+
+        if self._cap_target is None or self._cap_target[0] != size:
+            tex = gpu_util.new_texture((size, size), "shadow-map hole check", format="R8")
+            self._cap_target = (size, tex, {})
+        _, tex, fbs = self._cap_target
+        fb = fbs.get(s.layer)
+        if fb is None:
+            fb = fbs[s.layer] = gpu.types.GPUFrameBuffer(
+                depth_slot=compat.layer_attachment(self._depth[2], s.layer), color_slots=(tex,)
+            )
+        batch = batch_for_shader(dsh, "TRIS", {"pos": caps.reshape(-1, 3).astype(np.float32)})
+        with fb.bind():
+            gpu.state.viewport_set(0, 0, size, size)
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.viewport_set(*s.viewport(size))
+            gpu.state.depth_test_set("LESS")
+            gpu.state.depth_mask_set(False)
+            gpu.state.blend_set("NONE")
+            gpu.state.face_culling_set("NONE")
+            try:
+                dsh.bind()
+                dsh.uniform_float("mvp", mathutils.Matrix(s.view_proj.tolist()))
+                dsh.uniform_float("axis", tuple(s.axis))
+                dsh.uniform_float("depth_near", s.near)
+                dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
+                batch.draw(dsh)
+            finally:
+                gpu.state.depth_test_set("NONE")
+            # read back only the texels the caps can cover
+            clip = np.c_[caps.reshape(-1, 3), np.ones(caps.size // 3)] @ s.lookup_matrix(size).T
+            x0, y0, x1, y1 = 0, 0, size, size
+            if np.all(clip[:, 3] > 0.0):
+                t = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * size
+                x0, y0 = np.clip(np.floor(t.min(axis=0)).astype(int) - 1, 0, size)
+                x1, y1 = np.clip(np.ceil(t.max(axis=0)).astype(int) + 1, 0, size)
+            if x1 <= x0 or y1 <= y0:
+                return False
+            seen = fb.read_color(int(x0), int(y0), int(x1 - x0), int(y1 - y0), 1, 0, "FLOAT")
+        return bool(np.any(gpu_util.buffer_to_numpy(seen) > 0.0))
+
+    def _draw_slot(self, dsh, s, objs, modes, batches, fb, size) -> None:
+        with fb.bind():
+            gpu.state.viewport_set(0, 0, size, size)
+            fb.clear(depth=1.0)
+            gpu.state.viewport_set(*s.viewport(size))
+            gpu.state.depth_test_set("LESS")
+            gpu.state.depth_mask_set(True)
+            gpu.state.blend_set("NONE")
+            gpu.state.color_mask_set(False, False, False, False)
+            vp = s.view_proj
+            axis = s.axis
+            try:
+                for o, mode in zip(objs, modes):
+                    m = o.matrix
+                    flip = np.linalg.det(m[:3, :3]) < 0.0  # a mirroring model matrix turns windings
+                    gpu.state.face_culling_set(mode)
+                    gpu.state.front_facing_set(bool(flip))
+                    a = axis[:3] @ m[:3, :3]
+                    w = float(axis[:3] @ m[:3, 3] + axis[3])
+                    dsh.uniform_float("mvp", mathutils.Matrix((vp @ m).tolist()))
+                    dsh.uniform_float("axis", (*a, w))
+                    dsh.uniform_float("depth_near", s.near)
+                    dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
+                    batches[id(o)].draw(dsh)
+            finally:
+                gpu.state.face_culling_set("NONE")
+                gpu.state.front_facing_set(False)
+                gpu.state.color_mask_set(True, True, True, True)
+                gpu.state.depth_test_set("NONE")
+                gpu.state.depth_mask_set(False)
