@@ -2,6 +2,10 @@
 
     .venv/bin/python scripts/bench_shadow_map.py [--quick] [--json PATH] [--no-fidelity] [--no-speed]
 
+Issue 15: the default settings (2048 maps redrawn every frame) with 1, 4 and 8 lights of the
+default spot rig and of the same rig of point lights, against the bare render and against the
+paths before issue 15 (``one_pass`` and ``cull_back`` off), frames of the three interleaved.
+
 Speed: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
 lights) and maps of 1024, 2048 and 4096 texels.  Each configuration is warmed up, then the
 median of several frames (interleaved with the baseline's, so a shared machine's load
@@ -75,6 +79,54 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
     return rows
 
 
+BEFORE = {"one_pass": False, "cull_back": False}
+"""The paths before issue 15: one visibility draw per light with per-texel taps, every face in the depth pass."""
+
+
+def targets(renderer, light_counts, frames, warmup, width, height):
+    """Issue 15's figures: the default settings (PCF 5x5, 2048 maps, maps redrawn every frame) against
+    the bare render and against the paths before it (:data:`BEFORE`), frames interleaved in one run,
+    for the default rig of spot lights and the same rig of point lights."""
+    from shadow_addon.core.mesh import load_obj
+    from shadow_addon.core.scene import default_rig, scene_from_mesh
+
+    mesh, axes = load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))
+    rows = []
+    for light_type in ("spot", "point"):
+        for n in light_counts:
+            scene = scene_from_mesh(mesh, axes, n_lights=n)
+            if light_type != "spot":
+                scene.lights = default_rig(n, scene.center, scene.radius, type=light_type)
+            view = scene.camera.view(width, height)
+            configs = [
+                ("none", {}),
+                (TECH, {TECH: dict(BEFORE, reuse_depth=False)}),
+                (TECH, {TECH: {"reuse_depth": False}}),
+            ]
+            base, before, after = interleaved_timings(renderer, scene, view, configs, frames, warmup)
+            row = {"light_type": light_type, "lights": n, "none_ms": base["total"], "target_ratio": 1.0 + 0.5 * n}
+            for name, t in (("before", before), ("after", after)):
+                depth = t.get("sm_depth", 0.0)
+                row[name] = {
+                    "total_ms": t["total"],
+                    "ratio": t["total"] / base["total"],
+                    "depth_ms": depth,
+                    "visibility_ms": t.get("sm_visibility", 0.0),
+                    "depth_ratio": depth / base["total"],
+                    "visibility_ratio": t.get("sm_visibility", 0.0) / base["total"],
+                }
+            rows.append(row)
+            b, a = row["before"], row["after"]
+            print(
+                f"  {light_type:5s} x{n}: none {base['total']:6.1f} ms | before x{b['ratio']:.2f}"
+                f" (depth x{b['depth_ratio']:.2f} vis x{b['visibility_ratio']:.2f}) | after x{a['ratio']:.2f}"
+                f" (depth x{a['depth_ratio']:.2f}"
+                f" vis x{a['visibility_ratio']:.2f}) | target x{row['target_ratio']:.1f}",
+                flush=True,
+            )
+    return rows
+
+
 def fidelity(renderer, meshes, types, elevs, width, height):
     from shadow_addon.core.mesh import load_obj
     from shadow_addon.core.scene import light_from_placement, light_mask, normalising_matrix, scene_from_mesh
@@ -128,6 +180,10 @@ def main(argv=None) -> int:
         results["renderer"] = renderer.renderer_string
         print(f"GPU: {renderer.renderer_string}")
         if not args.no_speed:
+            print("issue 15 (bunny, 1280x720, 2048 maps redrawn every frame; before = one_pass and cull_back off):")
+            frames = min(args.frames, 3) if args.quick else args.frames
+            counts = (1, 4) if args.quick else (1, 4, 8)
+            results["targets"] = targets(renderer, counts, frames, args.warmup, 1280, 720)
             print("speed (bunny, 1280x720, spot-light rig):")
             counts, sizes = ((1, 4), (1024, 2048)) if args.quick else ((1, 4, 8), (1024, 2048, 4096))
             frames = min(args.frames, 3) if args.quick else args.frames
