@@ -4,7 +4,7 @@
 
 Issue 15: the default settings (2048 maps redrawn every frame) with 1, 4 and 8 lights of the
 default spot rig and of the same rig of point lights, against the bare render and against the
-paths before issue 15 (``one_pass`` and ``cull_back`` off), frames of the three interleaved.
+paths before issue 15 (``one_pass`` and ``depth_culling`` off), frames of the three interleaved.
 
 Speed: the Stanford bunny at 1280x720 with 1, 4 and 8 lights (the default rig of spot
 lights) and maps of 1024, 2048 and 4096 texels.  Each configuration is warmed up, then the
@@ -79,7 +79,7 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
     return rows
 
 
-BEFORE = {"one_pass": False, "cull_back": False}
+BEFORE = {"one_pass": False, "depth_culling": False}
 """The paths before issue 15: one visibility draw per light with per-texel taps, every face in the depth pass."""
 
 
@@ -180,7 +180,7 @@ def main(argv=None) -> int:
         results["renderer"] = renderer.renderer_string
         print(f"GPU: {renderer.renderer_string}")
         if not args.no_speed:
-            print("issue 15 (bunny, 1280x720, 2048 maps redrawn every frame; before = one_pass and cull_back off):")
+            print("issue 15 (bunny, 1280x720, 2048 maps redrawn every frame; before = one_pass and depth_culling off):")
             frames = min(args.frames, 3) if args.quick else args.frames
             counts = (1, 4) if args.quick else (1, 4, 8)
             results["targets"] = targets(renderer, counts, frames, args.warmup, 1280, 720)

@@ -513,7 +513,7 @@ def test_one_pass_draws_six_lights_per_draw(renderer):
 
 @pytest.mark.lts
 @pytest.mark.parametrize("name", ["stanford-bunny", "teapot", "fandisk", "suzanne"])
-def test_cull_back_stores_the_same_maps(renderer, name):
+def test_depth_culling_stores_the_same_maps(renderer, name):
     """Culling the faces turned away from a light changes no map: equal visibility, bit for bit,
     for spot, point and sun lights around and below the mesh (a light below the floor included)."""
     scene = scene_with(
@@ -525,7 +525,7 @@ def test_cull_back_stores_the_same_maps(renderer, name):
             ("spot", -20.0, 300.0, 3.0),
         ],
     )
-    drawn = render(renderer, scene, {"cull_back": False, "filter": "hard"})
+    drawn = render(renderer, scene, {"depth_culling": False, "filter": "hard"})
     culled = render(renderer, scene, {"filter": "hard"})
     np.testing.assert_array_equal(drawn.passes["visibility"], culled.passes["visibility"])
     modes = culled.info["shadow-map"]["face_culling"]
@@ -536,7 +536,7 @@ def test_cull_back_stores_the_same_maps(renderer, name):
     assert all(m == "NONE" for ms in drawn.info["shadow-map"]["face_culling"] for m in ms)
 
 
-def test_cull_back_culls_the_default_rig_of_the_bunny(renderer):
+def test_depth_culling_culls_the_default_rig_of_the_bunny(renderer):
     """The benchmark's scenes: every spot and point light of the rig culls the bunny's back faces
     (its holes are on its underside, hidden from lights above the floor)."""
     for light_type in ("spot", "point"):
@@ -600,9 +600,27 @@ def test_a_hole_facing_the_light_is_drawn_with_every_face(renderer):
         scene = scene_from_mesh(box, axes, lights=[light])
         before = tech.counters["depth_redrawn"]
         culled = render(renderer, scene, {"filter": "hard"}, width=320, height=240)
-        drawn = render(renderer, scene, {"filter": "hard", "cull_back": False}, width=320, height=240)
+        drawn = render(renderer, scene, {"filter": "hard", "depth_culling": False}, width=320, height=240)
         assert tech.counters["depth_redrawn"] == before + 1
         assert culled.info["shadow-map"]["face_culling"] == [["NONE"]]
         np.testing.assert_array_equal(culled.passes["visibility"], drawn.passes["visibility"])
         floor = np.abs(culled.passes["position"][..., 2]) < 1e-4
         assert np.mean(culled.passes["visibility"][0][floor] < 0.5) > 0.02  # the box's shadow is there
+
+
+def test_cube_faces_skip_the_chunks_outside_them(renderer):
+    """A point light's cube faces each see part of the bunny: a face draws only the triangle chunks its
+    frustum can hold, together every chunk at least once (the maps are the same: see above)."""
+    from shadow_addon.passes import shadow_map
+
+    scene = _rig_scene("stanford-bunny", 1, "point")
+    tech = renderer.technique("shadow-map")
+    settings = renderer.technique("shadow-map").resolve({})
+    _, slots, casters = tech.plan(scene, settings)
+    (obj,) = casters[0]
+    _, bounds, n_tris = tech._caster_batch(shadow_map.depth_shader(), obj.mesh)
+    faces = [s for s in slots[0] if s is not None]
+    assert len(faces) >= 2
+    drawn = [sum(c for _, c in shadow_map.chunk_ranges(bounds, s.view_proj @ obj.matrix)) for s in faces]
+    assert sum(drawn) < 0.8 * len(faces) * n_tris, drawn
+    assert sum(drawn) >= n_tris

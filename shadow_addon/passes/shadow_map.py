@@ -466,6 +466,37 @@ def fused_visibility_shader(filter_name: str, lights: int) -> gpu.types.GPUShade
     )
 
 
+CHUNK_TRIANGLES = 1024
+"""Triangles per chunk of a caster batch: a slot draws the chunks whose bounds its frustum can hold."""
+CHUNK_GRID = 32
+"""Cells along each axis of the grid whose Morton order sorts the triangles before chunking (a power of 2)."""
+
+
+def chunk_ranges(bounds: np.ndarray, mvp: np.ndarray) -> list:
+    """``[(first triangle, triangles), ...]`` of the chunks whose box (mesh coordinates) is not
+    wholly outside one plane of the clip volume of ``mvp`` (consecutive chunks merged)."""
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    corners = np.stack(
+        [
+            np.stack([(hi if i & 1 else lo)[:, 0], (hi if i & 2 else lo)[:, 1], (hi if i & 4 else lo)[:, 2]], axis=1)
+            for i in range(8)
+        ],
+        axis=1,
+    )  # (C, 8, 3)
+    clip = corners @ mvp[:3, :3].T + mvp[:3, 3]  # x, y, z
+    w = corners @ mvp[3, :3] + mvp[3, 3]
+    outside = np.zeros(len(bounds), bool)
+    for axis in range(3):
+        outside |= np.all(clip[..., axis] > w, axis=1) | np.all(clip[..., axis] < -w, axis=1)
+    ranges = []
+    for c in np.flatnonzero(~outside):
+        if ranges and ranges[-1][0] + ranges[-1][1] == c * CHUNK_TRIANGLES:
+            ranges[-1][1] += CHUNK_TRIANGLES
+        else:
+            ranges.append([c * CHUNK_TRIANGLES, CHUNK_TRIANGLES])
+    return ranges
+
+
 def copy_shader() -> gpu.types.GPUShader:
     """Copies one R16F screen image into the bound target (a layer of the visibility array)."""
     return gpu_util.fullscreen_shader(
@@ -567,11 +598,12 @@ class ShadowMap(Technique):
             trades="Faster redraws, the same image (benchmarks turn it off to time the depth pass)",
         ),
         Setting(
-            "cull_back",
+            "depth_culling",
             True,
-            "depth pass: cull faces turned away from the light where the depths stay the same",
-            trades="On: about half the depth-pass time on meshes it applies to (closed, or holes facing away "
-            "from the light; the light outside), the same maps; off: every face drawn, as before",
+            "depth pass: skip triangle chunks outside a slot's frustum, cull faces turned away from the light "
+            "where the maps stay the same",
+            trades="On: less depth-pass time (about half on meshes whose back faces it culls: closed ones, or "
+            "holes facing away from the light), the same maps; off: every face of every caster in every slot",
         ),
         Setting(
             "one_pass",
@@ -678,12 +710,35 @@ class ShadowMap(Technique):
         return self._ubo
 
     def _caster_batch(self, sh, mesh):
+        """``(batch, chunk bounds (C, 2, 3), triangles)``: the mesh's triangles in spatial chunks of CHUNK_TRIANGLES
+        (sorted by their cell on a grid), so a slot draws only the chunks its frustum can hold."""
+
         def build():
             from gpu_extras.batch import batch_for_shader
 
-            return batch_for_shader(
-                sh, "TRIS", {"pos": mesh.positions.astype(np.float32)}, indices=mesh.triangles.astype(np.int32)
+            tris = np.asarray(mesh.triangles)
+            corners = mesh.positions[tris]  # (T, 3, 3)
+            lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+            cells = np.clip(
+                ((corners.mean(axis=1) - lo) / np.maximum(hi - lo, 1e-12) * CHUNK_GRID).astype(np.int64),
+                0,
+                CHUNK_GRID - 1,
             )
+            code = np.zeros(len(tris), np.int64)  # Morton order: nearby cells, nearby chunks
+            for bit in range(int(CHUNK_GRID).bit_length() - 1):
+                for axis in range(3):
+                    code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+            order = np.argsort(code, kind="stable")
+            tris, corners = tris[order], corners[order]
+            starts = np.arange(0, len(tris), CHUNK_TRIANGLES)
+            bounds = np.stack(
+                [np.minimum.reduceat(corners.min(axis=1), starts), np.maximum.reduceat(corners.max(axis=1), starts)],
+                axis=1,
+            )
+            batch = batch_for_shader(
+                sh, "TRIS", {"pos": mesh.positions.astype(np.float32)}, indices=tris.astype(np.int32)
+            )
+            return batch, bounds, len(tris)
 
         return self.renderer.resources.cache("shadow_map_caster", mesh.key, build)
 
@@ -759,7 +814,7 @@ class ShadowMap(Technique):
         batches = {id(o): self._caster_batch(dsh, o.mesh) for objs in casters for o in objs}
 
         # face culling per light and caster: FRONT (cull_front, closed meshes), BACK where that
-        # stores the same depths (cull_back, see hole_caps), else NONE
+        # stores the same depths (depth_culling, see hole_caps), else NONE
         culling = []
         for light, objs in zip(scene.lights, casters):
             modes = []
@@ -767,7 +822,7 @@ class ShadowMap(Technique):
                 if settings["cull_front"] and not o.is_floor and o.mesh.report.closed:
                     modes.append("FRONT")
                 elif (
-                    settings["cull_back"]
+                    settings["depth_culling"]
                     and not o.is_floor
                     and self._caps(o.mesh) is not None
                     and outside_bounds(light, o)
@@ -795,7 +850,9 @@ class ShadowMap(Technique):
             culling = self._depth_culling
         else:
             with ctx.timer.section("sm_depth", depth_fbs[0], depth=True):
-                culling = self._depth_pass(dsh, scene.lights, slots, casters, batches, depth_fbs, size, culling)
+                culling = self._depth_pass(
+                    dsh, scene.lights, slots, casters, batches, depth_fbs, size, culling, settings["depth_culling"]
+                )
             self._depth_culling = culling
             self._depth_key = key
             self.counters["depth_passes"] += 1
@@ -882,7 +939,7 @@ class ShadowMap(Technique):
         )
         return TechniqueResult(visibility=vis_tex, info=info)
 
-    def _depth_pass(self, dsh, lights, slots, casters, batches, fbs, size, culling) -> list:
+    def _depth_pass(self, dsh, lights, slots, casters, batches, fbs, size, culling, chunks=True) -> list:
         """Draw every slot's map; returns the face culling each light's maps were drawn with.
 
         A map drawn with some caster's back faces culled is checked when that caster has caps
@@ -894,7 +951,7 @@ class ShadowMap(Technique):
             for s in ls:
                 if s is None:
                     continue
-                self._draw_slot(dsh, s, objs, modes, batches, fbs[s.layer], size)
+                self._draw_slot(dsh, s, objs, modes, batches, fbs[s.layer], size, chunks)
                 caps = [
                     caps_facing(lights[li], o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"
                 ]
@@ -906,7 +963,7 @@ class ShadowMap(Technique):
             if self._caps_show(dsh, s, caps, size):
                 none = ["NONE" if mode == "BACK" else mode for mode in culling[li]]
                 dsh.bind()
-                self._draw_slot(dsh, s, casters[li], none, batches, fbs[s.layer], size)
+                self._draw_slot(dsh, s, casters[li], none, batches, fbs[s.layer], size, chunks)
                 used[li] = none
                 self.counters["depth_redrawn"] += 1
         return used
@@ -954,7 +1011,7 @@ class ShadowMap(Technique):
             seen = fb.read_color(int(x0), int(y0), int(x1 - x0), int(y1 - y0), 1, 0, "FLOAT")
         return bool(np.any(gpu_util.buffer_to_numpy(seen) > 0.0))
 
-    def _draw_slot(self, dsh, s, objs, modes, batches, fb, size) -> None:
+    def _draw_slot(self, dsh, s, objs, modes, batches, fb, size, chunks=True) -> None:
         with fb.bind():
             gpu.state.viewport_set(0, 0, size, size)
             fb.clear(depth=1.0)
@@ -977,7 +1034,13 @@ class ShadowMap(Technique):
                     dsh.uniform_float("axis", (*a, w))
                     dsh.uniform_float("depth_near", s.near)
                     dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
-                    batches[id(o)].draw(dsh)
+                    batch, bounds, n_tris = batches[id(o)]
+                    ranges = chunk_ranges(bounds, vp @ m) if chunks else [[0, len(bounds) * CHUNK_TRIANGLES]]
+                    if ranges == [[0, len(bounds) * CHUNK_TRIANGLES]]:
+                        batch.draw(dsh)
+                    else:  # only the chunks the slot's frustum can hold: the same depths
+                        for first, count in ranges:
+                            batch.draw_range(dsh, elem_start=3 * first, elem_count=3 * min(count, n_tris - first))
             finally:
                 gpu.state.face_culling_set("NONE")
                 gpu.state.front_facing_set(False)
