@@ -112,7 +112,7 @@ def test_defaults_meet_targets_sweep(renderer, mesh, light_type, elev):
 )
 def test_hard_4096_meets_target(renderer, mesh, light_type, elev):
     scene = scene_with(mesh, [(light_type, elev, 30.0, 4.0)])
-    frame = render(renderer, scene, {"filter": "hard", "size": 4096})
+    frame = render(renderer, scene, {"filter": "hard", "size": 4096, "resolution": "fixed"})
     check_targets(fidelity(scene, frame), interior=TARGET_INTERIOR_HARD_4096)
 
 
@@ -159,7 +159,7 @@ def test_filters_order_by_softness(renderer):
     scene = scene_with("fandisk", [("sun", 35.0, 30.0, 4.0)])
     counts = {}
     for name, settings in (("hard", {"filter": "hard"}), ("pcf5", {}), ("pcf9", {"kernel": 9})):
-        vis = render(renderer, scene, dict(settings, size=1024)).passes["visibility"][0]
+        vis = render(renderer, scene, dict(settings, size=1024, resolution="fixed")).passes["visibility"][0]
         counts[name] = int(((vis > 0.02) & (vis < 0.98)).sum())
     assert counts["hard"] < counts["pcf5"] < counts["pcf9"], counts
 
@@ -182,7 +182,7 @@ def test_cull_front_removes_acne_on_closed_mesh(renderer):
 def test_sun_map_is_fitted_to_the_casters(renderer):
     """The sun's window spans the mesh (about 2 radii), not the 10-radius floor."""
     scene = scene_with("stanford-bunny", [("sun", 30.0, 30.0, 4.0)])
-    frame = render(renderer, scene, width=64, height=48)
+    frame = render(renderer, scene, {"resolution": "fixed"}, width=64, height=48)
     info = frame.info["shadow-map"]
     texel = info["texel_world"][0][0]
     assert texel * 2048 < 2.6 * scene.radius, texel
@@ -192,7 +192,7 @@ def test_sun_map_is_fitted_to_the_casters(renderer):
 def test_spot_map_is_narrowed_to_the_casters(renderer):
     """A 60 degree spot 4 radii away: its window spans the mesh, not the 4.6-radius-wide cone."""
     scene = scene_with("fandisk", [("spot", 45.0, 30.0, 4.0)])
-    info = render(renderer, scene, width=64, height=48).info["shadow-map"]
+    info = render(renderer, scene, {"resolution": "fixed"}, width=64, height=48).info["shadow-map"]
     light = scene.lights[0]
     dist = float(np.linalg.norm(light.position - scene.center))
     cone_texel = 2.0 * np.tan(light.spot_angle / 2.0) * dist / 2048
@@ -222,8 +222,8 @@ def test_point_light_uses_only_faces_with_casters(renderer):
 def test_per_light_resolution(renderer):
     """``light_sizes`` sets a light's own resolution: half the texels, twice the texel size, same array."""
     scene = scene_with("fandisk", [("sun", 30.0, 30.0, 4.0), ("spot", 45.0, 150.0, 4.0)])
-    plain = render(renderer, scene)
-    mixed = render(renderer, scene, {"light_sizes": [1024, None]})
+    plain = render(renderer, scene, {"resolution": "fixed"})
+    mixed = render(renderer, scene, {"light_sizes": [1024, None], "resolution": "fixed"})
     a, b = plain.info["shadow-map"], mixed.info["shadow-map"]
     assert b["light_sizes"] == [1024, 2048] and b["map_size"] == 2048
     assert b["texel_world"][0][0] == pytest.approx(2.0 * a["texel_world"][0][0], rel=0.02)
@@ -234,7 +234,7 @@ def test_per_light_resolution(renderer):
     small = render(renderer, scene, {"light_sizes": [512, 1024]}, width=64, height=48)
     assert small.info["shadow-map"]["map_size"] == 1024
     # an odd margin (2048 - 1023) cannot centre the square exactly: lookups must follow its real place
-    odd = render(renderer, scene, {"light_sizes": [1023, None], "filter": "hard"})
+    odd = render(renderer, scene, {"light_sizes": [1023, None], "filter": "hard", "resolution": "fixed"})
     check_targets(fidelity(scene, odd))
 
 
@@ -285,7 +285,7 @@ def test_setting_changes_rebuild_only_what_they_affect(renderer):
     assert third.info["shadow-map"]["depth_reused"] is False
     assert tech.counters["depth_arrays_built"] == c0["depth_arrays_built"]
     # a new size rebuilds the depth array, not the visibility array
-    render(renderer, scene, {"size": 1024}, width=96, height=72)
+    render(renderer, scene, {"size": 1024, "resolution": "fixed"}, width=96, height=72)
     assert tech.counters["depth_arrays_built"] == c0["depth_arrays_built"] + 1
     assert tech.counters["visibility_arrays_built"] == c0["visibility_arrays_built"]
 
@@ -624,3 +624,55 @@ def test_cube_faces_skip_the_chunks_outside_them(renderer):
     drawn = [sum(c for _, c in shadow_map.chunk_ranges(bounds, s.view_proj @ obj.matrix)) for s in faces]
     assert sum(drawn) < 0.8 * len(faces) * n_tris, drawn
     assert sum(drawn) >= n_tris
+
+
+def test_screen_resolution_follows_the_view(renderer):
+    """``resolution`` 'screen': about two texels per pixel of the casters on screen, at most ``size``, at least
+    512; explicit ``light_sizes`` entries win; the shadows stay within the fidelity targets."""
+    from shadow_addon.passes.shadow_map import SCREEN_TEXELS_PER_PIXEL, screen_map_size
+
+    scene = scene_with("stanford-bunny", [("spot", 45.0, 30.0, 4.0), ("sun", 40.0, 150.0, 4.0)])
+    sizes = {}
+    for w, h in ((320, 240), (1280, 960), (2560, 1920)):
+        info = render(renderer, scene, width=w, height=h).info["shadow-map"]
+        sizes[w] = info["light_sizes"]
+        view = scene.camera.view(w, h)
+        casters = [o for o in scene.objects if not o.is_floor]
+        assert info["light_sizes"][0] == screen_map_size(scene, view, casters, 2048)
+    assert sizes[320] == [512, 512] and sizes[2560] == [2048, 2048]  # floor and ceiling
+    assert 512 < sizes[1280][0] < 2048 and sizes[1280][0] % 256 == 0
+    # the rule: the casters' extent on screen times SCREEN_TEXELS_PER_PIXEL, rounded up to 256
+    pts = np.concatenate([o.world_positions() for o in scene.objects if not o.is_floor])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    view = scene.camera.view(1280, 960)
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    clip = corners @ (view.proj_matrix @ view.view_matrix).T
+    ndc = clip[:, :2] / clip[:, 3:4]
+    extent = max((ndc.max(axis=0) - ndc.min(axis=0)) * 0.5 * np.array([1280, 960]))
+    assert sizes[1280][0] == int(np.ceil(SCREEN_TEXELS_PER_PIXEL * extent / 256) * 256)
+    own = render(renderer, scene, {"light_sizes": [1024, None]}, width=320, height=240).info["shadow-map"]
+    assert own["light_sizes"] == [1024, 512]
+    frame = render(renderer, scene, width=640, height=480)
+    for m in fidelity(scene, frame):
+        assert m["mismatch"] <= TARGET_MISMATCH and m["interior_mismatch"] <= TARGET_INTERIOR
+
+
+@pytest.mark.parametrize("name", ["stanford-bunny", "teapot"])
+def test_footprint_scissor_keeps_every_shadow(renderer, name):
+    """The one-pass draw runs only inside the lights' shadow footprints: where a light can light a pixel,
+    its visibility is the same as without the footprints, and so is the picture; the footprint of a
+    light whose shadow covers part of the view is smaller than the view (the test is not vacuous)."""
+    from shadow_addon.core.scene import light_mask
+
+    lights = [("spot", 45.0, 30.0, 4.0), ("point", 60.0, 150.0, 3.0), ("sun", 35.0, 260.0, 4.0)]
+    scene = scene_with(name, lights)
+    on = render(renderer, scene, width=320, height=240)
+    off = render(renderer, scene, {"scissor": False}, width=320, height=240)
+    rects = on.info["shadow-map"]["footprints"]
+    assert off.info["shadow-map"]["footprints"] == [None]
+    assert rects[0] is not None and rects[0][2] * rects[0][3] < 320 * 240
+    pos, nor = on.passes["position"], on.passes["normal"]
+    for i, light in enumerate(scene.lights):
+        mask = light_mask(light, pos, nor)
+        np.testing.assert_array_equal(on.passes["visibility"][i][mask], off.passes["visibility"][i][mask])
+    np.testing.assert_allclose(on.color, off.color, atol=1e-6)

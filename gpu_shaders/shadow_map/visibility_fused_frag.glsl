@@ -169,6 +169,11 @@ float light_visibility(int li, vec3 p, vec3 n)
   return v;
 }
 
+bool inside(ivec4 box, ivec2 px)
+{
+  return all(greaterThanEqual(px, box.xy)) && all(lessThan(px, box.xy + box.zw));
+}
+
 void main()
 {
   ivec2 px = ivec2(gl_FragCoord.xy);
@@ -176,7 +181,12 @@ void main()
   vec3 n_raw = texelFetch(g_normal, px, 0).xyz;
   vec3 n = (dot(n_raw, n_raw) > 0.0) ? normalize(n_raw) : vec3(0.0, 0.0, 1.0);
   /* one output per light of the draw (PASS_LIGHTS is at most 6: Blender's colour slots) */
-#define LIGHT_VISIBILITY(i) ((p.w != 0.0) ? light_visibility(light_first + i, p.xyz, n) : 1.0)
+  /* outside a light's footprint (slot_frames.footprint: where its casters' shadow can fall on
+   * screen, shadow_footprint() in passes/shadow_map.py) nothing can shadow: lit, no lookup */
+#define LIGHT_VISIBILITY(i) \
+  ((p.w != 0.0 && inside(slot_frames.footprint[light_first + i], px)) ? \
+       light_visibility(light_first + i, p.xyz, n) : \
+       1.0)
   out_vis0 = LIGHT_VISIBILITY(0);
 #if PASS_LIGHTS > 1
   out_vis1 = LIGHT_VISIBILITY(1);

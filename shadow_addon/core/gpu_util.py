@@ -384,14 +384,17 @@ def fullscreen_batch(shader) -> gpu.types.GPUBatch:
     return batch
 
 
-def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = None, blend: str = "NONE") -> None:
+def draw_fullscreen(
+    shader, framebuffer=None, size: tuple[int, int] | None = None, blend: str = "NONE", scissor=None
+) -> None:
     """Run a full-screen pass: ``shader`` (bound, its inputs set) once over every pixel.
 
     With ``framebuffer`` and its ``size`` ``(width, height)``: into that target, viewport
     set to all of it, no depth test, blending ``blend`` (``NONE`` for every pass of the
     renderer but the soft shadow volumes, which add samples up; reset to ``NONE`` after).
     Without: into the framebuffer bound now, with the current viewport and state (the
-    overlay's blit, which blends into Blender's own buffer).
+    overlay's blit, which blends into Blender's own buffer).  ``scissor`` ``(x, y, width,
+    height)`` (window coordinates, origin bottom left) limits the pass to that rectangle.
     """
     if framebuffer is None:
         fullscreen_batch(shader).draw(shader)
@@ -400,8 +403,15 @@ def draw_fullscreen(shader, framebuffer=None, size: tuple[int, int] | None = Non
         gpu.state.viewport_set(0, 0, size[0], size[1])
         gpu.state.depth_test_set("NONE")
         gpu.state.blend_set(blend)
-        fullscreen_batch(shader).draw(shader)
-        gpu.state.blend_set("NONE")
+        if scissor is not None:  # after the bind: binding a framebuffer resets the scissor box
+            gpu.state.scissor_test_set(True)
+            gpu.state.scissor_set(*(int(v) for v in scissor))
+        try:
+            fullscreen_batch(shader).draw(shader)
+        finally:
+            if scissor is not None:
+                gpu.state.scissor_test_set(False)
+            gpu.state.blend_set("NONE")
 
 
 def texture_bytes(tex, layers: int = 1) -> int:

@@ -238,6 +238,104 @@ def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, ma
     return ("cube", faces)
 
 
+SCREEN_TEXELS_PER_PIXEL = 2.0
+"""``resolution`` 'screen': map texels across the casters per pixel they span on screen (2: a texel is
+at most half a pixel where the shadow falls, and a grazing receiver that stretches it twice still gets
+one per pixel)."""
+SCREEN_SIZE_STEP = 256
+"""Screen-matched map sizes are rounded up to a multiple of this."""
+
+
+def screen_map_size(scene, view, light_casters: list, limit: int) -> int:
+    """The map resolution that gives the casters :data:`SCREEN_TEXELS_PER_PIXEL` texels per pixel of
+    their extent on screen (the larger of width and height, unclipped: a close-up gets finer maps),
+    rounded up to :data:`SCREEN_SIZE_STEP`, between ``MIN_SIZE`` and ``limit``.
+
+    Slots are fitted to the casters, so texels across a slot ~ texels across the casters.  A caster
+    behind the camera plane (unbounded extent) or none at all gives ``limit``."""
+    pts = [o.world_positions() for o in light_casters]
+    if not pts:
+        return limit
+    p = np.concatenate(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    clip = corners @ (np.asarray(view.proj_matrix, np.float64) @ np.asarray(view.view_matrix, np.float64)).T
+    if not np.all(np.isfinite(clip)) or np.any(clip[:, 3] <= 1e-9 * max(1.0, float(np.abs(clip[:, 3]).max()))):
+        return limit
+    ndc = clip[:, :2] / clip[:, 3:4]
+    extent = float(np.max((ndc.max(axis=0) - ndc.min(axis=0)) * 0.5 * np.array([view.width, view.height])))
+    size = int(math.ceil(SCREEN_TEXELS_PER_PIXEL * extent / SCREEN_SIZE_STEP)) * SCREEN_SIZE_STEP
+    return int(min(max(size, MIN_SIZE), limit))
+
+
+def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texels: float):
+    """The pixels where ``light``'s shadows can fall, ``(x, y, width, height)`` in window coordinates
+    (origin bottom left), or None for the whole view; ``(0, 0, 0, 0)`` when it casts none.
+
+    A receiver can be shadowed (or filtered against a shadowed texel) only inside the shadow of the
+    casters' box, padded by the filter's reach (``reach_texels`` texels at the farthest caster: a
+    perspective slot's texels grow with distance as fast as the shadow cone does).  Within the
+    scene's box, that shadow lies in the convex hull of the padded box's corners and their central
+    (sun: parallel) projections onto a plane beyond the scene, perpendicular to the light's axis;
+    its projection's bounding rectangle, plus two pixels, is the footprint.  Conservative: a light
+    inside or beside the box, or a hull point behind the camera, gives the whole view."""
+    used = [s for s in slots if s is not None]
+    if not casters or not used:
+        return (0, 0, 0, 0)
+    pts = np.concatenate([o.world_positions() for o in casters])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if light.type == "sun":
+        u = np.asarray(light.direction, np.float64)
+        u = u / max(float(np.linalg.norm(u)), 1e-30)
+        far = 0.0
+    else:
+        far = float(np.max(np.linalg.norm(pts - np.asarray(light.position, np.float64), axis=1)))
+    texel = max(s.texel_const + s.texel_per_dist * far for s in used)
+    pad = reach_texels * texel
+    lo, hi = lo - pad, hi + pad
+    box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    s_lo, s_hi = scene.world_bounds(include_floor=True)
+    s_lo, s_hi = np.minimum(s_lo, lo), np.maximum(s_hi, hi)
+    world = np.array([[x, y, z] for x in (s_lo[0], s_hi[0]) for y in (s_lo[1], s_hi[1]) for z in (s_lo[2], s_hi[2])])
+    if light.type == "sun":
+        plane = float(np.max(world @ u)) * 1.01 + 1e-6
+        proj = box + (plane - box @ u)[:, None] * u
+    else:
+        eye = np.asarray(light.position, np.float64)
+        axis = box.mean(axis=0) - eye
+        axis /= max(float(np.linalg.norm(axis)), 1e-30)
+        depth = (box - eye) @ axis
+        if float(depth.min()) <= 1e-6 * float(np.linalg.norm(hi - lo)):
+            return None  # the light is inside or beside the casters' box
+        plane = float(np.max((world - eye) @ axis)) * 1.01
+        proj = eye + (box - eye) * (plane / depth)[:, None]
+    hull = np.vstack([box, proj])
+    clip = np.c_[hull, np.ones(len(hull))] @ (np.asarray(view.proj_matrix) @ np.asarray(view.view_matrix)).T
+    if not np.all(np.isfinite(clip)) or np.any(clip[:, 3] <= 1e-9):
+        return None
+    ndc = clip[:, :2] / clip[:, 3:4]
+    size = np.array([view.width, view.height], np.float64)
+    a = np.clip(np.floor((ndc.min(axis=0) * 0.5 + 0.5) * size) - 2, 0, size).astype(int)
+    b = np.clip(np.ceil((ndc.max(axis=0) * 0.5 + 0.5) * size) + 2, 0, size).astype(int)
+    if np.any(b <= a):
+        return (0, 0, 0, 0)
+    return (int(a[0]), int(a[1]), int(b[0] - a[0]), int(b[1] - a[1]))
+
+
+def union_rect(rects: list, width: int, height: int):
+    """The bounding rectangle of ``rects`` (None: the whole view), None if that is the whole view."""
+    if any(r is None for r in rects):
+        return None
+    boxes = [r for r in rects if r[2] > 0 and r[3] > 0]
+    if not boxes:
+        return (0, 0, 0, 0)
+    x0, y0 = min(r[0] for r in boxes), min(r[1] for r in boxes)
+    x1, y1 = max(r[0] + r[2] for r in boxes), max(r[1] + r[3] for r in boxes)
+    if (x0, y0, x1, y1) == (0, 0, width, height):
+        return None
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
 def light_below_plane(light, obj) -> bool:
     """Whether ``light`` is on the back side of a planar object (the floor), so the plane can occlude."""
     normal = obj.matrix[:3, :3] @ np.array([0.0, 0.0, 1.0])
@@ -417,6 +515,7 @@ struct SlotFrame {
 };
 struct SlotFrameBlock {
   SlotFrame frames[MAX_SLOTS];
+  ivec4 footprint[MAX_LIGHTS]; /* per light: x, y, width, height (pixels) where its shadows can fall */
 };
 """
 
@@ -613,6 +712,23 @@ class ShadowMap(Technique):
             "several times the visibility-pass time",
         ),
         Setting(
+            "scissor",
+            True,
+            "one-pass visibility: only the pixels where the lights' shadows can fall (the casters' shadow "
+            "within the scene's box, on screen); the rest reads lit",
+            trades="The same shadows; off: every pixel runs the lookup (the composite ignores the extra work)",
+        ),
+        Setting(
+            "resolution",
+            "screen",
+            "map resolution: 'screen' (fine enough for the view: about 2 texels per pixel of the casters on "
+            "screen, at most size) or 'fixed' (size)",
+            choices=("screen", "fixed"),
+            flag="--sm-resolution",
+            trades="screen: smaller maps where the casters are small on screen (less depth-pass time; a 1024 "
+            "map doubles the tiny mismatch of a 2048 one); fixed: every map is size texels",
+        ),
+        Setting(
             "light_sizes",
             None,
             "map resolution per light (empty entries take size)",
@@ -794,13 +910,24 @@ class ShadowMap(Technique):
             info.update(layers=0, map_size=settings["size"])
             return TechniqueResult(visibility=None, info=info)
         gpu_max = int(gpu.capabilities.max_texture_size_get())
+        if len(settings.get("light_sizes") or []) > len(scene.lights):
+            info["warnings"].append("shadow-map: more light_sizes than lights; the extra ones are ignored")
+        if settings["resolution"] == "screen":
+            # each light without its own light_sizes entry: the size its casters need on this view
+            given = list(settings.get("light_sizes") or [])
+            sizes = []
+            for i, light in enumerate(scene.lights):
+                if i < len(given) and given[i] is not None:
+                    sizes.append(given[i])
+                    continue
+                objs = [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
+                sizes.append(screen_map_size(scene, ctx.view, objs, settings["size"]))
+            settings = dict(settings, light_sizes=sizes)
         wanted = max(self.light_size(settings, i) for i in range(len(scene.lights)))
         if wanted > gpu_max:
             info["warnings"].append(f"shadow-map size {wanted} exceeds the GPU limit: clamped to {gpu_max}")
             settings = dict(settings, size_limit=gpu_max)
         size = min(wanted, gpu_max)
-        if len(settings.get("light_sizes") or []) > len(scene.lights):
-            info["warnings"].append("shadow-map: more light_sizes than lights; the extra ones are ignored")
         layouts, slots, casters = self.plan(scene, settings)
         n_layers = sum(s is not None for ls in slots for s in ls)
         max_layers = int(gpu.capabilities.max_texture_layers_get())
@@ -886,13 +1013,37 @@ class ShadowMap(Technique):
         values["map_size"] = size
         samplers = {"g_position": ctx.gbuffer.position, "g_normal": ctx.gbuffer.normal, "shadow_depth": depth_tex}
         scratch_bytes = 0
+        footprints = None
         with ctx.timer.section("sm_visibility", vis_fbs[-1]):
             if settings["one_pass"]:
-                frame_ubo = self._slot_frame_ubo(frames.tobytes())
 
                 draws = self._fused_targets(width, height, len(scene.lights))
                 pcs = visibility_push_constants(settings["filter"], one_pass=True)
+                reach = margin_texels(settings["filter"]) + settings["normal_offset"] + 2.0
+                rects = [
+                    shadow_footprint(light, casters[li], slots[li], scene, ctx.view, reach)
+                    if settings["scissor"]
+                    else None
+                    for li, light in enumerate(scene.lights)
+                ]
+                boxes = np.zeros((gpu_util.MAX_LIGHTS, 4), np.int32)
+                boxes[:, 2:] = (width, height)  # lights without a footprint: the whole view
+                for li, r in enumerate(rects):
+                    if r is not None:
+                        boxes[li] = r
+                frame_ubo = self._slot_frame_ubo(frames.tobytes() + boxes.tobytes())
+                footprints = []
                 for first, count, fb, scratch in draws:
+                    rect = union_rect(rects[first : first + count], width, height)
+                    footprints.append(rect)
+                    if rect is not None:  # outside the footprint every light of the draw reads lit
+                        with fb.bind():
+                            fb.clear(color=(1.0, 1.0, 1.0, 1.0))
+                        if rect[2] == 0 or rect[3] == 0:
+                            for k in range(len(scratch)):
+                                with vis_fbs[first + 1 + k].bind():
+                                    vis_fbs[first + 1 + k].clear(color=(1.0, 1.0, 1.0, 1.0))
+                            continue
                     vsh = fused_visibility_shader(settings["filter"], count)
                     vsh.bind()
                     vsh.uniform_block("light_data", ctx.light_ubo)
@@ -901,7 +1052,7 @@ class ShadowMap(Technique):
                     for name, tex in samplers.items():
                         vsh.uniform_sampler(name, tex)
                     gpu_util.set_push_constants(vsh, pcs, values | {"light_first": first})
-                    gpu_util.draw_fullscreen(vsh, fb, (width, height))
+                    gpu_util.draw_fullscreen(vsh, fb, (width, height), scissor=rect)
                     if scratch:
                         csh = copy_shader()
                         csh.bind()
@@ -935,6 +1086,7 @@ class ShadowMap(Technique):
             depth_reused=bool(reused),
             face_culling=culling,
             light_sizes=[self.light_size(settings, i) for i in range(len(scene.lights))],
+            footprints=footprints if settings["one_pass"] else None,
             texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in slots],
         )
         return TechniqueResult(visibility=vis_tex, info=info)
