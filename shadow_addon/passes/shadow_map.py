@@ -1016,7 +1016,6 @@ class ShadowMap(Technique):
         footprints = None
         with ctx.timer.section("sm_visibility", vis_fbs[-1]):
             if settings["one_pass"]:
-
                 draws = self._fused_targets(width, height, len(scene.lights))
                 pcs = visibility_push_constants(settings["filter"], one_pass=True)
                 reach = margin_texels(settings["filter"]) + settings["normal_offset"] + 2.0
