@@ -48,8 +48,8 @@ def speed(renderer, light_counts, sizes, frames, warmup, width, height):
         scene = scene_from_mesh(mesh, axes, n_lights=n)
         view = scene.camera.view(width, height)
         for size in sizes:
-            moving = {TECH: {"size": size, "reuse_depth": False}}
-            static = {TECH: {"size": size}}
+            moving = {TECH: {"size": size, "reuse_depth": False, "resolution": "fixed"}}  # the size asked for
+            static = {TECH: {"size": size, "resolution": "fixed"}}
             base, t, st = interleaved_timings(
                 renderer, scene, view, [("none", {}), (TECH, moving), (TECH, static)], frames, warmup
             )
@@ -133,7 +133,11 @@ def fidelity(renderer, meshes, types, elevs, width, height):
     from shadow_addon.reference.metrics import shadow_metrics
     from shadow_addon.reference.oracle import Oracle
 
-    configs = {"default 2048": {}, "hard 4096": {"filter": "hard", "size": 4096}}
+    configs = {
+        "default": {},  # resolution 'screen': maps matched to the view (512 for these meshes at 640x480)
+        "default 2048": {"resolution": "fixed"},  # the defaults before issue 15: every map 2048
+        "hard 4096": {"filter": "hard", "size": 4096, "resolution": "fixed"},
+    }
     rows = []
     for name in meshes:
         mesh, axes = load_obj(os.path.join(ASSETS, f"{name}.obj"))
@@ -157,10 +161,11 @@ def fidelity(renderer, meshes, types, elevs, width, height):
                         worst[cname][k] = max(worst[cname][k], m[k])
             row = {"mesh": name, "light": light_type, "elevations": list(elevs), "worst": worst}
             rows.append(row)
-            d, h = worst["default 2048"], worst["hard 4096"]
+            d, f, h = worst["default"], worst["default 2048"], worst["hard 4096"]
             print(
                 f"  {name:16s} {light_type:5s}: default mismatch {100 * d['mismatch']:.3f} % interior "
-                f"{100 * d['interior_mismatch']:.3f} % | hard 4096 interior {100 * h['interior_mismatch']:.3f} %",
+                f"{100 * d['interior_mismatch']:.3f} % | fixed 2048 mismatch {100 * f['mismatch']:.3f} % interior "
+                f"{100 * f['interior_mismatch']:.3f} % | hard 4096 interior {100 * h['interior_mismatch']:.3f} %",
                 flush=True,
             )
     return rows
