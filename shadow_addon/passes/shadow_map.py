@@ -201,18 +201,21 @@ def _perspective_slot(eye, forward, up, points, far, limit, margin, size, radius
     return Slot(view, proj, near, far, True, 0.0, per_dist, face=face, resolution=size, texel_at_casters=at)
 
 
-def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float) -> tuple:
+def light_slots(
+    light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float, centre=None
+) -> tuple:
     """The slots of one light: ``(layout, [Slot | None, ...])``.
 
     ``casters`` are world points whose hull holds every shadow caster (mesh vertices),
     ``receivers`` the corners of the whole scene's bounds (they only extend the far plane).
     ``layout`` is ``"single"`` (one slot) or ``"cube"`` (six faces, ``None`` where empty).
+    ``centre`` is the casters' centroid (the sun's view origin; default: the mean of ``casters``).
     """
     if len(casters) == 0:
         return ("single", [None])
     if light.type == "sun":
         d = light.direction
-        centre = casters.mean(axis=0)
+        centre = casters.mean(axis=0) if centre is None else np.asarray(centre, np.float64)
         view = look_at(centre, centre + d)
         v = casters @ view[:3, :3].T + view[:3, 3]
         r = receivers @ view[:3, :3].T + view[:3, 3]
@@ -238,6 +241,60 @@ def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, ma
     return ("cube", faces)
 
 
+HULL_LIMIT = 200_000
+"""Most vertices whose convex hull :func:`support_points` computes (above it, every vertex is kept)."""
+
+
+def support_points(mesh) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(points, centroid, count)``: the vertices of the convex hull of the mesh's used vertices (mesh
+    coordinates), the centroid of all of them and their number.  Cached per mesh by the technique.
+
+    Every figure the slots and footprints take from the casters is an extreme of an affine or
+    linear-fractional function of the points (windows, near and far, boxes), and those extremes lie on
+    hull vertices, so the hull gives the same slots as every vertex for a fraction of the work (the
+    bunny: 1,475 of 34,834); the centroid keeps the sun's view origin where it was.  ``bmesh``'s
+    convex hull; a degenerate set (flat, a line) or one over :data:`HULL_LIMIT` keeps every vertex."""
+    used = np.unique(mesh.triangles)
+    pts = np.asarray(mesh.positions, np.float64)[used]
+    if len(pts) == 0:
+        return pts.reshape(0, 3), np.zeros(3), 0
+    keep = pts
+    if 8 <= len(pts) <= HULL_LIMIT and np.all(np.isfinite(pts)):
+        import bmesh
+
+        bm = bmesh.new()
+        try:
+            for p in pts.tolist():
+                bm.verts.new(p)
+            bm.verts.index_update()
+            out = bmesh.ops.convex_hull(bm, input=list(bm.verts))
+            idx = np.array(sorted({v.index for v in out["geom"] if isinstance(v, bmesh.types.BMVert)}), np.int64)
+        except (RuntimeError, ValueError):
+            idx = np.zeros(0, np.int64)
+        finally:
+            bm.free()
+        hull = pts[idx] if len(idx) >= 4 else pts
+        # the hull must keep the box (a degenerate set can lose points): else every vertex
+        if np.array_equal(hull.min(axis=0), pts.min(axis=0)) and np.array_equal(hull.max(axis=0), pts.max(axis=0)):
+            keep = hull
+    return keep, pts.mean(axis=0), len(pts)
+
+
+def world_support(scene, support) -> dict:
+    """Per object (``id(obj)``): its support points in world space, their source's world centroid and
+    vertex count; ``support(mesh)`` gives :func:`support_points` (cached)."""
+    out = {}
+    for obj in scene.objects:
+        pts, centroid, count = support(obj.mesh)
+        m = np.asarray(obj.matrix, np.float64)
+        out[id(obj)] = (pts @ m[:3, :3].T + m[:3, 3], centroid @ m[:3, :3].T + m[:3, 3], count)
+    return out
+
+
+def _caster_points(objs: list, world: dict | None) -> list:
+    return [world[id(o)][0] for o in objs] if world is not None else [o.world_positions() for o in objs]
+
+
 SCREEN_TEXELS_PER_PIXEL = 2.0
 """``resolution`` 'screen': map texels across the casters per pixel they span on screen (2: a texel is
 at most half a pixel where the shadow falls, and a grazing receiver that stretches it twice still gets
@@ -246,14 +303,14 @@ SCREEN_SIZE_STEP = 256
 """Screen-matched map sizes are rounded up to a multiple of this."""
 
 
-def screen_map_size(scene, view, light_casters: list, limit: int) -> int:
+def screen_map_size(scene, view, light_casters: list, limit: int, world: dict | None = None) -> int:
     """The map resolution that gives the casters :data:`SCREEN_TEXELS_PER_PIXEL` texels per pixel of
     their extent on screen (the larger of width and height, unclipped: a close-up gets finer maps),
     rounded up to :data:`SCREEN_SIZE_STEP`, between ``MIN_SIZE`` and ``limit``.
 
     Slots are fitted to the casters, so texels across a slot ~ texels across the casters.  A caster
     behind the camera plane (unbounded extent) or none at all gives ``limit``."""
-    pts = [o.world_positions() for o in light_casters]
+    pts = _caster_points(light_casters, world)
     if not pts:
         return limit
     p = np.concatenate(pts)
@@ -268,7 +325,7 @@ def screen_map_size(scene, view, light_casters: list, limit: int) -> int:
     return int(min(max(size, MIN_SIZE), limit))
 
 
-def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texels: float):
+def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texels: float, world: dict | None = None):
     """The pixels where ``light``'s shadows can fall, ``(x, y, width, height)`` in window coordinates
     (origin bottom left), or None for the whole view; ``(0, 0, 0, 0)`` when it casts none.
 
@@ -282,7 +339,7 @@ def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texel
     used = [s for s in slots if s is not None]
     if not casters or not used:
         return (0, 0, 0, 0)
-    pts = np.concatenate([o.world_positions() for o in casters])
+    pts = np.concatenate(_caster_points(casters, world))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     if light.type == "sun":
         u = np.asarray(light.direction, np.float64)
@@ -294,7 +351,11 @@ def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texel
     pad = reach_texels * texel
     lo, hi = lo - pad, hi + pad
     box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    s_lo, s_hi = scene.world_bounds(include_floor=True)
+    if world is not None and world:
+        every = np.concatenate([w[0] for w in world.values()])
+        s_lo, s_hi = every.min(axis=0), every.max(axis=0)
+    else:
+        s_lo, s_hi = scene.world_bounds(include_floor=True)
     s_lo, s_hi = np.minimum(s_lo, lo), np.maximum(s_hi, hi)
     world = np.array([[x, y, z] for x in (s_lo[0], s_hi[0]) for y in (s_lo[1], s_hi[1]) for z in (s_lo[2], s_hi[2])])
     if light.type == "sun":
@@ -869,15 +930,23 @@ class ShadowMap(Technique):
         self._ubo_bytes = self._frame_ubo_bytes = self._depth_key = None
 
     # -- the frame --------------------------------------------------------------------------------
-    def plan(self, scene, settings: dict) -> tuple[list, list, list]:
-        """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only)."""
+    def support(self, mesh):
+        """:func:`support_points` of a mesh, cached in the renderer's resources by content."""
+        return self.renderer.resources.cache("shadow_map_support", mesh.key, lambda: support_points(mesh))
+
+    def plan(self, scene, settings: dict, world: dict | None = None) -> tuple[list, list, list]:
+        """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only).
+
+        ``world`` is :func:`world_support` of the scene (computed here if not given)."""
         margin = margin_texels(settings["filter"])
-        lo, hi = scene.world_bounds(include_floor=True)
+        world = world_support(scene, self.support) if world is None else world
+        if world:
+            every = np.concatenate([w[0] for w in world.values()])
+            lo, hi = every.min(axis=0), every.max(axis=0)
+        else:
+            lo, hi = scene.world_bounds(include_floor=True)
         receivers = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        points = {}
-        for obj in scene.objects:
-            used = np.unique(obj.mesh.triangles)
-            points[id(obj)] = obj.mesh.positions[used] @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
+        points = {k: w[0] for k, w in world.items()}
         layouts, slots, casters = [], [], []
         layer = 0
         for li, light in enumerate(scene.lights):
@@ -886,7 +955,9 @@ class ShadowMap(Technique):
             if not light.cast_shadow:
                 objs = []  # no slot: the composite ignores this light's layer anyway
             pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
-            layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
+            count = sum(world[id(o)][2] for o in objs)
+            centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
+            layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
             for s in light_slots_:
                 if s is not None:
                     s.layer = layer
@@ -912,6 +983,7 @@ class ShadowMap(Technique):
         gpu_max = int(gpu.capabilities.max_texture_size_get())
         if len(settings.get("light_sizes") or []) > len(scene.lights):
             info["warnings"].append("shadow-map: more light_sizes than lights; the extra ones are ignored")
+        world = world_support(scene, self.support)
         if settings["resolution"] == "screen":
             # each light without its own light_sizes entry: the size its casters need on this view
             given = list(settings.get("light_sizes") or [])
@@ -921,14 +993,14 @@ class ShadowMap(Technique):
                     sizes.append(given[i])
                     continue
                 objs = [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
-                sizes.append(screen_map_size(scene, ctx.view, objs, settings["size"]))
+                sizes.append(screen_map_size(scene, ctx.view, objs, settings["size"], world))
             settings = dict(settings, light_sizes=sizes)
         wanted = max(self.light_size(settings, i) for i in range(len(scene.lights)))
         if wanted > gpu_max:
             info["warnings"].append(f"shadow-map size {wanted} exceeds the GPU limit: clamped to {gpu_max}")
             settings = dict(settings, size_limit=gpu_max)
         size = min(wanted, gpu_max)
-        layouts, slots, casters = self.plan(scene, settings)
+        layouts, slots, casters = self.plan(scene, settings, world)
         n_layers = sum(s is not None for ls in slots for s in ls)
         max_layers = int(gpu.capabilities.max_texture_layers_get())
         if n_layers > min(MAX_SLOTS, max_layers):
@@ -1020,7 +1092,7 @@ class ShadowMap(Technique):
                 pcs = visibility_push_constants(settings["filter"], one_pass=True)
                 reach = margin_texels(settings["filter"]) + settings["normal_offset"] + 2.0
                 rects = [
-                    shadow_footprint(light, casters[li], slots[li], scene, ctx.view, reach)
+                    shadow_footprint(light, casters[li], slots[li], scene, ctx.view, reach, world)
                     if settings["scissor"]
                     else None
                     for li, light in enumerate(scene.lights)

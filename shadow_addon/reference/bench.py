@@ -41,7 +41,8 @@ class Plan:
         self.peer_engines = ["workbench", "cycles", "eevee"]
         # issue 15's targets: the bunny at 1280x720 in both modes (fewer frames when quick)
         self.target_lights = [1, 4, 8]
-        self.target_frames = 3 if quick else 5
+        self.target_frames = 3 if quick else 7
+        self.target_warmup = 2  # the targets start right after another scene: two untimed frames settle it
         self.target_peer_frames = 1 if quick else 3
 
 
@@ -200,7 +201,7 @@ def measure_target_frames(renderer, plan: Plan, log) -> list[dict]:
     for rig, n in [("spot", n) for n in plan.target_lights] + [("point", PEER_LIGHTS)]:
         scene = target_scene(mesh, axes, n, rig)
         view = scene.camera.view(*TARGET_SIZE)
-        timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.warmup)
+        timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.target_warmup)
         new = _timed_rows(TARGET_SCENE, len(mesh.triangles), n, rig, TARGET_SIZE, labels, timed, log)
         quads = volume_quads(renderer, scene, view)
         for row in new:
@@ -211,7 +212,7 @@ def measure_target_frames(renderer, plan: Plan, log) -> list[dict]:
     scene = target_scene(mesh, axes, 8, "spot")
     view = scene.camera.view(*TARGET_SIZE)
     configs = _configs([(), ("shadow-volume",)])
-    timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.warmup)
+    timed = interleaved_timings(renderer, scene, view, configs, plan.target_frames, plan.target_warmup)
     new = _timed_rows("sphere-1M", len(mesh.triangles), 8, "spot", TARGET_SIZE, ["none", "shadow-volume"], timed, log)
     new[1].update(volume_quads(renderer, scene, view))
     return rows + new
@@ -234,11 +235,11 @@ def measure_target_peers(renderer, plan: Plan, log) -> dict:
     w, h = TARGET_SIZE
     view = scene.camera.view(w, h)
     walls = [[] for _ in configs]
-    for i in range(plan.warmup + plan.target_frames):
+    for i in range(plan.target_warmup + plan.target_frames):
         for j, (names, settings) in enumerate(configs):
             start = time.perf_counter()
             renderer.render(scene, view, names, settings, read_color=True)
-            if i >= plan.warmup:
+            if i >= plan.target_warmup:
                 walls[j].append((time.perf_counter() - start) * 1000.0)
     ours = {label: statistics.median(t) for label, t in zip(labels, walls)}
     base = renderer.render(scene, view, "none", passes=True)
