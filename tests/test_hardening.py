@@ -48,8 +48,8 @@ def test_frame_the_gpu_refuses_is_one_line_and_the_renderer_recovers(tmp_path, c
 
 
 def test_shadow_map_array_the_gpu_refuses_names_the_shadow_maps(tmp_path, capsys, gpu_ready):
-    args = ["--size", "32x24", "--technique", "shadow-map", "--sm-size", "8192", "--lights", "8", "--out", tmp_path]
-    code, _, err = run_cli(args, capsys)
+    args = ["--size", "32x24", "--technique", "shadow-map", "--sm-size", "8192", "--sm-resolution", "fixed"]
+    code, _, err = run_cli(args + ["--lights", "8", "--out", tmp_path], capsys)
     assert code == 2
     line = one_line(err)
     assert "8192x8192x8 layers" in line and "for the shadow maps; the GPU refused it" in line
