@@ -47,14 +47,7 @@ void main()
   vec2 dh = vec2(a1.z - a0.z, a2.z - a0.z);
   float det = determinant(J);
   vec2 grad = (abs(det) > 1e-8) ? inverse(transpose(J)) * dh : vec2(0.0);
-  /* a receiver seen edge-on by the light: follow the plane only up to MAX_TAN */
-  float gmax = MAX_TAN * R.texel * (R.persp ? a0.z * a0.z : 1.0);
-  float glen = length(grad);
-  grad *= (glen > gmax) ? gmax / glen : 1.0;
-  R.c = a0.xy;
-  R.h = a0.z;
-  R.grad = grad;
-  R.bias = R.texel * (bias_constant + bias_slope * tan_t) * R.inv_range;
+  set_receiver_plane(R, a0, grad, tan_t);
 
   /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
   float reach = FILTER_REACH + 2.0;

@@ -118,14 +118,7 @@ Receiver receiver(int slot, vec3 p, vec3 n, vec3 light_pos, float tan_t, float f
   float denom = R.persp ? dot(n, to_q) : -dot(n, S.axis.xyz);
   float cos_axis = R.persp ? denom * inversesqrt(max(dot(to_q, to_q), 1e-24)) : denom;
   vec2 grad = (abs(cos_axis) > 1e-8) ? nxy / (denom * F.right.w) : vec2(0.0);
-  /* a receiver seen edge-on by the light: follow the plane only up to MAX_TAN */
-  float gmax = MAX_TAN * R.texel * (R.persp ? a0.z * a0.z : 1.0);
-  float glen = length(grad);
-  grad *= (glen > gmax) ? gmax / glen : 1.0;
-  R.c = a0.xy;
-  R.h = a0.z;
-  R.grad = grad;
-  R.bias = R.texel * (bias_constant + bias_slope * tan_t) * R.inv_range;
+  set_receiver_plane(R, a0, grad, tan_t);
   return R;
 }
 

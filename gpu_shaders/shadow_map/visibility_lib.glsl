@@ -65,6 +65,19 @@ struct Receiver {
   float inv_range;
 };
 
+/* The end of a receiver's set-up, the same in both visibility paths: the lookup point a0 (texel
+ * coordinates, h), the tangent plane's gradient of h per texel, clamped for a receiver the light sees
+ * edge-on (the plane is followed only up to MAX_TAN), and the constant + slope-scaled bias. */
+void set_receiver_plane(inout Receiver R, vec3 a0, vec2 grad, float tan_t)
+{
+  float gmax = MAX_TAN * R.texel * (R.persp ? a0.z * a0.z : 1.0);
+  float glen = length(grad);
+  R.c = a0.xy;
+  R.h = a0.z;
+  R.grad = grad * ((glen > gmax) ? gmax / glen : 1.0);
+  R.bias = R.texel * (bias_constant + bias_slope * tan_t) * R.inv_range;
+}
+
 int slot_of_light(int light, vec3 p, vec3 light_pos)
 {
   LightSlots ls = shadow_data.lights[light];
