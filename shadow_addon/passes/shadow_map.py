@@ -295,6 +295,20 @@ def _caster_points(objs: list, world: dict | None) -> list:
     return [world[id(o)][0] for o in objs] if world is not None else [o.world_positions() for o in objs]
 
 
+def box_corners(lo, hi) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box from ``lo`` to ``hi``."""
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], np.float64)
+
+
+def scene_box(scene, world: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """The scene's world bounds (floor included), from the support points when ``world`` has them (the
+    hull keeps every box, so the bounds are the same)."""
+    if world:
+        every = np.concatenate([w[0] for w in world.values()])
+        return every.min(axis=0), every.max(axis=0)
+    return scene.world_bounds(include_floor=True)
+
+
 SCREEN_TEXELS_PER_PIXEL = 2.0
 """``resolution`` 'screen': map texels across the casters per pixel they span on screen (2: a texel is
 at most half a pixel where the shadow falls, and a grazing receiver that stretches it twice still gets
@@ -315,7 +329,7 @@ def screen_map_size(scene, view, light_casters: list, limit: int, world: dict | 
         return limit
     p = np.concatenate(pts)
     lo, hi = p.min(axis=0), p.max(axis=0)
-    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = np.c_[box_corners(lo, hi), np.ones(8)]
     clip = corners @ (np.asarray(view.proj_matrix, np.float64) @ np.asarray(view.view_matrix, np.float64)).T
     if not np.all(np.isfinite(clip)) or np.any(clip[:, 3] <= 1e-9 * max(1.0, float(np.abs(clip[:, 3]).max()))):
         return limit
@@ -350,14 +364,9 @@ def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texel
     texel = max(s.texel_const + s.texel_per_dist * far for s in used)
     pad = reach_texels * texel
     lo, hi = lo - pad, hi + pad
-    box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    if world is not None and world:
-        every = np.concatenate([w[0] for w in world.values()])
-        s_lo, s_hi = every.min(axis=0), every.max(axis=0)
-    else:
-        s_lo, s_hi = scene.world_bounds(include_floor=True)
-    s_lo, s_hi = np.minimum(s_lo, lo), np.maximum(s_hi, hi)
-    world = np.array([[x, y, z] for x in (s_lo[0], s_hi[0]) for y in (s_lo[1], s_hi[1]) for z in (s_lo[2], s_hi[2])])
+    box = box_corners(lo, hi)
+    s_lo, s_hi = scene_box(scene, world)
+    world = box_corners(np.minimum(s_lo, lo), np.maximum(s_hi, hi))
     if light.type == "sun":
         plane = float(np.max(world @ u)) * 1.01 + 1e-6
         proj = box + (plane - box @ u)[:, None] * u
@@ -510,8 +519,7 @@ def outside_bounds(light, obj) -> bool:
     if light.type == "sun":
         return True
     lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    w = corners @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
+    w = box_corners(lo, hi) @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
     lo, hi = w.min(axis=0), w.max(axis=0)
     pad = 1e-6 * max(float(np.max(hi - lo)), 1e-12)
     return not (np.all(light.position > lo - pad) and np.all(light.position < hi + pad))
@@ -940,12 +948,7 @@ class ShadowMap(Technique):
         ``world`` is :func:`world_support` of the scene (computed here if not given)."""
         margin = margin_texels(settings["filter"])
         world = world_support(scene, self.support) if world is None else world
-        if world:
-            every = np.concatenate([w[0] for w in world.values()])
-            lo, hi = every.min(axis=0), every.max(axis=0)
-        else:
-            lo, hi = scene.world_bounds(include_floor=True)
-        receivers = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        receivers = box_corners(*scene_box(scene, world))
         points = {k: w[0] for k, w in world.items()}
         layouts, slots, casters = [], [], []
         layer = 0

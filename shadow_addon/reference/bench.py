@@ -134,31 +134,15 @@ def measure_frames(renderer, plan: Plan, log) -> list[dict]:
             scene = scene_from_mesh(mesh, axes, n_lights=n_lights)
             for w, h in plan.sizes:
                 view = scene.camera.view(w, h)
-                sets = technique_sets()
+                sets = technique_sets()  # the bare render first: _timed_rows takes ratios to it
                 timed = interleaved_timings(renderer, scene, view, _configs(sets), plan.frames, plan.warmup)
-                base = timed[0]["total"]  # technique_sets() starts with the bare render
-                for names, t in zip(sets, timed):
-                    label = technique_registry.technique_label(names)
-                    row = {
-                        "scene": scene_name,
-                        "triangles": int(len(mesh.triangles)),
-                        "lights": n_lights,
-                        "width": w,
-                        "height": h,
-                        "technique": label,
-                        "frame_ms": t["total"],
-                        "ratio_to_none": t["total"] / base if base else None,
-                        "passes_ms": {k: v for k, v in t.items() if k != "total"},
-                    }
-                    rows.append(row)
-                    log(
-                        f"  {scene_name:15s} L={n_lights} {w}x{h} {label:20s} {t['total']:8.1f} ms"
-                        f"  x{row['ratio_to_none']:.2f}"
-                    )
+                labels = [technique_registry.technique_label(n) for n in sets]
+                rows += _timed_rows(scene_name, len(mesh.triangles), n_lights, "spot", (w, h), labels, timed, log)
     return rows
 
 
 def _timed_rows(scene_name, triangles, n_lights, rig, size, labels, timed, log) -> list[dict]:
+    """One frame-table row per configuration of ``interleaved_timings``; ``timed[0]`` is the bare render."""
     base = timed[0]["total"]
     rows = []
     for label, t in zip(labels, timed):
@@ -177,7 +161,8 @@ def _timed_rows(scene_name, triangles, n_lights, rig, size, labels, timed, log) 
             }
         )
         ratio = rows[-1]["ratio_to_none"]
-        log(f"  {scene_name:15s} L={n_lights} {rig:5s} {label:20s} {t['total']:8.1f} ms  x{ratio:.2f}")
+        where = f"{scene_name:15s} L={n_lights} {rig:5s} {size[0]}x{size[1]}"
+        log(f"  {where} {label:20s} {t['total']:8.1f} ms  x{ratio:.2f}")
     return rows
 
 
@@ -226,7 +211,6 @@ def measure_target_peers(renderer, plan: Plan, log) -> dict:
     Render Result, no file written) after one warm-up frame.  Fidelity as on the dodecahedron: light 0's
     visibility against exact ray casts, AO against cosine-weighted rays at SSAO's radius."""
     from ..core.settings import defaults
-    from .oracle import Oracle
     from .peers import PeerScene
 
     configs, labels = target_configs()
@@ -242,15 +226,9 @@ def measure_target_peers(renderer, plan: Plan, log) -> dict:
             if i >= plan.target_warmup:
                 walls[j].append((time.perf_counter() - start) * 1000.0)
     ours = {label: statistics.median(t) for label, t in zip(labels, walls)}
-    base = renderer.render(scene, view, "none", passes=True)
-    pos, nor = base.passes["position"], base.passes["normal"]
-    oracle = Oracle(scene)
-    exact = oracle.shadow_visibility(pos, nor, scene.lights[0])
-    mask = light_mask(scene.lights[0], pos, nor)
     ao_radius = defaults(technique_registry.REGISTRY["ssao"].SETTINGS)["radius"]
-    rows_px = np.argwhere(np.all(np.isfinite(pos), axis=-1))
-    subset = rows_px[np.random.default_rng(0).permutation(len(rows_px))[:2000]]
-    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=64, pixels=subset)
+    ref = references(renderer, scene, view, ao_radius)
+    exact, mask, ao_ref = ref["exact"], ref["mask"], ref["ao"]
     techniques = []
     for label, (names, settings) in zip(labels, configs):
         row = {"technique": label, "frame_ms": ours[label]}
@@ -366,9 +344,25 @@ def scaling(frames: list[dict]) -> list[dict]:
     return out
 
 
+def references(renderer, scene, view, ao_radius: float) -> dict:
+    """What the peer tables score against: the bare frame's surface, light 0's exact visibility and mask,
+    and ray-traced AO (64 rays) on a seeded subset of 2000 surface pixels."""
+    from .oracle import Oracle
+
+    frame = renderer.render(scene, view, "none", passes=True)
+    pos, nor = frame.passes["position"], frame.passes["normal"]
+    oracle = Oracle(scene)
+    rows_px = np.argwhere(np.all(np.isfinite(pos), axis=-1))
+    subset = rows_px[np.random.default_rng(0).permutation(len(rows_px))[:2000]]
+    return {
+        "exact": oracle.shadow_visibility(pos, nor, scene.lights[0]),
+        "mask": light_mask(scene.lights[0], pos, nor),
+        "ao": oracle.ambient_occlusion(pos, nor, ao_radius, rays=64, pixels=subset),
+    }
+
+
 def measure_peers(renderer, plan: Plan, log) -> list[dict]:
     """Blender's engines on the dodecahedron scene, against our techniques and the oracle."""
-    from .oracle import Oracle
     from .peers import PeerScene
 
     mesh, axes = mesh_for("dodecahedron")
@@ -379,15 +373,9 @@ def measure_peers(renderer, plan: Plan, log) -> list[dict]:
     sets = technique_sets()
     timed = interleaved_timings(renderer, scene, view, _configs(sets), plan.frames, plan.warmup)
     ours = {technique_registry.technique_label(n): t["total"] for n, t in zip(sets, timed)}
-    frame = renderer.render(scene, view, "none", passes=True)
-    pos, nor = frame.passes["position"], frame.passes["normal"]
-    oracle = Oracle(scene)
-    exact = oracle.shadow_visibility(pos, nor, scene.lights[0])
-    mask = light_mask(scene.lights[0], pos, nor)
     ao_radius = 0.5 * scene.radius
-    rows_px = np.argwhere(np.all(np.isfinite(pos), axis=-1))
-    subset = rows_px[np.random.default_rng(0).permutation(len(rows_px))[:2000]]
-    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=64, pixels=subset)
+    ref = references(renderer, scene, view, ao_radius)
+    exact, mask, ao_ref = ref["exact"], ref["mask"], ref["ao"]
     rows = []
     with PeerScene(scene, w, h) as peer:
         for engine in plan.peer_engines:
