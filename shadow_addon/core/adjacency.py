@@ -175,6 +175,7 @@ def build_adjacency_bmesh(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, float]
     degenerate ones.  Edge faces are walked in Python: this is the reference, not the path.
     """
     import bmesh
+    import bpy  # noqa: F401
 
     start = time.perf_counter()
     bm = bmesh.new()

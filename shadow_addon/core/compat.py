@@ -73,6 +73,7 @@ def _inverted_keys(tex, layer: int) -> dict:
 
 def _reads_layer(make) -> bool:
     """Whether ``make(tex, i)`` attaches layer ``i``: clear layers 0 and 1, read both back."""
+    import bpy  # noqa: F401
     import gpu
 
     tex = gpu.types.GPUTexture((1, 1), layers=2, format="R32F")

@@ -17,6 +17,7 @@ import time
 from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 import numpy as np
 

@@ -8,7 +8,9 @@ that one declaration come:
 - the command-line option with its help text and generated default
   (:meth:`Setting.add_argument`, read back by ``Technique.settings_from_args``);
 - the add-on's property and sub-panel row (``blender/properties.py`` reads :attr:`Setting.kind`,
-  the range, the choices, :meth:`Setting.description` and :attr:`Setting.ui_label`).
+  the range, the choices, :meth:`Setting.description` and :attr:`Setting.ui_label`);
+- the shader interface, for a setting that reaches a shader: its push constant (:attr:`Setting.glsl`)
+  or define (:attr:`Setting.define`), through :mod:`shadow_addon.core.shader_iface`.
 
 Nothing here imports ``bpy`` or ``gpu``: the declarations are plain data, testable anywhere.
 """
@@ -61,6 +63,13 @@ class Setting:
     trades: str = ""
     label: str = ""
     soft_max: float | None = None
+    glsl: str = ""
+    """The push-constant type (``INT``, ``FLOAT``, ...) when the setting reaches a shader as one
+    (``core.shader_iface.setting_uniforms`` makes its declaration from this row)."""
+    uniform: str = ""
+    """The push constant's GLSL name when it differs from :attr:`key`."""
+    define: str = ""
+    """The shader define that carries the setting (a choice: its index, plus ``DEFINE_<CHOICE>``)."""
 
     def __post_init__(self):
         if not self.kind:

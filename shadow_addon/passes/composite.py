@@ -7,6 +7,7 @@ the same way and comparisons between them measure shadows, not shading differenc
 
 from __future__ import annotations
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 
 from ..core import gpu_util

@@ -7,6 +7,7 @@ view-space position and normal, the composite shades from all of it.
 
 from __future__ import annotations
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 import mathutils
 import numpy as np

@@ -32,6 +32,7 @@ import math
 from collections import OrderedDict
 from dataclasses import dataclass
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 import mathutils
 import numpy as np
@@ -261,6 +262,7 @@ def support_points(mesh) -> tuple[np.ndarray, np.ndarray, int]:
     keep = pts
     if 8 <= len(pts) <= HULL_LIMIT and np.all(np.isfinite(pts)):
         import bmesh
+        import bpy  # noqa: F401
 
         bm = bmesh.new()
         try:

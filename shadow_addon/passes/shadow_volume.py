@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import time
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 import numpy as np
 

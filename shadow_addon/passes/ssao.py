@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import gpu
 import numpy as np
 

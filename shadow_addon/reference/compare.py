@@ -281,6 +281,7 @@ def build_tiles(
 def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -> tuple[np.ndarray, list[dict]]:
     """Lay tiles out on a grid with a label strip above each; return the sheet and tile boxes."""
     import blf
+    import bpy  # noqa: F401
     import gpu
     from mathutils import Matrix
 

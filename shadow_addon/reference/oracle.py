@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
 import numpy as np
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
