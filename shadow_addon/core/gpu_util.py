@@ -21,6 +21,8 @@ import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it i
 import gpu
 import numpy as np
 
+from .shader_iface import Field, Struct
+
 SHADER_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "gpu_shaders")
 
 MAX_LIGHTS = 32
@@ -177,39 +179,41 @@ def interface(name: str, *varyings: tuple[str, str, str]) -> gpu.types.GPUStageI
 
 # -- uniform buffers ----------------------------------------------------------------------------
 
-VIEW_BLOCK_GLSL = """
-struct ViewBlock {
-  mat4 view_proj;      /* world -> clip */
-  mat4 view;           /* world -> view */
-  mat4 inv_view_proj;  /* clip -> world */
-  mat4 proj;           /* view -> clip */
-  vec4 camera_pos;     /* xyz world position, w = 1 perspective / 0 orthographic */
-  vec4 size;           /* width, height, 1/width, 1/height */
-};
-"""
+VIEW_BLOCK = Struct(
+    "ViewBlock",
+    [
+        Field("mat4", "view_proj", "world -> clip"),
+        Field("mat4", "view", "world -> view"),
+        Field("mat4", "inv_view_proj", "clip -> world"),
+        Field("mat4", "proj", "view -> clip"),
+        Field("vec4", "camera_pos", "xyz world position, w = 1 perspective / 0 orthographic"),
+        Field("vec4", "size", "width, height, 1/width, 1/height"),
+    ],
+)
+"""The camera of a frame, one per frame (G-buffer, SSAO)."""
+VIEW_BLOCK_GLSL = VIEW_BLOCK.glsl()
 
-_LIGHT_TYPE_DEFINES = "".join(f"#define LIGHT_{name.upper()} {code}\n" for name, code in LIGHT_TYPE_CODE.items())
-
-LIGHT_BLOCK_GLSL = f"""
-#define MAX_LIGHTS {MAX_LIGHTS}
-{_LIGHT_TYPE_DEFINES}struct LightData {{
-  vec4 position;   /* xyz world position, w = type: LIGHT_SUN, LIGHT_POINT, LIGHT_SPOT or LIGHT_AREA */
-  vec4 direction;  /* xyz unit direction the light shines along, w = cos(outer half angle) */
-  vec4 color;      /* rgb = colour * energy, w = cos(inner half angle) */
-  float radius;    /* light size for soft shadows (a sun: tangent of its angular radius) */
-  float casts_shadow; /* 1 casts shadows, 0 does not (the composite ignores its visibility layer) */
-  float _pad0;
-  float _pad1;
-}};
-struct LightBlock {{
-  LightData lights[MAX_LIGHTS];
-  vec4 ambient;    /* rgb ambient irradiance */
-  int light_count; /* lights[0 .. light_count - 1] are in use */
-  int _pad0;
-  int _pad1;
-  int _pad2;
-}};
-"""
+LIGHT_DATA = Struct(
+    "LightData",
+    [
+        Field("vec4", "position", "xyz world position, w = type: LIGHT_SUN, LIGHT_POINT, LIGHT_SPOT or LIGHT_AREA"),
+        Field("vec4", "direction", "xyz unit direction the light shines along, w = cos(outer half angle)"),
+        Field("vec4", "color", "rgb = colour * energy, w = cos(inner half angle)"),
+        Field("float", "radius", "light size for soft shadows (a sun: tangent of its angular radius)"),
+        Field("float", "casts_shadow", "1 casts shadows, 0 does not (the composite ignores its visibility layer)"),
+    ],
+    defines={"MAX_LIGHTS": MAX_LIGHTS} | {f"LIGHT_{name.upper()}": code for name, code in LIGHT_TYPE_CODE.items()},
+)
+LIGHT_BLOCK = Struct(
+    "LightBlock",
+    [
+        Field(LIGHT_DATA, "lights", count=MAX_LIGHTS, count_name="MAX_LIGHTS"),
+        Field("vec4", "ambient", "rgb ambient irradiance"),
+        Field("int", "light_count", "lights[0 .. light_count - 1] are in use"),
+    ],
+)
+"""Every light of a frame (the composite, the shadow maps' visibility pass)."""
+LIGHT_BLOCK_GLSL = LIGHT_BLOCK.glsl()
 
 
 def mat_std140(m: np.ndarray) -> np.ndarray:
@@ -218,38 +222,30 @@ def mat_std140(m: np.ndarray) -> np.ndarray:
 
 
 def view_block(view) -> gpu.types.GPUUniformBuf:
-    vp = view.view_proj
-    data = np.concatenate(
-        [
-            mat_std140(vp),
-            mat_std140(view.view_matrix),
-            mat_std140(np.linalg.inv(vp)),
-            mat_std140(view.proj_matrix),
-            np.array([*view.position, 1.0 if view.is_perspective else 0.0], np.float32),
-            np.array([view.width, view.height, 1.0 / view.width, 1.0 / view.height], np.float32),
-        ]
-    ).astype(np.float32)
-    return gpu.types.GPUUniformBuf(data.tobytes())
+    rec = VIEW_BLOCK.zeros()
+    vp = np.asarray(view.view_proj, np.float32)
+    rec["view_proj"] = vp.T  # mat4 fields hold columns
+    rec["view"] = np.asarray(view.view_matrix, np.float32).T
+    rec["inv_view_proj"] = np.linalg.inv(vp).T
+    rec["proj"] = np.asarray(view.proj_matrix, np.float32).T
+    rec["camera_pos"] = (*view.position, 1.0 if view.is_perspective else 0.0)
+    rec["size"] = (view.width, view.height, 1.0 / view.width, 1.0 / view.height)
+    return gpu.types.GPUUniformBuf(rec.tobytes())
 
 
 def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
     if len(lights) > MAX_LIGHTS:
         raise ValueError(f"{len(lights)} lights: at most {MAX_LIGHTS} lights per frame are supported")
-    data = np.zeros((MAX_LIGHTS, 4, 4), np.float32)
-    for i, light in enumerate(lights):
-        data[i, 0, :3] = light.position
-        data[i, 0, 3] = LIGHT_TYPE_CODE[light.type]
-        data[i, 1, :3] = light.direction
-        data[i, 1, 3] = light.cos_outer
-        data[i, 2, :3] = light.color * light.energy
-        data[i, 2, 3] = light.cos_inner
-        data[i, 3, 0] = light.radius
-        data[i, 3, 1] = 1.0 if light.cast_shadow else 0.0
-    tail = np.zeros(8, np.float32)
-    tail[:3] = ambient
-    counts = np.array([len(lights), 0, 0, 0], np.int32)
-    raw = data.tobytes() + tail[:4].tobytes() + counts.tobytes()
-    return gpu.types.GPUUniformBuf(raw)
+    rec = LIGHT_BLOCK.zeros()
+    for rec_light, light in zip(rec["lights"], lights):
+        rec_light["position"] = (*light.position, LIGHT_TYPE_CODE[light.type])
+        rec_light["direction"] = (*light.direction, light.cos_outer)
+        rec_light["color"] = (*(light.color * light.energy), light.cos_inner)
+        rec_light["radius"] = light.radius
+        rec_light["casts_shadow"] = 1.0 if light.cast_shadow else 0.0
+    rec["ambient"][:3] = ambient
+    rec["light_count"] = len(lights)
+    return gpu.types.GPUUniformBuf(rec.tobytes())
 
 
 # -- full-screen passes ---------------------------------------------------------------------------

@@ -11,14 +11,15 @@ import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it i
 import gpu
 
 from ..core import gpu_util
+from ..core.shader_iface import PushConstants, Uniform
 
 _DUMMY: dict[str, gpu.types.GPUTexture] = gpu_util.register_cache("composite.dummy_textures", {})
 
 
-PUSH_CONSTANTS = (
-    ("BOOL", "use_visibility"),  # a shadow technique ran: multiply each light by its visibility layer
-    ("BOOL", "use_ao"),  # an AO technique ran: multiply the lighting by ao_tex
-    ("VEC3", "background"),  # linear colour written where no surface is (alpha 0)
+PUSH_CONSTANTS = PushConstants(
+    Uniform("BOOL", "use_visibility", "a shadow technique ran: multiply each light by its visibility layer"),
+    Uniform("BOOL", "use_ao", "an AO technique ran: multiply the lighting by ao_tex"),
+    Uniform("VEC3", "background", "linear colour written where no surface is (alpha 0)"),
 )
 """The composite's settings, one push constant each."""
 
@@ -65,7 +66,9 @@ def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None) -
     sh = shader()
     sh.bind()
     sh.uniform_block("light_data", light_ubo)
-    values = {"use_visibility": visibility is not None, "use_ao": ao is not None, "background": tuple(background)}
+    values = PUSH_CONSTANTS.values(
+        use_visibility=visibility is not None, use_ao=ao is not None, background=tuple(background)
+    )
     gpu_util.set_push_constants(sh, PUSH_CONSTANTS, values)
     sh.uniform_sampler("g_albedo", gbuf.albedo)
     sh.uniform_sampler("g_position", gbuf.position)

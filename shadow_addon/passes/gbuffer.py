@@ -13,13 +13,14 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
+from ..core.shader_iface import PushConstants, Uniform
 
-PUSH_CONSTANTS = (
-    ("VEC3", "base_color"),  # albedo, or the checker's light squares
-    ("VEC3", "checker_dark"),  # albedo of the checker's dark squares
-    ("MAT4", "model"),  # raw mesh coordinates -> world
-    ("FLOAT", "checker_size"),  # checker square side in local units (0: plain base_color)
-    ("INT", "image_mode"),  # 0: base_color, 1: image bilinear, 2: image closest texel, 3: the mesh's vertex colours
+PUSH_CONSTANTS = PushConstants(
+    Uniform("VEC3", "base_color", "albedo, or the checker's light squares"),
+    Uniform("VEC3", "checker_dark", "albedo of the checker's dark squares"),
+    Uniform("MAT4", "model", "raw mesh coordinates -> world"),
+    Uniform("FLOAT", "checker_size", "checker square side in local units (0: plain base_color)"),
+    Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours"),
 )
 """The G-buffer pass's per-object settings, one push constant each: 112 of Blender's 128 bytes in this
 order (model first would count 136, see gpu_util.push_constant_bytes)."""

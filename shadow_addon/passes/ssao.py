@@ -37,6 +37,7 @@ import numpy as np
 
 from ..core import gpu_util
 from ..core.settings import Setting
+from ..core.shader_iface import Field, PushConstants, Struct, Uniform, setting_uniforms
 from .technique import Technique, TechniqueResult
 
 KERNEL_LIMIT = 256
@@ -51,12 +52,20 @@ MODES = ("hemisphere", "horizon")
 BLURS = ("none", "box", "bilateral", "bilateral-2d")
 INTERLEAVE = ("auto", "on", "off")
 
-KERNEL_BLOCK_GLSL = f"""
-#define KERNEL_LIMIT {KERNEL_LIMIT}
-struct KernelBlock {{
-  vec4 samples[KERNEL_LIMIT];  /* xyz: hemisphere sample in the tangent frame (z along the normal), w unused */
-}};
-"""
+KERNEL_BLOCK = Struct(
+    "KernelBlock",
+    [
+        Field(
+            "vec4",
+            "samples",
+            "xyz: hemisphere sample in the tangent frame (z along the normal), w unused",
+            count=KERNEL_LIMIT,
+            count_name="KERNEL_LIMIT",
+        )
+    ],
+    defines={"KERNEL_LIMIT": KERNEL_LIMIT},
+)
+"""The hemisphere kernel, uploaded once per (samples, seed)."""
 
 
 # -- sample data (CPU, seeded) --------------------------------------------------------------------
@@ -139,7 +148,7 @@ def _ssao_shader(key: str, stage: str, samplers, outputs, *, push_constants, def
         key,
         ["ssao/ssao_common.glsl", f"ssao/{stage}_frag.glsl"],
         defines=defines,
-        typedefs=[gpu_util.VIEW_BLOCK_GLSL, KERNEL_BLOCK_GLSL if kernel else ""],
+        typedefs=[gpu_util.VIEW_BLOCK_GLSL, KERNEL_BLOCK.glsl() if kernel else ""],
         uniform_bufs=[("ViewBlock", "view_data")] + ([("KernelBlock", "kernel_data")] if kernel else []),
         push_constants=push_constants,
         samplers=[("FLOAT_2D", name) for name in samplers],
@@ -147,40 +156,120 @@ def _ssao_shader(key: str, stage: str, samplers, outputs, *, push_constants, def
     )
 
 
-_AO_SCALE = ("INT", "ao_scale")  # G-buffer texels per AO pixel along x and y: 1 full resolution, 2 half
-_NOISE_SIDE = ("INT", "noise_side")  # side of the tiled rotation-noise texture, AO pixels
-_RADIUS = ("FLOAT", "radius")  # occlusion radius, world units
-_INTERLEAVE = ("INT", "interleave")  # 1: each pixel of a 2x2 block takes a quarter of the samples
-_BLUR_SIDE = ("INT", "blur_side")  # side of the square blur window, AO pixels (one noise tile)
+SETTINGS = (
+    Setting(
+        "mode",
+        "hemisphere",
+        "hemisphere kernel (the original) or horizon-based (GTAO)",
+        choices=MODES,
+        flag="--ao-mode",
+        trades="Horizon-based is more accurate per sample; hemisphere is the original method",
+    ),
+    Setting(
+        "samples",
+        64,
+        "samples (depth taps) per pixel",
+        min=1,
+        max=KERNEL_LIMIT,
+        flag="--ao-samples",
+        metavar="N",
+        glsl="INT",
+        uniform="kernel_size",
+        trades="More samples: less noise, proportionally more time",
+    ),
+    Setting(
+        "radius",
+        0.5,
+        "occlusion radius in world units",
+        min=0.0,
+        min_exclusive=True,
+        flag="--ao-radius",
+        metavar="R",
+        glsl="FLOAT",
+        trades="Larger radius: wider, darker occlusion, more cache misses and haloing",
+    ),
+    Setting(
+        "bias",
+        0.025,
+        "depth bias against self-occlusion, below the radius",
+        min=0.0,
+        flag="--ao-bias",
+        metavar="X",
+        glsl="FLOAT",
+        trades="More bias: less self-occlusion, loses fine creases",
+    ),
+    Setting(
+        "noise",
+        4,
+        "rotation-noise texture side",
+        min=1,
+        max=NOISE_LIMIT,
+        flag="--ao-noise",
+        metavar="N",
+        glsl="INT",
+        uniform="noise_side",
+        trades="Larger noise tile: less banding, needs a wider blur",
+    ),
+    Setting(
+        "blur",
+        "bilateral",
+        "blur after the AO pass (box, bilateral: two 1-D passes; bilateral-2d: one 2-D pass)",
+        choices=BLURS,
+        flag="--ao-blur",
+        trades="Bilateral keeps silhouettes sharp; box is cheaper but bleeds across edges; "
+        "bilateral-2d weighs every tap against the centre (the separable form approximates that "
+        "at edges) at n^2 instead of 2n taps for an n x n noise tile",
+    ),
+    Setting(
+        "half_res",
+        True,
+        "compute AO at half resolution, then upsample edge-aware (the flag: at full resolution)",
+        flag="--ao-full-res",
+        trades="Half resolution: about 4x fewer AO pixels, a little error at edges; full resolution costs "
+        "about twice the frame",
+    ),
+    Setting(
+        "interleave",
+        "auto",
+        "interleaved sampling, each pixel of a 2x2 block taking a quarter of the samples (auto: in horizon mode only)",
+        choices=INTERLEAVE,
+        flag="--ao-interleave",
+        trades="Interleaved: a quarter of the AO pass's work, the blur recombines the block; a little more "
+        "noise (hemisphere mode's 64 random directions lose most: off there by default)",
+    ),
+    Setting("seed", 0, "random seed of the kernel and noise", trades="Same seed, same image"),
+)
+"""SSAO's settings (``SSAO.SETTINGS``); those that reach a shader name their push constant."""
+
+_AS_SETTINGS = setting_uniforms(SETTINGS)
+"""Push constants that carry a setting (declared in its row): kernel_size (hemisphere samples per
+block of pixels: entries of kernel_data used), radius (occlusion radius, world units), bias (a sample
+is occluded by a surface this much nearer the camera, world units), noise_side (side of the tiled
+rotation-noise texture, AO pixels)."""
+_AO_SCALE = Uniform("INT", "ao_scale", "G-buffer texels per AO pixel along x and y: 1 full resolution, 2 half")
+_INTERLEAVE = Uniform("INT", "interleave", "1: each pixel of a 2x2 block takes a quarter of the samples")
+_BLUR_SIDE = Uniform("INT", "blur_side", "side of the square blur window, AO pixels (one noise tile)")
+_BLUR_AXIS = Uniform("INT", "blur_axis", "the separable pass's direction: 0 along x, 1 along y")
+_SLICES = Uniform("INT", "slices", "slice planes through the view vector per pixel")
+_STEPS = Uniform("INT", "steps", "depth samples per slice and side (see horizon_layout)")
 
 PUSH_CONSTANTS = {
-    "hemisphere": (
+    "hemisphere": PushConstants(
         _AO_SCALE,
-        ("INT", "kernel_size"),  # hemisphere samples per block of pixels: entries of kernel_data used
+        _AS_SETTINGS["samples"],
         _INTERLEAVE,
-        _NOISE_SIDE,
-        _RADIUS,
-        ("FLOAT", "bias"),  # a sample is occluded by a surface this much nearer the camera, world units
+        _AS_SETTINGS["noise"],
+        _AS_SETTINGS["radius"],
+        _AS_SETTINGS["bias"],
     ),
-    "horizon": (
-        _AO_SCALE,
-        ("INT", "slices"),  # slice planes through the view vector per pixel
-        ("INT", "steps"),  # depth samples per slice and side (see horizon_layout)
-        _INTERLEAVE,
-        _NOISE_SIDE,
-        _RADIUS,
-    ),
-    "blur": (
-        _AO_SCALE,
-        _BLUR_SIDE,
-        ("INT", "blur_axis"),  # the separable pass's direction: 0 along x, 1 along y
-    ),
-    "blur_box": (_BLUR_SIDE, ("INT", "blur_axis")),  # the box weighs no surfaces: no ao_scale
-    "blur_2d": (_AO_SCALE, _BLUR_SIDE),
-    "upsample": (_AO_SCALE,),
+    "horizon": PushConstants(_AO_SCALE, _SLICES, _STEPS, _INTERLEAVE, _AS_SETTINGS["noise"], _AS_SETTINGS["radius"]),
+    "blur": PushConstants(_AO_SCALE, _BLUR_SIDE, _BLUR_AXIS),
+    "blur_box": PushConstants(_BLUR_SIDE, _BLUR_AXIS),  # the box weighs no surfaces: no ao_scale
+    "blur_2d": PushConstants(_AO_SCALE, _BLUR_SIDE),
+    "upsample": PushConstants(_AO_SCALE),
 }
 """The settings each SSAO shader reads, one push constant each, by mode or filter stage;
-:meth:`SSAO.run` fills every shader's from one dict of values."""
+:meth:`SSAO.run` fills every shader's from the resolved settings and what the frame computes."""
 
 _AO_OUTPUTS = [("FLOAT", "out_ao"), ("VEC4", "out_packed")]
 """The AO pass writes the raw AO and the packed ``(ao, distance, oct normal)`` texel (ssao_common)."""
@@ -286,84 +375,7 @@ class SSAO(Technique):
     name = "ssao"
     kind = "ao"
     cli_title = "ssao"
-    SETTINGS = (
-        Setting(
-            "mode",
-            "hemisphere",
-            "hemisphere kernel (the original) or horizon-based (GTAO)",
-            choices=MODES,
-            flag="--ao-mode",
-            trades="Horizon-based is more accurate per sample; hemisphere is the original method",
-        ),
-        Setting(
-            "samples",
-            64,
-            "samples (depth taps) per pixel",
-            min=1,
-            max=KERNEL_LIMIT,
-            flag="--ao-samples",
-            metavar="N",
-            trades="More samples: less noise, proportionally more time",
-        ),
-        Setting(
-            "radius",
-            0.5,
-            "occlusion radius in world units",
-            min=0.0,
-            min_exclusive=True,
-            flag="--ao-radius",
-            metavar="R",
-            trades="Larger radius: wider, darker occlusion, more cache misses and haloing",
-        ),
-        Setting(
-            "bias",
-            0.025,
-            "depth bias against self-occlusion, below the radius",
-            min=0.0,
-            flag="--ao-bias",
-            metavar="X",
-            trades="More bias: less self-occlusion, loses fine creases",
-        ),
-        Setting(
-            "noise",
-            4,
-            "rotation-noise texture side",
-            min=1,
-            max=NOISE_LIMIT,
-            flag="--ao-noise",
-            metavar="N",
-            trades="Larger noise tile: less banding, needs a wider blur",
-        ),
-        Setting(
-            "blur",
-            "bilateral",
-            "blur after the AO pass (box, bilateral: two 1-D passes; bilateral-2d: one 2-D pass)",
-            choices=BLURS,
-            flag="--ao-blur",
-            trades="Bilateral keeps silhouettes sharp; box is cheaper but bleeds across edges; "
-            "bilateral-2d weighs every tap against the centre (the separable form approximates that "
-            "at edges) at n^2 instead of 2n taps for an n x n noise tile",
-        ),
-        Setting(
-            "half_res",
-            True,
-            "compute AO at half resolution, then upsample edge-aware (the flag: at full resolution)",
-            flag="--ao-full-res",
-            trades="Half resolution: about 4x fewer AO pixels, a little error at edges; full resolution costs "
-            "about twice the frame",
-        ),
-        Setting(
-            "interleave",
-            "auto",
-            "interleaved sampling, each pixel of a 2x2 block taking a quarter of the samples (auto: in horizon "
-            "mode only)",
-            choices=INTERLEAVE,
-            flag="--ao-interleave",
-            trades="Interleaved: a quarter of the AO pass's work, the blur recombines the block; a little more "
-            "noise (hemisphere mode's 64 random directions lose most: off there by default)",
-        ),
-        Setting("seed", 0, "random seed of the kernel and noise", trades="Same seed, same image"),
-    )
+    SETTINGS = SETTINGS
 
     def __init__(self, renderer):
         super().__init__(renderer)
@@ -385,8 +397,8 @@ class SSAO(Technique):
     def _kernel_ubo(self, samples: int, seed: int):
         key = (samples, seed)
         if self._kernel_key != key:
-            data = np.zeros((KERNEL_LIMIT, 4), np.float32)
-            data[:samples, :3] = hemisphere_kernel(samples, seed)
+            data = KERNEL_BLOCK.zeros()
+            data["samples"][:samples, :3] = hemisphere_kernel(samples, seed)
             self._kernel = gpu.types.GPUUniformBuf(data.tobytes())
             self._kernel_key = key
             self.builds["kernel"] += 1
@@ -422,15 +434,11 @@ class SSAO(Technique):
         pixel_slices = -(-slices // 4) if interleave else slices  # a block shares 4 x pixel_slices
         if s["mode"] == "hemisphere":
             kernel = self._kernel_ubo(s["samples"], s["seed"])
-        values = {
+        computed = {  # what the frame decides; settings fill the rest (PushConstants.values)
             "ao_scale": tg.scale,
-            "kernel_size": s["samples"],
             "interleave": int(interleave),
             "slices": pixel_slices,
             "steps": steps,
-            "noise_side": s["noise"],
-            "radius": s["radius"],
-            "bias": s["bias"],
             "blur_side": blur_side(s["noise"], interleave),
             "blur_axis": 0,
         }
@@ -441,7 +449,7 @@ class SSAO(Technique):
             sh.uniform_block("view_data", ctx.view_ubo)
             if stage == "hemisphere":
                 sh.uniform_block("kernel_data", kernel)
-            gpu_util.set_push_constants(sh, PUSH_CONSTANTS[stage], values)
+            gpu_util.set_push_constants(sh, PUSH_CONSTANTS[stage], PUSH_CONSTANTS[stage].values(s, **computed))
             for name, texture in textures.items():
                 sh.uniform_sampler(name, texture)
             gpu_util.draw_fullscreen(sh, framebuffer, size)
@@ -459,7 +467,7 @@ class SSAO(Technique):
                     draw(_blur_shader(s["blur"], half), stage, {"ao_in": tg.packed}, tg.blurred_fb, ao_size)
                 else:  # separable: along x into packed_x, then along y
                     draw(_blur_shader(s["blur"], True), stage, {"ao_in": tg.packed}, tg.packed_x_fb, ao_size)
-                    values["blur_axis"] = 1
+                    computed["blur_axis"] = 1
                     draw(_blur_shader(s["blur"], half), stage, {"ao_in": tg.packed_x}, tg.blurred_fb, ao_size)
             result = packed = tg.blurred
         if half:
