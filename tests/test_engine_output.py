@@ -139,6 +139,36 @@ def _child(zip_path: str, out_dir: str) -> None:
             bpy.ops.shadowtk.render_image()
         s.shadow_toolkit.save_render = False
 
+    @check("render_region")
+    def _():
+        s = demo()
+        s.render.film_transparent = False
+        s.render.use_border = False
+        s.render.filepath = os.path.join(out_dir, "region_full.png")
+        bpy.ops.render.render(write_still=True)
+        s.render.use_border = True
+        s.render.border_min_x, s.render.border_max_x = 0.1, 0.55
+        s.render.border_min_y, s.render.border_max_y = 0.2, 0.9
+        for crop in (True, False):
+            s.render.use_crop_to_border = crop
+            s.render.filepath = os.path.join(out_dir, f"region_crop_{crop}.png")
+            bpy.ops.render.render(write_still=True)
+        s.render.use_border = False
+
+    @check("render_error")
+    def _():
+        s = demo()
+        s.camera = None
+        for o in [o for o in s.objects if o.type == "CAMERA"]:
+            bpy.data.objects.remove(o)
+        s.render.filepath = os.path.join(out_dir, "no_camera.png")
+        try:
+            bpy.ops.render.render(write_still=True)
+            rec["error_raised"] = None
+        except RuntimeError as exc:
+            rec["error_raised"] = str(exc)
+        rec["error_file_written"] = os.path.exists(s.render.filepath)
+
     with open(os.path.join(out_dir, "record.json"), "w") as fh:
         json.dump(rec, fh, indent=1, default=str)
 
@@ -197,6 +227,34 @@ def test_animation_of_a_deforming_object_rereads_it_and_renders_each_frame_right
     for frame, image in ((1, first), (3, last)):
         ref = png16(os.path.join(out, f"deform_reference_{frame}.png"))
         assert np.abs(image - ref)[..., :3].max() <= 2, frame
+
+
+def test_render_region_has_the_full_renders_pixels(session):
+    """Render Region, cropped or not: the region's pixels are those of the full render (<= 1/255);
+    uncropped, the image keeps the full size with nothing outside the region."""
+    rec, out = session
+    no_error(rec, "render_region")
+    full = png16(os.path.join(out, "region_full.png"))
+    h, w = full.shape[:2]
+    x0, x1, y0, y1 = int(0.1 * w), int(0.55 * w), int(0.2 * h), int(0.9 * h)  # bottom-left origin
+    want = full[h - y1 : h - y0, x0:x1]
+    crop = png16(os.path.join(out, "region_crop_True.png"))
+    assert crop.shape == want.shape
+    assert np.abs(crop[..., :3] - want[..., :3]).max() <= 1
+    assert want[..., :3].std() > 5  # the region shows something (shadows, floor), not a flat colour
+    whole = png16(os.path.join(out, "region_crop_False.png"))
+    assert whole.shape == full.shape
+    assert np.abs(whole[h - y1 : h - y0, x0:x1, :3] - want[..., :3]).max() <= 1
+    outside = np.ones(full.shape[:2], bool)
+    outside[h - y1 : h - y0, x0:x1] = False
+    assert whole[outside][:, 3].max() == 0  # Blender leaves the rest of an uncropped region empty
+
+
+def test_a_failed_render_raises_and_saves_nothing(session):
+    rec, _ = session
+    no_error(rec, "render_error")
+    assert rec["error_raised"] and "camera" in rec["error_raised"].lower()
+    assert rec["error_file_written"] is False
 
 
 def test_combined_pixels_alpha():

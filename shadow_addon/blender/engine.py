@@ -17,6 +17,16 @@ draws its overlays on top, as for any engine.
 
 With Film > Transparent the background is alpha 0 (premultiplied: RGB 0 too), else alpha is 1.
 
+Render Region (Output > Format > Render Region, with or without Crop to Render Region): Blender
+hands the engine a result the size of the region; the frame is rendered at the full size and the
+region cut out of it (:func:`border_rect`, Blender's own rounding), so a region has exactly the
+pixels of that part of a full render.
+
+Errors: anything that goes wrong inside :meth:`~SHADOWTK_RenderEngine.render` (a bad setting,
+a refused scene, a failure while writing the result) is reported as an ``ERROR``, which makes
+``bpy.ops.render.render`` raise ``RuntimeError`` with that line and saves no image: a failed render
+never passes for a blank success.
+
 An animation keeps one renderer and its mesh cache (:data:`.state.RENDER_JOB`) from frame to
 frame: an unchanged mesh is neither read again nor uploaded again.  A still frees them at
 its end; an animation when the job ends (``render_complete`` / ``render_cancel``, see
@@ -31,11 +41,31 @@ import numpy as np
 from . import overlay, request, state
 
 
-def combined_pixels(color: np.ndarray, transparent: bool) -> np.ndarray:
+def border_rect(bl_scene, width: int, height: int) -> tuple[int, int, int, int]:
+    """The Render Region of a ``width`` x ``height`` render as ``(x, y, w, h)`` pixels, origin at
+    the bottom left; the whole frame when no region is set.
+
+    Blender's rule (``render_init_from_main``): each border edge times the render size in float32,
+    truncated to an integer; a border of the whole frame is no border."""
+    r = bl_scene.render
+    if not r.use_border:
+        return 0, 0, width, height
+    f32 = np.float32
+    x0, x1 = int(f32(r.border_min_x) * f32(width)), int(f32(r.border_max_x) * f32(width))
+    y0, y1 = int(f32(r.border_min_y) * f32(height)), int(f32(r.border_max_y) * f32(height))
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def combined_pixels(color: np.ndarray, transparent: bool, region: tuple | None = None) -> np.ndarray:
     """The renderer's ``(H, W, 4)`` colour (row 0 at the top, alpha 1 on surfaces, 0 off them) as
-    the Combined pass's ``(H * W, 4)`` rows (row 0 at the bottom): premultiplied alpha with
-    ``transparent`` (Film > Transparent), else opaque."""
-    rgba = np.nan_to_num(color[::-1]).reshape(-1, 4)  # render results store row 0 at the bottom
+    the Combined pass's ``(h * w, 4)`` rows (row 0 at the bottom): premultiplied alpha with
+    ``transparent`` (Film > Transparent), else opaque; ``region`` ``(x, y, w, h)`` (bottom-left
+    origin, see :func:`border_rect`) cuts out a Render Region."""
+    rgba = np.nan_to_num(color[::-1])  # render results store row 0 at the bottom
+    if region is not None:
+        x, y, w, h = region
+        rgba = rgba[y : y + h, x : x + w]
+    rgba = np.ascontiguousarray(rgba).reshape(-1, 4)
     if transparent:
         rgba[:, 3] = np.clip(rgba[:, 3], 0.0, 1.0)
         rgba[:, :3] *= rgba[:, 3:4]
@@ -57,6 +87,8 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
         result = self.begin_result(0, 0, width, height)
         try:
             self._render(depsgraph, bl_scene, width, height, result)
+        except Exception as exc:  # noqa: BLE001 - the one line reaches the caller (render.render raises it)
+            self.report({"ERROR"}, f"Shadow Toolkit: {request.first_line(exc)}")
         finally:
             self.end_result(result)
             if not self.is_animation:  # a still's job ends here, while its GPU context is current
@@ -83,7 +115,14 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self.report({"ERROR"}, request.first_line(exc))
             return
         self.update_progress(0.9)
-        result.layers[0].passes["Combined"].rect = combined_pixels(frame.color, bl_scene.render.film_transparent)
+        region = border_rect(bl_scene, width, height)
+        if region[2:] != (result.resolution_x, result.resolution_y):
+            raise RuntimeError(
+                f"render region {region[2]}x{region[3]} does not match Blender's result "
+                f"{result.resolution_x}x{result.resolution_y}"
+            )
+        pixels = combined_pixels(frame.color, bl_scene.render.film_transparent, region)
+        result.layers[0].passes["Combined"].rect = pixels
         for w in frame.warnings:  # once per render job: an animation does not repeat them every frame
             if w not in state.RENDER_JOB.reported:
                 state.RENDER_JOB.reported.add(w)
