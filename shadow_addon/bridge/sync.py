@@ -70,6 +70,7 @@ def light_from_blender(obj, matrix=None) -> Light | None:
     if data.type in ("POINT", "SPOT"):
         energy = float(data.energy) / (4.0 * np.pi**2)
         radius = float(getattr(data, "shadow_soft_size", 0.0))
+        soft = bool(getattr(data, "use_soft_falloff", False))  # Blender 4.0+, on by default
         if data.type == "SPOT":
             return Light(
                 "spot",
@@ -81,8 +82,9 @@ def light_from_blender(obj, matrix=None) -> Light | None:
                 spot_blend=float(data.spot_blend),
                 radius=radius,
                 cast_shadow=casts,
+                soft_falloff=soft,
             )
-        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts)
+        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts, soft_falloff=soft)
     if data.type == "AREA":
         sx, sy = np.linalg.norm(mw[:3, 0]), np.linalg.norm(mw[:3, 1])  # the object's scale stretches the shape
         shape = str(data.shape)

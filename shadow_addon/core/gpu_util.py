@@ -30,6 +30,39 @@ MAX_LIGHTS = 32
 
 LIGHT_TYPE_CODE = {"sun": 0.0, "point": 1.0, "spot": 2.0, "area": 3.0}
 
+AREA_CODE = {"point": 0.0, "rect": 1.0, "disk": 2.0}
+"""How the composite integrates an area light: ``rect`` (square, rectangle) and ``disk`` (disk,
+ellipse: a polygon of :data:`AREA_DISK_SIDES`) exactly over the emitter, ``point`` for one of no area."""
+AREA_DISK_SIDES = 32
+"""Sides of the polygon a disk or ellipse emitter is integrated as (its area matched: see
+:func:`area_emitter`); 32 sides put the irradiance within 0.1 % of the round shape's."""
+
+
+def area_emitter(light) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """An area light's ``(half_x, half_y, code, 1 / area)`` for the composite: the half-extent
+    vectors of its shape (world), its :data:`AREA_CODE` and one over its emitter's area.
+
+    A disk or ellipse is integrated as a polygon of :data:`AREA_DISK_SIDES` vertices on the
+    ellipse scaled to the ellipse's area, so the emitted power is the light's.  ``energy`` is
+    the light's radiant intensity normal to it (emitter area x radiance): the composite takes
+    colour x energy / area as its radiance, which the polygon's exact irradiance integral multiplies."""
+    from .lightshape import frame
+
+    w, h = light.size
+    t, b = frame(np.asarray(light.direction, np.float64), light.tangent)
+    if light.shape in ("DISK", "ELLIPSE"):
+        n = AREA_DISK_SIDES
+        scale = np.sqrt(np.pi / (0.5 * n * np.sin(2 * np.pi / n)))  # polygon area = ellipse area
+        half_x, half_y, code = t * (w / 2) * scale, b * (h / 2) * scale, AREA_CODE["disk"]
+        area = np.pi * w * h / 4
+    else:
+        half_x, half_y, code = t * (w / 2), b * (h / 2), AREA_CODE["rect"]
+        area = w * h
+    if area <= 1e-12 * max(1.0, float(np.dot(light.position, light.position))):
+        return np.zeros(3), np.zeros(3), AREA_CODE["point"], 0.0
+    return half_x, half_y, code, 1.0 / area
+
+
 _SHADERS: dict[str, gpu.types.GPUShader] = {}
 
 # -- lifetime: every GPU object cached at module level, freed in one call -----------------------
@@ -201,8 +234,14 @@ LIGHT_DATA = Struct(
         Field("vec4", "color", "rgb = colour * energy, w = cos(inner half angle)"),
         Field("float", "radius", "light size for soft shadows (a sun: tangent of its angular radius)"),
         Field("float", "casts_shadow", "1 casts shadows, 0 does not (the composite ignores its visibility layer)"),
+        Field("float", "soft_radius2", "point and spot lights with soft falloff: radius^2, added to d^2"),
+        Field("vec4", "axis_x", "area lights: xyz half the emitter's extent along its width (world), w = AREA_*"),
+        Field("vec4", "axis_y", "area lights: xyz half its extent along its height, w = 1 / emitter area"),
     ],
-    defines={"MAX_LIGHTS": MAX_LIGHTS} | {f"LIGHT_{name.upper()}": code for name, code in LIGHT_TYPE_CODE.items()},
+    defines={"MAX_LIGHTS": MAX_LIGHTS}
+    | {f"LIGHT_{name.upper()}": code for name, code in LIGHT_TYPE_CODE.items()}
+    | {f"AREA_{name.upper()}": code for name, code in AREA_CODE.items()}
+    | {"AREA_DISK_SIDES": AREA_DISK_SIDES},
 )
 LIGHT_BLOCK = Struct(
     "LightBlock",
@@ -243,6 +282,12 @@ def light_block(lights, ambient) -> gpu.types.GPUUniformBuf:
         rec_light["color"] = (*(light.color * light.energy), light.cos_inner)
         rec_light["radius"] = light.radius
         rec_light["casts_shadow"] = 1.0 if light.cast_shadow else 0.0
+        if light.soft_falloff and light.type in ("point", "spot"):
+            rec_light["soft_radius2"] = light.radius**2
+        if light.type == "area":
+            half_x, half_y, code, radiance = area_emitter(light)
+            rec_light["axis_x"] = (*half_x, code)
+            rec_light["axis_y"] = (*half_y, radiance)
     rec["ambient"][:3] = ambient
     rec["light_count"] = len(lights)
     return gpu.types.GPUUniformBuf(rec.tobytes())

@@ -69,6 +69,7 @@ class Light:
     shape: str = "SQUARE"  # area lights: SQUARE, RECTANGLE, DISK or ELLIPSE
     size: tuple = (0.0, 0.0)  # area lights: extent along the light's local x and y, world units
     tangent: np.ndarray | None = None  # area lights: the light's local x axis (its shape's width direction)
+    soft_falloff: bool = False  # point/spot: Blender's Soft Falloff (irradiance / (d^2 + radius^2), as Cycles)
 
     def __post_init__(self):
         if self.type not in LIGHT_TYPES:
@@ -120,6 +121,7 @@ class Light:
             "shape": self.shape if self.type == "area" else None,
             "size": list(self.size) if self.type == "area" else None,
             "tangent": self.tangent.tolist() if self.tangent is not None else None,
+            "soft_falloff": self.soft_falloff,
         }
 
     @classmethod
@@ -137,6 +139,7 @@ class Light:
             shape=d.get("shape") or "SQUARE",
             size=tuple(d.get("size") or (0.0, 0.0)),
             tangent=d.get("tangent"),
+            soft_falloff=d.get("soft_falloff", False),
         )
 
 
