@@ -161,13 +161,14 @@ def test_instances_are_read_once_and_counted_against_the_limit(fresh, renderer):
         _read(fresh, max_triangles=tris - 1)
 
 
-def test_hidden_excluded_and_holdout_objects_are_not_drawn(fresh):
+def test_hidden_and_excluded_objects_are_not_drawn_and_holdouts_are_marked(fresh):
     import bpy
 
     _user_scene(fresh)
     bpy.data.objects["Twin"].is_holdout = True
-    names = {o.name for o in _read(fresh).objects}
-    assert "Hidden" not in names and "Twin" not in names and "Ico" in names
+    objects = {o.name: o for o in _read(fresh).objects}
+    assert "Hidden" not in objects and "Ico" in objects
+    assert objects["Twin"].holdout and not objects["Ico"].holdout  # drawn (it occludes), shown as alpha 0
     viewport = {o.name for o in _read_viewport(fresh)}
     assert "Hidden" in viewport  # hide_render hides it from renders only
     bpy.data.objects["Suzanne"].hide_set(True)
@@ -283,7 +284,7 @@ def test_direct_light_matches_cycles(fresh, renderer, tmp_path, light_type):
 
 
 def test_unreadable_materials_fall_back_with_one_warning_each(fresh, renderer):
-    """A missing image file and an emission shader: viewport colours, one warning per material."""
+    """A missing image file and a shader the toolkit does not read: viewport colours, one warning per material."""
     import bpy
 
     missing = bpy.data.images.new("Gone", 4, 4)
@@ -300,7 +301,7 @@ def test_unreadable_materials_fall_back_with_one_warning_each(fresh, renderer):
         glow.use_nodes = True
     nodes = glow.node_tree.nodes
     out = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
-    glow.node_tree.links.new(nodes.new("ShaderNodeEmission").outputs[0], out.inputs["Surface"])
+    glow.node_tree.links.new(nodes.new("ShaderNodeBsdfTranslucent").outputs[0], out.inputs["Surface"])
     a = _mesh_object(fresh, "A", bpy.ops.mesh.primitive_cube_add, (-1.2, 0, 0), tex_mat, size=1.0)
     b = _mesh_object(fresh, "B", bpy.ops.mesh.primitive_cube_add, (1.2, 0, 0), glow, size=1.0)
     for _ in range(3):  # many instances of the same materials still warn once each
@@ -312,7 +313,7 @@ def test_unreadable_materials_fall_back_with_one_warning_each(fresh, renderer):
     scene = _read(fresh)
     assert len(scene.warnings) == 2, scene.warnings
     assert any("'Missing'" in w and "'Gone'" in w for w in scene.warnings)
-    assert any("'Glow'" in w and "Emission" in w for w in scene.warnings)
+    assert any("'Glow'" in w and "Translucent" in w for w in scene.warnings)
     frame = renderer.render(scene, scene.camera.view(W, H), passes=True)
     assert sum("material" in w for w in frame.warnings) == 2  # and "no lights"
     albedo = frame.passes["albedo"]

@@ -4,7 +4,8 @@
  *   out_albedo   rgb albedo (checker or plain colour), a = 1 where a surface was hit
  *   out_position xyz world position,                  w = 1 where a surface was hit
  *   out_normal   xyz world shading normal, unit and turned towards the camera
- *                (open meshes show their back faces; lighting them from behind would be wrong)
+ *                (open meshes show their back faces; lighting them from behind would be wrong),
+ *                w = surface code: SURFACE_PLAIN, SURFACE_HOLDOUT or k >= 1, the k-th emitter
  * Cleared pixels stay (0, 0, 0, 0): w = 0 means "nothing here".
  *
  * Albedo: the material's linear colour, or its image at the corner UVs (repeating, as
@@ -49,5 +50,5 @@ void main()
   }
   out_albedo = vec4(albedo, 1.0);
   out_position = vec4(world_pos, 1.0);
-  out_normal = vec4(n, 1.0);
+  out_normal = vec4(n, float(surface)); /* w: the surface code (plain, holdout, emitter k) */
 }

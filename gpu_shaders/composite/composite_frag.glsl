@@ -98,7 +98,13 @@ void main()
     out_color = vec4(background, 0.0);
     return;
   }
-  vec3 n = normalize(texelFetch(g_normal, px, 0).xyz);
+  vec4 nw = texelFetch(g_normal, px, 0);
+  int surface = int(round(nw.w));
+  if (surface == SURFACE_HOLDOUT) {
+    out_color = vec4(0.0, 0.0, 0.0, -1.0); /* a holdout: alpha 0 in every output, marked -1 (Frame.color) */
+    return;
+  }
+  vec3 n = normalize(nw.xyz);
   vec3 albedo = texelFetch(g_albedo, px, 0).rgb;
   float ao = use_ao ? texture(ao_tex, uv).r : 1.0;
 
@@ -130,5 +136,6 @@ void main()
     float ndotl = max(dot(n, to_light), 0.0);
     irradiance += L.color.rgb * ndotl * falloff * vis;
   }
-  out_color = vec4(albedo * ao * irradiance, 1.0);
+  vec3 emitted = (surface > 0 && surface < MAX_EMITTERS) ? emission_data.emission[surface].rgb : vec3(0.0);
+  out_color = vec4(albedo * ao * irradiance + emitted, 1.0); /* emission is not shadowed nor occluded */
 }

@@ -15,7 +15,8 @@ region's own view, with the overlay's caches (one renderer per region, idle redr
 blit, reduced frames while navigating).  Blender colour-manages the scene-linear frame and
 draws its overlays on top, as for any engine.
 
-With Film > Transparent the background is alpha 0 (premultiplied: RGB 0 too), else alpha is 1.
+With Film > Transparent the background is alpha 0 (premultiplied: RGB 0 too), else alpha is 1;
+holdouts are alpha 0 (and RGB 0) either way, as in Cycles.
 
 Render Region (Output > Format > Render Region, with or without Crop to Render Region): Blender
 hands the engine a result the size of the region; the frame is rendered at the full size and the
@@ -66,11 +67,12 @@ def combined_pixels(color: np.ndarray, transparent: bool, region: tuple | None =
         x, y, w, h = region
         rgba = rgba[y : y + h, x : x + w]
     rgba = np.ascontiguousarray(rgba).reshape(-1, 4)
+    holdout = rgba[:, 3] < 0.0  # the composite marks holdouts -1: alpha 0 with or without Film > Transparent
     if transparent:
         rgba[:, 3] = np.clip(rgba[:, 3], 0.0, 1.0)
         rgba[:, :3] *= rgba[:, 3:4]
     else:
-        rgba[:, 3] = 1.0
+        rgba[:, 3] = np.where(holdout, 0.0, 1.0)
     return rgba
 
 

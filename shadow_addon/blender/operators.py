@@ -337,7 +337,9 @@ def image_from_rgba(name: str, rgba: np.ndarray, linear: bool = True) -> bpy.typ
                 continue
     else:
         img.colorspace_settings.name = "sRGB"
-    img.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+    pixels = np.array(rgba[::-1], dtype=np.float32)
+    pixels[..., 3] = np.maximum(pixels[..., 3], 0.0)  # a holdout's -1 marker (Frame.color) is alpha 0
+    img.pixels.foreach_set(pixels.ravel())
     img.update()
     return img
 

@@ -164,8 +164,17 @@ def _upstream(socket):
     return None
 
 
+def _constant_emission(mat, shader, color: str, strength: str) -> tuple[np.ndarray, list[str]]:
+    """Linear emitted radiance ``color x strength`` of a shader's two inputs (zero, with a warning, when
+    either is driven by a node the toolkit does not read)."""
+    c, s = shader.inputs[color], shader.inputs[strength]
+    if c.is_linked or s.is_linked:
+        return np.zeros(3), [f"material {mat.name!r}: its emission is driven by nodes the toolkit does not read"]
+    return np.array(c.default_value[:3], dtype=np.float64) * float(s.default_value), []
+
+
 def material_from_blender(mat, images: dict | None = None) -> tuple[Material, list[str]]:
-    """``(Material, warnings)``: what the G-buffer's albedo reads for ``mat`` (see the module docstring)."""
+    """``(Material, warnings)``: what the G-buffer reads for ``mat`` (see the module docstring)."""
     fallback = np.array(mat.diffuse_color[:3], dtype=np.float64)
     nt = mat.node_tree
     if nt is None:
@@ -175,15 +184,29 @@ def material_from_blender(mat, images: dict | None = None) -> tuple[Material, li
     shader = _upstream(out.inputs["Surface"]) if out is not None else None
     if shader is None:
         return Material(mat.name, fallback), []
+    if shader.type == "EMISSION":  # an emitter and nothing else: black to light, its radiance to the camera
+        emission, warnings = _constant_emission(mat, shader, "Color", "Strength")
+        return Material(mat.name, np.zeros(3), emission=emission), warnings
     sockets = {"BSDF_PRINCIPLED": "Base Color", "BSDF_DIFFUSE": "Color"}
     if shader.type not in sockets:
         return Material(mat.name, fallback), [
             f"material {mat.name!r}: its surface is a {shader.bl_label} shader; using its viewport display colour"
         ]
-    socket = shader.inputs[sockets[shader.type]]
+    emission, warnings = np.zeros(3), []
+    if shader.type == "BSDF_PRINCIPLED" and "Emission Strength" in shader.inputs:
+        emission, warnings = _constant_emission(mat, shader, "Emission Color", "Emission Strength")
+    base, base_warnings = _base_color(mat, shader.inputs[sockets[shader.type]], sockets[shader.type], fallback, images)
+    base.emission = emission
+    return base, warnings + base_warnings
+
+
+def _base_color(mat, socket, label: str, fallback, images) -> tuple[Material, list[str]]:
+    """The albedo part of a material: the socket's constant colour, an Image Texture, or a colour attribute."""
     source = _upstream(socket)
     if source is None:
         return Material(mat.name, np.array(socket.default_value[:3], dtype=np.float64)), []
+    if source.type in ("VERTEX_COLOR", "ATTRIBUTE"):  # Color Attribute / Attribute node: the mesh's colours
+        return Material(mat.name, fallback, vertex_colors=True), []
     if source.type == "TEX_IMAGE" and source.image is not None:
         img = source.image
         key = (img.name, tuple(img.size), bool(img.is_dirty))
@@ -198,7 +221,7 @@ def material_from_blender(mat, images: dict | None = None) -> tuple[Material, li
         image.interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
         return Material(mat.name, fallback, image=image), []
     return Material(mat.name, fallback), [
-        f"material {mat.name!r}: its {sockets[shader.type]} comes from a {source.bl_label} node the toolkit "
+        f"material {mat.name!r}: its {label} comes from a {source.bl_label} node the toolkit "
         "does not read; using its viewport display colour"
     ]
 
@@ -247,6 +270,7 @@ def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | No
         uv = np.empty(nl * 2, dtype=np.float32)
         layer.uv.foreach_get("vector", uv)
         uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2)
+    colors = _corner_colors(me, tri.reshape(-1, 3), loops.reshape(-1, 3))
     positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
     return TriMesh(
         positions,
@@ -256,7 +280,24 @@ def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | No
         normals=normals,
         uvs=uvs,
         material_index=mat if mat.any() else None,
+        corner_colors=colors,
     )
+
+
+def _corner_colors(me, tri: np.ndarray, loops: np.ndarray) -> np.ndarray | None:
+    """The mesh's render colour attribute (the one a Color Attribute node with no name reads) as linear
+    RGB per triangle corner (T, 3, 3), from the point or the corner domain; None without one."""
+    attrs = getattr(me, "color_attributes", None)
+    if attrs is None or len(attrs) == 0:
+        return None
+    name = getattr(attrs, "default_color_name", "") or attrs.active_color_name
+    attr = attrs.get(name) if name else None
+    if attr is None or attr.domain not in ("POINT", "CORNER"):
+        return None
+    values = np.empty(len(attr.data) * 4, np.float32)
+    attr.data.foreach_get("color", values)  # linear for byte and float colours alike
+    rgb = values.reshape(-1, 4)[:, :3]
+    return rgb[tri if attr.domain == "POINT" else loops]
 
 
 def from_blender_object(obj, depsgraph) -> TriMesh | None:
@@ -407,12 +448,20 @@ def _is_holdout(orig, held: set[str]) -> bool:
     return bool(held) and any(c.name in held for c in orig.users_collection)
 
 
+def holdout_test(depsgraph, render: bool):
+    """``test(original object, instancer or None) -> bool``: whether an instance is a holdout in a
+    render (the object's Holdout, or a holdout collection of the view layer); never outside renders."""
+    if not render:
+        return lambda orig, parent: False
+    held = _holdout_collections(getattr(depsgraph, "view_layer", None))
+    return lambda orig, parent: _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held))
+
+
 def _instances(depsgraph, names, visible, render: bool):
     """``(evaluated object, world matrix, instancer original or None)`` of every mesh and light shown.
 
     The objects an instance yields are only valid until the iteration moves on (Blender reuses
     them): whatever is read from one must be read before taking the next."""
-    held = _holdout_collections(getattr(depsgraph, "view_layer", None)) if render else set()
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in ("MESH", "LIGHT"):
@@ -423,8 +472,6 @@ def _instances(depsgraph, names, visible, render: bool):
             continue
         if render:
             if orig.hide_render or (parent is not None and parent.hide_render):
-                continue
-            if _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held)):
                 continue
         if visible is not None and not visible(parent if parent is not None else orig):
             continue
@@ -497,9 +544,10 @@ def scene_from_blender(
                 f"{total:,} triangles ({instances:,} mesh instances) is above the triangle limit ({max_triangles:,})"
             )
     scene_objects_, lights, seen, warnings = [], [], set(), []
+    is_holdout = holdout_test(depsgraph, render)
     by_pointer: dict[int, TriMesh | None] = {}
     materials_by_pointer: dict[tuple, list] = {}
-    for obj, matrix, _parent in _instances(depsgraph, names, visible, render):
+    for obj, matrix, parent in _instances(depsgraph, names, visible, render):
         if obj.type == "LIGHT":
             if _uses(obj):
                 light = light_from_blender(obj, matrix)
@@ -525,7 +573,15 @@ def scene_from_blender(
                 materials_by_pointer[mkey] = _object_materials(obj, me, cache, warnings)
             mats = materials_by_pointer[mkey]
         scene_objects_.append(
-            SceneObject(mesh, matrix, color=_object_color(orig), checker=checker, materials=mats, name=orig.name)
+            SceneObject(
+                mesh,
+                matrix,
+                color=_object_color(orig),
+                checker=checker,
+                materials=mats,
+                name=orig.name,
+                holdout=is_holdout(orig, parent),
+            )
         )
     if cache is not None and objects is None:
         cache.prune(seen)

@@ -94,6 +94,7 @@ class TriMesh:
     uvs: np.ndarray | None = None  # (T, 3, 2) float32
     material_index: np.ndarray | None = None  # (T,) int32
     colors: np.ndarray | None = None  # (V, 3) per-vertex colours from the file (``v x y z r g b``), if all have one
+    corner_colors: np.ndarray | None = None  # (T, 3, 3) linear colour attribute per corner (Blender meshes)
     warnings: list = field(default_factory=list)  # what the loader skipped, one line each
 
     def __post_init__(self):
@@ -106,6 +107,8 @@ class TriMesh:
             self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(t, 3, 2)
         if self.material_index is not None:
             self.material_index = np.ascontiguousarray(self.material_index, dtype=np.int32).reshape(t)
+        if self.corner_colors is not None:
+            self.corner_colors = np.ascontiguousarray(self.corner_colors, dtype=np.float32).reshape(t, 3, 3)
 
     # -- identity -------------------------------------------------------------------------
     @cached_property
@@ -116,6 +119,8 @@ class TriMesh:
         h.update(self.triangles.tobytes())
         for extra in (self.normals, self.uvs, self.material_index, self.colors):
             h.update(b"-" if extra is None else extra.tobytes())
+        if self.corner_colors is not None:  # (hashed only when present: keys of other meshes stay as they were)
+            h.update(b"corner_colors" + self.corner_colors.tobytes())
         return h.hexdigest()
 
     @cached_property

@@ -50,7 +50,9 @@ class Resources:
                     uvs = mesh.uvs[tris].reshape(-1, 2).astype(np.float32)
                 else:
                     uvs = np.zeros((len(corners), 2), np.float32)
-                if mesh.colors is not None:
+                if mesh.corner_colors is not None:
+                    vcol = mesh.corner_colors[tris].reshape(-1, 3).astype(np.float32)
+                elif mesh.colors is not None:
                     vcol = mesh.colors[mesh.triangles[tris]].reshape(-1, 3).astype(np.float32)
                 else:
                     vcol = np.ones((len(corners), 3), np.float32)

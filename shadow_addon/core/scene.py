@@ -164,17 +164,31 @@ class Image:
 
 @dataclass(eq=False)
 class Material:
-    """What the G-buffer's albedo reads for a material: a linear colour, or an image sampled with the UVs."""
+    """What the G-buffer reads for a material: a linear albedo colour, or an image sampled with the UVs, or
+    the mesh's colour attribute (``vertex_colors``); and the linear radiance it emits (``emission``,
+    added unlit as Cycles shows an emitter to the camera)."""
 
     name: str
     color: np.ndarray = field(default_factory=lambda: np.array([0.8, 0.8, 0.8]))
     image: Image | None = None
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    vertex_colors: bool = False
 
     def __post_init__(self):
         self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
+        self.emission = np.asarray(self.emission, dtype=np.float64).reshape(3)
+
+    @property
+    def emits(self) -> bool:
+        return bool(np.any(self.emission > 0.0))
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "color": self.color.tolist(), "image": self.image.name if self.image else None}
+        out = {"name": self.name, "color": self.color.tolist(), "image": self.image.name if self.image else None}
+        if self.emits:
+            out["emission"] = self.emission.tolist()
+        if self.vertex_colors:
+            out["vertex_colors"] = True
+        return out
 
 
 @dataclass(eq=False)
@@ -192,6 +206,7 @@ class SceneObject:
     checker_colors: tuple = CHECKER_COLORS
     materials: list = field(default_factory=list)
     name: str = ""
+    holdout: bool = False  # Blender's holdout: occludes and casts shadows, shows as alpha 0
 
     def __post_init__(self):
         self.matrix = np.asarray(self.matrix, dtype=np.float64).reshape(4, 4)
@@ -218,6 +233,7 @@ class SceneObject:
             "color": self.color.tolist(),
             "checker": float(self.checker),
             "report": self.mesh.report.as_dict() if not self.is_floor else None,
+            **({"holdout": True} if self.holdout else {}),
         }
 
 

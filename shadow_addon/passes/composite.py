@@ -12,6 +12,7 @@ import gpu
 
 from ..core import gpu_util
 from ..core.shader_iface import PushConstants, Uniform
+from . import gbuffer
 
 _DUMMY: dict[str, gpu.types.GPUTexture] = gpu_util.register_cache("composite.dummy_textures", {})
 
@@ -28,8 +29,8 @@ def shader() -> gpu.types.GPUShader:
     return gpu_util.fullscreen_shader(
         "composite",
         "composite/composite_frag.glsl",
-        typedefs=gpu_util.LIGHT_BLOCK_GLSL,
-        uniform_bufs=[("LightBlock", "light_data")],
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, gbuffer.EMISSION_BLOCK.glsl()],
+        uniform_bufs=[("LightBlock", "light_data"), ("EmissionBlock", "emission_data")],
         push_constants=PUSH_CONSTANTS,
         samplers=[
             ("FLOAT_2D", "g_albedo"),
@@ -66,6 +67,7 @@ def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None) -
     sh = shader()
     sh.bind()
     sh.uniform_block("light_data", light_ubo)
+    sh.uniform_block("emission_data", gbuf.emission_block())
     values = PUSH_CONSTANTS.values(
         use_visibility=visibility is not None, use_ao=ao is not None, background=tuple(background)
     )

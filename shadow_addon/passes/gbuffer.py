@@ -13,7 +13,7 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
-from ..core.shader_iface import PushConstants, Uniform
+from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
 PUSH_CONSTANTS = PushConstants(
     Uniform("VEC3", "base_color", "albedo, or the checker's light squares"),
@@ -21,9 +21,30 @@ PUSH_CONSTANTS = PushConstants(
     Uniform("MAT4", "model", "raw mesh coordinates -> world"),
     Uniform("FLOAT", "checker_size", "checker square side in local units (0: plain base_color)"),
     Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours"),
+    Uniform("INT", "surface", "SURFACE_PLAIN, SURFACE_HOLDOUT, or k >= 1: emits emission_data.emission[k]"),
 )
-"""The G-buffer pass's per-object settings, one push constant each: 112 of Blender's 128 bytes in this
+"""The G-buffer pass's per-object settings, one push constant each: 120 of Blender's 128 bytes in this
 order (model first would count 136, see gpu_util.push_constant_bytes)."""
+
+SURFACE_PLAIN, SURFACE_HOLDOUT = 0, -1
+"""Surface codes in the normal target's w: a plain surface, a holdout (occludes, casts shadows, shows
+as alpha 0); k >= 1 an emitting material, the k-th entry of the frame's emission table."""
+MAX_EMITTERS = 256
+"""Distinct emitting materials one frame shades (entry 0 is unused); more are drawn unlit-free, with a warning."""
+EMISSION_BLOCK = Struct(
+    "EmissionBlock",
+    [
+        Field(
+            "vec4",
+            "emission",
+            "rgb: linear radiance of emitting material k, added unlit by the composite",
+            count=MAX_EMITTERS,
+            count_name="MAX_EMITTERS",
+        )
+    ],
+    defines={"MAX_EMITTERS": MAX_EMITTERS, "SURFACE_PLAIN": SURFACE_PLAIN, "SURFACE_HOLDOUT": SURFACE_HOLDOUT},
+)
+"""The frame's emitting materials, indexed by the surface code the G-buffer writes."""
 
 
 def shader() -> gpu.types.GPUShader:
@@ -70,12 +91,26 @@ class GBuffer:
         self.framebuffer = gpu.types.GPUFrameBuffer(
             depth_slot=self.depth, color_slots=(self.albedo, self.position, self.normal)
         )
+        self.emitters: list = []  # this frame's emission table, entry k = surface code k (see draw_scene)
+        self.emission_ubo = None
+        self._emission_key = None
+
+    def emission_block(self):
+        """The uniform buffer of :attr:`emitters` (rebuilt only when the table changes)."""
+        key = tuple(self.emitters)
+        if self.emission_ubo is None or key != self._emission_key:
+            rec = EMISSION_BLOCK.zeros()
+            for k, rgb in enumerate(self.emitters, start=1):
+                rec["emission"][k, :3] = rgb
+            self.emission_ubo = gpu.types.GPUUniformBuf(rec.tobytes())
+            self._emission_key = key
+        return self.emission_ubo
 
     def bytes(self) -> int:
         return sum(gpu_util.texture_bytes(t) for t in (self.albedo, self.position, self.normal, self.depth))
 
     def free(self):
-        self.framebuffer = self.albedo = self.position = self.normal = self.depth = None
+        self.framebuffer = self.albedo = self.position = self.normal = self.depth = self.emission_ubo = None
 
 
 _DUMMY_IMAGE: list = []
@@ -89,10 +124,13 @@ def _dummy_image() -> gpu.types.GPUTexture:
     return _DUMMY_IMAGE[0]
 
 
-def draw_scene(sh, resources, scene) -> None:
+def draw_scene(sh, resources, scene) -> list:
     """Draw every object with ``sh``, one draw per material: colour or image, the checker floor, or the
-    mesh's vertex colours (an OBJ's ``v x y z r g b``) when it has no material
-    (push constants ``model``, ``base_color``, ``checker_size``, ``checker_dark``, ``image_mode``)."""
+    mesh's vertex colours (an OBJ's ``v x y z r g b``, a Blender colour attribute) when it has no
+    material or its material reads them (push constants ``model``, ``base_color``, ``checker_size``,
+    ``checker_dark``, ``image_mode``, ``surface``).  Returns the emission table: the linear radiance
+    of each distinct emitting material, entry k - 1 for surface code k."""
+    emitters: dict[tuple, int] = {}
     try:
         for obj in scene.objects:
             # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
@@ -112,12 +150,29 @@ def draw_scene(sh, resources, scene) -> None:
                     sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
                     sh.uniform_sampler("albedo_image", resources.image_texture(image))
                 else:  # the mesh's own vertex colours where no material and no checker says otherwise
-                    own = mat is None and obj.checker <= 0 and obj.mesh.colors is not None
+                    has_colors = obj.mesh.colors is not None or obj.mesh.corner_colors is not None
+                    own = (mat is None or mat.vertex_colors) and obj.checker <= 0 and has_colors
                     sh.uniform_int("image_mode", 3 if own else 0)
                     sh.uniform_sampler("albedo_image", _dummy_image())
+                sh.uniform_int("surface", _surface_code(obj, mat, emitters))
                 batch.draw(sh)
     finally:
         gpu.state.front_facing_set(False)
+    return list(emitters)
+
+
+def _surface_code(obj, mat, emitters: dict) -> int:
+    """The surface code of one draw (see SURFACE_PLAIN), adding an emitting material to ``emitters``."""
+    if obj.holdout:
+        return SURFACE_HOLDOUT
+    if mat is None or not mat.emits:
+        return SURFACE_PLAIN
+    rgb = tuple(float(v) for v in mat.emission)
+    if rgb not in emitters:
+        if len(emitters) >= MAX_EMITTERS - 1:
+            return SURFACE_PLAIN
+        emitters[rgb] = len(emitters) + 1
+    return emitters[rgb]
 
 
 def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
@@ -132,7 +187,7 @@ def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
         try:
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
-            draw_scene(sh, resources, scene)
+            gbuf.emitters = draw_scene(sh, resources, scene)
         finally:
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)

@@ -42,7 +42,7 @@ class FrameContext:
 class Frame:
     """One rendered frame, every array with row 0 at the top."""
 
-    color: np.ndarray  # (H, W, 4) float32 linear RGB, alpha 1 on surfaces, 0 on background
+    color: np.ndarray  # (H, W, 4) float32 linear RGB, alpha 1 on surfaces, 0 on background, -1 on holdouts
     technique: str
     settings: dict
     timings: dict
