@@ -68,8 +68,8 @@ def torus(triangles: int):
 
 
 def adjacency_rows(sizes, bmesh_limit):
-    from shadow_addon.core.adjacency import build_adjacency, build_adjacency_bmesh
     from shadow_addon.core.mesh import load_obj
+    from shadow_addon.passes.shadow_volume import build_adjacency, build_adjacency_bmesh
 
     meshes = [torus(t) for t in sizes]
     meshes.append(load_obj(os.path.join(ASSETS, "stanford-bunny.obj"))[0])

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from conftest import asset, load_scene
 
-from shadow_addon.core.adjacency import build_adjacency, build_adjacency_bmesh, caster_mask
 from shadow_addon.core.mesh import TriMesh, load_obj
 from shadow_addon.core.scene import Light, SceneObject, camera_from_placement, light_from_placement, light_mask
 from shadow_addon.core.view import View, orthographic
+from shadow_addon.passes.shadow_volume import build_adjacency, build_adjacency_bmesh, caster_mask
 from shadow_addon.reference.metrics import shadow_metrics
 from shadow_addon.reference.oracle import Oracle
 

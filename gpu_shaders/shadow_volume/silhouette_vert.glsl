@@ -1,6 +1,6 @@
 /* Shadow volumes, silhouette method, vertex stage: the volume faces found on the CPU.
  *
- * The CPU (passes/shadow_volume.py, numpy) finds one light's silhouette edges and, where the
+ * The CPU (passes/shadow_volume/planning.py, numpy) finds one light's silhouette edges and, where the
  * light needs z-fail, its caps, as triangles indexing one static vertex buffer per mesh that
  * holds every vertex twice: pos = (p, 1) and (p, 0).  A vertex with pos.w == 0 is extruded here
  * away from the light to infinity (w = 0) with the same arithmetic as the all-edges path
@@ -30,6 +30,6 @@ void main()
   gl_ClipDistance[2] = dot(vol.clip_planes[2], ph);
   gl_ClipDistance[3] = dot(vol.clip_planes[3], ph);
   gl_ClipDistance[4] = dot(vol.clip_planes[4], ph);
-  gl_ClipDistance[5] = dot(vol.clip_planes[5], ph); /* CLIP_PLANES = 6 */
+  gl_ClipDistance[5] = dot(vol.clip_planes[5], ph); /* CLIP_PLANES (the VolumeBlock's define) is 6 */
 #endif
 }

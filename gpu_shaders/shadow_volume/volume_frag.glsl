@@ -5,7 +5,7 @@
  * volume pass uses an infinite far plane: depth_h = (view depth, w) interpolated, compared
  * as depth_h.x > (surface depth - bias) * depth_h.y so points at infinity (w = 0) are
  * behind.  The bias (vol.depth_bias) moves the test point towards the camera.
- * vol.count_mode (defines from passes/shadow_volume.py):
+ * vol.count_mode (defines from passes/shadow_volume/interface.py, which declares VolumeBlock):
  *   COUNT_ZFAIL: faces *behind* the biased test point, -weight where the camera sees a face's
  *     outside (gl_FrontFacing: entering), +weight otherwise: the sum is the number of volumes
  *     containing the test point, right with the camera inside a volume or the near plane

@@ -5,7 +5,7 @@
  * (u, v, f0, f1) where f = +/-(face + 1) carries the face's walking direction along the edge
  * and 0 marks an empty slot; face signs (R16F) per light.  Indices are exact float integers
  * (< 2^24).  DATA_WIDTH = 1 << DATA_SHIFT and DATA_SHIFT are defines from
- * passes/shadow_volume.py.
+ * passes/shadow_volume/interface.py, as is the VolumeBlock struct (`vol`).
  */
 
 vec4 fetch(sampler2D tex, int i)

@@ -12,7 +12,8 @@ Quads on a shared edge mostly cancel, so an edge is drawn once with a *multiplic
 where ``d = +1`` if ``t`` walks the edge from its lower to its higher vertex index and
 ``-1`` otherwise, and ``s(t)`` is +1/-1/0 as ``t`` faces the light / faces away / holds
 the light in its plane.  ``d`` is fixed by the mesh and computed here once; ``s`` depends
-on the light and is evaluated per frame on the GPU from the face planes built here.
+on the light and is evaluated per frame (in numpy by :mod:`.planning`, or on the GPU) from the
+face planes built here.
 
 An edge is stored as one or more *records* of at most two faces (an edge with three faces
 becomes two records drawn at the same place; additive counting sums their multiplicities).
@@ -20,8 +21,9 @@ Degenerate triangles (a repeated vertex or zero area) and triangles with a non-f
 vertex are left out: their shadow has no area, and leaving them out of every edge keeps
 each remaining triangle's volume closed.
 
-:func:`build_adjacency_bmesh` builds the same incidence with Blender's ``bmesh`` (edge
-``link_faces``) for the benchmark's comparison.
+Plain numpy: nothing here imports Blender (``tests/unit/test_shadow_volume_planning.py``).
+The same incidence through Blender's ``bmesh``, for the tests' and the benchmark's comparison,
+is :func:`.bmesh_check.build_adjacency_bmesh`.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import TriMesh
+from ...core.mesh import TriMesh
 
 MAX_INDEX = 1 << 24
 """Vertex, face and record indices travel to the GPU in float32 textures: exact below 2^24."""
@@ -164,34 +166,3 @@ def build_adjacency(mesh: TriMesh) -> Adjacency:
         dropped_faces=int(len(tris) - len(caster_faces)),
         seconds=time.perf_counter() - start,
     )
-
-
-def build_adjacency_bmesh(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, float]:
-    """The same edge -> faces incidence through ``bmesh`` (for the benchmark's comparison).
-
-    Returns ``(edge vertex pairs (E, 2), faces per edge (E,), seconds)``; the pairs are
-    sorted so the result can be checked against :func:`build_adjacency`.  Faces bmesh
-    refuses (a repeated vertex, a duplicate face) are skipped, as the numpy path skips
-    degenerate ones.  Edge faces are walked in Python: this is the reference, not the path.
-    """
-    import bmesh
-    import bpy  # noqa: F401
-
-    start = time.perf_counter()
-    bm = bmesh.new()
-    try:
-        verts = [bm.verts.new(p) for p in mesh.positions.tolist()]
-        new_face = bm.faces.new
-        for a, b, c in mesh.triangles[caster_mask(mesh)].tolist():
-            try:
-                new_face((verts[a], verts[b], verts[c]))
-            except ValueError:  # duplicate face
-                continue
-        bm.verts.index_update()
-        pairs = np.array([(e.verts[0].index, e.verts[1].index) for e in bm.edges], np.int64).reshape(-1, 2)
-        counts = np.array([len(e.link_faces) for e in bm.edges], np.int64)
-    finally:
-        bm.free()
-    pairs.sort(axis=1)
-    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    return pairs[order].astype(np.int32), counts[order], time.perf_counter() - start

@@ -1,0 +1,164 @@
+"""Shadow volumes, the GPU passes of one light (sample): counting the volumes, resolving the count.
+
+Counting without a stencil: volume faces add +-weight into an R32F target with additive blending,
+compared in the fragment stage against the G-buffer world position (``volume_frag.glsl``).
+
+- :func:`draw_silhouettes`: the silhouette method draws the triangles :func:`.planning.plan_silhouettes`
+  found, one indexed draw per weight, z-pass (clipped) or z-fail per object;
+- :func:`draw_all_edges`: the all-edges method runs the face-sign pass (:func:`face_signs`) and
+  instances every edge record and caster triangle;
+- :func:`count_pass` clears a target and draws every caster's volumes into it;
+- :func:`resolve` turns a count into (a share of) the light's visibility layer.
+
+Every function takes the frame's :class:`.frame.VolumeFrame`.
+"""
+
+from __future__ import annotations
+
+import bpy  # noqa: F401  (Blender first: gpu exists only once it is loaded)
+import gpu
+
+from ...core import gpu_util
+from . import interface as iface
+from .frame import VolumeFrame
+from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, light_params
+
+
+def begin() -> None:
+    """The volume passes' fixed state: no depth test or writes, no culling (both windings count)."""
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.face_culling_set("NONE")
+    gpu.state.point_size_set(1.0)
+
+
+def volume_ubo(f: VolumeFrame, caster: Caster, light_index: int, params: LightParams, mode: int, clip=None):
+    """The uniform block of one caster and light in one counting mode (``clip``: world planes), kept
+    by the technique under (object index, light index, mode)."""
+    obj = caster.obj
+    data = iface.volume_block(
+        mvp=f.vp @ obj.matrix,
+        depth_obj=-(f.view.view_matrix @ obj.matrix)[2],
+        depth_world=f.depth_world,
+        light=params.light_obj,
+        plane_tolerance=params.tolerance,
+        orientation=params.orientation,
+        depth_bias=f.bias,
+        count_mode=mode,
+        edge_records=caster.mesh.n_records,
+        front_only=params.front,
+        clip_planes=None if clip is None else clip @ obj.matrix,
+    )
+    return f.ubo((caster.index, light_index, mode), data)
+
+
+# -- silhouette ------------------------------------------------------------------------------------
+
+
+def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolumes], fog: bool) -> None:
+    """The planned volume triangles of every caster, one draw per weight magnitude."""
+    sh = f.shader
+    for v in volumes:
+        if not v.groups:
+            continue
+        mode = iface.COUNT_FOG if fog else (iface.COUNT_ZPASS if v.zpass else iface.COUNT_ZFAIL)
+        clipped = mode == iface.COUNT_ZPASS and f.clip is not None
+        if f.can_clip:
+            gpu.state.clip_distances_set(CLIP_PLANES if clipped else 0)
+        vbo = v.caster.mesh.vertex_buffer()
+        sh.bind()
+        sh.uniform_block("vol", volume_ubo(f, v.caster, light_index, v.params, mode, f.clip if clipped else None))
+        sh.uniform_sampler("g_position", f.gbuf.position)
+        for weight, tris in v.groups.items():
+            if len(tris):
+                batch = gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=gpu.types.GPUIndexBuf(type="TRIS", seq=tris))
+                pcs = iface.SILHOUETTE_PUSH_CONSTANTS
+                gpu_util.set_push_constants(sh, pcs, pcs.values(group_weight=float(weight)))
+                batch.draw(sh)
+                f.figures.draws[light_index] += not fog
+
+
+# -- all-edges -------------------------------------------------------------------------------------
+
+
+def face_signs(f: VolumeFrame, caster: Caster, light_index: int, params: LightParams) -> None:
+    """s(t) of every face of this object for this light, into its mesh's sign texture.
+
+    Run right before the object's own volumes: objects that share a mesh (Blender's
+    duplicates) share the texture, and each needs its own signs."""
+    vm = caster.mesh
+    gpu.state.blend_set("NONE")
+    with vm.sign_fb.bind():
+        gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
+        f.signer.bind()
+        f.signer.uniform_block("vol", volume_ubo(f, caster, light_index, params, iface.COUNT_ZFAIL))
+        f.signer.uniform_sampler("planes", vm.planes)
+        vm.sign_points(f.signer).draw(f.signer)
+
+
+def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool) -> None:
+    """Every edge record and caster triangle of every caster, instanced; signs from a GPU pass."""
+    sh, (quad, caps) = f.shader, f.template
+    pcs = iface.VOLUME_PUSH_CONSTANTS
+    for c in f.casters:
+        vm = c.mesh
+        if vm.n_instances == 0:
+            continue
+        params = light_params(vm, c.obj.matrix, light, f.settings["casters"])
+        f.figures.modes.add("front" if params.front else "both")
+        face_signs(f, c, light_index, params)
+        gpu.state.viewport_set(0, 0, *f.size)
+        gpu.state.blend_set("ADDITIVE_PREMULT")
+        sh.bind()
+        sh.uniform_block("vol", volume_ubo(f, c, light_index, params, iface.COUNT_FOG if fog else iface.COUNT_ZFAIL))
+        for name, tex in zip(iface.VOLUME_SAMPLERS, (vm.vertices, vm.signs, vm.triangles, vm.records)):
+            sh.uniform_sampler(name, tex)
+        sh.uniform_sampler("g_position", f.gbuf.position)
+        if vm.n_records:
+            gpu_util.set_push_constants(sh, pcs, pcs.values(instance_offset=0))
+            quad.draw_instanced(sh, instance_start=0, instance_count=vm.n_records)
+        if vm.n_instances > vm.n_records:
+            gpu_util.set_push_constants(sh, pcs, pcs.values(instance_offset=vm.n_records))
+            caps.draw_instanced(sh, instance_start=0, instance_count=vm.n_instances - vm.n_records)
+
+
+def _all_edges_figures(f: VolumeFrame, light_index: int) -> None:
+    fig, meshes = f.figures, [c.mesh for c in f.casters]
+    fig.counting[light_index].add("z-fail")
+    fig.draws[light_index] += 3 * sum(vm.n_instances > 0 for vm in meshes)
+    fig.quads[light_index] += sum(vm.n_records for vm in meshes)
+    fig.caps[light_index] += sum(2 * (vm.n_instances - vm.n_records) for vm in meshes)
+
+
+# -- one pass --------------------------------------------------------------------------------------
+
+
+def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=None) -> None:
+    """Clear ``fb`` and add every caster's volume faces into it (``fog``: the debug fog count).
+
+    ``volumes``: the silhouette method's plan for ``light``; all-edges plans on the GPU."""
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, *f.size)
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        if f.silhouette:
+            gpu.state.blend_set("ADDITIVE_PREMULT")
+            try:
+                draw_silhouettes(f, light_index, volumes, fog)
+            finally:
+                if f.can_clip:
+                    gpu.state.clip_distances_set(0)
+        else:
+            draw_all_edges(f, light_index, light, fog)
+            if not fog:
+                _all_edges_figures(f, light_index)
+        gpu.state.blend_set("NONE")
+
+
+def resolve(f: VolumeFrame, counts, target_fb, weight: float, soft: bool) -> None:
+    """Count != 0 -> shadowed: write (``soft``: add) ``weight`` where lit into the light's layer."""
+    sh, pcs = f.resolve, iface.RESOLVE_PUSH_CONSTANTS
+    sh.bind()
+    gpu_util.set_push_constants(sh, pcs, pcs.values(weight=weight))
+    sh.uniform_sampler("counts", counts)
+    sh.uniform_sampler("g_position", f.gbuf.position)
+    gpu_util.draw_fullscreen(sh, target_fb, f.size, blend="ADDITIVE_PREMULT" if soft else "NONE")

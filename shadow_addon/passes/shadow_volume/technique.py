@@ -1,0 +1,312 @@
+"""Shadow volumes, the technique: :class:`ShadowVolume`, its settings and its frame as named steps.
+
+``run`` is a sequence of steps sharing one :class:`.frame.VolumeFrame`:
+
+1. :meth:`ShadowVolume._begin`: the casters and their per-mesh data (cached in ``Resources`` by
+   ``mesh.key``), the method's shaders, the volume projection, the z-pass start and clip planes;
+2. per light, :meth:`ShadowVolume._shadow_light`: for each point of the light's shape
+   (``samples``) plan the silhouettes in numpy (:meth:`ShadowVolume._plan`,
+   :func:`.planning.plan_silhouettes`), count the volumes (:func:`.counting.count_pass`) and
+   resolve the count into the light's visibility layer (:func:`.counting.resolve`); with ``debug``,
+   :meth:`ShadowVolume._debug_light` reads the counts back and counts the volumes as fog;
+3. :meth:`ShadowVolume._result`: the sidecar's figures (:meth:`ShadowVolume._info`) and the
+   debug arrays.
+
+Cached on the technique: the count target and the visibility array (per frame size and light
+count), one uniform block per mesh, light and mode, the all-edges template batches.  Nothing that
+depends on a light is kept between frames: every frame finds its silhouettes anew.
+"""
+
+from __future__ import annotations
+
+import time
+
+import bpy  # noqa: F401  (Blender first: gpu exists only once it is loaded)
+import gpu
+import numpy as np
+
+from ...core import compat, gpu_util
+from ...core.lightshape import has_size, sample_lights
+from ...core.settings import Setting
+from ..technique import Technique, TechniqueResult
+from . import counting, planning
+from .adjacency import build_adjacency
+from .frame import LightFigures, VolumeFrame
+from .planning import Caster, debug_image, invertible, mesh_bounds, near_rectangle, receiver_box_planes
+from .shaders import SilhouetteMesh, VolumeMesh, resolve_shader, sign_shader, silhouette_shader, template_batches
+from .shaders import volume_shader as all_edges_shader
+
+CASTER_MODES = ("auto", "front", "both")
+METHODS = ("silhouette", "all-edges")
+COUNTINGS = ("auto", "z-fail")
+
+MAX_SAMPLES = 64
+"""Most light samples per light (``samples``): each one is a full volume pass."""
+
+
+class ShadowVolume(Technique):
+    name = "shadow-volume"
+    kind = "shadow"
+    cli_title = "shadow volumes (--technique shadow-volume)"
+    SETTINGS = (
+        Setting(
+            "bias",
+            1e-4,
+            "depth offset towards the camera for the z-fail test",
+            min=0.0,
+            max=0.1,
+            unit="bounding radii",
+            flag="--sv-bias",
+            trades="More bias: less self-shadowing speckle on grazing faces, shadows shrink at contacts",
+        ),
+        Setting(
+            "casters",
+            "auto",
+            "which triangles cast: 'both' (exact on any mesh), 'front' (light-facing only: "
+            "closed meshes), 'auto' (front where the mesh is closed and the light outside it)",
+            choices=CASTER_MODES,
+            flag="--sv-casters",
+            trades="Front faces only halve the volume geometry, exact on closed meshes only",
+        ),
+        Setting(
+            "samples",
+            1,
+            "points on each light's shape that cast a volume, averaged into soft shadows (1: exact hard shadows)",
+            min=1,
+            max=MAX_SAMPLES,
+            flag="--sv-samples",
+            trades="More samples: smoother penumbrae from the light's radius or size, one volume pass per sample",
+        ),
+        Setting(
+            "method",
+            "silhouette",
+            "how volumes are built: 'silhouette' (silhouette edges found per light on the CPU, z-pass "
+            "without caps where the camera provably sees no volume start), 'all-edges' (every edge and "
+            "triangle instanced on the GPU, z-fail with caps)",
+            choices=METHODS,
+            flag="--sv-method",
+            trades="Same shadows; silhouette draws only silhouette quads (and caps where needed), all-edges "
+            "has no per-light CPU work but vertex work for every edge",
+        ),
+        Setting(
+            "counting",
+            "auto",
+            "silhouette method: 'auto' (z-pass without caps, clipped to the receivers' box, for each object and "
+            "light whose volumes provably miss the camera's near-plane rectangle; z-fail elsewhere), 'z-fail' "
+            "(always z-fail with caps, as all-edges)",
+            choices=COUNTINGS,
+            flag="--sv-counting",
+            trades="auto draws no caps and clips the volumes where it can (same shadows up to pixels exactly on "
+            "a volume edge); z-fail draws the caps everywhere, bit for bit as all-edges",
+        ),
+        Setting(
+            "debug",
+            False,
+            "also write a picture of the volumes (<stem>_shadow-volume_volumes.png) and their counts (sv_count)",
+            flag="--sv-debug",
+            trades="Shows the method's internals; costs a readback",
+        ),
+    )
+
+    def __init__(self, renderer):
+        super().__init__(renderer)
+        self._size = None
+        self._counts = self._count_fb = None
+        self._layers_tex = self._layers_fb = None
+        self._visibility = None
+        self._layer_fbs: list = []
+        self._ubos: dict = {}
+        self._template = None
+
+    # -- resources ------------------------------------------------------------------------------
+    def _targets(self, width: int, height: int, layers: int):
+        if self._size != (width, height, layers):
+            self._counts = gpu_util.new_texture((width, height), "shadow-volume counts", format="R32F")
+            self._count_fb = gpu.types.GPUFrameBuffer(color_slots=(self._counts,))
+            self._layers_tex = self._layers_fb = None
+            self._visibility = gpu_util.new_texture((width, height), "shadow volumes", layers=layers, format="R16F")
+            self._layer_fbs = [
+                gpu.types.GPUFrameBuffer(color_slots=(compat.layer_attachment(self._visibility, i),))
+                for i in range(layers)
+            ]
+            self._size = (width, height, layers)
+        return self._visibility
+
+    def _debug_target(self):
+        if self._layers_tex is None:
+            w, h, _ = self._size
+            self._layers_tex = gpu_util.new_texture((w, h), "shadow-volume debug view", format="R32F")
+            self._layers_fb = gpu.types.GPUFrameBuffer(color_slots=(self._layers_tex,))
+        return self._layers_fb
+
+    def _ubo(self, key, data: bytes):
+        ubo = self._ubos.get(key)
+        if ubo is None:
+            ubo = gpu.types.GPUUniformBuf(data)
+            self._ubos[key] = ubo
+        else:
+            ubo.update(data)
+        return ubo
+
+    def _template_batch(self, shader):
+        """The all-edges template batches (:func:`.shaders.template_batches`), made once."""
+        if self._template is None:
+            self._template = template_batches(shader)
+        return self._template
+
+    def free(self) -> None:
+        self._counts = self._count_fb = self._layers_tex = self._layers_fb = self._visibility = None
+        self._layer_fbs = []
+        self._ubos = {}
+        self._template = None
+        self._size = None
+
+    # -- the frame ----------------------------------------------------------------------------------
+    def run(self, ctx, settings: dict) -> TechniqueResult:
+        f = self._begin(ctx, settings)
+        with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
+            counting.begin()
+            for i, light in enumerate(f.lights):
+                self._shadow_light(f, i, light)
+            if not f.lights:
+                with self._layer_fbs[0].bind():
+                    self._layer_fbs[0].clear(color=(1.0, 1.0, 1.0, 1.0))
+        # uniform blocks are keyed (object index, light index, mode): drop those of objects or lights now gone
+        n_objects, n_lights = len(f.scene.objects), len(f.lights)
+        self._ubos = {k: u for k, u in self._ubos.items() if k[0] < n_objects and k[1] < n_lights}
+        return self._result(f)
+
+    def _casters(self, resources, scene, silhouette: bool) -> tuple[list[Caster], list[str]]:
+        """The mesh objects that cast, with their per-mesh data, and the names of flattened ones."""
+
+        def mesh_data(mesh):
+            adj = resources.cache("sv_adjacency", mesh.key, lambda: build_adjacency(mesh))
+            if silhouette:
+                return resources.cache("sv_mesh", mesh.key, lambda: SilhouetteMesh(mesh, adj))
+            return resources.cache("sv_mesh_gpu", mesh.key, lambda: VolumeMesh(mesh, adj))
+
+        flat = [obj.mesh.name for obj in scene.objects if not obj.is_floor and not invertible(obj.matrix)]
+        casters = [
+            Caster(index, obj, mesh_data(obj.mesh))
+            for index, obj in enumerate(scene.objects)
+            if not obj.is_floor and invertible(obj.matrix)
+        ]
+        return casters, flat
+
+    def _clip_planes(self, resources, scene, near_quad):
+        """World clip planes of the receivers' box (every object's bounds, cached per mesh)."""
+        boxes = []
+        for obj in scene.objects:
+            b = resources.cache("sv_bounds", obj.mesh.key, lambda m=obj.mesh: mesh_bounds(m))
+            if b is not None:
+                boxes.append((b[0], b[1], obj.matrix))
+        return receiver_box_planes(boxes, near_quad, scene.radius)
+
+    def _begin(self, ctx, settings: dict) -> VolumeFrame:
+        """Step 1: casters, targets, shaders, the volume projection, the z-pass start and clip planes."""
+        scene, view, gbuf = ctx.scene, ctx.view, ctx.gbuffer
+        resources = ctx.renderer.resources
+        silhouette = settings["method"] == "silhouette"
+        casters, flat = self._casters(resources, scene, silhouette)
+        self._targets(gbuf.width, gbuf.height, max(len(scene.lights), 1))
+        sh, can_clip = silhouette_shader() if silhouette else (all_edges_shader(), False)
+        near_quad = near_rectangle(view) if silhouette and settings["counting"] == "auto" else None
+        clip = self._clip_planes(resources, scene, near_quad) if near_quad is not None and can_clip else None
+        return VolumeFrame(
+            scene=scene,
+            view=view,
+            gbuf=gbuf,
+            settings=settings,
+            casters=casters,
+            flat=flat,
+            shader=sh,
+            can_clip=can_clip,
+            signer=None if silhouette else sign_shader(),
+            resolve=resolve_shader(),
+            template=None if silhouette else self._template_batch(sh),
+            vp=planning.volume_projection(view.proj_matrix) @ view.view_matrix,
+            depth_world=-view.view_matrix[2],
+            bias=settings["bias"] * scene.radius,
+            near_quad=near_quad,
+            clip=clip,
+            ubo=self._ubo,
+            figures=LightFigures.for_lights(len(scene.lights)),
+        )
+
+    def _plan(self, f: VolumeFrame, light) -> list[planning.CasterVolumes]:
+        """silhouette: every caster's volume triangles for one light (sample), found with numpy."""
+        start = time.perf_counter()
+        volumes = planning.plan_silhouettes(f.casters, light, f.near_quad, f.scene.radius, f.settings["casters"])
+        f.figures.modes.update("front" if v.params.front else "both" for v in volumes)
+        f.figures.cpu_seconds += time.perf_counter() - start
+        return volumes
+
+    def _shadow_light(self, f: VolumeFrame, i: int, light) -> None:
+        """Step 2: one light's visibility layer; soft shadows add one volume pass per point of its shape."""
+        points = sample_lights(light, f.settings["samples"], f.scene.center) if has_size(light) else [light]
+        soft = len(points) > 1
+        if soft:
+            with self._layer_fbs[i].bind():
+                self._layer_fbs[i].clear(color=(0.0, 0.0, 0.0, 0.0))
+        volumes = None
+        for sample in points:
+            if f.silhouette:
+                volumes = self._plan(f, sample)
+                for v in volumes:
+                    f.figures.quads[i] += v.quads
+                    f.figures.caps[i] += v.caps
+                    f.figures.counting[i].add("z-pass" if v.zpass else "z-fail")
+            counting.count_pass(f, self._count_fb, i, sample, False, volumes)
+            counting.resolve(f, self._counts, self._layer_fbs[i], 1.0 / len(points), soft)
+        if f.settings["debug"]:
+            self._debug_light(f, i, light, volumes, soft)
+
+    def _debug_light(self, f: VolumeFrame, i: int, light, volumes, soft: bool) -> None:
+        """debug: read back the light's (last sample's) counts and count its volumes as fog."""
+        f.counts.append(gpu_util.read_framebuffer_layer(self._count_fb, *f.size))
+        fb = self._debug_target()
+        if f.silhouette and soft:
+            volumes = self._plan(f, light)
+        counting.count_pass(f, fb, i, light, True, volumes)
+        f.layers.append(gpu_util.read_framebuffer_layer(fb, *f.size))
+
+    def _info(self, f: VolumeFrame) -> dict:
+        """The sidecar's figures of the frame."""
+        meshes = [c.mesh for c in f.casters]
+        fig = f.figures
+        info = {
+            "meshes": [{"name": vm.name, "closed": vm.closed, **vm.adjacency.as_dict()} for vm in meshes],
+            "method": f.settings["method"],
+            "caster_modes": sorted(fig.modes),
+            # per light, summed over its samples and casters: quads drawn (silhouette: records with
+            # m != 0; all-edges: every record instanced), cap triangles drawn, z-pass / z-fail / mixed
+            "volume_quads_per_light": fig.quads,
+            "caps_per_light": fig.caps,
+            "counting_per_light": fig.counting_labels(),
+            "draw_calls_per_light": fig.draws,
+            "silhouette_ms": round(fig.cpu_seconds * 1000.0, 3),
+            "light_samples": [f.settings["samples"] if has_size(light) else 1 for light in f.lights],
+            "gpu_bytes": int(
+                sum(vm.bytes for vm in meshes)
+                + gpu_util.texture_bytes(self._counts)
+                + gpu_util.texture_bytes(self._visibility, max(len(f.lights), 1))
+            ),
+            "warnings": [
+                f"shadow-volume: {vm.name}: {vm.adjacency.dropped_faces} degenerate or non-finite triangles cast "
+                "no shadow"
+                for vm in meshes
+                if vm.adjacency.dropped_faces
+            ]
+            + [f"shadow-volume: {name}: its matrix is singular or not finite: it casts no shadow" for name in f.flat],
+        }
+        if not f.silhouette:
+            info["instances_per_light"] = int(sum(vm.n_instances for vm in meshes))
+        return info
+
+    def _result(self, f: VolumeFrame) -> TechniqueResult:
+        """Step 3: the visibility array, the sidecar's figures and, with ``debug``, the counts and the picture."""
+        arrays, images = {}, {}
+        if f.settings["debug"] and f.lights:
+            arrays["sv_count"] = np.stack(f.counts).astype(np.float32)
+            images["volumes"] = debug_image(np.stack(f.counts), np.stack(f.layers), f.lights)
+        return TechniqueResult(visibility=self._visibility, arrays=arrays, images=images, info=self._info(f))
