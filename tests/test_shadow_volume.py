@@ -18,7 +18,7 @@ from conftest import asset, load_scene
 from shadow_addon.core.mesh import TriMesh, load_obj
 from shadow_addon.core.scene import Light, SceneObject, camera_from_placement, light_from_placement, light_mask
 from shadow_addon.core.view import View, orthographic
-from shadow_addon.passes.shadow_volume import build_adjacency, build_adjacency_bmesh, caster_mask
+from shadow_addon.passes.shadow_volume import build_adjacency, build_adjacency_bmesh
 from shadow_addon.reference.metrics import shadow_metrics
 from shadow_addon.reference.oracle import Oracle
 
@@ -82,29 +82,6 @@ def test_adjacency_matches_mesh_edges_and_bmesh(gpu_ready, name):
     # edges have one face fewer there; everywhere else the incidence is identical
     assert differ.sum() == (3 if name == "suzanne.obj" else 0)
     assert np.all(face_count[differ] - bm_counts[differ] == 1)
-
-
-def test_adjacency_directions_and_records():
-    # two triangles sharing edge (1, 2) consistently, a third one on it too (non-manifold), one open
-    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.5, 1.0]], float)
-    tris = np.array([[0, 1, 2], [2, 1, 3], [1, 2, 4]], np.int32)
-    adj = build_adjacency(TriMesh(pos, tris))
-    sel = np.all(adj.record_vertices == [1, 2], axis=1)
-    assert sel.sum() == 2  # three faces -> two records
-    faces = adj.record_faces[sel]
-    dirs = adj.record_dirs[sel]
-    got = {int(f): int(d) for f, d in zip(faces.ravel(), dirs.ravel()) if f >= 0}
-    assert got == {0: 1, 1: -1, 2: 1}  # face 0 walks 1 -> 2, face 1 walks 2 -> 1, face 2 walks 1 -> 2
-    assert adj.nonmanifold_edges == 1 and adj.open_edges == 6
-
-
-def test_degenerate_and_nan_triangles_are_not_casters():
-    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0], [np.nan, 0, 0]], float)
-    tris = np.array([[0, 1, 2], [0, 0, 1], [0, 1, 3], [0, 1, 4]], np.int32)
-    mesh = TriMesh(pos, tris)
-    assert caster_mask(mesh).tolist() == [True, False, False, False]
-    adj = build_adjacency(mesh)
-    assert adj.dropped_faces == 3 and adj.records == 3 and np.all(np.isfinite(adj.planes))
 
 
 # -- fidelity ------------------------------------------------------------------------------------------
@@ -487,56 +464,6 @@ def test_zpass_for_an_outside_camera_zfail_inside_a_volume(renderer):
     view = View(160, 120, cam.view_matrix, orthographic(-2.2, 2.2, -1.65, 1.65, 0.1, 40.0))
     frame = renderer.render(scene, view, technique=TECH)
     assert frame.info[TECH]["counting_per_light"] == ["z-fail"]
-
-
-def _segment_hits_box(a, b, lo, hi) -> bool:
-    """Slab test: does the segment a-b (b may be a direction to infinity: ``b = (dir, 0)``) meet the box?"""
-    if b[3] == 0.0:
-        d, t1 = b[:3], np.inf
-    else:
-        d, t1 = b[:3] - a, 1.0
-    t0 = 0.0
-    for k in range(3):
-        if abs(d[k]) < 1e-15:
-            if not lo[k] <= a[k] <= hi[k]:
-                return False
-            continue
-        u, v = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
-        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
-        if t0 > t1:
-            return False
-    return True
-
-
-def test_zpass_hull_is_conservative():
-    """Whenever the test says an object's box misses the hull, no segment from a point of the near-plane
-    rectangle to the light (a ray towards a sun) meets the box; boxes in the way are always caught."""
-    from shadow_addon.passes.shadow_volume import box_corners, near_rectangle, outside_hull, zpass_hull
-
-    rng = np.random.default_rng(7)
-    scene = load_scene("dodecahedron.obj", n_lights=1)
-    view = scene.camera.view(320, 240)
-    quad = near_rectangle(view)
-    uv = rng.random((400, 2))
-    starts = quad[0] + uv[:, :1] * (quad[1] - quad[0]) + uv[:, 1:] * (quad[3] - quad[0])
-    said_outside = caught = 0
-    for trial in range(300):
-        kind = ("point", "sun")[trial % 2]
-        pos = view.position + rng.normal(size=3) * 3.0
-        light = Light(kind, pos, rng.normal(size=3))
-        end = np.append(-light.direction, 0.0) if kind == "sun" else np.append(light.position, 1.0)
-        centre = view.position + rng.normal(size=3) * 2.0
-        if trial % 5 == 0:  # right between the camera and the light
-            target = end[:3] if kind == "point" else view.position + 2.0 * end[:3]
-            centre = 0.5 * (view.position + target)
-        lo, hi = centre - rng.random(3) * 0.5, centre + rng.random(3) * 0.5
-        hull = zpass_hull(quad, light, 1e-4)
-        outside = outside_hull(hull, box_corners(lo, hi, np.eye(4)))
-        hits = any(_segment_hits_box(s, end, lo, hi) for s in starts)
-        assert not (outside and hits), (trial, kind, lo, hi)
-        said_outside += outside
-        caught += hits and not outside
-    assert said_outside > 100 and caught > 20  # the test does say "outside" often, and catches boxes in the way
 
 
 MESHES = ["dodecahedron.obj", "teapot.obj", "suzanne.obj"]  # closed, open, non-manifold

@@ -38,9 +38,13 @@ from __future__ import annotations
 
 from .adjacency import Adjacency, build_adjacency, caster_mask
 from .planning import (
+    CASTER_MODES,
     CLIP_PLANES,
     COUNT_EPS,
+    COUNTINGS,
     FAR_EPSILON,
+    MAX_SAMPLES,
+    METHODS,
     PLANE_TOLERANCE,
     ZPASS_MARGIN,
     box_corners,
@@ -55,7 +59,7 @@ from .planning import (
     zpass_hull,
 )
 
-_TECHNIQUE = ("ShadowVolume", "CASTER_MODES", "METHODS", "COUNTINGS", "MAX_SAMPLES")
+_TECHNIQUE = ("ShadowVolume",)
 _SHADERS = ("SilhouetteMesh", "VolumeMesh")
 _BMESH = ("build_adjacency_bmesh",)
 
@@ -77,9 +81,13 @@ __all__ = [
     "Adjacency",
     "build_adjacency",
     "caster_mask",
+    "CASTER_MODES",
     "CLIP_PLANES",
+    "COUNTINGS",
     "COUNT_EPS",
     "FAR_EPSILON",
+    "MAX_SAMPLES",
+    "METHODS",
     "PLANE_TOLERANCE",
     "ZPASS_MARGIN",
     "box_corners",

@@ -27,6 +27,15 @@ import numpy as np
 
 from .adjacency import Adjacency
 
+CASTER_MODES = ("auto", "front", "both")
+"""``casters``: which triangles cast (see :func:`light_params`)."""
+METHODS = ("silhouette", "all-edges")
+"""``method``: volumes from silhouettes found here, or every edge instanced on the GPU."""
+COUNTINGS = ("auto", "z-fail")
+"""``counting`` (silhouette): z-pass where :func:`plan_silhouettes` proves it right, or z-fail always."""
+MAX_SAMPLES = 64
+"""Most light samples per light (``samples``): each one is a full volume pass."""
+
 COUNT_EPS = 0.5
 """A z-fail count further than this from 0 means shadowed (counts are exact small integers in
 float32); the resolve shader and :func:`debug_image` both test it (the shader as a define)."""

@@ -32,16 +32,20 @@ from ..technique import Technique, TechniqueResult
 from . import counting, planning
 from .adjacency import build_adjacency
 from .frame import LightFigures, VolumeFrame
-from .planning import Caster, debug_image, invertible, mesh_bounds, near_rectangle, receiver_box_planes
+from .planning import (
+    CASTER_MODES,
+    COUNTINGS,
+    MAX_SAMPLES,
+    METHODS,
+    Caster,
+    debug_image,
+    invertible,
+    mesh_bounds,
+    near_rectangle,
+    receiver_box_planes,
+)
 from .shaders import SilhouetteMesh, VolumeMesh, resolve_shader, sign_shader, silhouette_shader, template_batches
 from .shaders import volume_shader as all_edges_shader
-
-CASTER_MODES = ("auto", "front", "both")
-METHODS = ("silhouette", "all-edges")
-COUNTINGS = ("auto", "z-fail")
-
-MAX_SAMPLES = 64
-"""Most light samples per light (``samples``): each one is a full volume pass."""
 
 
 class ShadowVolume(Technique):
