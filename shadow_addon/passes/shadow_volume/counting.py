@@ -57,7 +57,7 @@ def volume_ubo(f: VolumeFrame, caster: Caster, light_index: int, params: LightPa
 
 def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolumes], fog: bool) -> None:
     """The planned volume triangles of every caster, one draw per weight magnitude."""
-    sh = f.shader
+    sh, pcs = f.shader, iface.SILHOUETTE_PUSH_CONSTANTS
     for v in volumes:
         if not v.groups:
             continue
@@ -72,7 +72,6 @@ def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolum
         for weight, tris in v.groups.items():
             if len(tris):
                 batch = gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=gpu.types.GPUIndexBuf(type="TRIS", seq=tris))
-                pcs = iface.SILHOUETTE_PUSH_CONSTANTS
                 gpu_util.set_push_constants(sh, pcs, pcs.values(group_weight=float(weight)))
                 batch.draw(sh)
                 f.figures.draws[light_index] += not fog

@@ -167,6 +167,7 @@ class ShadowVolume(Technique):
 
     # -- the frame ----------------------------------------------------------------------------------
     def run(self, ctx, settings: dict) -> TechniqueResult:
+        """One frame: set up (:meth:`_begin`), each light's layer (:meth:`_shadow_light`), the result."""
         f = self._begin(ctx, settings)
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             counting.begin()
@@ -180,18 +181,19 @@ class ShadowVolume(Technique):
         self._ubos = {k: u for k, u in self._ubos.items() if k[0] < n_objects and k[1] < n_lights}
         return self._result(f)
 
+    @staticmethod
+    def _mesh_data(resources, mesh, silhouette: bool):
+        """A mesh's adjacency and the method's per-mesh data, cached in ``Resources`` by ``mesh.key``."""
+        adj = resources.cache("sv_adjacency", mesh.key, lambda: build_adjacency(mesh))
+        if silhouette:
+            return resources.cache("sv_mesh", mesh.key, lambda: SilhouetteMesh(mesh, adj))
+        return resources.cache("sv_mesh_gpu", mesh.key, lambda: VolumeMesh(mesh, adj))
+
     def _casters(self, resources, scene, silhouette: bool) -> tuple[list[Caster], list[str]]:
         """The mesh objects that cast, with their per-mesh data, and the names of flattened ones."""
-
-        def mesh_data(mesh):
-            adj = resources.cache("sv_adjacency", mesh.key, lambda: build_adjacency(mesh))
-            if silhouette:
-                return resources.cache("sv_mesh", mesh.key, lambda: SilhouetteMesh(mesh, adj))
-            return resources.cache("sv_mesh_gpu", mesh.key, lambda: VolumeMesh(mesh, adj))
-
         flat = [obj.mesh.name for obj in scene.objects if not obj.is_floor and not invertible(obj.matrix)]
         casters = [
-            Caster(index, obj, mesh_data(obj.mesh))
+            Caster(index, obj, self._mesh_data(resources, obj.mesh, silhouette))
             for index, obj in enumerate(scene.objects)
             if not obj.is_floor and invertible(obj.matrix)
         ]
