@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from conftest import asset
 
+from tests.unit.test_shadow_map_plan import open_box
+
 W, H = 640, 480
 TARGET_MISMATCH = 0.02
 TARGET_INTERIOR = 0.002
@@ -425,33 +427,6 @@ def test_too_many_layers_is_a_clear_error(renderer):
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.lts
-@pytest.mark.parametrize("resolution", [1024, 1023, 2047])
-def test_layer_lookup_lands_on_the_texels_the_depth_pass_drew(resolution):
-    """World -> layer lookup agrees with the slot's viewport, centred exactly or not (odd margins)."""
-    from shadow_addon.core.view import look_at, perspective
-    from shadow_addon.passes.shadow_map import Slot
-
-    size = 2048
-    slot = Slot(
-        look_at((0, 0, 5), (0, 0, 0)),
-        perspective(np.radians(50), 1.0, 0.5, 20),
-        0.5,
-        20,
-        True,
-        0,
-        0,
-        resolution=resolution,
-    )
-    pts = np.array([[0.3, -0.7, 0.2, 1.0], [-1.1, 0.4, -0.5, 1.0], [0.0, 0.0, 0.0, 1.0]])
-    clip = pts @ slot.view_proj.T
-    x0, y0, res, _ = slot.viewport(size)
-    want = x0 + (clip[:, :2] / clip[:, 3:4] + 1.0) / 2.0 * res  # texels the depth pass wrote
-    layer = pts @ slot.lookup_matrix(size).T
-    got = (layer[:, :2] / layer[:, 3:4] + 1.0) / 2.0 * size
-    np.testing.assert_allclose(got, want, atol=1e-6)
-
-
 # -- the one-pass visibility pass and back-face culling (issue 15) -----------------------------------
 
 
@@ -545,30 +520,6 @@ def test_depth_culling_culls_the_default_rig_of_the_bunny(renderer):
         assert info["face_culling"] == [["BACK"]] * 4, (light_type, info["face_culling"])
 
 
-def _open_box(n=8):
-    """A unit cube without its top face (a box open upwards), wound outwards."""
-    from shadow_addon.core.mesh import TriMesh, weld
-
-    points, tris = [], []
-    for o, u, v in (
-        ((0, 0, 0), (0, 1, 0), (1, 0, 0)),
-        ((0, 0, 0), (1, 0, 0), (0, 0, 1)),
-        ((1, 1, 0), (-1, 0, 0), (0, 0, 1)),
-        ((0, 1, 0), (0, -1, 0), (0, 0, 1)),
-        ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
-    ):
-        base = len(points)
-        points += [
-            np.add(o, np.add(np.multiply(u, i / n), np.multiply(v, j / n))) for j in range(n + 1) for i in range(n + 1)
-        ]
-        for j in range(n):
-            for i in range(n):
-                a = base + j * (n + 1) + i
-                tris += [(a, a + 1, a + n + 2), (a, a + n + 2, a + n + 1)]
-    pos, tri = weld(np.array(points, float), np.array(tris, np.int32))
-    return TriMesh(pos, tri, name="open box")
-
-
 def test_hole_caps():
     from shadow_addon.passes.shadow_map import hole_caps
 
@@ -576,7 +527,7 @@ def test_hole_caps():
     assert hole_caps(mesh_of("suzanne")[0]) is None  # a non-manifold edge
     caps = hole_caps(mesh_of("stanford-bunny")[0])
     assert caps.shape[1:] == (3, 3) and len(caps) > 100
-    box = _open_box()
+    box = open_box()
     caps = hole_caps(box)
     # the opening is capped by triangles facing up (outwards), covering the unit square
     normal = np.cross(caps[:, 1] - caps[:, 0], caps[:, 2] - caps[:, 0])
@@ -592,7 +543,7 @@ def test_a_hole_facing_the_light_is_drawn_with_every_face(renderer):
     again with every face."""
     from shadow_addon.core.scene import light_from_placement, normalising_matrix, scene_from_mesh
 
-    box, axes = _open_box(), np.eye(3)
+    box, axes = open_box(), np.eye(3)
     _, center, radius = normalising_matrix(box, axes)
     tech = renderer.technique("shadow-map")
     for light_type in ("spot", "sun", "point"):

@@ -1,0 +1,169 @@
+"""Which faces a shadow-map depth pass may cull (plain numpy): hole caps and the tests around them.
+
+A depth pass that culls the faces turned away from a light stores the same depths as one that
+draws them all when every ray from the light first meets a face turned towards it.  That holds
+for a closed, outward-wound mesh seen from outside; a mesh with holes is closed by *caps*
+(:func:`hole_caps`), and the technique draws the caps that face the light against the culled map
+(:func:`caps_facing`): where one shows, the map is drawn again with every face.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .slots import box_corners
+
+
+def _ear_clip(pts: np.ndarray) -> list | None:
+    """Triangles ``(i, j, k)`` of a simple polygon ``(N, 2)`` (either winding, kept), or ``None``."""
+    n = len(pts)
+    area = 0.5 * float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    if n < 3 or area == 0.0:
+        return None
+    sign = 1.0 if area > 0.0 else -1.0
+
+    def turn(o, a, b):
+        return sign * (
+            (pts[a, 0] - pts[o, 0]) * (pts[b, 1] - pts[o, 1]) - (pts[a, 1] - pts[o, 1]) * (pts[b, 0] - pts[o, 0])
+        )
+
+    ring = list(range(n))
+    tris = []
+    while len(ring) > 3:
+        m = len(ring)
+        for k in range(m):
+            i, j, l = ring[k - 1], ring[k], ring[(k + 1) % m]
+            if turn(i, j, l) <= 0.0:
+                continue  # a reflex (or straight) corner is no ear
+            if any(
+                turn(i, j, q) >= 0.0 and turn(j, l, q) >= 0.0 and turn(l, i, q) >= 0.0
+                for q in ring
+                if q not in (i, j, l)
+            ):
+                continue  # another corner inside it
+            tris.append((i, j, l))
+            del ring[k]
+            break
+        else:
+            return None  # no ear: the polygon is not simple
+    tris.append(tuple(ring))
+    return tris
+
+
+def hole_caps(mesh) -> np.ndarray | None:
+    """Triangles that close a mesh's holes, ``(K, 3, 3)`` in mesh coordinates, wound like the mesh;
+    ``None`` when the mesh's back faces are never culled (mixed winding, an edge with more than two
+    faces, holes that are not simple loops or not simple polygons in their own plane, or faces
+    pointing inwards).  A closed mesh has no caps (``K = 0``).
+
+    Each boundary loop is triangulated in its best-fitting plane, walking its edges the other way,
+    so that the mesh and its caps form one closed surface wound one way.  Seen from a light outside
+    that surface, the first surface along a ray faces the light; it is one of the mesh's own faces
+    unless the ray enters through a cap facing the light.  So a depth pass that culls the faces
+    turned away from the light stores the same depths as one that draws them all, as long as no
+    cap facing the light is nearer than what it stored: :meth:`ShadowMap._depth_pass` draws those
+    caps against the map to check, and draws the map again with every face when one shows."""
+    tris = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(tris) == 0:
+        return None
+    n = int(mesh.positions.shape[0])
+    a = tris.reshape(-1)
+    b = tris[:, [1, 2, 0]].reshape(-1)
+    keys = a * n + b
+    if len(np.unique(keys)) != len(keys):  # a directed edge twice: mixed winding or a non-manifold edge
+        return None
+    open_ = ~np.isin(b * n + a, keys)
+    starts, ends = a[open_], b[open_]
+    caps = []
+    if len(starts):
+        if len(np.unique(starts)) != len(starts):  # two holes touching at a vertex
+            return None
+        following = dict(zip(starts.tolist(), ends.tolist()))
+        seen = set()
+        for v0 in starts.tolist():
+            if v0 in seen:
+                continue
+            loop = [v0]
+            seen.add(v0)
+            v = following[v0]
+            while v != v0:
+                if v in seen or v not in following:
+                    return None
+                loop.append(v)
+                seen.add(v)
+                v = following[v]
+            loop = loop[::-1]  # a cap walks the hole's edges the other way
+            pts = mesh.positions[loop].astype(np.float64)
+            normal = np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell: the loop's plane
+            if not np.linalg.norm(normal) > 0.0:
+                return None
+            normal /= np.linalg.norm(normal)
+            u = np.cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
+            u /= np.linalg.norm(u)
+            flat = np.stack([(pts - pts[0]) @ u, (pts - pts[0]) @ np.cross(normal, u)], axis=1)
+            fan = _ear_clip(flat)
+            if fan is None:
+                return None
+            caps.extend((loop[i], loop[j], loop[k]) for i, j, k in fan)
+    cap_idx = np.array(caps, dtype=np.int64).reshape(-1, 3)
+    p = mesh.positions[np.concatenate([tris, cap_idx])].astype(np.float64)
+    volume = float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) / 6.0
+    if not volume > 0.0:
+        return None
+    return mesh.positions[cap_idx].astype(np.float64)
+
+
+def outside_bounds(light, obj) -> bool:
+    """Whether a light lies outside the world box around an object's mesh box (then outside the mesh)."""
+    if light.type == "sun":
+        return True
+    lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
+    w = box_corners(lo, hi) @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
+    lo, hi = w.min(axis=0), w.max(axis=0)
+    pad = 1e-6 * max(float(np.max(hi - lo)), 1e-12)
+    return not (np.all(light.position > lo - pad) and np.all(light.position < hi + pad))
+
+
+def caps_facing(light, obj, caps: np.ndarray) -> np.ndarray:
+    """The caps of ``obj`` (world coordinates, ``(K, 3, 3)``) that face ``light``."""
+    m = obj.matrix
+    w = caps @ m[:3, :3].T + m[:3, 3]
+    normal = np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0])
+    if np.linalg.det(m[:3, :3]) < 0.0:  # a mirroring matrix turns the winding, not the outside
+        normal = -normal
+    to_light = -np.asarray(light.direction)[None, :] if light.type == "sun" else light.position - w[:, 0]
+    return w[np.einsum("ij,ij->i", normal, to_light) >= 0.0]
+
+
+def face_culling(lights, casters: list, settings: dict, caps_of) -> list:
+    """Per light, per caster: the depth pass's face culling, ``FRONT`` (``cull_front`` on a closed
+    mesh), ``BACK`` where that stores the same depths (``depth_culling``, a mesh with caps and a light
+    outside its box: see :func:`hole_caps`), else ``NONE``.  ``caps_of(mesh)`` is :func:`hole_caps`
+    (cached by the technique)."""
+    culling = []
+    for light, objs in zip(lights, casters):
+        modes = []
+        for o in objs:
+            if settings["cull_front"] and not o.is_floor and o.mesh.report.closed:
+                modes.append("FRONT")
+            elif settings["depth_culling"] and not o.is_floor and caps_of(o.mesh) is not None:
+                modes.append("BACK" if outside_bounds(light, o) else "NONE")
+            else:
+                modes.append("NONE")
+        culling.append(modes)
+    return culling
+
+
+def cap_texels(caps: np.ndarray, slot, size: int) -> tuple[int, int, int, int] | None:
+    """The texels ``(x, y, width, height)`` of a ``size``-texel layer that the world triangles
+    ``caps`` can cover in ``slot`` (the whole layer when one is behind a perspective slot's eye),
+    ``None`` when they cover none: what the hole check reads back."""
+    clip = np.c_[caps.reshape(-1, 3), np.ones(caps.size // 3)] @ slot.lookup_matrix(size).T
+    x0, y0, x1, y1 = 0, 0, size, size
+    if np.all(clip[:, 3] > 0.0):
+        t = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * size
+        x0, y0 = np.clip(np.floor(t.min(axis=0)).astype(int) - 1, 0, size)
+        x1, y1 = np.clip(np.ceil(t.max(axis=0)).astype(int) + 1, 0, size)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)

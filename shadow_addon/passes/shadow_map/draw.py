@@ -1,0 +1,88 @@
+"""The shadow-map depth pass's draws (GPU side): one slot's map, and the hole check of a culled map.
+
+Both use the depth shader (:func:`.shaders.depth_shader`): the casters' linear distance along the
+slot axis, normalised over the slot's near..far range.  What to draw and how to cull is decided
+in numpy (:mod:`.slots`, :mod:`.caps`, :mod:`.chunks`).
+"""
+
+from __future__ import annotations
+
+import bpy  # noqa: F401  (Blender first: gpu and mathutils exist only once it is loaded)
+import gpu
+import mathutils
+import numpy as np
+
+from ...core import gpu_util
+from .caps import cap_texels
+from .chunks import CHUNK_TRIANGLES, chunk_ranges
+
+
+def _set_slot(dsh, s, mvp: np.ndarray, axis) -> None:
+    dsh.uniform_float("mvp", mathutils.Matrix(mvp.tolist()))
+    dsh.uniform_float("axis", tuple(axis))
+    dsh.uniform_float("depth_near", s.near)
+    dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
+
+
+def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True) -> None:
+    """Draw slot ``s``'s map into ``fb``: every caster of ``objs`` with its face culling of ``modes``,
+    only the triangle chunks the slot's frustum can hold when ``chunks``."""
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, size, size)
+        fb.clear(depth=1.0)
+        gpu.state.viewport_set(*s.viewport(size))
+        gpu.state.depth_test_set("LESS")
+        gpu.state.depth_mask_set(True)
+        gpu.state.blend_set("NONE")
+        gpu.state.color_mask_set(False, False, False, False)
+        vp = s.view_proj
+        axis = s.axis
+        try:
+            for o, mode in zip(objs, modes):
+                m = o.matrix
+                flip = np.linalg.det(m[:3, :3]) < 0.0  # a mirroring model matrix turns windings
+                gpu.state.face_culling_set(mode)
+                gpu.state.front_facing_set(bool(flip))
+                a = axis[:3] @ m[:3, :3]
+                w = float(axis[:3] @ m[:3, 3] + axis[3])
+                _set_slot(dsh, s, vp @ m, (*a, w))
+                batch, bounds, n_tris = batches[id(o)]
+                ranges = chunk_ranges(bounds, vp @ m) if chunks else [[0, len(bounds) * CHUNK_TRIANGLES]]
+                if ranges == [[0, len(bounds) * CHUNK_TRIANGLES]]:
+                    batch.draw(dsh)
+                else:  # only the chunks the slot's frustum can hold: the same depths
+                    for first, count in ranges:
+                        batch.draw_range(dsh, elem_start=3 * first, elem_count=3 * min(count, n_tris - first))
+        finally:
+            gpu.state.face_culling_set("NONE")
+            gpu.state.front_facing_set(False)
+            gpu.state.color_mask_set(True, True, True, True)
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+
+
+def caps_show(dsh, s, caps: np.ndarray, size: int, fb) -> bool:
+    """Whether any of the world triangles ``caps`` is nearer than the map of slot ``s``; ``fb`` is the
+    hole check's target: the slot's layer as depth (not written) and a colour target."""
+    from gpu_extras.batch import batch_for_shader
+
+    batch = batch_for_shader(dsh, "TRIS", {"pos": caps.reshape(-1, 3).astype(np.float32)})
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, size, size)
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        gpu.state.viewport_set(*s.viewport(size))
+        gpu.state.depth_test_set("LESS")
+        gpu.state.depth_mask_set(False)
+        gpu.state.blend_set("NONE")
+        gpu.state.face_culling_set("NONE")
+        try:
+            dsh.bind()
+            _set_slot(dsh, s, s.view_proj, s.axis)
+            batch.draw(dsh)
+        finally:
+            gpu.state.depth_test_set("NONE")
+        rect = cap_texels(caps, s, size)  # read back only the texels the caps can cover
+        if rect is None:
+            return False
+        seen = fb.read_color(*rect, 1, 0, "FLOAT")
+    return bool(np.any(gpu_util.buffer_to_numpy(seen) > 0.0))

@@ -1,0 +1,73 @@
+"""The shadow-map shaders (GPU side): the depth pass, the two visibility passes and the layer copy."""
+
+from __future__ import annotations
+
+import bpy  # noqa: F401  (Blender first: gpu exists only once it is loaded)
+import gpu
+
+from ...core import compat, gpu_util
+from .iface import (
+    DEPTH_PUSH_CONSTANTS,
+    SLOT_BLOCK_GLSL,
+    SLOT_FRAME_GLSL,
+    visibility_defines,
+    visibility_push_constants,
+)
+
+PASS_LIGHTS = 6
+"""Most lights one draw of the one-pass visibility shader evaluates (one colour output each)."""
+
+
+def depth_shader() -> gpu.types.GPUShader:
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        for pc in DEPTH_PUSH_CONSTANTS:
+            info.push_constant(*pc)
+        info.vertex_in(0, "VEC3", "pos")
+        info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
+        compat.depth_write(info, "ANY")
+        info.fragment_out(0, "VEC4", "out_unused")
+        info.vertex_source(gpu_util.shader_source("shadow_map/depth_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_map/depth_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_map_depth", build)
+
+
+def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
+    """The per-light visibility shader of one filter (compiled per filter: see the shader's FILTER define)."""
+    return gpu_util.fullscreen_shader(
+        f"shadow_map_visibility_{filter_name}",
+        ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_frag.glsl"),
+        defines=visibility_defines(filter_name),
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL],
+        uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data")],
+        push_constants=visibility_push_constants(filter_name),
+        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
+        outputs=[("FLOAT", "out_vis")],
+    )
+
+
+def fused_visibility_shader(filter_name: str, lights: int) -> gpu.types.GPUShader:
+    """The one-pass visibility shader of one filter for ``lights`` lights (1..PASS_LIGHTS outputs)."""
+    defines = visibility_defines(filter_name) | {"PASS_LIGHTS": lights}
+    return gpu_util.fullscreen_shader(
+        f"shadow_map_visibility_fused_{filter_name}_{lights}",
+        ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_fused_frag.glsl"),
+        defines=defines,
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL, SLOT_FRAME_GLSL],
+        uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data"), ("SlotFrameBlock", "slot_frames")],
+        push_constants=visibility_push_constants(filter_name, one_pass=True),
+        samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
+        outputs=[("FLOAT", f"out_vis{i}") for i in range(lights)],
+    )
+
+
+def copy_shader() -> gpu.types.GPUShader:
+    """Copies one R16F screen image into the bound target (a layer of the visibility array)."""
+    return gpu_util.fullscreen_shader(
+        "shadow_map_copy",
+        "shadow_map/copy_frag.glsl",
+        samplers=[("FLOAT_2D", "source")],
+        outputs=[("FLOAT", "out_vis")],
+    )

@@ -1,0 +1,398 @@
+"""Shadow-map planning in plain numpy: each light's slots (layers), their frusta, the casters'
+support points, screen-matched map sizes and the lights' shadow footprints on screen.
+
+Nothing here imports Blender or the GPU (``tests/unit/test_shadow_map_plan.py`` proves it): what
+needs ``bmesh`` (the convex hull of :func:`support_points`) is passed in as a function by the
+technique.
+
+1. **Light slots** (:func:`light_slots`).  A sun gets one orthographic slot, fitted tightly
+   around the shadow casters as seen along its direction; a spot light (cone up to 120 degrees)
+   one perspective slot whose window is the cone narrowed to the casters; a point light (or a
+   wider spot) up to six cube faces, each narrowed to the casters it sees, and faces that see no
+   caster get no layer at all.  Every window is square and padded by the filter's reach, so a
+   kernel never runs off the map next to a caster.  The floor of the scene is a caster only for
+   a light below its plane (:func:`light_below_plane`: a plane cannot shadow anything on the side
+   the light is on), so it costs no texels and can have no acne.
+2. **Sizes** (:func:`screen_map_size`): with ``resolution`` 'screen', about two texels per pixel
+   of the casters on screen.
+3. **Footprints** (:func:`shadow_footprint`): the pixels where a light's shadows can fall, the
+   scissor of the one-pass visibility draw.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...core.view import look_at, orthographic
+from .settings import MIN_SIZE, margin_texels
+
+MAX_SLOTS = 128
+"""Shadow-map layers one frame may use (the slot uniform block is sized for this many)."""
+CUBE_SPOT_ANGLE = math.radians(120.0)
+"""Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
+LAYOUT_CODE = {"single": 0, "cube": 1}
+"""How a light's slots are laid out, as ``LightSlots.slot_layout`` stores it (shader: LAYOUT_* defines)."""
+NEAR_EPS = 1e-3
+"""Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
+DEPTH_PAD = 0.01
+"""Share of the depth range added before near and after far."""
+
+# cube faces in the shader's order +X, -X, +Y, -Y, +Z, -Z, with an up vector each
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+)
+
+
+def frustum(left, right, bottom, top, near, far) -> np.ndarray:
+    """OpenGL off-centre perspective projection (``glFrustum``), window given at ``near``."""
+    m = np.zeros((4, 4))
+    m[0, 0] = 2.0 * near / (right - left)
+    m[1, 1] = 2.0 * near / (top - bottom)
+    m[0, 2] = (right + left) / (right - left)
+    m[1, 2] = (top + bottom) / (top - bottom)
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+@dataclass
+class Slot:
+    """One shadow-map layer's view of the scene from a light."""
+
+    view: np.ndarray  # world -> light view (looks down -Z)
+    proj: np.ndarray  # light view -> clip
+    near: float  # linear depth range along the axis
+    far: float
+    perspective: bool
+    texel_const: float  # world size of one texel: texel_const + texel_per_dist * distance
+    texel_per_dist: float
+    face: int = 0
+    layer: int = -1
+    resolution: int = 0  # texels across the window (the light's own size; <= the array's)
+    texel_at_casters: float = 0.0  # world size of a texel at the casters' mean distance (a report figure)
+
+    @property
+    def view_proj(self) -> np.ndarray:
+        """World -> clip of the slot's own ``resolution``^2 viewport (what the depth pass draws with)."""
+        return self.proj @ self.view
+
+    def lookup_matrix(self, array_size: int) -> np.ndarray:
+        """World -> clip of the whole layer, whose ``viewport`` square the slot's depth pass drew into.
+
+        Clip x in [-1, 1] lands on texels [o, o + resolution] of the layer, so the layer's x is
+        ``k x + c`` with k = resolution / size and c = (2 o + resolution) / size - 1 (0 when the
+        square is exactly centred; not when size - resolution is odd)."""
+        o = self.viewport(array_size)[0]
+        k = self.resolution / array_size
+        c = (2.0 * o + self.resolution) / array_size - 1.0
+        m = np.diag([k, k, 1.0, 1.0])
+        m[0, 3] = m[1, 3] = c  # times w: exact for perspective views too
+        return m @ self.view_proj
+
+    def viewport(self, array_size: int) -> tuple[int, int, int, int]:
+        o = (array_size - self.resolution) // 2
+        return (o, o, self.resolution, self.resolution)
+
+    def texels_per_unit(self, array_size: int) -> float:
+        """Texels of the layer per unit of view x (orthographic) or of view x / distance (perspective).
+
+        Both map to layer x through the projection's x scale times the square's share of the
+        layer (``lookup_matrix``'s k), then half the layer's width per unit of clip x."""
+        return 0.5 * array_size * (self.resolution / array_size) * float(self.proj[0, 0])
+
+    @property
+    def axis(self) -> np.ndarray:
+        """(a, w) with distance along the axis = a . p + w (the view's -Z row)."""
+        return -self.view[2]
+
+
+def _square_window(lo: np.ndarray, hi: np.ndarray, margin_texels: int, size: int) -> tuple[float, float, float]:
+    """Centre and half-width of a square window around ``lo..hi`` padded by ``margin_texels`` texels."""
+    cx, cy = (lo + hi) / 2.0
+    half = max(float(np.max(hi - lo)) / 2.0, 1e-9)
+    half *= size / (size - 2.0 * margin_texels)
+    return float(cx), float(cy), half
+
+
+def _perspective_slot(eye, forward, up, points, far, limit, margin, size, radius, face=0) -> Slot | None:
+    """A perspective slot from ``eye`` along ``forward``, its window ``[-limit, limit]^2`` (tangent
+    units) narrowed to the casters ``points``; ``None`` when no caster is inside the window."""
+    view = look_at(eye, eye + np.asarray(forward), up)
+    v = points @ view[:3, :3].T + view[:3, 3]
+    dist = -v[:, 2]
+    eps = NEAR_EPS * radius
+    front = dist > eps
+    if not np.any(front):
+        return None
+    if np.all(front):
+        tan = v[:, :2] / dist[:, None]
+        lo = np.maximum(tan.min(axis=0), -limit)
+        hi = np.minimum(tan.max(axis=0), limit)
+        if np.any(lo > hi):
+            return None
+        near = float(dist.min()) * (1.0 - DEPTH_PAD)
+    else:  # casters around the light: the whole window, near the light
+        lo, hi = np.array([-limit, -limit]), np.array([limit, limit])
+        near = eps
+    cx, cy, half = _square_window(lo, hi, margin, size)
+    far = max(far, float(dist.max())) * (1.0 + DEPTH_PAD) + eps
+    proj = frustum((cx - half) * near, (cx + half) * near, (cy - half) * near, (cy + half) * near, near, far)
+    per_dist = 2.0 * half / size
+    at = per_dist * float(dist[front].mean())
+    return Slot(view, proj, near, far, True, 0.0, per_dist, face=face, resolution=size, texel_at_casters=at)
+
+
+def light_slots(
+    light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float, centre=None
+) -> tuple:
+    """The slots of one light: ``(layout, [Slot | None, ...])``.
+
+    ``casters`` are world points whose hull holds every shadow caster (mesh vertices),
+    ``receivers`` the corners of the whole scene's bounds (they only extend the far plane).
+    ``layout`` is ``"single"`` (one slot) or ``"cube"`` (six faces, ``None`` where empty).
+    ``centre`` is the casters' centroid (the sun's view origin; default: the mean of ``casters``).
+    """
+    if len(casters) == 0:
+        return ("single", [None])
+    if light.type == "sun":
+        d = light.direction
+        centre = casters.mean(axis=0) if centre is None else np.asarray(centre, np.float64)
+        view = look_at(centre, centre + d)
+        v = casters @ view[:3, :3].T + view[:3, 3]
+        r = receivers @ view[:3, :3].T + view[:3, 3]
+        lo, hi = v[:, :2].min(axis=0), v[:, :2].max(axis=0)
+        cx, cy, half = _square_window(lo, hi, margin, size)
+        near = float((-v[:, 2]).min())
+        far = float(max((-v[:, 2]).max(), (-r[:, 2]).max()))
+        pad = DEPTH_PAD * (far - near) + 1e-4 * radius
+        near, far = near - pad, far + pad
+        proj = orthographic(cx - half, cx + half, cy - half, cy + half, near, far)
+        texel = 2.0 * half / size
+        return ("single", [Slot(view, proj, near, far, False, texel, 0.0, resolution=size, texel_at_casters=texel)])
+    far = float(np.linalg.norm(receivers - light.position, axis=1).max())
+    if light.type == "spot" and light.spot_angle <= CUBE_SPOT_ANGLE:
+        limit = max(math.tan(light.spot_angle / 2.0), 1e-5)
+        d = light.direction
+        up = (0.0, 0.0, 1.0) if abs(d[2]) < 0.99 else (0.0, 1.0, 0.0)
+        slot = _perspective_slot(light.position, d, up, casters, far, limit, margin, size, radius)
+        return ("single", [slot])
+    faces = []
+    for i, (forward, up) in enumerate(CUBE_FACES):
+        faces.append(_perspective_slot(light.position, forward, up, casters, far, 1.0, margin, size, radius, face=i))
+    return ("cube", faces)
+
+
+HULL_LIMIT = 200_000
+"""Most vertices whose convex hull :func:`support_points` computes (above it, every vertex is kept)."""
+
+
+def support_points(mesh, convex_hull: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(points, centroid, count)``: the vertices of the convex hull of the mesh's used vertices (mesh
+    coordinates), the centroid of all of them and their number.  Cached per mesh by the technique.
+
+    Every figure the slots and footprints take from the casters is an extreme of an affine or
+    linear-fractional function of the points (windows, near and far, boxes), and those extremes lie on
+    hull vertices, so the hull gives the same slots as every vertex for a fraction of the work (the
+    bunny: 1,475 of 34,834); the centroid keeps the sun's view origin where it was.
+
+    ``convex_hull(points)`` returns the indices of the hull's vertices (the technique passes
+    ``bmesh``'s; it may raise ``RuntimeError``/``ValueError``, then every vertex is kept).  A degenerate
+    set (flat, a line) or one over :data:`HULL_LIMIT` keeps every vertex."""
+    used = np.unique(mesh.triangles)
+    pts = np.asarray(mesh.positions, np.float64)[used]
+    if len(pts) == 0:
+        return pts.reshape(0, 3), np.zeros(3), 0
+    keep = pts
+    if 8 <= len(pts) <= HULL_LIMIT and np.all(np.isfinite(pts)):
+        try:
+            idx = np.asarray(convex_hull(pts), np.int64)
+        except (RuntimeError, ValueError):
+            idx = np.zeros(0, np.int64)
+        hull = pts[idx] if len(idx) >= 4 else pts
+        # the hull must keep the box (a degenerate set can lose points): else every vertex
+        if np.array_equal(hull.min(axis=0), pts.min(axis=0)) and np.array_equal(hull.max(axis=0), pts.max(axis=0)):
+            keep = hull
+    return keep, pts.mean(axis=0), len(pts)
+
+
+def world_support(scene, support) -> dict:
+    """Per object (``id(obj)``): its support points in world space, their source's world centroid and
+    vertex count; ``support(mesh)`` gives :func:`support_points` (cached)."""
+    out = {}
+    for obj in scene.objects:
+        pts, centroid, count = support(obj.mesh)
+        m = np.asarray(obj.matrix, np.float64)
+        out[id(obj)] = (pts @ m[:3, :3].T + m[:3, 3], centroid @ m[:3, :3].T + m[:3, 3], count)
+    return out
+
+
+def _caster_points(objs: list, world: dict | None) -> list:
+    return [world[id(o)][0] for o in objs] if world is not None else [o.world_positions() for o in objs]
+
+
+def box_corners(lo, hi) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box from ``lo`` to ``hi``."""
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], np.float64)
+
+
+def scene_box(scene, world: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """The scene's world bounds (floor included), from the support points when ``world`` has them (the
+    hull keeps every box, so the bounds are the same)."""
+    if world:
+        every = np.concatenate([w[0] for w in world.values()])
+        return every.min(axis=0), every.max(axis=0)
+    return scene.world_bounds(include_floor=True)
+
+
+SCREEN_TEXELS_PER_PIXEL = 2.0
+"""``resolution`` 'screen': map texels across the casters per pixel they span on screen (2: a texel is
+at most half a pixel where the shadow falls, and a grazing receiver that stretches it twice still gets
+one per pixel)."""
+SCREEN_SIZE_STEP = 256
+"""Screen-matched map sizes are rounded up to a multiple of this."""
+
+
+def screen_map_size(scene, view, light_casters: list, limit: int, world: dict | None = None) -> int:
+    """The map resolution that gives the casters :data:`SCREEN_TEXELS_PER_PIXEL` texels per pixel of
+    their extent on screen (the larger of width and height, unclipped: a close-up gets finer maps),
+    rounded up to :data:`SCREEN_SIZE_STEP`, between ``MIN_SIZE`` and ``limit``.
+
+    Slots are fitted to the casters, so texels across a slot ~ texels across the casters.  A caster
+    behind the camera plane (unbounded extent) or none at all gives ``limit``."""
+    pts = _caster_points(light_casters, world)
+    if not pts:
+        return limit
+    p = np.concatenate(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    corners = np.c_[box_corners(lo, hi), np.ones(8)]
+    clip = corners @ (np.asarray(view.proj_matrix, np.float64) @ np.asarray(view.view_matrix, np.float64)).T
+    if not np.all(np.isfinite(clip)) or np.any(clip[:, 3] <= 1e-9 * max(1.0, float(np.abs(clip[:, 3]).max()))):
+        return limit
+    ndc = clip[:, :2] / clip[:, 3:4]
+    extent = float(np.max((ndc.max(axis=0) - ndc.min(axis=0)) * 0.5 * np.array([view.width, view.height])))
+    size = int(math.ceil(SCREEN_TEXELS_PER_PIXEL * extent / SCREEN_SIZE_STEP)) * SCREEN_SIZE_STEP
+    return int(min(max(size, MIN_SIZE), limit))
+
+
+def shadow_footprint(light, casters: list, slots: list, scene, view, reach_texels: float, world: dict | None = None):
+    """The pixels where ``light``'s shadows can fall, ``(x, y, width, height)`` in window coordinates
+    (origin bottom left), or None for the whole view; ``(0, 0, 0, 0)`` when it casts none.
+
+    A receiver can be shadowed (or filtered against a shadowed texel) only inside the shadow of the
+    casters' box, padded by the filter's reach (``reach_texels`` texels at the farthest caster: a
+    perspective slot's texels grow with distance as fast as the shadow cone does).  Within the
+    scene's box, that shadow lies in the convex hull of the padded box's corners and their central
+    (sun: parallel) projections onto a plane beyond the scene, perpendicular to the light's axis;
+    its projection's bounding rectangle, plus two pixels, is the footprint.  Conservative: a light
+    inside or beside the box, or a hull point behind the camera, gives the whole view."""
+    used = [s for s in slots if s is not None]
+    if not casters or not used:
+        return (0, 0, 0, 0)
+    pts = np.concatenate(_caster_points(casters, world))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if light.type == "sun":
+        u = np.asarray(light.direction, np.float64)
+        u = u / max(float(np.linalg.norm(u)), 1e-30)
+        far = 0.0
+    else:
+        far = float(np.max(np.linalg.norm(pts - np.asarray(light.position, np.float64), axis=1)))
+    texel = max(s.texel_const + s.texel_per_dist * far for s in used)
+    pad = reach_texels * texel
+    lo, hi = lo - pad, hi + pad
+    box = box_corners(lo, hi)
+    s_lo, s_hi = scene_box(scene, world)
+    world = box_corners(np.minimum(s_lo, lo), np.maximum(s_hi, hi))
+    if light.type == "sun":
+        plane = float(np.max(world @ u)) * 1.01 + 1e-6
+        proj = box + (plane - box @ u)[:, None] * u
+    else:
+        eye = np.asarray(light.position, np.float64)
+        axis = box.mean(axis=0) - eye
+        axis /= max(float(np.linalg.norm(axis)), 1e-30)
+        depth = (box - eye) @ axis
+        if float(depth.min()) <= 1e-6 * float(np.linalg.norm(hi - lo)):
+            return None  # the light is inside or beside the casters' box
+        plane = float(np.max((world - eye) @ axis)) * 1.01
+        proj = eye + (box - eye) * (plane / depth)[:, None]
+    hull = np.vstack([box, proj])
+    clip = np.c_[hull, np.ones(len(hull))] @ (np.asarray(view.proj_matrix) @ np.asarray(view.view_matrix)).T
+    if not np.all(np.isfinite(clip)) or np.any(clip[:, 3] <= 1e-9):
+        return None
+    ndc = clip[:, :2] / clip[:, 3:4]
+    size = np.array([view.width, view.height], np.float64)
+    a = np.clip(np.floor((ndc.min(axis=0) * 0.5 + 0.5) * size) - 2, 0, size).astype(int)
+    b = np.clip(np.ceil((ndc.max(axis=0) * 0.5 + 0.5) * size) + 2, 0, size).astype(int)
+    if np.any(b <= a):
+        return (0, 0, 0, 0)
+    return (int(a[0]), int(a[1]), int(b[0] - a[0]), int(b[1] - a[1]))
+
+
+def union_rect(rects: list, width: int, height: int):
+    """The bounding rectangle of ``rects`` (None: the whole view), None if that is the whole view."""
+    if any(r is None for r in rects):
+        return None
+    boxes = [r for r in rects if r[2] > 0 and r[3] > 0]
+    if not boxes:
+        return (0, 0, 0, 0)
+    x0, y0 = min(r[0] for r in boxes), min(r[1] for r in boxes)
+    x1, y1 = max(r[0] + r[2] for r in boxes), max(r[1] + r[3] for r in boxes)
+    if (x0, y0, x1, y1) == (0, 0, width, height):
+        return None
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
+def light_below_plane(light, obj) -> bool:
+    """Whether ``light`` is on the back side of a planar object (the floor), so the plane can occlude."""
+    normal = obj.matrix[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    origin = obj.matrix[:3, 3]
+    if light.type == "sun":
+        return float(np.dot(-light.direction, normal)) < 0.0
+    return float(np.dot(light.position - origin, normal)) < 0.0
+
+
+def light_casters(scene, light) -> list:
+    """The objects that cast shadows of ``light``: every object, the floor only from below."""
+    return [o for o in scene.objects if not o.is_floor or light_below_plane(light, o)]
+
+
+def light_size(settings: dict, index: int) -> int:
+    """Map resolution of light ``index``: its ``light_sizes`` entry, else ``size`` (at most ``size_limit``)."""
+    sizes = settings.get("light_sizes") or []
+    size = sizes[index] if index < len(sizes) and sizes[index] is not None else settings["size"]
+    return min(size, settings["size_limit"]) if "size_limit" in settings else size
+
+
+def plan_slots(scene, settings: dict, world: dict) -> tuple[list, list, list]:
+    """Slots of every light: ``(layouts, slots_per_light, casters_per_light)``, layers numbered in order.
+
+    ``world`` is :func:`world_support` of the scene."""
+    margin = margin_texels(settings["filter"])
+    receivers = box_corners(*scene_box(scene, world))
+    points = {k: w[0] for k, w in world.items()}
+    layouts, slots, casters = [], [], []
+    layer = 0
+    for li, light in enumerate(scene.lights):
+        size = light_size(settings, li)
+        objs = light_casters(scene, light) if light.cast_shadow else []  # no slot: the composite ignores it
+        pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
+        count = sum(world[id(o)][2] for o in objs)
+        centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
+        layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
+        for s in light_slots_:
+            if s is not None:
+                s.layer = layer
+                layer += 1
+        layouts.append(layout)
+        slots.append(light_slots_)
+        casters.append(objs)
+    return layouts, slots, casters

@@ -1,0 +1,345 @@
+"""The shadow-map technique: a frame as a sequence of named steps over one :class:`MapFrame`.
+
+:meth:`ShadowMap.run` sizes the maps (:meth:`~ShadowMap._size_maps`), plans the slots and the
+face culling (:meth:`~ShadowMap._plan_layers`, numpy: :mod:`.slots`, :mod:`.caps`), draws the
+depth maps unless nothing they depend on changed (:meth:`~ShadowMap._draw_depth`), fills the
+uniform blocks (:meth:`~ShadowMap._upload_slots`), runs the visibility pass
+(:meth:`~ShadowMap._draw_visibility`: every light in one draw per six, or one draw per light) and
+reports (:meth:`~ShadowMap._report`).  What one step hands the next lives on the frame, not in
+locals or closures.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import bpy  # noqa: F401  (Blender first: gpu and bmesh exist only once it is loaded)
+import gpu
+import numpy as np
+
+from ...core import gpu_util
+from ..technique import Technique, TechniqueResult
+from .caps import caps_facing, face_culling, hole_caps
+from .draw import caps_show, draw_slot
+from .iface import shadow_block_bytes, slot_frame_bytes, visibility_push_constants
+from .settings import SETTINGS, margin_texels
+from .shaders import copy_shader, depth_shader, fused_visibility_shader, visibility_shader
+from .slots import (
+    MAX_SLOTS,
+    light_casters,
+    light_size,
+    plan_slots,
+    screen_map_size,
+    shadow_footprint,
+    support_points,
+    union_rect,
+    world_support,
+)
+from .targets import Targets
+
+
+def bmesh_convex_hull(pts: np.ndarray) -> np.ndarray:
+    """Indices of the vertices of the convex hull of ``pts`` (``bmesh``'s), for :func:`.slots.support_points`."""
+    import bmesh
+
+    bm = bmesh.new()
+    try:
+        for p in pts.tolist():
+            bm.verts.new(p)
+        bm.verts.index_update()
+        out = bmesh.ops.convex_hull(bm, input=list(bm.verts))
+        return np.array(sorted({v.index for v in out["geom"] if isinstance(v, bmesh.types.BMVert)}), np.int64)
+    finally:
+        bm.free()
+
+
+@dataclass
+class MapFrame:
+    """What one frame's steps share: the inputs, then what each step leaves for the next."""
+
+    ctx: object
+    settings: dict
+    info: dict = field(default_factory=lambda: {"warnings": []})
+    world: dict | None = None  # world_support of the scene
+    size: int = 0  # texels across a layer of the depth array
+    layouts: list = field(default_factory=list)
+    slots: list = field(default_factory=list)  # per light: [Slot | None, ...]
+    casters: list = field(default_factory=list)  # per light: the objects that cast its shadows
+    n_layers: int = 0
+    depth_tex: object = None
+    depth_fbs: list = field(default_factory=list)
+    batches: dict = field(default_factory=dict)  # id(obj) -> (batch, chunk bounds, triangles)
+    culling: list = field(default_factory=list)  # per light, per caster: FRONT, BACK or NONE
+    reused: bool = False
+    shadow_ubo: object = None
+    frames: np.ndarray | None = None  # SlotFrame records of the one-pass shader
+    vis_tex: object = None
+    vis_fbs: list = field(default_factory=list)
+    footprints: list | None = None
+    scratch_bytes: int = 0
+
+    @property
+    def scene(self):
+        return self.ctx.scene
+
+
+class ShadowMap(Targets, Technique):
+    """Shadow maps for sun, spot and point lights (see the package docstring)."""
+
+    name = "shadow-map"
+    kind = "shadow"
+    cli_title = "shadow-map"
+    SETTINGS = SETTINGS
+
+    def __init__(self, renderer):
+        super().__init__(renderer)
+        self._depth = None  # (size, layers, texture, [framebuffers])
+        self._vis = OrderedDict()  # (width, height, layers) -> (texture, [framebuffers]), most recent last
+        self._fused = {}  # (width, height, layers) -> [(first, count, framebuffer, [scratch textures])]
+        self._ubo = None
+        self._ubo_bytes = None
+        self._frame_ubo = None
+        self._frame_ubo_bytes = None
+        self._depth_key = None
+        self.counters = {
+            "depth_arrays_built": 0,
+            "visibility_arrays_built": 0,
+            "depth_passes": 0,
+            "depth_reused": 0,
+            "depth_redrawn": 0,
+        }
+        self._cap_target = None  # (size, R8 texture, {layer: framebuffer}) of the hole check
+        self._depth_culling = None  # the face culling the maps were drawn with
+
+    # -- per-mesh caches ----------------------------------------------------------------------------
+    def support(self, mesh):
+        """:func:`.slots.support_points` of a mesh, cached in the renderer's resources by content."""
+        return self.renderer.resources.cache(
+            "shadow_map_support", mesh.key, lambda: support_points(mesh, bmesh_convex_hull)
+        )
+
+    def _caps(self, mesh):
+        """:func:`.caps.hole_caps` of a mesh, once per mesh content (``None``: its back faces are never culled)."""
+        return self.renderer.resources.cache("shadow_map_caps", mesh.key, lambda: [hole_caps(mesh)])[0]
+
+    def plan(self, scene, settings: dict, world: dict | None = None) -> tuple[list, list, list]:
+        """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only).
+
+        ``world`` is :func:`.slots.world_support` of the scene (computed here if not given)."""
+        world = world_support(scene, self.support) if world is None else world
+        return plan_slots(scene, settings, world)
+
+    @staticmethod
+    def light_size(settings: dict, index: int) -> int:
+        """Map resolution of light ``index``: its ``light_sizes`` entry, else ``size``."""
+        return light_size(settings, index)
+
+    # -- the frame ----------------------------------------------------------------------------------
+    def run(self, ctx, settings: dict) -> TechniqueResult:
+        f = MapFrame(ctx, settings)
+        if not f.scene.lights:
+            f.info.update(layers=0, map_size=settings["size"])
+            return TechniqueResult(visibility=None, info=f.info)
+        self._size_maps(f)
+        self._plan_layers(f)
+        self._draw_depth(f)
+        self._upload_slots(f)
+        self._draw_visibility(f)
+        self._report(f)
+        return TechniqueResult(visibility=f.vis_tex, info=f.info)
+
+    def _size_maps(self, f: MapFrame) -> None:
+        """Each light's map size (screen-matched where asked, clamped to the GPU's limit) and the array's."""
+        scene, warnings = f.scene, f.info["warnings"]
+        gpu_max = int(gpu.capabilities.max_texture_size_get())
+        if len(f.settings.get("light_sizes") or []) > len(scene.lights):
+            warnings.append("shadow-map: more light_sizes than lights; the extra ones are ignored")
+        f.world = world_support(scene, self.support)
+        if f.settings["resolution"] == "screen":
+            # each light without its own light_sizes entry: the size its casters need on this view
+            given = list(f.settings.get("light_sizes") or [])
+            sizes = [
+                given[i]
+                if i < len(given) and given[i] is not None
+                else screen_map_size(scene, f.ctx.view, light_casters(scene, light), f.settings["size"], f.world)
+                for i, light in enumerate(scene.lights)
+            ]
+            f.settings = dict(f.settings, light_sizes=sizes)
+        wanted = max(light_size(f.settings, i) for i in range(len(scene.lights)))
+        if wanted > gpu_max:
+            warnings.append(f"shadow-map size {wanted} exceeds the GPU limit: clamped to {gpu_max}")
+            f.settings = dict(f.settings, size_limit=gpu_max)
+        f.size = min(wanted, gpu_max)
+
+    def _plan_layers(self, f: MapFrame) -> None:
+        """The slots, the depth array that holds them, the caster batches and the face culling."""
+        f.layouts, f.slots, f.casters = self.plan(f.scene, f.settings, f.world)
+        f.n_layers = sum(s is not None for ls in f.slots for s in ls)
+        max_layers = int(gpu.capabilities.max_texture_layers_get())
+        if f.n_layers > min(MAX_SLOTS, max_layers):
+            raise ValueError(
+                f"these lights need {f.n_layers} shadow-map layers, more than the {min(MAX_SLOTS, max_layers)} "
+                "supported: use fewer point lights"
+            )
+        f.depth_tex, f.depth_fbs = self._depth_array(f.size, max(f.n_layers, 1))
+        dsh = depth_shader()
+        f.batches = {id(o): self._caster_batch(dsh, o.mesh) for objs in f.casters for o in objs}
+        f.culling = face_culling(f.scene.lights, f.casters, f.settings, self._caps)
+
+    def _draw_depth(self, f: MapFrame) -> None:
+        """The depth passes, skipped when the maps would come out the same as the last ones."""
+        key = (
+            f.size,
+            tuple(map(tuple, f.culling)),
+            tuple(
+                (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
+                + tuple((o.mesh.key, o.matrix.tobytes()) for o in objs)
+                for ls, objs in zip(f.slots, f.casters)
+                for s in ls
+                if s is not None
+            ),
+        )
+        f.reused = f.settings["reuse_depth"] and key == self._depth_key
+        if f.reused:
+            self.counters["depth_reused"] += 1
+            f.culling = self._depth_culling
+            return
+        with f.ctx.timer.section("sm_depth", f.depth_fbs[0], depth=True):
+            f.culling = self._depth_pass(f)
+        self._depth_culling = f.culling
+        self._depth_key = key
+        self.counters["depth_passes"] += 1
+
+    def _depth_pass(self, f: MapFrame) -> list:
+        """Draw every slot's map; returns the face culling each light's maps were drawn with.
+
+        A map drawn with some caster's back faces culled is checked when that caster has caps
+        facing the light (see :func:`.caps.hole_caps`): the caps are drawn against the map, and when
+        any of them is nearer than what the map stored, the map is drawn again with every face."""
+        dsh, chunks = depth_shader(), f.settings["depth_culling"]
+        dsh.bind()
+        checks = []
+        for li, (ls, objs, modes) in enumerate(zip(f.slots, f.casters, f.culling)):
+            for s in ls:
+                if s is None:
+                    continue
+                draw_slot(dsh, s, objs, modes, f.batches, f.depth_fbs[s.layer], f.size, chunks)
+                light = f.scene.lights[li]
+                caps = [caps_facing(light, o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"]
+                caps = [c for c in caps if len(c)]
+                if caps:
+                    checks.append((li, s, np.concatenate(caps)))
+        used = [list(modes) for modes in f.culling]
+        for li, s, caps in checks:
+            if caps_show(dsh, s, caps, f.size, self._cap_framebuffer(f.size, s.layer)):
+                none = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
+                dsh.bind()
+                draw_slot(dsh, s, f.casters[li], none, f.batches, f.depth_fbs[s.layer], f.size, chunks)
+                used[li] = none
+                self.counters["depth_redrawn"] += 1
+        return used
+
+    def _upload_slots(self, f: MapFrame) -> None:
+        """The slot uniform block (ShadowBlock) and the slots' frames for the one-pass shader."""
+        data, f.frames = shadow_block_bytes(f.layouts, f.slots, f.size)
+        f.shadow_ubo = self._slot_ubo(data)
+
+    def _draw_visibility(self, f: MapFrame) -> None:
+        """The visibility pass: every light in one draw (6 per draw), or one draw per light."""
+        width, height = f.ctx.view.width, f.ctx.view.height
+        f.vis_tex, f.vis_fbs = self._visibility_array(width, height, len(f.scene.lights))
+        with f.ctx.timer.section("sm_visibility", f.vis_fbs[-1]):
+            if f.settings["one_pass"]:
+                self._visibility_one_pass(f, width, height)
+            else:
+                self._visibility_per_light(f, width, height)
+
+    def _bind_visibility(self, f: MapFrame, vsh) -> None:
+        vsh.bind()
+        vsh.uniform_block("light_data", f.ctx.light_ubo)
+        vsh.uniform_block("shadow_data", f.shadow_ubo)
+        gbuffer = f.ctx.gbuffer
+        samplers = {"g_position": gbuffer.position, "g_normal": gbuffer.normal, "shadow_depth": f.depth_tex}
+        for name, tex in samplers.items():
+            vsh.uniform_sampler(name, tex)
+
+    def _visibility_values(self, f: MapFrame) -> dict:
+        values = {name: f.settings[name] for name in ("kernel", "bias_constant", "bias_slope", "normal_offset")}
+        values["map_size"] = f.size
+        return values
+
+    def _visibility_per_light(self, f: MapFrame, width: int, height: int) -> None:
+        """The original path: one full-screen draw per light into its layer."""
+        vsh = visibility_shader(f.settings["filter"])
+        self._bind_visibility(f, vsh)
+        pcs = visibility_push_constants(f.settings["filter"])
+        values = self._visibility_values(f)
+        for li, fb in enumerate(f.vis_fbs):
+            gpu_util.set_push_constants(vsh, pcs, values | {"light_index": li})
+            gpu_util.draw_fullscreen(vsh, fb, (width, height))
+
+    def _footprints(self, f: MapFrame) -> list:
+        """Per light its shadow footprint on screen (:func:`.slots.shadow_footprint`), None without scissor."""
+        if not f.settings["scissor"]:
+            return [None] * len(f.scene.lights)
+        reach = margin_texels(f.settings["filter"]) + f.settings["normal_offset"] + 2.0
+        return [
+            shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world)
+            for li, light in enumerate(f.scene.lights)
+        ]
+
+    def _visibility_one_pass(self, f: MapFrame, width: int, height: int) -> None:
+        """Up to six lights per draw, each draw limited to its lights' footprints (lit outside)."""
+        pcs = visibility_push_constants(f.settings["filter"], one_pass=True)
+        values = self._visibility_values(f)
+        rects = self._footprints(f)
+        frame_ubo = self._slot_frame_ubo(slot_frame_bytes(f.frames, rects, width, height))
+        f.footprints = []
+        for first, count, fb, scratch in self._fused_targets(width, height, len(f.scene.lights)):
+            rect = union_rect(rects[first : first + count], width, height)
+            f.footprints.append(rect)
+            if rect is not None:  # outside the footprint every light of the draw reads lit
+                with fb.bind():
+                    fb.clear(color=(1.0, 1.0, 1.0, 1.0))
+                if rect[2] == 0 or rect[3] == 0:
+                    for k in range(len(scratch)):
+                        with f.vis_fbs[first + 1 + k].bind():
+                            f.vis_fbs[first + 1 + k].clear(color=(1.0, 1.0, 1.0, 1.0))
+                    continue
+            vsh = fused_visibility_shader(f.settings["filter"], count)
+            self._bind_visibility(f, vsh)
+            vsh.uniform_block("slot_frames", frame_ubo)
+            gpu_util.set_push_constants(vsh, pcs, values | {"light_first": first})
+            gpu_util.draw_fullscreen(vsh, fb, (width, height), scissor=rect)
+            if scratch:
+                csh = copy_shader()
+                csh.bind()
+                for k, image in enumerate(scratch):
+                    csh.uniform_sampler("source", image)
+                    gpu_util.draw_fullscreen(csh, f.vis_fbs[first + 1 + k], (width, height))
+            f.scratch_bytes += sum(gpu_util.texture_bytes(t) for t in scratch)
+
+    def _report(self, f: MapFrame) -> None:
+        """The sidecar's figures and warnings."""
+        scene, settings = f.scene, f.settings
+        open_casters = [o for objs in f.casters for o in objs if not o.is_floor and not o.mesh.report.closed]
+        if settings["cull_front"] and open_casters:
+            f.info["warnings"].append(
+                "shadow-map: front-face culling applies to closed meshes only; open ones cull none"
+            )
+        depth_bytes = gpu_util.texture_bytes(f.depth_tex, max(f.n_layers, 1))
+        visibility_bytes = gpu_util.texture_bytes(f.vis_tex, len(scene.lights))
+        f.info.update(
+            layers=f.n_layers,
+            map_size=f.size,
+            layouts=f.layouts,
+            depth_bytes=depth_bytes,
+            visibility_bytes=visibility_bytes,
+            gpu_bytes=depth_bytes + visibility_bytes + f.scratch_bytes,
+            depth_reused=bool(f.reused),
+            face_culling=f.culling,
+            light_sizes=[light_size(settings, i) for i in range(len(scene.lights))],
+            footprints=f.footprints if settings["one_pass"] else None,
+            texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in f.slots],
+        )
