@@ -19,7 +19,7 @@
  * composite multiplies both by a falloff of zero, so the pictures are the same.
  */
 
-/* SlotFrame, SlotFrameBlock (slot_frames): SLOT_FRAME_GLSL in passes/shadow_map.py */
+/* SlotFrame, SlotFrameBlock (slot_frames): generated from SLOT_FRAME_BLOCK in passes/shadow_map/iface.py */
 
 #if FILTER == FILTER_PCF
 /* tent weight of texel i of an (n+1)-texel footprint row; 0 past its end (a gather's spare column) */
@@ -175,7 +175,7 @@ void main()
   vec3 n = (dot(n_raw, n_raw) > 0.0) ? normalize(n_raw) : vec3(0.0, 0.0, 1.0);
   /* one output per light of the draw (PASS_LIGHTS is at most 6: Blender's colour slots) */
   /* outside a light's footprint (slot_frames.footprint: where its casters' shadow can fall on
-   * screen, shadow_footprint() in passes/shadow_map.py) nothing can shadow: lit, no lookup */
+   * screen, shadow_footprint() in passes/shadow_map/slots.py) nothing can shadow: lit, no lookup */
 #define LIGHT_VISIBILITY(i) \
   ((p.w != 0.0 && inside(slot_frames.footprint[light_first + i], px)) ? \
        light_visibility(light_first + i, p.xyz, n) : \

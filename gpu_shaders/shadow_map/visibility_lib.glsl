@@ -23,14 +23,16 @@
  * Texels outside a slot's window and empty slots hold no caster: lit.
  *
  * Settings (push constants, declared with their meaning in VISIBILITY_PUSH_CONSTANTS of
- * passes/shadow_map.py): light_index (light_first for the fused pass), kernel, map_size,
- * bias_constant, bias_slope, normal_offset.
+ * passes/shadow_map/iface.py, from the settings' rows in passes/shadow_map/settings.py):
+ * light_index (light_first for the fused pass), kernel, map_size, bias_constant, bias_slope,
+ * normal_offset.  The uniform blocks (ShadowBlock: SlotData, LightSlots; SlotFrameBlock) are
+ * generated from their declarations in iface.py.
  * Defines from Python (visibility_defines), so both sides share one value:
  *   FILTER            the filter of this variant, one of FILTER_HARD, FILTER_PCF,
- *                     FILTER_POISSON, FILTER_PCSS (FILTER_CODE);
+ *                     FILTER_POISSON, FILTER_PCSS (the filter setting's define="FILTER");
  *   LAYOUT_SINGLE/_CUBE  how a light's LightSlots are laid out (LAYOUT_CODE);
  *   PCSS_MAX_RADIUS   most texels a PCSS blocker search or penumbra filter may reach (the
- *                     map margin, MARGIN_TEXELS, covers it).
+ *                     map margin, margin_texels(), covers it).
  */
 
 /* steepest receiver slope (tan of the angle between normal and light) the plane bias follows */

@@ -60,7 +60,15 @@ from .slots import (
     world_support,
 )
 
-_IFACE = ("DEPTH_PUSH_CONSTANTS", "VISIBILITY_PUSH_CONSTANTS", "visibility_push_constants", "visibility_defines")
+_IFACE = (
+    "DEPTH_PUSH_CONSTANTS",
+    "VISIBILITY_PUSH_CONSTANTS",
+    "SHADOW_BLOCK",
+    "SLOT_FRAME_BLOCK",
+    "visibility_push_constants",
+    "visibility_defines",
+    "shadow_block",
+)
 _SHADERS = ("PASS_LIGHTS", "depth_shader", "visibility_shader", "fused_visibility_shader", "copy_shader")
 
 

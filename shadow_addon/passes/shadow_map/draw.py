@@ -15,13 +15,14 @@ import numpy as np
 from ...core import gpu_util
 from .caps import cap_texels
 from .chunks import CHUNK_TRIANGLES, chunk_ranges
+from .iface import DEPTH_PUSH_CONSTANTS
 
 
 def _set_slot(dsh, s, mvp: np.ndarray, axis) -> None:
-    dsh.uniform_float("mvp", mathutils.Matrix(mvp.tolist()))
-    dsh.uniform_float("axis", tuple(axis))
-    dsh.uniform_float("depth_near", s.near)
-    dsh.uniform_float("depth_inv_range", 1.0 / (s.far - s.near))
+    values = DEPTH_PUSH_CONSTANTS.values(
+        mvp=mathutils.Matrix(mvp.tolist()), axis=tuple(axis), depth_near=s.near, depth_inv_range=1.0 / (s.far - s.near)
+    )
+    gpu_util.set_push_constants(dsh, DEPTH_PUSH_CONSTANTS, values)
 
 
 def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True) -> None:

@@ -1,121 +1,172 @@
-"""The shadow-map shaders' interfaces: push constants, defines and uniform blocks."""
+"""The shadow-map shaders' interfaces, each declared once (:mod:`shadow_addon.core.shader_iface`).
+
+- push constants: the depth pass's (:data:`DEPTH_PUSH_CONSTANTS`) and the visibility passes'
+  (:data:`VISIBILITY_PUSH_CONSTANTS`), whose settings come from their ``Setting`` rows
+  (``glsl=``) in :mod:`.settings`; :meth:`~shadow_addon.core.shader_iface.PushConstants.values`
+  fills a draw's values from the resolved settings plus what the frame computes;
+- defines (:func:`visibility_defines`): the filter from its ``Setting`` row (``define="FILTER"``:
+  ``FILTER`` and ``FILTER_<NAME>``), ``LAYOUT_*`` and ``PCSS_MAX_RADIUS``;
+- uniform blocks: :data:`SHADOW_BLOCK` (``ShadowBlock``: ``SlotData`` per slot, ``LightSlots`` per
+  light) and :data:`SLOT_FRAME_BLOCK` (``SlotFrameBlock``: ``SlotFrame`` per slot and each light's
+  footprint), each a :class:`~shadow_addon.core.shader_iface.Struct` that writes its GLSL
+  (:data:`SHADOW_BLOCK_GLSL`, :data:`SLOT_FRAME_GLSL`) and packs its bytes
+  (:func:`shadow_block`, :func:`slot_frame_bytes`).
+
+``MAX_LIGHTS`` is the shared light block's (``core.gpu_util``, whose GLSL defines it): the shaders
+declare ``gpu_util.LIGHT_BLOCK_GLSL`` before these blocks.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ...core import gpu_util
-from .settings import FILTER_CODE, PCSS_MAX_RADIUS
+from ...core.gpu_util import MAX_LIGHTS
+from ...core.shader_iface import Field, PushConstants, Struct, Uniform, glsl_typedefs, setting_defines, setting_uniforms
+from .settings import PCSS_MAX_RADIUS, SETTINGS
 from .slots import LAYOUT_CODE, MAX_SLOTS
 
-SLOT_FLOATS = 28  # mat4 view_proj, vec4 axis, 4 floats of depth range and layer, 4 of texel size
-SLOT_BLOCK_GLSL = f"""
-#define MAX_SLOTS {MAX_SLOTS}
-struct SlotData {{
-  mat4 view_proj;        /* world -> clip of this slot's whole layer */
-  vec4 axis;             /* distance along the slot axis: dot(axis.xyz, p) + axis.w */
-  float near;            /* distance stored as depth 0 */
-  float inv_range;       /* 1 / (far - near): the far distance stores depth 1 */
-  float perspective;     /* 1 perspective (spot, cube face), 0 orthographic (sun) */
-  float layer;           /* layer of the depth array */
-  float texel_const;     /* world size of a texel: texel_const + texel_per_dist * distance */
-  float texel_per_dist;
-  float _pad0;
-  float _pad1;
-}};
-struct LightSlots {{
-  ivec4 faces_xy;        /* slots of the +X -X +Y -Y cube faces; a single slot is faces_xy.x (-1 = none) */
-  ivec2 faces_z;         /* slots of the +Z -Z cube faces (-1 = none) */
-  int slot_layout;       /* LAYOUT_SINGLE or LAYOUT_CUBE */
-  int _pad;
-}};
-struct ShadowBlock {{
-  SlotData slots[MAX_SLOTS];
-  LightSlots lights[MAX_LIGHTS];
-}};
-"""
+# -- push constants -------------------------------------------------------------------------------
 
-DEPTH_PUSH_CONSTANTS = (
-    ("MAT4", "mvp"),  # raw mesh coordinates -> clip of the slot (model matrix included)
-    ("VEC4", "axis"),  # distance along the slot axis of a raw mesh point: dot(xyz, p) + w
-    ("FLOAT", "depth_near"),  # slot distance stored as depth 0
-    ("FLOAT", "depth_inv_range"),  # 1 / (far - near): the slot's far distance stores 1
+DEPTH_PUSH_CONSTANTS = PushConstants(
+    Uniform("MAT4", "mvp", "raw mesh coordinates -> clip of the slot (model matrix included)"),
+    Uniform("VEC4", "axis", "distance along the slot axis of a raw mesh point: dot(xyz, p) + w"),
+    Uniform("FLOAT", "depth_near", "slot distance stored as depth 0"),
+    Uniform("FLOAT", "depth_inv_range", "1 / (far - near): the slot's far distance stores 1"),
 )
-"""The depth pass's per-caster settings, one push constant each."""
+"""The depth pass's per-caster values, one push constant each."""
 
-
-VISIBILITY_PUSH_CONSTANTS = (
-    ("INT", "light_index"),  # the light drawn: index into light_data.lights and its visibility layer
-    ("INT", "kernel"),  # filter width in texels: PCF N x N, Poisson disc diameter, PCSS least diameter
-    ("INT", "map_size"),  # texels across one layer of the depth array
-    ("FLOAT", "bias_constant"),  # constant depth bias, texels along the light axis
-    ("FLOAT", "bias_slope"),  # slope-scaled depth bias, texels per tan(angle between normal and light)
-    ("FLOAT", "normal_offset"),  # lookup point moved off the surface along the normal, texels
+_SETTING = setting_uniforms(SETTINGS)
+VISIBILITY_PUSH_CONSTANTS = PushConstants(
+    Uniform("INT", "light_index", "the light drawn: index into light_data.lights and its visibility layer"),
+    _SETTING["kernel"],
+    Uniform("INT", "map_size", "texels across one layer of the depth array"),
+    _SETTING["bias_constant"],
+    _SETTING["bias_slope"],
+    _SETTING["normal_offset"],
 )
 """The visibility pass's settings, one push constant each (24 bytes).  The one-pass shader
 names its first one ``light_first``: the first of the lights its draw evaluates."""
 
-SLOT_FRAME_FLOATS = 8  # vec4 right (xyz, w = texels per unit), vec4 up (xyz, w unused)
-SLOT_FRAME_GLSL = """
-struct SlotFrame {
-  vec4 right; /* xyz: the slot view's x axis (world); w: texels per unit of view x (orthographic)
-                 or of view x / distance (perspective) */
-  vec4 up;    /* xyz: the slot view's y axis (world); w: unused */
-};
-struct SlotFrameBlock {
-  SlotFrame frames[MAX_SLOTS];
-  ivec4 footprint[MAX_LIGHTS]; /* per light: x, y, width, height (pixels) where its shadows can fall */
-};
-"""
 
-
-def visibility_push_constants(filter_name: str, one_pass: bool = False) -> tuple:
-    """The settings one filter's shader declares: ``hard`` takes one tap and has no ``kernel``."""
-    pcs = tuple(pc for pc in VISIBILITY_PUSH_CONSTANTS if not (filter_name == "hard" and pc[1] == "kernel"))
+def visibility_push_constants(filter_name: str, one_pass: bool = False) -> PushConstants:
+    """The push constants one filter's shader declares: ``hard`` takes one tap and has no ``kernel``."""
+    pcs = VISIBILITY_PUSH_CONSTANTS.without("kernel") if filter_name == "hard" else VISIBILITY_PUSH_CONSTANTS
     if one_pass:
-        pcs = tuple(("INT", "light_first") if pc[1] == "light_index" else pc for pc in pcs)
+        pcs = pcs.renamed("light_index", "light_first", "the first of the lights this draw evaluates")
     return pcs
 
 
 def visibility_defines(filter_name: str) -> dict:
-    """Defines of the visibility shader: its FILTER, and every constant Python shares with it."""
-    defines = {"FILTER": FILTER_CODE[filter_name], "PCSS_MAX_RADIUS": float(PCSS_MAX_RADIUS)}
-    defines.update({f"FILTER_{name.upper()}": code for name, code in FILTER_CODE.items()})
+    """Defines of the visibility shader: its FILTER (and every FILTER_*), and the constants Python shares."""
+    defines = setting_defines(SETTINGS, {"filter": filter_name})
+    defines["PCSS_MAX_RADIUS"] = float(PCSS_MAX_RADIUS)
     defines.update({f"LAYOUT_{name.upper()}": code for name, code in LAYOUT_CODE.items()})
     return defines
 
 
-def shadow_block_bytes(layouts: list, slots: list, size: int) -> tuple[bytes, np.ndarray]:
-    """The ShadowBlock's bytes (SlotData records, then per light one LightSlots: 2 x 4 ints, the
-    +X -X +Y -Y slots | +Z -Z slots, slot_layout, padding) and the slots' SlotFrame records."""
-    data = np.zeros(MAX_SLOTS * SLOT_FLOATS, np.float32)
-    frames = np.zeros(MAX_SLOTS * SLOT_FRAME_FLOATS, np.float32)
-    faces = np.full((gpu_util.MAX_LIGHTS * 2, 4), -1, np.int32)
+# -- uniform blocks -------------------------------------------------------------------------------
+
+SLOT_DATA = Struct(
+    "SlotData",
+    [
+        Field("mat4", "view_proj", "world -> clip of this slot's whole layer"),
+        Field("vec4", "axis", "distance along the slot axis: dot(axis.xyz, p) + axis.w"),
+        Field("float", "near", "distance stored as depth 0"),
+        Field("float", "inv_range", "1 / (far - near): the far distance stores depth 1"),
+        Field("float", "perspective", "1 perspective (spot, cube face), 0 orthographic (sun)"),
+        Field("float", "layer", "layer of the depth array"),
+        Field("float", "texel_const", "world size of a texel: texel_const + texel_per_dist * distance"),
+        Field("float", "texel_per_dist"),
+    ],
+    "One shadow-map slot (layer): how a world point is looked up in it.",
+)
+LIGHT_SLOTS = Struct(
+    "LightSlots",
+    [
+        Field("ivec4", "faces_xy", "slots of the +X -X +Y -Y cube faces; a single slot is faces_xy.x (-1 = none)"),
+        Field("ivec2", "faces_z", "slots of the +Z -Z cube faces (-1 = none)"),
+        Field("int", "slot_layout", "LAYOUT_SINGLE or LAYOUT_CUBE"),
+    ],
+    "One light's slots.",
+)
+SHADOW_BLOCK = Struct(
+    "ShadowBlock",
+    [
+        Field(SLOT_DATA, "slots", count=MAX_SLOTS, count_name="MAX_SLOTS"),
+        Field(LIGHT_SLOTS, "lights", count=MAX_LIGHTS, count_name="MAX_LIGHTS"),
+    ],
+    "The shadow_data uniform block: every slot, then every light's slots.",
+    defines={"MAX_SLOTS": MAX_SLOTS},
+)
+SHADOW_BLOCK_GLSL = glsl_typedefs(SHADOW_BLOCK)
+
+SLOT_FRAME = Struct(
+    "SlotFrame",
+    [
+        Field(
+            "vec4",
+            "right",
+            "xyz: the slot view's x axis (world); w: texels per unit of view x (orthographic) or of "
+            "view x / distance (perspective)",
+        ),
+        Field("vec4", "up", "xyz: the slot view's y axis (world); w: unused"),
+    ],
+    "A slot's view axes, for the receiver plane's closed-form gradient (one-pass shader).",
+)
+SLOT_FRAME_BLOCK = Struct(
+    "SlotFrameBlock",
+    [
+        Field(SLOT_FRAME, "frames", count=MAX_SLOTS, count_name="MAX_SLOTS"),
+        Field(
+            "ivec4",
+            "footprint",
+            "per light: x, y, width, height (pixels) where its shadows can fall",
+            count=MAX_LIGHTS,
+            count_name="MAX_LIGHTS",
+        ),
+    ],
+    "The slot_frames uniform block of the one-pass visibility shader.",
+)
+SLOT_FRAME_GLSL = glsl_typedefs(SLOT_FRAME_BLOCK)
+"""The one-pass shader's extra typedefs (it also declares :data:`SHADOW_BLOCK_GLSL`, which defines
+``MAX_SLOTS``)."""
+
+
+def shadow_block(layouts: list, slots: list, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(ShadowBlock record, SlotFrameBlock record)`` of a frame's slots: the slots numbered in order,
+    each light's slot indices and layout; the frame block's footprints are left for
+    :func:`slot_frame_bytes` (``.tobytes()`` of a record is what ``GPUUniformBuf`` takes)."""
+    block, frames = SHADOW_BLOCK.zeros(), SLOT_FRAME_BLOCK.zeros()
+    data, lights, frame = block["slots"], block["lights"], frames["frames"]
+    lights["faces_xy"], lights["faces_z"] = -1, -1
     index = 0
     for li, (layout, ls) in enumerate(zip(layouts, slots)):
-        faces[2 * li + 1, 2:] = (LAYOUT_CODE[layout], 0)
+        lights["slot_layout"][li] = LAYOUT_CODE[layout]
         for fi, s in enumerate(ls):
             if s is None:
                 continue
-            rec = data[index * SLOT_FLOATS : (index + 1) * SLOT_FLOATS]
-            rec[:16] = gpu_util.mat_std140(s.lookup_matrix(size))
-            rec[16:20] = s.axis
-            rec[20:24] = (s.near, 1.0 / (s.far - s.near), 1.0 if s.perspective else 0.0, s.layer)
-            rec[24:28] = (s.texel_const, s.texel_per_dist, 0.0, 0.0)
-            frame = frames[index * SLOT_FRAME_FLOATS : (index + 1) * SLOT_FRAME_FLOATS]
-            frame[:3], frame[4:7] = s.view[0, :3], s.view[1, :3]
-            frame[3] = s.texels_per_unit(size)
-            faces[2 * li + fi // 4, fi % 4] = index
+            data["view_proj"][index] = s.lookup_matrix(size).T  # a mat4 field holds columns
+            data["axis"][index] = s.axis
+            data["near"][index], data["inv_range"][index] = s.near, 1.0 / (s.far - s.near)
+            data["perspective"][index], data["layer"][index] = (1.0 if s.perspective else 0.0), s.layer
+            data["texel_const"][index], data["texel_per_dist"][index] = s.texel_const, s.texel_per_dist
+            frame["right"][index] = (*s.view[0, :3], s.texels_per_unit(size))
+            frame["up"][index, :3] = s.view[1, :3]
+            if fi < 4:
+                lights["faces_xy"][li, fi] = index
+            else:
+                lights["faces_z"][li, fi - 4] = index
             index += 1
-    return data.tobytes() + faces.tobytes(), frames
+    return block, frames
 
 
 def slot_frame_bytes(frames: np.ndarray, rects: list, width: int, height: int) -> bytes:
-    """The SlotFrameBlock's bytes: the slots' frames, then per light its footprint (lights without
-    one: the whole view)."""
-    boxes = np.zeros((gpu_util.MAX_LIGHTS, 4), np.int32)
-    boxes[:, 2:] = (width, height)
+    """The SlotFrameBlock's bytes: ``frames`` (from :func:`shadow_block`) with each light's footprint
+    (lights without one, or past ``rects``: the whole view)."""
+    frames = frames.copy()
+    boxes = frames["footprint"]
+    boxes[:] = (0, 0, width, height)
     for li, r in enumerate(rects):
         if r is not None:
             boxes[li] = r
-    return frames.tobytes() + boxes.tobytes()
+    return frames.tobytes()

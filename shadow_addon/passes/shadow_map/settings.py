@@ -50,6 +50,7 @@ SETTINGS = (
         choices=FILTERS,
         flag="--sm-filter",
         trades="Wider filters: softer, less aliased edges at more texture taps per pixel",
+        define="FILTER",
     ),
     Setting(
         "kernel",
@@ -59,6 +60,7 @@ SETTINGS = (
         max=MAX_KERNEL,
         flag="--sm-kernel",
         trades="Bigger kernel: smoother penumbra, cost grows with its square",
+        glsl="INT",
     ),
     Setting(
         "bias_constant",
@@ -69,6 +71,7 @@ SETTINGS = (
         unit="texels",
         flag="--sm-bias-constant",
         trades="More bias: less shadow acne, but shadows detach from contacts (peter-panning)",
+        glsl="FLOAT",
     ),
     Setting(
         "bias_slope",
@@ -79,6 +82,7 @@ SETTINGS = (
         unit="texels",
         flag="--sm-bias-slope",
         trades="More slope bias: less acne on grazing surfaces, more peter-panning there",
+        glsl="FLOAT",
     ),
     Setting(
         "normal_offset",
@@ -89,6 +93,7 @@ SETTINGS = (
         unit="texels",
         flag="--sm-normal-offset",
         trades="More offset: less acne, thin shadows shrink",
+        glsl="FLOAT",
     ),
     Setting(
         "cull_front",

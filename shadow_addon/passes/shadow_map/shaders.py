@@ -8,7 +8,7 @@ import gpu
 from ...core import compat, gpu_util
 from .iface import (
     DEPTH_PUSH_CONSTANTS,
-    SLOT_BLOCK_GLSL,
+    SHADOW_BLOCK_GLSL,
     SLOT_FRAME_GLSL,
     visibility_defines,
     visibility_push_constants,
@@ -40,7 +40,7 @@ def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
         f"shadow_map_visibility_{filter_name}",
         ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_frag.glsl"),
         defines=visibility_defines(filter_name),
-        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL],
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SHADOW_BLOCK_GLSL],
         uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data")],
         push_constants=visibility_push_constants(filter_name),
         samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],
@@ -55,7 +55,7 @@ def fused_visibility_shader(filter_name: str, lights: int) -> gpu.types.GPUShade
         f"shadow_map_visibility_fused_{filter_name}_{lights}",
         ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_fused_frag.glsl"),
         defines=defines,
-        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SLOT_BLOCK_GLSL, SLOT_FRAME_GLSL],
+        typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SHADOW_BLOCK_GLSL, SLOT_FRAME_GLSL],
         uniform_bufs=[("LightBlock", "light_data"), ("ShadowBlock", "shadow_data"), ("SlotFrameBlock", "slot_frames")],
         push_constants=visibility_push_constants(filter_name, one_pass=True),
         samplers=[("FLOAT_2D", "g_position"), ("FLOAT_2D", "g_normal"), ("DEPTH_2D_ARRAY", "shadow_depth")],

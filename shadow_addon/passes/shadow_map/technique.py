@@ -22,7 +22,7 @@ from ...core import gpu_util
 from ..technique import Technique, TechniqueResult
 from .caps import caps_facing, face_culling, hole_caps
 from .draw import caps_show, draw_slot
-from .iface import shadow_block_bytes, slot_frame_bytes, visibility_push_constants
+from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
 from .settings import SETTINGS, margin_texels
 from .shaders import copy_shader, depth_shader, fused_visibility_shader, visibility_shader
 from .slots import (
@@ -73,7 +73,7 @@ class MapFrame:
     culling: list = field(default_factory=list)  # per light, per caster: FRONT, BACK or NONE
     reused: bool = False
     shadow_ubo: object = None
-    frames: np.ndarray | None = None  # SlotFrame records of the one-pass shader
+    frames: np.ndarray | None = None  # SlotFrameBlock record of the one-pass shader (footprints to fill)
     vis_tex: object = None
     vis_fbs: list = field(default_factory=list)
     footprints: list | None = None
@@ -242,8 +242,8 @@ class ShadowMap(Targets, Technique):
 
     def _upload_slots(self, f: MapFrame) -> None:
         """The slot uniform block (ShadowBlock) and the slots' frames for the one-pass shader."""
-        data, f.frames = shadow_block_bytes(f.layouts, f.slots, f.size)
-        f.shadow_ubo = self._slot_ubo(data)
+        block, f.frames = shadow_block(f.layouts, f.slots, f.size)
+        f.shadow_ubo = self._slot_ubo(block.tobytes())
 
     def _draw_visibility(self, f: MapFrame) -> None:
         """The visibility pass: every light in one draw (6 per draw), or one draw per light."""
@@ -264,19 +264,13 @@ class ShadowMap(Targets, Technique):
         for name, tex in samplers.items():
             vsh.uniform_sampler(name, tex)
 
-    def _visibility_values(self, f: MapFrame) -> dict:
-        values = {name: f.settings[name] for name in ("kernel", "bias_constant", "bias_slope", "normal_offset")}
-        values["map_size"] = f.size
-        return values
-
     def _visibility_per_light(self, f: MapFrame, width: int, height: int) -> None:
         """The original path: one full-screen draw per light into its layer."""
         vsh = visibility_shader(f.settings["filter"])
         self._bind_visibility(f, vsh)
         pcs = visibility_push_constants(f.settings["filter"])
-        values = self._visibility_values(f)
         for li, fb in enumerate(f.vis_fbs):
-            gpu_util.set_push_constants(vsh, pcs, values | {"light_index": li})
+            gpu_util.set_push_constants(vsh, pcs, pcs.values(f.settings, light_index=li, map_size=f.size))
             gpu_util.draw_fullscreen(vsh, fb, (width, height))
 
     def _footprints(self, f: MapFrame) -> list:
@@ -292,7 +286,6 @@ class ShadowMap(Targets, Technique):
     def _visibility_one_pass(self, f: MapFrame, width: int, height: int) -> None:
         """Up to six lights per draw, each draw limited to its lights' footprints (lit outside)."""
         pcs = visibility_push_constants(f.settings["filter"], one_pass=True)
-        values = self._visibility_values(f)
         rects = self._footprints(f)
         frame_ubo = self._slot_frame_ubo(slot_frame_bytes(f.frames, rects, width, height))
         f.footprints = []
@@ -310,7 +303,7 @@ class ShadowMap(Targets, Technique):
             vsh = fused_visibility_shader(f.settings["filter"], count)
             self._bind_visibility(f, vsh)
             vsh.uniform_block("slot_frames", frame_ubo)
-            gpu_util.set_push_constants(vsh, pcs, values | {"light_first": first})
+            gpu_util.set_push_constants(vsh, pcs, pcs.values(f.settings, light_first=first, map_size=f.size))
             gpu_util.draw_fullscreen(vsh, fb, (width, height), scissor=rect)
             if scratch:
                 csh = copy_shader()
