@@ -252,3 +252,89 @@ def test_face_culling_decisions():
     inside = scene.lights[0]
     inside.position = scene.center.copy()  # a light inside the mesh's box: never culled
     assert face_culling([inside], [objs], _settings(), caps[True]) == [["NONE"]]
+
+
+def _vector_area(corners: np.ndarray) -> np.ndarray:
+    return np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).sum(axis=0) / 2.0
+
+
+def _cone(ring: np.ndarray) -> TriMesh:
+    """A surface from an apex below to a closed ``ring`` (N, 2) at z = 1, wound outwards: one hole, the ring."""
+    n = len(ring)
+    pos = np.vstack([[0.0, 0.0, 0.0], np.c_[ring, np.ones(n)]])
+    i = np.arange(n)
+    tris = np.stack([np.zeros(n, np.int64), 1 + (i + 1) % n, 1 + i], axis=1)
+    return TriMesh(pos, tris.astype(np.int32), name="cone")
+
+
+def test_hole_caps_close_every_asset_hole():
+    """The caps and the mesh form one closed surface (vector area 0), of positive volume, wound outwards."""
+    from shadow_addon.passes.shadow_map.caps import hole_caps
+
+    for name in ("stanford-bunny", "teapot"):
+        mesh = load_obj(_asset(f"{name}.obj"))[0]
+        caps = hole_caps(mesh)
+        assert caps is not None and len(caps) > 100, name
+        total = _vector_area(mesh.positions[np.asarray(mesh.triangles)].astype(np.float64)) + _vector_area(caps)
+        assert np.abs(total).max() < 1e-9 * max(1.0, float(np.abs(_vector_area(caps)).max())), (name, total)
+    assert hole_caps(load_obj(_asset("suzanne.obj"))[0]) is None  # a non-manifold edge
+
+
+def test_a_long_hole_is_capped_in_well_under_a_second():
+    """Issue 26: ear clipping took 33 s for 4,000 boundary vertices.  A 5,000-vertex round hole is capped
+    by the fan from its centroid: area pi, facing up (out of the cone), in a fraction of a second."""
+    import time
+
+    from shadow_addon.passes.shadow_map.caps import hole_caps
+
+    n = 5000
+    theta = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    mesh = _cone(np.c_[np.cos(theta), np.sin(theta)] * (1.0 + 0.05 * np.sin(7 * theta))[:, None])
+    start = time.perf_counter()
+    caps = hole_caps(mesh)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 0.5, elapsed
+    normal = np.cross(caps[:, 1] - caps[:, 0], caps[:, 2] - caps[:, 0])
+    assert np.all(normal[:, 2] > 0.0) and np.allclose(caps[..., 2], 1.0)
+    want = np.pi * (1.0 + 0.05**2 / 2.0)  # the area of r = 1 + 0.05 sin(7 theta)
+    assert np.sum(normal[:, 2]) / 2.0 == pytest.approx(want, rel=1e-4)
+
+
+def test_a_long_hole_of_another_shape_is_left_uncapped_quickly():
+    """A 4,000-vertex C-shaped hole is not star-shaped from its centroid and too long to ear-clip: no caps
+    (the mesh is never culled, the maps stay right), decided at once; a short one is ear-clipped."""
+    import time
+
+    from shadow_addon.passes.shadow_map.caps import hole_caps, star_fan
+
+    def c_shape(n):
+        t = np.linspace(np.radians(40.0), np.radians(320.0), n // 2)
+        return np.vstack([np.c_[np.cos(t), np.sin(t)], 0.5 * np.c_[np.cos(t[::-1]), np.sin(t[::-1])]])
+
+    assert star_fan(c_shape(4000)) is None
+    start = time.perf_counter()
+    assert hole_caps(_cone(c_shape(4000))) is None
+    assert time.perf_counter() - start < 0.5
+    caps = hole_caps(_cone(c_shape(60)))  # ear clipping: the C's area, facing up
+    normal = np.cross(caps[:, 1] - caps[:, 0], caps[:, 2] - caps[:, 0])
+    ring = c_shape(60)
+    area = 0.5 * np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1])
+    assert np.all(normal[:, 2] > 0.0) and np.sum(normal[:, 2]) / 2.0 == pytest.approx(area)
+
+
+def test_a_flat_grid_gets_no_caps_quickly():
+    """Issue 26: a flat grid's shadow-map render hung in ear clipping.  Its cap would close it with zero
+    volume (never culled); that is decided in well under a second for a 300 x 300 grid (1,200 boundary
+    vertices)."""
+    import time
+
+    from shadow_addon.passes.shadow_map.caps import hole_caps
+
+    n = 300
+    x, y = np.meshgrid(np.linspace(-1.0, 1.0, n + 1), np.linspace(-1.0, 1.0, n + 1))
+    pos = np.c_[x.ravel(), y.ravel(), np.zeros(x.size)]
+    i = (np.arange(n)[None, :] + (n + 1) * np.arange(n)[:, None]).ravel()
+    tris = np.concatenate([np.c_[i, i + 1, i + n + 2], np.c_[i, i + n + 2, i + n + 1]]).astype(np.int32)
+    start = time.perf_counter()
+    assert hole_caps(TriMesh(pos, tris, name="grid")) is None
+    assert time.perf_counter() - start < 1.0

@@ -50,22 +50,16 @@ def _ear_clip(pts: np.ndarray) -> list | None:
     return tris
 
 
-def hole_caps(mesh) -> np.ndarray | None:
-    """Triangles that close a mesh's holes, ``(K, 3, 3)`` in mesh coordinates, wound like the mesh;
-    ``None`` when the mesh's back faces are never culled (mixed winding, an edge with more than two
-    faces, holes that are not simple loops or not simple polygons in their own plane, or faces
-    pointing inwards).  A closed mesh has no caps (``K = 0``).
+EAR_CLIP_BUDGET = 200_000
+"""Most work the ear-clipping fallback may do for one mesh, counted as the sum of its clipped loops'
+squared lengths (ear clipping is about quadratic: 1,000 vertices took 2.2 s; this is about 0.5 s)."""
 
-    Each boundary loop is triangulated in its best-fitting plane, walking its edges the other way,
-    so that the mesh and its caps form one closed surface wound one way.  Seen from a light outside
-    that surface, the first surface along a ray faces the light; it is one of the mesh's own faces
-    unless the ray enters through a cap facing the light.  So a depth pass that culls the faces
-    turned away from the light stores the same depths as one that draws them all, as long as no
-    cap facing the light is nearer than what it stored: :meth:`ShadowMap._depth_pass` draws those
-    caps against the map to check, and draws the map again with every face when one shows."""
-    tris = np.asarray(mesh.triangles, dtype=np.int64)
-    if len(tris) == 0:
-        return None
+
+def _boundary_loops(mesh, tris: np.ndarray) -> list | None:
+    """The mesh's hole boundaries as vertex loops walking each hole's edges the other way (as a cap
+    that closes the hole is wound), ``[]`` when closed; ``None`` when the back faces can never be
+    culled: a directed edge twice (mixed winding, an edge with more than two faces), two holes
+    touching at a vertex, or a boundary that is not made of loops."""
     n = int(mesh.positions.shape[0])
     a = tris.reshape(-1)
     b = tris[:, [1, 2, 0]].reshape(-1)
@@ -74,43 +68,111 @@ def hole_caps(mesh) -> np.ndarray | None:
         return None
     open_ = ~np.isin(b * n + a, keys)
     starts, ends = a[open_], b[open_]
-    caps = []
-    if len(starts):
-        if len(np.unique(starts)) != len(starts):  # two holes touching at a vertex
+    if len(np.unique(starts)) != len(starts):  # two holes touching at a vertex
+        return None
+    following = dict(zip(starts.tolist(), ends.tolist()))
+    loops, seen = [], set()
+    for v0 in starts.tolist():
+        if v0 in seen:
+            continue
+        loop, v = [v0], following[v0]
+        seen.add(v0)
+        while v != v0:
+            if v in seen or v not in following:
+                return None
+            loop.append(v)
+            seen.add(v)
+            v = following[v]
+        loops.append(np.array(loop[::-1], np.int64))  # a cap walks the hole's edges the other way
+    return loops
+
+
+def _loop_plane(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(origin, (u, v), normal)`` of a loop's best-fitting plane (Newell's normal), ``None`` if degenerate."""
+    normal = np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell: the loop's plane
+    length = float(np.linalg.norm(normal))
+    if not length > 0.0:
+        return None
+    normal = normal / length
+    u = np.cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
+    u /= np.linalg.norm(u)
+    return pts[0], np.stack([u, np.cross(normal, u)]), normal
+
+
+def star_fan(flat: np.ndarray) -> np.ndarray | None:
+    """The area centroid of a polygon ``(N, 2)`` when the fan of triangles from it to each edge
+    triangulates the polygon (the polygon is star-shaped from its centroid: every fan triangle turns
+    the polygon's way, and they go round once), else ``None``.  O(N), in numpy."""
+    nxt = np.roll(flat, -1, axis=0)
+    cross = flat[:, 0] * nxt[:, 1] - nxt[:, 0] * flat[:, 1]
+    area = 0.5 * float(cross.sum())
+    if len(flat) < 3 or not abs(area) > 0.0:
+        return None
+    centre = ((flat + nxt) * cross[:, None]).sum(axis=0) / (6.0 * area)
+    p, q = flat - centre, nxt - centre
+    turn = np.sign(area) * (p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0])
+    if not np.all(turn > 0.0):
+        return None
+    angle = float(np.arctan2(turn, np.einsum("ij,ij->i", p, q)).sum())
+    return centre if abs(angle - 2.0 * np.pi) < np.pi else None  # once round, not twice
+
+
+def _cap_loop(pts: np.ndarray, ear_budget: list) -> np.ndarray | None:
+    """Triangles ``(K, 3, 3)`` closing one loop (wound as the loop), or ``None`` (no simple cap found):
+    the fan from the loop's centroid where it is star-shaped (:func:`star_fan`), else ear clipping
+    while ``ear_budget[0]`` (the squared lengths left) lasts."""
+    plane = _loop_plane(pts)
+    if plane is None:
+        return None
+    origin, axes, normal = plane
+    flat = (pts - origin) @ axes.T
+    centre = star_fan(flat)
+    if centre is not None:
+        lift = float(np.mean((pts - origin) @ normal))
+        c = origin + centre @ axes + lift * normal
+        return np.stack([np.broadcast_to(c, pts.shape), pts, np.roll(pts, -1, axis=0)], axis=1)
+    ear_budget[0] -= len(pts) ** 2
+    if ear_budget[0] < 0:
+        return None
+    fan = _ear_clip(flat)
+    return None if fan is None else pts[np.array(fan, np.int64).reshape(-1, 3)]
+
+
+def hole_caps(mesh) -> np.ndarray | None:
+    """Triangles that close a mesh's holes, ``(K, 3, 3)`` in mesh coordinates, wound like the mesh;
+    ``None`` when the mesh's back faces are never culled (mixed winding, an edge with more than two
+    faces, holes that are not simple loops or have no simple cap in their own plane, or faces
+    pointing inwards).  A closed mesh has no caps (``K = 0``).
+
+    Each boundary loop is capped in its best-fitting plane, walking its edges the other way, so that
+    the mesh and its caps form one closed surface wound one way: by the fan from the loop's centroid
+    where the loop is star-shaped from it (O(n): every convex hole, and most others), else by ear
+    clipping within :data:`EAR_CLIP_BUDGET` (a long hole of another shape gets no cap: the mesh is
+    never culled, which only costs depth-pass time).  Seen from a light outside that surface, the
+    first surface along a ray faces the light; it is one of the mesh's own faces unless the ray
+    enters through a cap facing the light.  So a depth pass that culls the faces turned away from
+    the light stores the same depths as one that draws them all, as long as no cap facing the light
+    is nearer than what it stored: the technique draws those caps against the map to check
+    (:func:`.draw.caps_show`), and draws the map again with every face when one shows."""
+    tris = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(tris) == 0:
+        return None
+    loops = _boundary_loops(mesh, tris)
+    if loops is None:
+        return None
+    positions = np.asarray(mesh.positions, np.float64)
+    caps, budget = [np.zeros((0, 3, 3))], [EAR_CLIP_BUDGET]
+    for loop in loops:
+        cap = _cap_loop(positions[loop], budget)
+        if cap is None:
             return None
-        following = dict(zip(starts.tolist(), ends.tolist()))
-        seen = set()
-        for v0 in starts.tolist():
-            if v0 in seen:
-                continue
-            loop = [v0]
-            seen.add(v0)
-            v = following[v0]
-            while v != v0:
-                if v in seen or v not in following:
-                    return None
-                loop.append(v)
-                seen.add(v)
-                v = following[v]
-            loop = loop[::-1]  # a cap walks the hole's edges the other way
-            pts = mesh.positions[loop].astype(np.float64)
-            normal = np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell: the loop's plane
-            if not np.linalg.norm(normal) > 0.0:
-                return None
-            normal /= np.linalg.norm(normal)
-            u = np.cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
-            u /= np.linalg.norm(u)
-            flat = np.stack([(pts - pts[0]) @ u, (pts - pts[0]) @ np.cross(normal, u)], axis=1)
-            fan = _ear_clip(flat)
-            if fan is None:
-                return None
-            caps.extend((loop[i], loop[j], loop[k]) for i, j, k in fan)
-    cap_idx = np.array(caps, dtype=np.int64).reshape(-1, 3)
-    p = mesh.positions[np.concatenate([tris, cap_idx])].astype(np.float64)
+        caps.append(cap)
+    caps = np.concatenate(caps)
+    p = np.concatenate([positions[tris], caps])
     volume = float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) / 6.0
     if not volume > 0.0:
         return None
-    return mesh.positions[cap_idx].astype(np.float64)
+    return caps
 
 
 def outside_bounds(light, obj) -> bool:
