@@ -627,3 +627,44 @@ def test_footprint_scissor_keeps_every_shadow(renderer, name):
         mask = light_mask(light, pos, nor)
         np.testing.assert_array_equal(on.passes["visibility"][i][mask], off.passes["visibility"][i][mask])
     np.testing.assert_allclose(on.color, off.color, atol=1e-6)
+
+
+@pytest.mark.parametrize("light_type", ["spot", "point", "sun"])
+def test_camera_inside_a_closed_mesh_leaks_no_light(renderer, light_type):
+    """Issue 26: seen from inside the closed dodecahedron, the maps' normal offset leaked specks of light
+    where the inner faces meet (0.2-0.8 % of the first light's pixels against the oracle; shadow volumes
+    0).  A light outside the mesh lights nothing the camera sees: written 0, no mismatch; a light inside
+    it still goes through the maps."""
+    from shadow_addon.core.scene import CameraSpec, Light
+    from shadow_addon.core.view import look_at
+
+    scene = _rig_scene("dodecahedron", 2, light_type)
+    c = scene.center
+    scene.camera = CameraSpec(look_at(c, c + np.array([0.3, 1.0, -0.2])), near=0.01)
+    frame = render(renderer, scene, width=320, height=240)
+    metrics = fidelity(scene, frame)
+    assert metrics[0]["pixels"] > 5000 and all(m["mismatch"] == 0.0 for m in metrics), metrics
+    info = frame.info["shadow-map"]
+    assert info["camera_inside"] == scene.objects[0].name and info["dark_lights"] == [0, 1]
+    # a light inside the mesh too: looked up as always, and right
+    scene.lights = [Light("point", c + np.array([0.0, 0.0, 0.1]) * scene.radius, (0.0, 0.0, -1.0))]
+    inner = render(renderer, scene, width=320, height=240)
+    assert inner.info["shadow-map"]["dark_lights"] == []
+    (m,) = fidelity(scene, inner)
+    assert m["pixels"] > 5000 and m["interior_mismatch"] <= TARGET_INTERIOR
+
+
+def test_camera_inside_a_closed_mesh_with_the_near_plane_cutting_it_is_said(renderer):
+    """The eye inside, the near plane through the surface (the camera sees out): not decided, said."""
+    from shadow_addon.core.scene import CameraSpec
+    from shadow_addon.core.view import look_at
+
+    scene = _rig_scene("dodecahedron", 1)
+    obj = scene.objects[0]
+    world = obj.world_positions()
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    eye = (lo + hi) / 2.0
+    scene.camera = CameraSpec(look_at(eye, eye + np.array([1.0, 0.0, 0.0])), near=0.6 * float(np.max(hi - lo)))
+    frame = render(renderer, scene, width=64, height=48)
+    assert frame.info["shadow-map"]["dark_lights"] == []
+    assert any("camera is inside the closed mesh" in w for w in frame.warnings), frame.warnings

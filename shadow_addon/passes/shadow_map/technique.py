@@ -22,6 +22,7 @@ from ...core import gpu_util
 from ..technique import Technique, TechniqueResult
 from .caps import caps_facing, face_culling, hole_caps
 from .draw import caps_show, draw_slot
+from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
 from .settings import SETTINGS, margin_texels
 from .shaders import copy_shader, depth_shader, fused_visibility_shader, visibility_shader
@@ -78,6 +79,8 @@ class MapFrame:
     vis_fbs: list = field(default_factory=list)
     footprints: list | None = None
     scratch_bytes: int = 0
+    enclosure: object = None  # the closed caster the camera sees from inside (see .enclosure)
+    dark: list = field(default_factory=list)  # lights that light nothing the camera sees
 
     @property
     def scene(self):
@@ -145,6 +148,7 @@ class ShadowMap(Targets, Technique):
         self._plan_layers(f)
         self._draw_depth(f)
         self._upload_slots(f)
+        self._find_enclosure(f)
         self._draw_visibility(f)
         self._report(f)
         return TechniqueResult(visibility=f.vis_tex, info=f.info)
@@ -245,6 +249,17 @@ class ShadowMap(Targets, Technique):
         block, f.frames = shadow_block(f.layouts, f.slots, f.size)
         f.shadow_ubo = self._slot_ubo(block.tobytes())
 
+    def _find_enclosure(self, f: MapFrame) -> None:
+        """A camera inside a closed caster sees nothing a light outside it lights (:mod:`.enclosure`):
+        those lights' layers are written 0, not looked up (the maps' bias would leak specks of light)."""
+        f.enclosure, suspect = enclosing(f.scene, f.ctx.view)
+        f.dark = outside_lights(f.scene.lights, f.enclosure)
+        if suspect is not None:
+            f.info["warnings"].append(
+                f"shadow-map: the camera is inside the closed mesh {suspect.name!r} and its near plane cuts the "
+                "surface: shadows there may leak specks of light (shadow volumes are exact)"
+            )
+
     def _draw_visibility(self, f: MapFrame) -> None:
         """The visibility pass: every light in one draw (6 per draw), or one draw per light."""
         width, height = f.ctx.view.width, f.ctx.view.height
@@ -254,6 +269,9 @@ class ShadowMap(Targets, Technique):
                 self._visibility_one_pass(f, width, height)
             else:
                 self._visibility_per_light(f, width, height)
+            for li in f.dark:  # lit by nothing the camera sees
+                with f.vis_fbs[li].bind():
+                    f.vis_fbs[li].clear(color=(0.0, 0.0, 0.0, 0.0))
 
     def _bind_visibility(self, f: MapFrame, vsh) -> None:
         vsh.bind()
@@ -279,7 +297,9 @@ class ShadowMap(Targets, Technique):
             return [None] * len(f.scene.lights)
         reach = margin_texels(f.settings["filter"]) + f.settings["normal_offset"] + 2.0
         return [
-            shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world)
+            (0, 0, 0, 0)  # written 0 after the draw (see _find_enclosure): nothing to look up
+            if li in f.dark
+            else shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world)
             for li, light in enumerate(f.scene.lights)
         ]
 
@@ -335,4 +355,6 @@ class ShadowMap(Targets, Technique):
             light_sizes=[light_size(settings, i) for i in range(len(scene.lights))],
             footprints=f.footprints if settings["one_pass"] else None,
             texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in f.slots],
+            camera_inside=None if f.enclosure is None else f.enclosure.name,
+            dark_lights=f.dark,
         )
