@@ -668,3 +668,28 @@ def test_camera_inside_a_closed_mesh_with_the_near_plane_cutting_it_is_said(rend
     frame = render(renderer, scene, width=64, height=48)
     assert frame.info["shadow-map"]["dark_lights"] == []
     assert any("camera is inside the closed mesh" in w for w in frame.warnings), frame.warnings
+
+
+def test_uniform_blocks_are_declared_once_and_the_glsl_uses_their_names():
+    """ShadowBlock and SlotFrameBlock come from one Struct each: std140 sizes as the shaders read them, every
+    field name used by the GLSL, and no GLSL file declaring the structs itself."""
+    import glob
+
+    from conftest import ROOT
+
+    from shadow_addon.core import gpu_util
+    from shadow_addon.passes.shadow_map import iface
+
+    block = iface.SHADOW_BLOCK
+    assert block.dtype["slots"].base.itemsize == 112 and block.offset("lights") == 128 * 112
+    assert block.dtype.itemsize == 128 * 112 + gpu_util.MAX_LIGHTS * 32
+    assert iface.SLOT_FRAME_BLOCK.offset("footprint") == 128 * 32
+    glsl = "".join(open(f, encoding="utf-8").read() for f in glob.glob(f"{ROOT}/gpu_shaders/shadow_map/*.glsl"))
+    for struct in (iface.SLOT_DATA, iface.LIGHT_SLOTS, iface.SHADOW_BLOCK, iface.SLOT_FRAME, iface.SLOT_FRAME_BLOCK):
+        assert (
+            f"struct {struct.name}" not in glsl
+            and f"struct {struct.name} {{" in iface.SHADOW_BLOCK_GLSL + iface.SLOT_FRAME_GLSL
+        )
+        for field in struct.fields:
+            if struct is not iface.SHADOW_BLOCK or field.name != "lights":
+                assert f".{field.name}" in glsl, (struct.name, field.name)

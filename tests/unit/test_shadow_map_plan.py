@@ -22,7 +22,7 @@ from shadow_addon.core.scene import light_from_placement, normalising_matrix, sc
 from shadow_addon.passes.shadow_map import chunks, slots  # noqa: E402
 from shadow_addon.passes.shadow_map.settings import MIN_SIZE, SETTINGS, margin_texels  # noqa: E402
 
-PLANNING = ("settings", "slots", "caps", "chunks")
+PLANNING = ("settings", "slots", "caps", "chunks", "enclosure")
 
 
 def test_planning_imports_without_blender():

@@ -23,7 +23,8 @@ Where each part lives:
 
 - plain numpy, importable without Blender or a GPU: :mod:`.settings` (the ``Setting`` rows),
   :mod:`.slots` (slots, frusta, support points, sizes, footprints), :mod:`.caps` (hole caps and
-  the face-culling decision), :mod:`.chunks` (Morton-ordered triangle chunks);
+  the face-culling decision), :mod:`.chunks` (Morton-ordered triangle chunks), :mod:`.enclosure`
+  (a camera inside a closed caster: the lights that light nothing it sees);
 - the shaders' interfaces (push constants, defines, uniform blocks): :mod:`.iface`;
 - GPU side: :mod:`.shaders`, :mod:`.targets` (textures, framebuffers, uniform buffers,
   batches), :mod:`.draw` (the depth pass's draws), :mod:`.technique` (:class:`ShadowMap` and
