@@ -113,11 +113,15 @@ def _normalise(data: bytes) -> np.ndarray:
 
 
 def _join_continuations(a: np.ndarray) -> None:
-    """``\\`` before the line end continues the line: blank both (same length)."""
+    """``\\`` before the line end continues the line: blank both (same length).
+
+    The buffer's final LF stays: a continuation on the last line continues into nothing (the
+    line ends there), and every later step relies on the buffer ending with an LF."""
     if not (a == 92).any():
         return
+    last = len(a) - 1
     for m in re.finditer(rb"\\ *\n", a.tobytes()):
-        a[m.start() : m.end()] = SPACE
+        a[m.start() : min(m.end(), last)] = SPACE
 
 
 def _tokens(buf: bytes, n_lines: int, split: bool = True) -> tuple[list[bytes] | None, np.ndarray, np.ndarray]:
