@@ -2,14 +2,20 @@
  *
  * Transforms one object's triangles (raw mesh coordinates) to the world with the object's
  * model matrix and to clip space with the frame's view-projection.  Normals use the
- * inverse-transpose so non-uniform scale keeps them perpendicular.  `local_pos` feeds the
+ * inverse-transpose so non-uniform scale keeps them perpendicular; the matrix is first scaled
+ * by a power of two near 1 / its first column's length (exact: the result is the same bits)
+ * so the inverse's determinant stays in float32's range for a mesh scaled by 1e-12 or 1e12
+ * (where it over- or underflowed into NaN normals).  `local_pos` feeds the
  * checker pattern, which is defined in the object's own XY plane; `tex_uv` the material image.
  */
 void main()
 {
   vec4 world = model * vec4(pos, 1.0);
   world_pos = world.xyz;
-  world_nor = transpose(inverse(mat3(model))) * nor;
+  mat3 m = mat3(model);
+  float len0 = length(m[0]);
+  float k = (len0 > 0.0 && len0 < 3.0e38) ? exp2(-floor(log2(len0))) : 1.0;
+  world_nor = transpose(inverse(m * k)) * (nor * k);
   local_pos = pos;
   tex_uv = uv;
   vertex_color = vcol;

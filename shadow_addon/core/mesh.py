@@ -24,8 +24,13 @@ from functools import cached_property
 
 import numpy as np
 
-WELD_DECIMALS = 9
-"""Positions equal after rounding to 1e-9 are one vertex (the asset README's convention)."""
+WELD_RELATIVE = 1e-9
+"""Positions equal after rounding to this fraction of the mesh's largest bounding-box side are one vertex.
+
+Relative, so a mesh welds the same at any scale: a fixed absolute 1e-9 merged every vertex of a
+mesh modelled in metres and scaled to 1e-12, and collapsed thousands of the bunny's triangles at
+1e-6, while doing nothing for a mesh in micrometres at 1e6.  For the shipped meshes (a few units
+across) it merges exactly the vertices 1e-9 did: their seams repeat positions bit for bit."""
 
 SMOOTH_ANGLE_DEG = 30.0
 """Corners whose face normal is further than this from the smooth vertex normal shade flat.
@@ -233,14 +238,34 @@ class TriMesh:
 # -- construction -----------------------------------------------------------------------------
 
 
+def weld_tolerance(positions: np.ndarray) -> float | None:
+    """The welding grid of these positions: :data:`WELD_RELATIVE` times the largest bounding-box side of the
+    finite ones; None (only equal positions weld) for an empty set, one point, or no finite extent."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    finite = p[np.all(np.isfinite(p), axis=1)]
+    if len(finite) < 2:
+        return None
+    extent = float((finite.max(axis=0) - finite.min(axis=0)).max())
+    tol = WELD_RELATIVE * extent
+    return tol if np.isfinite(tol) and tol > 0 else None
+
+
 def weld_index(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Which vertices are one after welding: ``(first, remap)``.
 
     Welded vertex i is ``positions[first[i]]``; input vertex v becomes welded vertex
-    ``remap[v]``.  Positions equal after rounding to 1e-9 weld; the file's order is kept.
+    ``remap[v]``.  Positions equal after rounding to :func:`weld_tolerance` (relative to the
+    mesh's size) weld; the file's order is kept.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    keys = np.ascontiguousarray(np.round(positions, WELD_DECIMALS) + 0.0)  # + 0.0 folds -0.0 into 0.0
+    tol = weld_tolerance(positions)
+    if tol is None:
+        keys = positions + 0.0  # + 0.0 folds -0.0 into 0.0
+    else:  # grid cells counted from the box's corner: numbers up to 1 / WELD_RELATIVE, exact in float64
+        with np.errstate(invalid="ignore", over="ignore"):
+            lo = np.nanmin(np.where(np.isfinite(positions), positions, np.nan), axis=0)
+            keys = np.round((positions - lo) / tol) + 0.0
+    keys = np.ascontiguousarray(keys)
     # view each row's 24 bytes as one opaque item: 1-D unique, much faster than unique(axis=0)
     rows = keys.view(np.dtype((np.void, keys.dtype.itemsize * 3))).reshape(-1)
     _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
@@ -251,7 +276,7 @@ def weld_index(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge vertices with equal positions (rounded to 1e-9); return ``(positions, triangles)``."""
+    """Merge vertices with equal positions (at :func:`weld_tolerance`); return ``(positions, triangles)``."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     first, remap = weld_index(positions)
     return positions[first], remap[np.asarray(triangles)].astype(np.int32)

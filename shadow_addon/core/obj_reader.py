@@ -267,7 +267,8 @@ def parse(data: bytes) -> ObjData:
     if tri_normals is not None:
         n = vn[tri_normals]
         length = np.linalg.norm(n, axis=-1, keepdims=True)
-        if np.all(length > 1e-12):  # a zero or broken normal anywhere: the crease rule shades the mesh
+        # a zero normal anywhere (relative to the file's largest: normals need no unit length) -> the crease rule
+        if len(length) and np.all(length > 1e-12 * length.max()):
             out.normals = n / length
     if warnings:
         out.warnings.append("skipped " + "; ".join(warnings))
