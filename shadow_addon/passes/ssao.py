@@ -280,6 +280,46 @@ def _upsample_nearest(a: np.ndarray, height: int, width: int, scale: int) -> np.
 # -- the technique ------------------------------------------------------------------------------------
 
 
+_PARITY_RAY = np.array([0.5773503, 0.5773491, 0.5773515])  # no axis, no diagonal: edges are rarely hit exactly
+
+
+def camera_inside(scene, eye: np.ndarray) -> str | None:
+    """The name of a closed mesh of ``scene`` that contains the point ``eye``, or None.
+
+    Screen-space AO is meaningless there (every sample is occluded by the inside of the surface
+    around the camera), so the technique warns.  The test is ray parity in numpy: a ray from the
+    eye (in the object's own coordinates) crossing a closed surface an odd number of times starts
+    inside it.  Only closed meshes (every edge on two faces) whose bounding box holds the eye are
+    tested, so a camera outside every box, the usual case, costs one box test per object."""
+    for obj in scene.objects:
+        mesh = obj.mesh
+        if len(mesh.triangles) == 0:
+            continue
+        try:
+            local = np.linalg.solve(obj.matrix, np.append(np.asarray(eye, np.float64), 1.0))
+        except np.linalg.LinAlgError:
+            continue
+        p = local[:3] / local[3]
+        lo, hi = mesh.bounds
+        if not (np.all(p >= lo) and np.all(p <= hi)) or not mesh.report.closed:
+            continue
+        tri = mesh.positions[mesh.triangles]
+        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        h = np.cross(_PARITY_RAY, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(det) > 1e-12 * np.abs(det).max() if len(det) else det > 0
+        inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+        sv = p - tri[:, 0]
+        u = np.einsum("ij,ij->i", sv, h) * inv
+        q = np.cross(sv, e1)
+        v = (q @ _PARITY_RAY) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+        hits = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        if np.count_nonzero(hits) % 2 == 1:
+            return obj.name or mesh.name
+    return None
+
+
 class SSAO(Technique):
     """Screen-space ambient occlusion (``--technique ssao``)."""
 
@@ -488,6 +528,11 @@ class SSAO(Technique):
         }
         if s["mode"] == "horizon":
             info.update(slices=slices if not interleave else 4 * pixel_slices, steps=steps)
+        inside = camera_inside(ctx.scene, ctx.view.position)
+        if inside is not None:
+            info["warnings"] = [
+                f"ssao: the camera is inside the closed mesh '{inside}': screen-space AO there is meaningless"
+            ]
         return TechniqueResult(ao=result, arrays=arrays, info=info)
 
     def free(self) -> None:
