@@ -5,7 +5,12 @@ file kind); ``make_file`` puts one on disk; ``run_cases`` renders each through t
 line's own ``main`` (one file per call, then all of them in one call) and returns the
 anomalies: a traceback or any exit code other than 0 and 2, an exit 2 whose stderr is not
 exactly one line naming the file, a render without its PNG and sidecar, a leftover temporary
-file, or a multi-file run whose outputs differ from the single-file runs.
+file, a case that runs past its time limit (``time_limit`` seconds, :data:`CASE_SECONDS` by
+default: a hang is an anomaly, not a long wait), or a multi-file run whose outputs differ from
+the single-file runs.  Besides mutated real meshes, two generated kinds stress what is slow in
+the passes rather than in the reader: an open surface with one huge hole (``big_hole``: the
+shadow maps cap holes) and a flat grid (``flat_grid``); ``cases(..., large=True)`` makes them
+huge (what ``scripts/fuzz.py --large`` runs), the default keeps them moderate for the suite.
 ``scripts/fuzz.py`` runs many; the test suite runs a fixed sample.
 """
 
@@ -16,6 +21,9 @@ import io
 import os
 import random
 import re
+import signal
+import threading
+import time
 import traceback
 from dataclasses import dataclass
 
@@ -24,6 +32,14 @@ import numpy as np
 SPECIAL_KINDS = ("directory", "fifo", "symlink-loop", "dangling-symlink", "empty", "unreadable", "device")
 TECHNIQUES = ("none", "shadow-volume", "shadow-map", "ssao")
 SMALL_MAPS = ["--sm-size", "512"]  # mutated meshes can be triangle soup: keep the shadow maps' fill cheap
+CASE_SECONDS = 120.0
+"""Default time limit of one case (one ``render.py`` call at 16x12): past it the case is an anomaly."""
+
+SIZES = {"hole": (500, 1000, 2000), "polygon": (1000, 2000), "grid": (50, 100, 150)}
+"""Boundary vertices of ``big_hole``, corners of ``big_polygon`` and cells per side of ``flat_grid``:
+moderate, for the suite (the shadow maps cap holes by ear clipping, about quadratic in the rim)."""
+LARGE_SIZES = {"hole": (20_000, 100_000), "polygon": (10_000, 100_000), "grid": (400, 500)}
+"""The same for ``cases(..., large=True)``: the sizes users' scans and CAD exports reach."""
 
 
 @dataclass
@@ -114,8 +130,9 @@ def m_flat(rng, data):
     return b"\n".join(out)
 
 
-def m_big_polygon(rng, data):
-    n = rng.choice([100_000, 10_000, 1000])
+def m_big_polygon(rng, data, sizes=None):
+    """One n-gon (fanned by the reader: a flat-ish disc whose rim is one hole of n vertices)."""
+    n = rng.choice((sizes or SIZES)["polygon"])
     t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     r = 1.0 + 0.3 * np.sin(7 * t) * rng.random()
     pts = np.stack([r * np.cos(t), r * np.sin(t), 0.1 * np.sin(3 * t)], 1)
@@ -220,6 +237,47 @@ def m_only_faces(rng, data):
     return b"\n".join(ln for ln in lines if not ln.startswith(b"v "))
 
 
+def _obj_text(positions: np.ndarray, triangles: np.ndarray) -> bytes:
+    """OBJ text of a generated mesh (0-based triangles), written with numpy (no loop per line)."""
+    v = "\n".join("v " + " ".join(row) for row in np.char.mod("%.6f", positions).tolist())
+    f = "\n".join("f " + " ".join(row) for row in (triangles + 1).astype(str).tolist())
+    return (v + "\n" + f + "\n").encode()
+
+
+def m_big_hole(rng, data, sizes=None):
+    """A dome (a hemisphere of a few rings) whose rim is one hole of n boundary vertices, the rim jagged."""
+    n = rng.choice((sizes or SIZES)["hole"])
+    rings = 4
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    jag = 1.0 + 0.15 * rng.random() * np.sin(rng.randrange(3, 40) * t)
+    elev = np.linspace(0.0, 0.5 * np.pi, rings + 1)[:-1]  # ring 0 is the rim; the pole closes the top
+    ring_r = np.cos(elev)[:, None] * jag[None, :]
+    pts = np.stack([ring_r * np.cos(t), ring_r * np.sin(t), np.repeat(np.sin(elev)[:, None], n, 1)], -1)
+    pts = np.concatenate([pts.reshape(-1, 3), [[0.0, 0.0, 1.0]]])
+    i = np.arange(n)
+    j = (i + 1) % n
+    quads = [(r * n + i, r * n + j, (r + 1) * n + j, (r + 1) * n + i) for r in range(rings - 1)]
+    tris = [np.stack([a, b, c], 1) for a, b, c, d in quads] + [np.stack([a, c, d], 1) for a, b, c, d in quads]
+    top = (rings - 1) * n
+    tris.append(np.stack([top + i, top + j, np.full(n, rings * n)], 1))
+    return _obj_text(pts, np.concatenate(tris))
+
+
+def m_flat_grid(rng, data, sizes=None):
+    """A flat square grid of k x k cells (2 k^2 triangles) in one plane, possibly tilted."""
+    k = rng.choice((sizes or SIZES)["grid"])
+    u = np.linspace(-1.0, 1.0, k + 1)
+    x, y = np.meshgrid(u, u)
+    pts = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], 1)
+    if rng.random() < 0.5:  # tilted: the plane is no axis plane
+        a = rng.random() * np.pi
+        rot = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
+        pts = pts @ rot.T
+    v = np.arange((k + 1) * (k + 1)).reshape(k + 1, k + 1)
+    a, b, c, d = v[:-1, :-1].ravel(), v[:-1, 1:].ravel(), v[1:, 1:].ravel(), v[1:, :-1].ravel()
+    return _obj_text(pts, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]))
+
+
 MUTATIONS = [
     m_truncate,
     m_splice,
@@ -237,12 +295,17 @@ MUTATIONS = [
     m_drop_lines,
     m_garbage_token,
     m_only_faces,
+    m_big_hole,
+    m_flat_grid,
 ]
+SIZED = (m_big_polygon, m_big_hole, m_flat_grid)  # generated meshes: they take the size table, not the base mesh
 
 
-def cases(seed: int, count: int, meshes: dict[str, bytes]):
-    """``count`` cases, the same for the same seed: every mutation and hostile kind in turn, random inputs."""
+def cases(seed: int, count: int, meshes: dict[str, bytes], large: bool = False):
+    """``count`` cases, the same for the same seed: every mutation and hostile kind in turn, random inputs
+    (``large``: the generated holes and grids at :data:`LARGE_SIZES`)."""
     rng = random.Random(seed)
+    sizes = LARGE_SIZES if large else SIZES
     names = sorted(meshes)
     kinds = [m.__name__[2:] for m in MUTATIONS] + [f"special-{k}" for k in SPECIAL_KINDS]
     for i in range(count):
@@ -252,16 +315,19 @@ def cases(seed: int, count: int, meshes: dict[str, bytes]):
             yield Case(f"{i:05d}_{kind}", special=kind[len("special-") :], technique=technique, kind=kind)
             continue
         base = rng.choice(names)
-        data = _apply(MUTATIONS[kinds.index(kind)], rng, meshes[base])
-        if rng.random() < 0.15:  # a second mutation on top
-            data = _apply(rng.choice(MUTATIONS), rng, data)
+        mutate = MUTATIONS[kinds.index(kind)]
+        data = _apply(mutate, rng, meshes[base], sizes)
+        if mutate in SIZED:
+            base = "generated"
+        elif rng.random() < 0.15:  # a second mutation on top
+            data = _apply(rng.choice([m for m in MUTATIONS if m not in SIZED]), rng, data, sizes)
         yield Case(f"{i:05d}_{kind}_{base}", data=data, technique=technique, kind=kind)
 
 
-def _apply(mutate, rng, data: bytes) -> bytes:
+def _apply(mutate, rng, data: bytes, sizes=None) -> bytes:
     """One mutation; one that finds nothing to work on (no faces left, say) splices bytes instead."""
     try:
-        return mutate(rng, data)
+        return mutate(rng, data, sizes) if mutate in SIZED else mutate(rng, data)
     except (IndexError, ValueError):
         return m_splice(rng, data)
 
@@ -299,13 +365,43 @@ def make_file(case: Case, folder: str) -> tuple[str, bool]:
 # -- running --------------------------------------------------------------------------------------
 
 
-def _call(argv: list[str]) -> tuple[int | None, str, str]:
+class CaseTimeout(BaseException):
+    """Raised into a case that ran past its time limit (a BaseException: no ``except Exception`` swallows it)."""
+
+
+@contextlib.contextmanager
+def _time_limit(seconds: float | None):
+    """Raise :class:`CaseTimeout` in this thread after ``seconds`` (SIGALRM: the main thread of a POSIX
+    process only; elsewhere, or without a limit, nothing is enforced and the caller's own limit holds,
+    as ``scripts/fuzz.py``'s per-batch child timeout)."""
+    if not seconds or not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expired(signum, frame):
+        raise CaseTimeout()
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _call(argv: list[str], time_limit: float | None = None) -> tuple[int | str | None, str, str]:
+    """``cli.main(argv)``: ``(exit code, stdout, stderr)``; the code is None after a traceback and
+    ``"timeout"`` when the call ran past ``time_limit`` seconds."""
     from .. import cli
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
-            code = cli.main(argv)
+            with _time_limit(time_limit):
+                code = cli.main(argv)
+        except CaseTimeout:
+            code = "timeout"
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
         except BaseException:  # noqa: BLE001 - a traceback is exactly what the fuzzer looks for
@@ -323,11 +419,18 @@ def _stem(path: str) -> str:
     return os.path.splitext(os.path.basename(path))[0]
 
 
-def check_one(path: str, case: Case, out_dir: str, size: str = "16x12") -> tuple[str, str | None]:
-    """Render one file; ``(outcome, anomaly or None)`` with outcome ``rendered`` or ``refused``."""
+def check_one(
+    path: str, case: Case, out_dir: str, size: str = "16x12", time_limit: float | None = CASE_SECONDS
+) -> tuple[str, str | None]:
+    """Render one file; ``(outcome, anomaly or None)`` with outcome ``rendered``, ``refused``, ``crashed``
+    or ``timeout``."""
     extra = SMALL_MAPS if "shadow-map" in case.technique else []
     argv = ["-o", path, "--technique", case.technique, "--size", size, "--out", out_dir, "--quiet", *extra]
-    code, _, err = _call(argv)
+    t0 = time.perf_counter()
+    code, _, err = _call(argv, time_limit)
+    if code == "timeout":
+        spent = time.perf_counter() - t0
+        return "timeout", f"no answer within {time_limit:g} s ({case.technique}, stopped after {spent:.0f} s)"
     lines = [ln for ln in err.splitlines() if ln.strip()]
     label = case.technique
     outputs = sorted(os.listdir(out_dir)) if os.path.isdir(out_dir) else []
@@ -357,8 +460,9 @@ def check_one(path: str, case: Case, out_dir: str, size: str = "16x12") -> tuple
     return "crashed", f"exit code {code}: {lines[-1] if lines else ''}"
 
 
-def run_cases(case_list, work_dir: str, log=None) -> dict:
-    """Check each case alone, then all the usable ones in one multi-file call; return a summary."""
+def run_cases(case_list, work_dir: str, log=None, time_limit: float | None = CASE_SECONDS) -> dict:
+    """Check each case alone (each within ``time_limit`` seconds), then all the usable ones in one
+    multi-file call (within the sum of their limits); return a summary."""
     inputs = os.path.join(work_dir, "in")
     os.makedirs(inputs, exist_ok=True)
     results, anomalies, paths = {}, [], []
@@ -368,28 +472,32 @@ def run_cases(case_list, work_dir: str, log=None) -> dict:
             results[case.name] = "skipped"
             continue
         out_dir = os.path.join(work_dir, "out", case.name)
-        outcome, anomaly = check_one(path, case, out_dir)
+        outcome, anomaly = check_one(path, case, out_dir, time_limit=time_limit)
         results[case.name] = outcome
         if anomaly:
             anomalies.append(f"{case.name}: {anomaly}")
         if log:
             log(f"{case.name}: {outcome}" + (f"  ANOMALY {anomaly}" if anomaly else ""))
-        if case.technique == "none":
+        if case.technique == "none" and outcome in ("rendered", "refused"):
             paths.append((path, outcome))
     # the same files in one call: the good ones still render next to the bad ones
     together = os.path.join(work_dir, "together")
     if paths:
-        code, _, err = _call(["-o", *[p for p, _ in paths], "--size", "16x12", "--out", together, "--quiet"])
-        written = set(os.listdir(together)) if os.path.isdir(together) else set()
-        for p, outcome in paths:
-            has = f"{_stem(p)}_none.png" in written
-            if has != (outcome == "rendered"):
-                anomalies.append(f"multi-file run: {os.path.basename(p)} was {outcome} alone, png {has} together")
-        errors = [ln for ln in err.splitlines() if ln.strip()]
-        refused = sum(1 for _, o in paths if o == "refused")
-        if code is None or len(errors) != refused:
-            anomalies.append(f"multi-file run: exit {code}, {len(errors)} error lines for {refused} refused files")
-    counts = {k: list(results.values()).count(k) for k in ("rendered", "refused", "crashed", "skipped")}
+        argv = ["-o", *[p for p, _ in paths], "--size", "16x12", "--out", together, "--quiet"]
+        code, _, err = _call(argv, time_limit * len(paths) if time_limit else None)
+        if code == "timeout":
+            anomalies.append(f"multi-file run: no answer within {time_limit * len(paths):g} s")
+        else:
+            written = set(os.listdir(together)) if os.path.isdir(together) else set()
+            for p, outcome in paths:
+                has = f"{_stem(p)}_none.png" in written
+                if has != (outcome == "rendered"):
+                    anomalies.append(f"multi-file run: {os.path.basename(p)} was {outcome} alone, png {has} together")
+            errors = [ln for ln in err.splitlines() if ln.strip()]
+            refused = sum(1 for _, o in paths if o == "refused")
+            if code is None or len(errors) != refused:
+                anomalies.append(f"multi-file run: exit {code}, {len(errors)} error lines for {refused} refused files")
+    counts = {k: list(results.values()).count(k) for k in ("rendered", "refused", "crashed", "timeout", "skipped")}
     return {"counts": counts, "anomalies": anomalies, "results": results}
 
 
