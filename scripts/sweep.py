@@ -5,8 +5,11 @@
 
 Without ``--scheduler`` a LocalCluster of N process workers runs it (default: one per core).
 Each item writes its image, sidecar (and NPZ passes with ``passes: true``) under
-``OUT/items/<item>/`` and one row; ``OUT/results.csv`` is the table.  Started again, a sweep
-skips what is done.  ``--report`` writes ``OUT/report.md`` with plots.  See docs/sweeps.md.
+``OUT/items/<item>/`` and one row; ``OUT/results.csv`` (and ``results.parquet``, typed) is the
+table.  Started again, a sweep skips what is done and renders again what failed for the
+machinery's sake (a dead worker, a lost scheduler).  Ctrl-C stops it cleanly (the table written,
+exit 130); exit 1 when some rows hold an error.  ``--report`` writes ``OUT/report.md`` with
+matplotlib plots (PNG and SVG).  See docs/sweeps.md.
 """
 
 import os

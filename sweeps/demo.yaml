@@ -5,7 +5,8 @@ meshes: [../assets/spot.obj, "../assets/*.obj"]   # the repository's test meshes
 techniques: [shadow-map, shadow-volume, ssao+shadow-map]
 sizes: [320x240]
 lights: ["default", "sun:elev=30 point:elev=60:dist=3"]   # a rig: "default" (3 spots), "default:N", or --light specs
-settings:
-  shadow-map: {size: [1024, 2048], filter: [pcf, pcss]}   # setting names as in the sidecar
+settings:   # setting names as in the sidecar
+  # fixed-size maps, so the size matters (screen-matched maps, the default, never reach a 512 or 2048 cap at 320x240)
+  shadow-map: {resolution: [fixed], size: [512, 2048], filter: [pcf, pcss]}
   shadow-volume: {casters: [both, auto]}
 fidelity: true   # mismatch, interior mismatch (shadows), AO MAE and correlation against the ray-cast oracle

@@ -140,7 +140,7 @@ ao_pixels: 400
     )
     s = sweep_spec.load(path)
     first = runner.run(s, workers=2, progress=False, log=lambda *a: None)
-    assert first["workers"] == 2
+    assert first["workers"] == 2 and first["errors_total"] == 4 and len(first["error_items"]) == 4
     assert first["items"] == 12 and first["rendered"] == 12 and first["skipped"] == 0
     assert first["errors"] == 4  # the broken mesh, once per technique and setting
 
@@ -174,7 +174,14 @@ ao_pixels: 400
     assert all(flags.count(True) == 1 for flags in loads.values()) and len(loads) < len(good)
     assert len({r["worker"] for r in rows}) == 2  # both workers rendered
     errors = [r for r in rows if r["error"]]
-    assert {r["mesh_name"] for r in errors} == {"broken"}
+    assert {r["mesh_name"] for r in errors} == {"broken"} and {r["error_kind"] for r in errors} == {"input"}
+    import pyarrow.parquet as pq
+
+    typed = pq.read_table(os.path.join(s.out, "results.parquet"))
+    assert typed.num_rows == 12 and str(typed.schema.field("width").type) == "int64"
+    assert (
+        str(typed.schema.field("mismatch").type) == "double" and str(typed.schema.field("mesh_loaded").type) == "bool"
+    )
     assert all("broken.obj" in r["error"] and "\n" not in r["error"] for r in errors)
     # no item writes half files: only finished names in the item folders
     leftovers = [f for _, _, fs in os.walk(s.out) for f in fs if f.endswith(".tmp") or ".tmp." in f]
@@ -203,9 +210,11 @@ ao_pixels: 400
     page = report.write(s.out)
     text = open(page, encoding="utf-8").read()
     for name in ("mismatch", "interior_mismatch", "ao_mae"):
-        assert f"plots/{name}.svg" in text
+        assert f"plots/{name}.png" in text and f"plots/{name}.svg" in text
         svg = xml.dom.minidom.parse(os.path.join(s.out, "plots", f"{name}.svg"))
-        assert svg.getElementsByTagName("circle")
+        assert svg.getElementsByTagName("path")
+        assert open(os.path.join(s.out, "plots", f"{name}.png"), "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    assert "Averages cover unequal item sets" not in text  # the broken mesh fails every setting alike
     assert "| shadow-map | shadow-map.size=512 | 2 |" in text
     assert "## Errors (4)" in text
 
@@ -238,3 +247,69 @@ def test_rigs_and_cameras_build_like_render_py():
         build_scene(mesh, axes, "sun:elevation=30", "default")
     with pytest.raises(ValueError, match="default:N needs a number"):
         build_scene(mesh, axes, "default:many", "default")
+
+
+@pytest.mark.slow
+def test_error_rows_exit_1_and_infrastructure_errors_are_retried(tmp_path, capsys):
+    """Issue 25: a sweep with error rows exits 1 naming them; an infrastructure error row (a dead worker) renders
+    again on the next run by itself, an input error (a broken mesh) stays."""
+    from shadow_addon.sweep import table
+    from shadow_addon.sweep.cli import main
+
+    (tmp_path / "broken.obj").write_text("not an OBJ\n")
+    path = write_spec(
+        tmp_path,
+        f"out: out\nmeshes: [{asset('dodecahedron.obj')}, broken.obj]\ntechniques: [none]\nsizes: [32x24]\n"
+        "frames: 1\nwarmup: 0\n",
+    )
+    assert main([path, "--workers", "1", "--no-progress", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sweep.py: 1 of 2 items hold an error: ") and "broken" in err[0]
+    rows = {r["mesh_name"]: r for r in table.read(str(tmp_path / "out"))}
+    good = rows["dodecahedron"]
+    row_path = tmp_path / "out" / "items" / good["item"] / "row.json"
+    data = json.loads(row_path.read_text())
+    data.update(error="KilledWorker: the worker died", error_kind="infrastructure")
+    row_path.write_text(json.dumps(data))
+    assert main([path, "--workers", "1", "--no-progress"]) == 1
+    out = capsys.readouterr().out
+    assert "1 done already, 1 to render (1 of them again after an error)" in out
+    rows = {r["mesh_name"]: r for r in table.read(str(tmp_path / "out"))}
+    assert rows["dodecahedron"]["error"] is None and rows["broken"]["error_kind"] == "input"
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_coordinator_only_writes_the_table_and_exits_130(tmp_path):
+    """Ctrl-C as a terminal sends it (SIGINT to the whole foreground process group): one line, exit 130, no
+    traceback from any worker or render process, the table written; the next run renders only what is missing."""
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT
+
+    meshes = ", ".join(asset(n) for n in ("dodecahedron.obj", "suzanne.obj", "spot.obj", "teapot.obj"))
+    path = write_spec(
+        tmp_path,
+        f"out: out\nmeshes: [{meshes}]\ntechniques: [shadow-volume, shadow-map, ssao]\nsizes: [64x48]\n"
+        "frames: 2\nwarmup: 1\n",
+    )
+    cmd = [sys.executable, os.path.join(ROOT, "scripts", "sweep.py"), path, "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    items = tmp_path / "out" / "items"
+    deadline = time.time() + 240
+    while time.time() < deadline and not any(items.glob("*/row.json")):
+        time.sleep(0.2)
+    assert any(items.glob("*/row.json")), "no item finished"
+    os.killpg(proc.pid, signal.SIGINT)  # the whole process group, as the terminal does
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err[-3000:]
+    assert lines[-1].startswith("sweep.py: interrupted: ") and "run again" in lines[-1]
+    assert (tmp_path / "out" / "results.csv").exists()
+    done = len(list(items.glob("*/row.json")))
+    assert 1 <= done < 12
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert f"{done} done already, {12 - done} to render" in rerun.stdout

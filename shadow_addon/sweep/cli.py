@@ -1,4 +1,9 @@
-"""``scripts/sweep.py``: run a sweep file, or ``--report`` on its results.  One-line errors, exit 2."""
+"""``scripts/sweep.py``: run a sweep file, or ``--report`` on its results.
+
+Exit codes: 0 every item done without error; 1 some rows hold an error (the count and the first
+few items are named on stderr); 2 a bad sweep file, option or cluster (one line); 130 interrupted
+(Ctrl-C: the table holds what was done, a rerun renders the rest).
+"""
 
 from __future__ import annotations
 
@@ -7,14 +12,19 @@ import os
 import sys
 
 PROG = "sweep.py"
+EXIT_ITEM_ERRORS = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+NAMED_ERRORS = 3  # error items named on the last line
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=PROG,
         description="Render meshes x techniques x settings on a Dask cluster (a local one by default).",
-        epilog="Relative paths in a sweep file are relative to the file's folder. See docs/sweeps.md.",
+        epilog="Relative paths in a sweep file are relative to the file's folder. Exit codes: 0 all items done, "
+        "1 some rows hold an error, 2 bad input, 130 interrupted. See docs/sweeps.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("spec", metavar="SPEC", help="sweep file (.yaml/.yml/.json); with --report also an output folder")
     p.add_argument(
@@ -64,7 +74,7 @@ def main(argv=None) -> int:
     from . import runner
 
     try:
-        runner.run(
+        summary = runner.run(
             spec,
             workers=args.workers,
             scheduler=args.scheduler,
@@ -77,4 +87,22 @@ def main(argv=None) -> int:
     except OSError as exc:
         where = exc.filename or spec.out
         return fail(f"{where}: {exc.strerror or exc}")
+    except KeyboardInterrupt:  # before the items were submitted (the cluster starting)
+        print(f"{PROG}: interrupted before any item rendered; run again to start", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if summary["interrupted"]:
+        print(
+            f"{PROG}: interrupted: {summary['done']} of {summary['items']} items done, table written; "
+            "run again to render the rest",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    if summary["errors_total"]:
+        named = "; ".join(summary["error_items"][:NAMED_ERRORS])
+        more = f"; and {summary['errors_total'] - NAMED_ERRORS} more" if summary["errors_total"] > NAMED_ERRORS else ""
+        print(
+            f"{PROG}: {summary['errors_total']} of {summary['items']} items hold an error: {named}{more}",
+            file=sys.stderr,
+        )
+        return EXIT_ITEM_ERRORS
     return 0

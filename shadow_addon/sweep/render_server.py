@@ -164,10 +164,14 @@ def render_item(state: State, item: dict) -> dict:
             raise RuntimeError(state.gpu_error)
         row.update(_render(state, item))
     except MeshError as exc:
-        row["error"] = str(exc)
+        row["error"], row["error_kind"] = str(exc), "input"
     except Exception as exc:  # noqa: BLE001 - any failure is this item's error row, never the sweep's end
         text = " ".join(str(exc).split())
         row["error"] = f"{type(exc).__name__}: {text}" if not isinstance(exc, ValueError) else text
+        # a refused setting or rig is the input's; no GPU on this worker is the machine's; the rest is ours
+        row["error_kind"] = (
+            "input" if isinstance(exc, ValueError) else "infrastructure" if state.gpu_error else "internal"
+        )
     row["wall_s"] = time.perf_counter() - start
     row["render_pid"] = os.getpid()
     state.stats["items"] += 1

@@ -4,14 +4,17 @@ One point per (technique, settings) — averaged over the sweep's meshes, rigs, 
 placed by its cost (median frame time) against each fidelity figure: shadow mismatch, interior
 mismatch, AO mean absolute error.  Points no other point beats on both cost and error (the Pareto
 front) are ringed and starred in the table: those are the settings worth choosing from.
-Plots are SVG files written by hand (no plotting library), beside ``report.md`` in ``plots/``.
+Plots are drawn with matplotlib, PNG (shown in the page) and SVG, beside ``report.md`` in ``plots/``:
+one panel per mesh and/or size where the sweep has several (averaging them away hid what differs),
+one colour per technique and one marker per setting (a legend names them: no labels to collide),
+min-max bars where a point covers several items (rigs, cameras: its repeats), and a note under a
+plot whose averages cover unequal item sets (after errors).
 """
 
 from __future__ import annotations
 
 import math
 import os
-from html import escape
 
 from . import table
 
@@ -61,70 +64,125 @@ def points(rows: list[dict]) -> list[dict]:
     return out
 
 
-def _ticks(lo: float, hi: float, n: int = 5) -> list[float]:
-    if hi <= lo:
-        hi = lo + (abs(lo) or 1.0)
-    raw = (hi - lo) / n
-    mag = 10 ** math.floor(math.log10(raw))
-    step = min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw), default=10 * mag)
-    start = math.floor(lo / step) * step
-    return [start + i * step for i in range(int(math.ceil((hi - start) / step)) + 1)]
+MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "h", "p"]
+MAX_PANELS = 12
 
 
-def scatter_svg(pts: list[dict], key: str, title: str, scale: float, unit: str, colors: dict) -> str:
-    """An SVG scatter plot: frame ms (x) against one figure (y), one colour per technique."""
-    W, H, L, R, T, B = 720, 440, 70, 190, 36, 50
-    xs = [p["frame_ms"] for p in pts]
-    ys = [p[key] * scale for p in pts]
-    xt = _ticks(0.0, max(xs) * 1.05)
-    yt = _ticks(0.0, max(ys) * 1.1 if max(ys) > 0 else 1.0)
-    x0, x1, y0, y1 = xt[0], xt[-1], yt[0], yt[-1]
+def panel_keys(rows: list[dict]) -> tuple[list[str], callable]:
+    """How the plots split into panels: one per mesh and/or size where the sweep has several (at most
+    :data:`MAX_PANELS`; beyond that one panel of all), and the function giving a row's panel."""
+    good = [r for r in rows if not r.get("error")]
+    meshes = sorted({r["mesh_name"] for r in good})
+    sizes = sorted({f"{int(r['width'])}x{int(r['height'])}" for r in good if r.get("width")})
+    by_mesh, by_size = len(meshes) > 1, len(sizes) > 1
+    if len(meshes) ** by_mesh * len(sizes) ** by_size > MAX_PANELS:
+        by_mesh = by_size = False
 
-    def px(x):
-        return L + (x - x0) / (x1 - x0) * (W - L - R)
+    def key(r):
+        parts = [r["mesh_name"]] if by_mesh else []
+        if by_size:
+            parts.append(f"{int(r['width'])}x{int(r['height'])}")
+        return ", ".join(parts) or "all items"
 
-    def py(y):
-        return H - B - (y - y0) / (y1 - y0) * (H - T - B)
+    return sorted({key(r) for r in good}), key
 
-    s = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" '
-        'font-family="sans-serif" font-size="12">',
-        f'<rect width="{W}" height="{H}" fill="white"/>',
-        f'<text x="{L}" y="22" font-size="15" font-weight="bold">{escape(title)} against frame time</text>',
-    ]
-    for t in xt:
-        s.append(f'<line x1="{px(t):.1f}" y1="{T}" x2="{px(t):.1f}" y2="{H - B}" stroke="#e6e6e6"/>')
-        s.append(f'<text x="{px(t):.1f}" y="{H - B + 16}" text-anchor="middle">{t:g}</text>')
-    for t in yt:
-        s.append(f'<line x1="{L}" y1="{py(t):.1f}" x2="{W - R}" y2="{py(t):.1f}" stroke="#e6e6e6"/>')
-        s.append(f'<text x="{L - 6}" y="{py(t) + 4:.1f}" text-anchor="end">{t:g}</text>')
-    s.append(f'<rect x="{L}" y="{T}" width="{W - L - R}" height="{H - T - B}" fill="none" stroke="#444"/>')
-    s.append(f'<text x="{(L + W - R) / 2}" y="{H - 12}" text-anchor="middle">frame time (ms, median)</text>')
-    s.append(
-        f'<text x="16" y="{(T + H - B) / 2}" text-anchor="middle" transform="rotate(-90 16 {(T + H - B) / 2})">'
-        f"{escape(title)}{' (' + unit + ')' if unit else ''}</text>"
-    )
-    front = sorted((p for p in pts if p.get(f"pareto_{key}")), key=lambda p: p["frame_ms"])
-    if len(front) > 1:
-        path = " ".join(f"{px(p['frame_ms']):.1f},{py(p[key] * scale):.1f}" for p in front)
-        s.append(f'<polyline points="{path}" fill="none" stroke="#999" stroke-dasharray="4 3"/>')
-    for p in pts:
-        x, y, c = px(p["frame_ms"]), py(p[key] * scale), colors[p["technique"]]
-        tip = escape(f"{p['technique']} {p['settings']}: {p['frame_ms']:.1f} ms, {p[key] * scale:.4g}{unit}")
-        s.append(
-            f'<circle cx="{x:.1f}" cy="{y:.1f}" r="5" fill="{c}" fill-opacity="0.85"><title>{tip}</title></circle>'
-        )
-        if p.get(f"pareto_{key}"):
-            s.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="8.5" fill="none" stroke="{c}"/>')
-        s.append(f'<text x="{x + 7:.1f}" y="{y - 7:.1f}" font-size="10" fill="#333">{p["n"]}</text>')
-    for i, (tech, c) in enumerate(colors.items()):
-        if not any(p["technique"] == tech for p in pts):
+
+def panel_points(rows: list[dict], key: str, panel_of) -> dict[str, list[dict]]:
+    """Per panel: one point per (technique, settings) with the mean, min and max of frame time and ``key``
+    over its rows (several rigs, cameras, meshes or sizes in one panel are its repeats)."""
+    groups: dict = {}
+    for r in rows:
+        if r.get("error") or r.get(key) is None or r.get("frame_ms") is None:
             continue
-        y = T + 14 + 18 * i
-        s.append(f'<circle cx="{W - R + 16}" cy="{y - 4}" r="5" fill="{c}"/>')
-        s.append(f'<text x="{W - R + 26}" y="{y}">{escape(tech)}</text>')
-    s.append("</svg>")
-    return "\n".join(s) + "\n"
+        groups.setdefault(panel_of(r), {}).setdefault((r["technique"], r.get("settings_label") or "defaults"), [])
+        groups[panel_of(r)][(r["technique"], r.get("settings_label") or "defaults")].append(r)
+    out = {}
+    for panel, by_setting in groups.items():
+        pts = []
+        for (tech, label), rs in sorted(by_setting.items()):
+            xs = [float(r["frame_ms"]) for r in rs]
+            ys = [float(r[key]) for r in rs]
+            pts.append(
+                {
+                    "technique": tech,
+                    "settings": label,
+                    "items": len(rs),
+                    "x": sum(xs) / len(xs),
+                    "x_range": (min(xs), max(xs)),
+                    "y": sum(ys) / len(ys),
+                    "y_range": (min(ys), max(ys)),
+                }
+            )
+        out[panel] = pts
+    return out
+
+
+def unequal_note(rows: list[dict], key: str) -> str | None:
+    """A sentence where the averages of one figure cover unequal item sets (errors removed some items)."""
+    counts: dict = {}
+    for r in rows:
+        if r.get("error") or r.get(key) is None:
+            continue
+        label = f"{r['technique']} {r.get('settings_label') or 'defaults'}"
+        counts[label] = counts.get(label, 0) + 1
+    if len(set(counts.values())) <= 1:
+        return None
+    lo, hi = min(counts.values()), max(counts.values())
+    short = sorted(k for k, v in counts.items() if v < hi)
+    return (
+        f"Averages cover unequal item sets: {len(short)} of {len(counts)} settings have fewer items "
+        f"({lo} to {hi}; first: {short[0]}), usually because some of their items failed."
+    )
+
+
+def figure(rows: list[dict], key: str, title: str, scale: float, unit: str, colors: dict):
+    """A matplotlib figure: one panel per mesh/size, frame time (x) against ``key`` (y), one colour per
+    technique and one marker per setting, min-max bars where a point has several items, a shared legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels, panel_of = panel_keys(rows)
+    data = panel_points(rows, key, panel_of)
+    panels = [p for p in panels if p in data]
+    n = len(panels)
+    cols = min(n, 3)
+    nrows = -(-n // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols + 3.2, 3.6 * nrows + 0.8), squeeze=False)
+    settings_of: dict = {}
+    for ps in data.values():
+        for p in ps:
+            settings_of.setdefault(p["technique"], [])
+            if p["settings"] not in settings_of[p["technique"]]:
+                settings_of[p["technique"]].append(p["settings"])
+    handles = {}
+    for ax, panel in zip(axes.flat, panels):
+        for p in data[panel]:
+            c = colors[p["technique"]]
+            m = MARKERS[settings_of[p["technique"]].index(p["settings"]) % len(MARKERS)]
+            x, y = p["x"], p["y"] * scale
+            spread = p["items"] > 1
+            xerr = [[x - p["x_range"][0]], [p["x_range"][1] - x]] if spread else None
+            yerr = [[y - p["y_range"][0] * scale], [p["y_range"][1] * scale - y]] if spread else None
+            ax.errorbar(x, y, xerr=xerr, yerr=yerr, fmt="none", ecolor=c, alpha=0.45, elinewidth=1, capsize=2)
+            h = ax.scatter([x], [y], color=c, marker=m, s=46, edgecolors="black", linewidths=0.5, zorder=3)
+            handles.setdefault(f"{p['technique']}: {p['settings']}", h)
+        ax.set_title(panel, fontsize=10)
+        ax.set_xlabel("frame time (ms, median per item)", fontsize=9)
+        ax.set_ylabel(f"{title}{' (' + unit + ')' if unit else ''}", fontsize=9)
+        ax.grid(True, color="#e6e6e6")
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
+        ax.tick_params(labelsize=8)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title[0].upper() + title[1:]} against frame time (bars: min-max over the items)", fontsize=12)
+    fig.legend(
+        list(handles.values()), list(handles), loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False
+    )
+    fig.tight_layout()
+    return fig
 
 
 def _fmt(v, scale=1.0, digits=4):
@@ -146,16 +204,23 @@ def markdown(rows: list[dict], plots: dict[str, str]) -> str:
         f"techniques {', '.join(techniques)}, sizes {', '.join(sizes)}; {len(workers)} worker(s), "
         f"{busy:.1f} s of rendering in all.",
         "",
-        "Each point is one technique with one point of its settings grid, averaged over the sweep's meshes, light "
-        "rigs, cameras and sizes: cost is the median frame time (GPU-synchronised passes), fidelity is measured "
-        "against the ray-cast oracle (mismatch: share of lightable pixels whose hard visibility is wrong; interior: "
-        "the same away from shadow edges; AO: mean absolute error against ray-traced AO). Ringed points and ★ rows "
-        "are the Pareto front: nothing else in the sweep is both cheaper and more faithful.",
+        "In the plots, each point is one technique with one point of its settings grid in one panel (one panel "
+        "per mesh and size where the sweep has several), averaged over that panel's items (light rigs, cameras), "
+        "with bars from the least to the most of them; the table averages over every item. Cost is the median "
+        "frame time (GPU-synchronised passes); fidelity is measured against the ray-cast oracle (mismatch: share of "
+        "lightable pixels whose hard visibility is wrong; interior: the same away from shadow edges; AO: mean "
+        "absolute error against ray-traced AO). ★ rows are the Pareto front: nothing else in the sweep is both "
+        "cheaper and more faithful.",
         "",
     ]
     for key, title, _scale, _unit in FIGURES:
         if key in plots:
-            out += [f"## {title[0].upper() + title[1:]}", "", f"![{title} against frame time]({plots[key]})", ""]
+            png, svg = plots[key]
+            out += [f"## {title[0].upper() + title[1:]}", "", f"![{title} against frame time]({png})", ""]
+            out += [f"[SVG]({svg})", ""]
+            note = unequal_note(rows, key)
+            if note:
+                out += [f"*{note}*", ""]
     if not plots:
         out += ["No fidelity figures in this sweep (set `fidelity: true` in the sweep file to get them).", ""]
     out += [
@@ -193,19 +258,29 @@ def write(out_dir: str) -> str:
         rows = table.read(path)
     except (OSError, ValueError, KeyError) as exc:
         raise ReportError(f"{path}: cannot read the results table ({exc})") from None
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise ReportError(
+            "--report draws with matplotlib, which is not installed here (pip install matplotlib)"
+        ) from None
     pts = points(rows)
     techs = sorted({p["technique"] for p in pts})
     colors = {t: PALETTE[i % len(PALETTE)] for i, t in enumerate(techs)}
     plots = {}
     for key, title, scale, unit in FIGURES:
-        have = [p for p in pts if p[key] is not None and p["frame_ms"] is not None]
-        if not have:
+        if not any(p[key] is not None and p["frame_ms"] is not None for p in pts):
             continue
-        rel = f"plots/{key}.svg"
-        with atomic_path(os.path.join(out_dir, rel), ".svg") as tmp:
-            with open(tmp, "w", encoding="utf-8") as fh:
-                fh.write(scatter_svg(have, key, title, scale, unit, colors))
-        plots[key] = rel
+        import matplotlib.pyplot as plt
+
+        fig = figure(rows, key, title, scale, unit, colors)
+        try:
+            for ext in ("png", "svg"):
+                with atomic_path(os.path.join(out_dir, f"plots/{key}.{ext}"), "." + ext) as tmp:
+                    fig.savefig(tmp, format=ext, dpi=110, bbox_inches="tight")
+        finally:
+            plt.close(fig)
+        plots[key] = (f"plots/{key}.png", f"plots/{key}.svg")
     page = os.path.join(out_dir, REPORT_NAME)
     with atomic_path(page, ".md") as tmp:
         with open(tmp, "w", encoding="utf-8") as fh:

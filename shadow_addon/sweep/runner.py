@@ -3,20 +3,32 @@
 What is done (an item whose ``row.json`` is on disk) is skipped; the rest is submitted, one task
 per item; each task's row is written by the worker as soon as the item is done, and the table is
 assembled from those rows at the end (so a killed sweep loses at most the items in flight).
+
+Ctrl-C reaches only this coordinator: the workers are started with SIGINT ignored and their render
+processes run in process groups of their own.  It stops submitting, cancels what has not started,
+gives the items in flight :data:`GRACE_S` seconds to finish, writes the table and ends with one line
+(``scripts/sweep.py`` exits 130).  An item that failed for the machinery's sake (a worker or render
+process that died, a lost scheduler, a result that did not deserialise) has an ``infrastructure``
+error row and is rendered again by the next run; only errors of the input stay.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import logging
 import os
+import signal
 import sys
 import time
 
 from . import table
 from .spec import Spec, plan
-from .worker import ROOT, ROW_FILE, write_row
+from .worker import INFRASTRUCTURE, RETRIED, ROOT, ROW_FILE, write_row
+
+GRACE_S = 5.0
+"""Seconds an interrupted sweep waits for the items in flight before it cancels them."""
 
 
 class SweepError(RuntimeError):
@@ -68,7 +80,7 @@ def local_cluster(n_workers: int):
     if "LP_NUM_THREADS" not in os.environ:
         env["LP_NUM_THREADS"] = str(max(1, default_workers() // n_workers))
     spawnable_sys_path()  # nannies spawn (and re-spawn) workers from this process, now and later
-    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}), _sigint_ignored():
         return LocalCluster(
             n_workers=n_workers,
             threads_per_worker=1,
@@ -79,6 +91,21 @@ def local_cluster(n_workers: int):
             env=env,
             silence_logs=logging.ERROR,
         )
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while the cluster's processes start: they inherit it (Python keeps an ignored SIGINT
+    ignored), so a Ctrl-C in the terminal reaches only the coordinator, not every worker with a traceback."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to change
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _progress(total: int, enabled: bool):
@@ -105,11 +132,13 @@ def run(
     os.makedirs(spec.out, exist_ok=True)
     for w in spec.warnings:
         log(f"sweep: warning: {w}")
-    todo = []
+    todo, retried = [], 0
     for it in items:
         row = read_row(it)
-        if row is None or (retry_errors and row.get("error")):
+        again = row is not None and row.get("error") and (retry_errors or row.get("error_kind") in RETRIED)
+        if row is None or again:
             todo.append(it)
+            retried += bool(again)
     summary = {
         "items": len(items),
         "skipped": len(items) - len(todo),
@@ -118,18 +147,28 @@ def run(
         "workers": 0,
         "dashboard": None,
         "out": spec.out,
+        "interrupted": False,
     }
-    log(f"sweep: {len(items)} items, {summary['skipped']} done already, {len(todo)} to render")
-    if todo:
-        summary.update(_submit(spec, todo, workers, scheduler, progress, log))
-    rows = [r for r in (read_row(it) for it in items) if r is not None]
-    summary["table"] = table.write(spec.out, rows)
-    summary["errors_total"] = sum(1 for r in rows if r.get("error"))
-    summary["seconds"] = time.perf_counter() - start
-    log(
-        f"sweep: {summary['rendered']} rendered ({summary['errors']} with errors), {summary['skipped']} skipped, "
-        f"in {summary['seconds']:.1f} s; table: {', '.join(summary['table'])}"
-    )
+    again_note = f" ({retried} of them again after an error)" if retried else ""
+    log(f"sweep: {len(items)} items, {summary['skipped']} done already, {len(todo)} to render{again_note}")
+    try:
+        if todo:
+            summary.update(_submit(spec, todo, workers, scheduler, progress, log))
+    finally:  # interrupted or not, the table holds every row on disk
+        rows = [r for r in (read_row(it) for it in items) if r is not None]
+        summary["table"] = table.write(spec.out, rows)
+        bad = [r for r in rows if r.get("error")]
+        summary["errors_total"] = len(bad)
+        summary["error_items"] = [
+            f"{r['item']} ({r.get('mesh_name')}, {r.get('technique')}): {str(r['error'])[:120]}" for r in bad
+        ]
+        summary["done"] = len(rows)
+        summary["seconds"] = time.perf_counter() - start
+    if not summary["interrupted"]:
+        log(
+            f"sweep: {summary['rendered']} rendered ({summary['errors']} with errors), {summary['skipped']} skipped, "
+            f"in {summary['seconds']:.1f} s; table: {', '.join(summary['table'])}"
+        )
     return summary
 
 
@@ -140,6 +179,44 @@ def _dashboard_link(client) -> str | None:
         return client.dashboard_link
     except Exception:  # noqa: BLE001 - no dashboard is not an error
         return None
+
+
+def _collect(fut, by_key, out, bar) -> None:
+    """One finished future: its row (an ``infrastructure`` error row when the task itself failed)."""
+    try:
+        row = fut.result()
+    except Exception as exc:  # noqa: BLE001 - the worker died three times on this item, a lost scheduler, ...
+        text = " ".join(f"{type(exc).__name__}: {exc}".split())
+        row = write_row(by_key[fut.key], {"error": text, "worker": None, "error_kind": INFRASTRUCTURE})
+    out["rendered"] += 1
+    out["errors"] += bool(row.get("error"))
+    if bar is not None:
+        bar.update(1)
+        if row.get("error"):
+            bar.set_postfix(errors=out["errors"])
+    fut.release()
+
+
+def _wind_down(client, futures, out) -> None:
+    """After Ctrl-C: cancel what has not started, give the items in flight :data:`GRACE_S` seconds, cancel the
+    rest (their items have no row and render on the next run).  A second Ctrl-C cuts the wait short."""
+    from distributed import wait
+
+    try:
+        processing = set()
+        for tasks in client.processing().values():
+            processing.update(tasks)
+        waiting = [f for f in futures if not f.done() and f.key not in processing]
+        if waiting:
+            client.cancel(waiting)
+        flight = [f for f in futures if not f.done() and f.key in processing]
+        if flight:
+            with contextlib.suppress(Exception):
+                wait(flight, timeout=GRACE_S)
+        out["rendered"] += sum(1 for f in flight if f.done() and f.status == "finished")
+        client.cancel([f for f in futures if not f.done()])
+    except KeyboardInterrupt:
+        pass
 
 
 def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
@@ -158,7 +235,7 @@ def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
         n = workers or default_workers()
         cluster = local_cluster(min(n, len(todo)))
         client = Client(cluster)
-    out = {"rendered": 0, "errors": 0}
+    out = {"rendered": 0, "errors": 0, "interrupted": False}
     bar = None
     try:
         try:
@@ -181,18 +258,12 @@ def _submit(spec, todo, workers, scheduler, progress, log) -> dict:
         futures = client.map(run_item, todo, key=[f"sweep-{it['item']}" for it in todo], pure=False)
         by_key = {f.key: it for f, it in zip(futures, todo)}
         bar = _progress(len(todo), progress)
-        for fut in as_completed(futures):
-            try:
-                row = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. the worker died three times on this item
-                row = write_row(by_key[fut.key], {"error": f"{type(exc).__name__}: {exc}", "worker": None})
-            out["rendered"] += 1
-            out["errors"] += bool(row.get("error"))
-            if bar is not None:
-                bar.update(1)
-                if row.get("error"):
-                    bar.set_postfix(errors=out["errors"])
-            fut.release()
+        try:
+            for fut in as_completed(futures):
+                _collect(fut, by_key, out, bar)
+        except KeyboardInterrupt:
+            out["interrupted"] = True
+            _wind_down(client, futures, out)
         out["render_s"] = time.perf_counter() - t1
     finally:
         if bar is not None:

@@ -1,8 +1,12 @@
 """The results table: one row per item, assembled from the items' ``row.json`` files.
 
-Written as ``results.csv`` (standard library only, atomically; ``pandas.read_csv`` reads it too).
-Dict, list and flag cells (``settings``, ``timings``, ``warnings``, ``mesh_loaded``) are JSON text;
-:func:`read` gives the rows back with numbers as numbers.
+Written as ``results.csv`` (standard library only, atomically; ``pandas.read_csv`` reads it too)
+and, where pyarrow is installed (the project's environment has it), as ``results.parquet`` beside
+it with typed columns: integers (``width``, ``height``, ``triangles``, ``lights``, ``ao_pixels``,
+``shadow_pixels``, ``render_pid``), float64 figures and times, a boolean ``mesh_loaded``, strings
+for the rest, and the dict and list cells (``settings``, ``timings``, ``warnings``) as JSON text.
+In the CSV, dict, list and flag cells are JSON text; :func:`read` gives the rows back with numbers
+as numbers.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ COLUMNS = [
     "warnings",
     "finished_at",
     "error",
+    "error_kind",
 ]
 NUMERIC = {
     "width",
@@ -61,6 +66,8 @@ NUMERIC = {
 }
 JSON_CELLS = {"settings", "timings", "warnings", "mesh_loaded"}
 CSV_NAME = "results.csv"
+PARQUET_NAME = "results.parquet"
+INTEGER = {"width", "height", "triangles", "lights", "shadow_pixels", "ao_pixels", "render_pid"}
 
 
 def _cell(name: str, value):
@@ -84,7 +91,52 @@ def write(out_dir: str, rows: list[dict]) -> list[str]:
             w.writeheader()
             for r in rows:
                 w.writerow({c: _cell(c, r.get(c)) for c in COLUMNS})
-    return [path]
+    written = [path]
+    parquet = write_parquet(out_dir, rows)
+    if parquet:
+        written.append(parquet)
+    return written
+
+
+def arrow_table(rows: list[dict]):
+    """The rows as a ``pyarrow.Table`` with one typed column per :data:`COLUMNS` entry."""
+    import pyarrow as pa
+
+    def number(v, kind):
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):
+            return None
+        return int(v) if kind is int else float(v)
+
+    arrays, fields = [], []
+    for c in COLUMNS:
+        values = [r.get(c) for r in rows]
+        if c in INTEGER:
+            typ, data = pa.int64(), [number(v, int) for v in values]
+        elif c in NUMERIC:
+            typ, data = pa.float64(), [number(v, float) for v in values]
+        elif c == "mesh_loaded":
+            typ, data = pa.bool_(), [None if v is None else bool(v) for v in values]
+        elif c in JSON_CELLS:
+            typ, data = pa.string(), [None if v is None else json.dumps(v, sort_keys=True) for v in values]
+        else:
+            typ, data = pa.string(), [None if v is None else str(v) for v in values]
+        arrays.append(pa.array(data, type=typ))
+        fields.append(pa.field(c, typ))
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def write_parquet(out_dir: str, rows: list[dict]) -> str | None:
+    """``results.parquet`` beside the CSV (atomically); None where pyarrow is not installed."""
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    from ..output.files import atomic_path
+
+    path = os.path.join(out_dir, PARQUET_NAME)
+    with atomic_path(path, ".parquet") as tmp:
+        pq.write_table(arrow_table(rows), tmp)
+    return path
 
 
 def read(path: str) -> list[dict]:

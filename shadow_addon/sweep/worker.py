@@ -6,6 +6,9 @@ process holds the GPU context, the renderer and the caches (see :mod:`.render_se
 it is a process of its own).  If it dies (a GPU fault, a crash in Blender), the item it was
 rendering gets an error row and the next item starts a fresh one.
 
+Error rows say what kind of error they hold (``error_kind``: :data:`INPUT`, :data:`INFRASTRUCTURE`,
+:data:`INTERNAL`); the next run renders the infrastructure ones again by itself.
+
 Every item's row is written atomically as ``row.json`` in the item's folder, after its images,
 sidecar and passes: a row on disk means the item is done, whatever happens to the sweep later.
 """
@@ -22,6 +25,12 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROW_FILE = "row.json"
+
+INPUT, INFRASTRUCTURE, INTERNAL = "input", "infrastructure", "internal"
+"""``error_kind`` of an error row: the item's own input (a bad mesh, a refused setting: stays an error), the
+machinery (a render process or worker that died, a lost scheduler, a result that did not deserialise, a
+worker without a GPU: retried by the next run), or anything else (kept, retried with ``--retry-errors``)."""
+RETRIED = {INFRASTRUCTURE}
 
 _PROCESS = None
 _LOCK = threading.Lock()
@@ -44,6 +53,7 @@ class RenderProcess:
             cwd=ROOT,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,  # Blender's chatter; errors come back in the rows
+            start_new_session=True,  # its own process group: a Ctrl-C in the terminal reaches the coordinator only
         )
         theirs.close()
         self.conn = Connection(ours.detach())
@@ -144,9 +154,9 @@ def run_item(item: dict) -> dict:
             row = proc.render(item)
         except RenderProcessDied as exc:
             _PROCESS = None
-            row = {"error": str(exc)}
+            row = {"error": str(exc), "error_kind": INFRASTRUCTURE}
         except Exception as exc:  # noqa: BLE001 - the render process could not even start
-            row = {"error": f"cannot start a render process: {type(exc).__name__}: {exc}"}
+            row = {"error": f"cannot start a render process: {type(exc).__name__}: {exc}", "error_kind": INFRASTRUCTURE}
     row.setdefault("wall_s", time.perf_counter() - start)
     row["worker"] = _worker_name()
     return write_row(item, row)
