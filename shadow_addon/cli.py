@@ -43,6 +43,45 @@ class InputError(ValueError):
     """Bad input for one render; the message is the one line printed."""
 
 
+EXIT_CODES = (
+    (0, "every render written"),
+    (1, "an internal error (a bug: a traceback)"),
+    (EXIT_BAD_INPUT, "bad input: a file, flag, setting or output folder (one line each; the other files still render)"),
+    (EXIT_NO_GPU, "no GPU context could be made"),
+    (130, "interrupted by Ctrl-C (SIGINT)"),
+    (143, "stopped by SIGTERM"),
+)
+"""Every exit status of ``render.py``, as ``--help`` and the README list them."""
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line (``render.py: error: ...``, exit 2) without the usage dump."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def attach_dash_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--size -5x10`` -> ``--size=-5x10``: a value that starts with ``-`` but is no option reaches its type.
+
+    argparse reads such a value as an unknown option ("expected one argument"); joined to its flag,
+    the option's own check answers in its words (``size must be positive``).
+    """
+    takes_value = {s for a in parser._actions if a.nargs is None for s in a.option_strings}
+    known = {s for a in parser._actions for s in a.option_strings}
+    out, i = [], 0
+    while i < len(argv):
+        arg = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if arg in takes_value and nxt is not None and nxt.startswith("-") and nxt != "--" and nxt not in known:
+            out.append(f"{arg}={nxt}")
+            i += 2
+        else:
+            out.append(arg)
+            i += 1
+    return out
+
+
 # -- argument parsing ---------------------------------------------------------------------------
 
 
@@ -117,6 +156,7 @@ def parse_light(spec: str, center, radius) -> Light:
             f"--light {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(LIGHT_KEYS)})"
         )
     num = _spec_numbers(kv, [k for k in LIGHT_KEYS if k != "color"], f"--light {spec!r}")
+    _check_light_size(type_, num, spec)
     kwargs = dict(
         elev=num.get("elev", 45.0),
         azim=num.get("azim", 30.0),
@@ -133,6 +173,15 @@ def parse_light(spec: str, center, radius) -> Light:
         return light_from_placement(type_, np.asarray(center), radius, **kwargs)
     except (ValueError, OverflowError) as exc:
         raise InputError(f"--light {spec!r}: {exc}") from None
+
+
+def _check_light_size(type_: str, num: dict, spec: str) -> None:
+    """A light's size is never negative, and an area light has an area: refused, not clamped."""
+    for key in ("radius", "size"):
+        if num.get(key, 0.0) < 0:
+            raise InputError(f"--light {spec!r}: {key} must be >= 0, got {num[key]:g}")
+    if type_ == "area" and num.get("size", 0.0) <= 0:
+        raise InputError(f"--light {spec!r}: an area light needs size > 0 (its side in bounding radii, e.g. size=0.4)")
 
 
 CAMERA_KEYS = ("elev", "azim", "dist", "fov", "pos", "target")
@@ -160,11 +209,12 @@ def parse_camera(spec: str, center, radius) -> CameraSpec:
 
 def build_parser() -> argparse.ArgumentParser:
     names = ["none", *sorted(technique_registry.REGISTRY), "all"]
-    p = argparse.ArgumentParser(
+    p = _OneLineParser(
         prog=PROG,
         description="Render a scene with shadow maps, shadow volumes or SSAO through Blender's gpu module.",
         epilog="Combinations: --technique ssao+shadow-map. "
-        "Inside Blender: blender -b --python scripts/render.py -- ARGS",
+        "Inside Blender: blender -b --python scripts/render.py -- ARGS. "
+        "Exit codes: " + "; ".join(f"{code} {what}" for code, what in EXIT_CODES) + ".",
     )
     p.add_argument(
         "-o",
@@ -469,11 +519,16 @@ def _techniques(spec: str) -> list[tuple[str, ...]]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = parser.parse_args(attach_dash_values(parser, argv))
     err = sys.stderr
 
     def fail(msg: str) -> None:
         print(f"{PROG}: error: {msg}", file=err)
+
+    if not args.technique.strip():
+        fail("--technique is empty: name one (none, a technique, a combination such as ssao+shadow-map, or all)")
+        return EXIT_BAD_INPUT
 
     log = (lambda *a, **k: None) if args.quiet else print
     try:

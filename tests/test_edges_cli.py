@@ -1,0 +1,86 @@
+"""Issue 26 items 4, 5, 7 and issue 25's render.py items: interrupts, output names, arguments."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import pytest
+from conftest import ROOT
+
+from shadow_addon import cli
+
+RENDER = os.path.join(ROOT, "scripts", "render.py")
+README = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+
+
+def run_cli(args, capsys):
+    code = cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def parse_exit(args, capsys) -> tuple[int, str]:
+    """An argument error ends argparse's way (SystemExit); its code and stderr."""
+    with pytest.raises(SystemExit) as info:
+        cli.main([str(a) for a in args])
+    return info.value.code, capsys.readouterr().err
+
+
+# -- item 7: arguments ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "value, problem",
+    [("0x0", "size must be positive"), ("axb", "must look like 640x480"), ("-5x10", "size must be positive")],
+)
+def test_malformed_size_is_one_line_without_usage(tmp_path, capsys, value, problem):
+    code, err = parse_exit(["--size", value, "--out", tmp_path], capsys)
+    assert code == 2 and problem in err and value in err, err
+    assert len(err.strip().splitlines()) == 1 and "usage:" not in err, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_every_argparse_error_is_one_line(tmp_path, capsys):
+    for args in (["--lights", "abc"], ["--bogus"], ["--technique"], ["--size"]):
+        code, err = parse_exit([*args, "--out", tmp_path], capsys) if args[-1] != "--size" else parse_exit(args, capsys)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "usage:" not in err, (args, err)
+
+
+def test_dash_values_reach_their_option_but_options_stay_options():
+    p = cli.build_parser()
+    assert cli.attach_dash_values(p, ["--size", "-5x10", "--quiet"]) == ["--size=-5x10", "--quiet"]
+    assert cli.attach_dash_values(p, ["--camera", "-1", "--out", "o"]) == ["--camera=-1", "--out", "o"]
+    assert cli.attach_dash_values(p, ["--out", "--quiet"]) == ["--out", "--quiet"]  # an option is not a value
+    assert cli.attach_dash_values(p, ["-o", "-x.obj"]) == ["-o", "-x.obj"]  # -o takes many: untouched
+
+
+def test_empty_technique_is_refused(tmp_path, capsys, gpu_ready):
+    code, out, err = run_cli(["--technique", "", "--size", "16x12", "--out", tmp_path], capsys)
+    assert code == 2 and "--technique is empty" in err and len(err.strip().splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    "spec, problem",
+    [
+        ("spot:radius=-1", "radius must be >= 0, got -1"),
+        ("sun:radius=-0.5", "radius must be >= 0"),
+        ("area:size=0", "an area light needs size > 0"),
+        ("area", "an area light needs size > 0"),
+        ("area:size=-2", "size must be >= 0"),
+    ],
+)
+def test_negative_radius_and_zero_area_are_refused(tmp_path, capsys, gpu_ready, spec, problem):
+    code, _, err = run_cli(["--light", spec, "--size", "16x12", "--out", tmp_path], capsys)
+    assert code == 2 and problem in err and spec in err and len(err.strip().splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_every_exit_code_is_in_help_and_readme():
+    text = " ".join(cli.build_parser().format_help().split())
+    for code, what in cli.EXIT_CODES:
+        assert f"{code} {what}" in text, code
+        row = re.search(rf"^\| `{code}` \|(.*)$", README, re.M)
+        assert row, f"exit code {code} is not in the README's table"
+    assert {c for c, _ in cli.EXIT_CODES} == {0, 1, 2, 3, 130, 143}
