@@ -29,7 +29,7 @@ from .core.scene import (
     light_from_placement,
     scene_from_mesh,
 )
-from .output import files
+from .output import files, naming
 from .render import registry as technique_registry
 from .render.renderer import to_srgb8
 
@@ -547,6 +547,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.lights < 0:
         fail(f"--lights must be >= 0, got {args.lights}")
         return EXIT_BAD_INPUT
+    try:
+        files.check_output_folder(args.out)
+    except files.OutputFolderError as exc:
+        fail(str(exc))
+        return EXIT_BAD_INPUT
 
     from .core.gpu_context import GPUContextError
     from .render.renderer import Renderer
@@ -564,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
             jobs = [("scene", args.scene)]
         else:
             jobs = [("obj", p) for p in _expand(args.obj)] or [("default", default_mesh_path())]
-        for kind, path in jobs:
+        stems, notes = naming.unique_stems([path for _, path in jobs]) if not args.scene else ([None], [])
+        for (kind, path), unique_stem in zip(jobs, stems):
             start = time.perf_counter()
             try:
                 if kind == "scene":
@@ -576,8 +582,7 @@ def main(argv: list[str] | None = None) -> int:
                         techs, sets = techniques, settings
                 else:
                     scene, stem = scene_for_obj(path, args)
-                    if kind == "default":
-                        stem = "default"
+                    stem = "default" if kind == "default" else unique_stem
                     size, techs, sets = args.size, techniques, settings
                 for warning in mesh_warnings(scene):
                     log(f"{PROG}: warning: {warning}")
@@ -596,16 +601,18 @@ def main(argv: list[str] | None = None) -> int:
                 log(f"{path}: done in {time.perf_counter() - start:.2f} s")
     finally:
         renderer.free()
-    log(written_summary(args.out, written))
+    log(written_summary(args.out, written, notes))
     return status
 
 
-def written_summary(out_dir: str, written: list[str]) -> str:
-    """The run's last line: the folder and the files written there."""
+def written_summary(out_dir: str, written: list[str], notes: list[str] = ()) -> str:
+    """The run's last line: the folder and the files written there (and any input renamed to stay apart)."""
     if not written:
-        return f"{PROG}: wrote nothing to {out_dir}"
-    names = ", ".join(os.path.relpath(p, out_dir) for p in written)
-    return f"{PROG}: wrote {len(written)} file{'s' if len(written) != 1 else ''} to {out_dir}{os.sep}: {names}"
+        line = f"{PROG}: wrote nothing to {out_dir}"
+    else:
+        names = ", ".join(os.path.relpath(p, out_dir) for p in written)
+        line = f"{PROG}: wrote {len(written)} file{'s' if len(written) != 1 else ''} to {out_dir}{os.sep}: {names}"
+    return line + "".join(f"; {note}" for note in notes)
 
 
 def blender_argv() -> list[str]:

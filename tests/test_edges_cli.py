@@ -6,7 +6,7 @@ import os
 import re
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, asset
 
 from shadow_addon import cli
 
@@ -84,3 +84,77 @@ def test_every_exit_code_is_in_help_and_readme():
         row = re.search(rf"^\| `{code}` \|(.*)$", README, re.M)
         assert row, f"exit code {code} is not in the README's table"
     assert {c for c, _ in cli.EXIT_CODES} == {0, 1, 2, 3, 130, 143}
+
+
+# -- item 5: output names and the output folder -------------------------------------------------
+
+
+def test_same_stem_in_two_folders_gets_two_names_and_the_summary_says_so(tmp_path, capsys, gpu_ready):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "bunny.obj").write_bytes(open(asset("dodecahedron.obj"), "rb").read())
+    out = tmp_path / "o"
+    a, b = tmp_path / "a" / "bunny.obj", tmp_path / "b" / "bunny.obj"
+    code, stdout, err = run_cli(["-o", a, b, "--size", "24x18", "--out", out], capsys)
+    assert code == 0, err
+    assert sorted(os.listdir(out)) == ["b-bunny_none.json", "b-bunny_none.png", "bunny_none.json", "bunny_none.png"]
+    last = stdout.strip().splitlines()[-1]
+    assert last.startswith(f"render.py: wrote 4 files to {out}{os.sep}: bunny_none.png, bunny_none.json, b-bunny_none")
+    assert f"{b} shares the stem 'bunny' with an earlier input, so its files are named b-bunny_*" in last
+    import json
+
+    assert json.loads((out / "b-bunny_none.json").read_text())["stem"] == "b-bunny"
+
+
+def test_unique_stems_fall_back_to_numbers_and_fold_case():
+    from shadow_addon.output.naming import unique_stems
+
+    stems, notes = unique_stems(["/x/m.obj", "/x/M.ply", "/y/m.obj", "/x/m.stl", "/r/x-m.obj", "/q.obj"])
+    assert stems == ["m", "x-M", "y-m", "m-2", "r-x-m", "q"]
+    assert (
+        len(notes) == 4
+        and notes[2] == "/x/m.stl shares the stem 'm' with an earlier input, so its files are named m-2_*"
+    )
+
+
+def test_empty_out_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(["--out", "", "--size", "16x12"], capsys)
+    assert code == 2 and "--out '' names no folder" in err and len(err.strip().splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_out_naming_a_file_says_so(tmp_path, capsys):
+    target = tmp_path / "out.txt"
+    target.write_text("keep me")
+    code, _, err = run_cli(["--out", target, "--size", "16x12"], capsys)
+    assert code == 2 and f"--out {target}: is a file, not a folder" in err and len(err.strip().splitlines()) == 1
+    assert target.read_text() == "keep me" and sorted(os.listdir(tmp_path)) == ["out.txt"]
+
+
+def _read_only_folder(tmp_path) -> str:
+    """A folder no file can be written to, even by root: chmod 555, else sysfs; else skip."""
+    import tempfile
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    for candidate in (str(ro), "/sys"):
+        try:
+            fd, probe = tempfile.mkstemp(dir=candidate)
+        except OSError:
+            return candidate
+        os.close(fd)
+        os.unlink(probe)
+    pytest.skip("no read-only folder on this machine")
+
+
+def test_read_only_out_is_found_before_rendering_and_named(tmp_path, capsys):
+    folder = _read_only_folder(tmp_path)
+    try:
+        code, stdout, err = run_cli(["-o", asset("suzanne.obj"), "--out", folder, "--size", "16x12"], capsys)
+    finally:
+        (tmp_path / "ro").chmod(0o755)
+    assert code == 2 and f"--out {folder}: cannot write to the output folder" in err, err
+    assert len(err.strip().splitlines()) == 1 and ".tmp" not in err and "probe" not in err
+    assert "done in" not in stdout  # refused before the render, not after it

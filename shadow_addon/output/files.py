@@ -33,6 +33,34 @@ def atomic_path(path: str, suffix: str = ""):
         raise
 
 
+class OutputFolderError(ValueError):
+    """The output folder cannot take the run's files; ``str()`` is one line naming it."""
+
+
+def check_output_folder(path: str) -> str:
+    """Make ``path`` (and its parents) if missing and prove a file can be written there; return it.
+
+    Called before any render, so an unusable ``--out`` is found before minutes of rendering, in words
+    that name the folder (not a temporary file).  A probe file is made and removed: permission bits
+    say nothing for root, and a read-only file system shows only on writing.
+    """
+    if not path or not path.strip():
+        raise OutputFolderError("--out '' names no folder (use --out . for the current one)")
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise OutputFolderError(f"--out {path}: is a file, not a folder")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(f"--out {path}: cannot write the output folder ({exc.strerror or exc})") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-probe.", dir=path)
+    except OSError as exc:
+        raise OutputFolderError(f"--out {path}: cannot write to the output folder ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return path
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
