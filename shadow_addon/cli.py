@@ -469,24 +469,25 @@ def render_scene(
         base = os.path.join(out_dir, f"{stem}_{label}")
         image = base + ".png"
         npz = base + ".npz" if want_passes else None
-        files.write_png(image, frame.srgb8())
-        extra = {}
-        for name, picture in frame.images.items():  # e.g. --sv-debug's view of the volumes
-            extra[name] = f"{stem}_{label}_{name}.png"
-            files.write_png(os.path.join(out_dir, extra[name]), to_srgb8(picture))
-        if npz:
-            files.write_npz(npz, frame.passes)
-        data = sidecar(
-            scene,
-            view,
-            frame,
-            stem,
-            os.path.basename(image),
-            os.path.basename(npz) if npz else None,
-            renderer.renderer_string,
-        )
-        data["extra_images"] = extra
-        files.write_json(base + ".json", data)
+        with files.OutputSet() as out:  # PNG, pictures, NPZ and sidecar appear together or not at all
+            out.png(image, frame.srgb8())
+            extra = {}
+            for name, picture in frame.images.items():  # e.g. --sv-debug's view of the volumes
+                extra[name] = f"{stem}_{label}_{name}.png"
+                out.png(os.path.join(out_dir, extra[name]), to_srgb8(picture))
+            if npz:
+                out.npz(npz, frame.passes)
+            data = sidecar(
+                scene,
+                view,
+                frame,
+                stem,
+                os.path.basename(image),
+                os.path.basename(npz) if npz else None,
+                renderer.renderer_string,
+            )
+            data["extra_images"] = extra
+            out.json(base + ".json", data)
         written += [image, base + ".json"] + ([npz] if npz else []) + [os.path.join(out_dir, e) for e in extra.values()]
         for w in frame.warnings:
             log(f"{PROG}: warning: {stem}: {w}")
@@ -553,6 +554,23 @@ def main(argv: list[str] | None = None) -> int:
         fail(str(exc))
         return EXIT_BAD_INPUT
 
+    written: list[str] = []  # grows as renders land
+    with files.interrupt_guard():
+        try:
+            return _render_jobs(args, techniques, settings, written, fail, log)
+        except files.Interrupted as exc:
+            print(f"{PROG}: {interrupted_line(exc.name, args.out)}", file=err)
+            return exc.exit_code
+
+
+def interrupted_line(signal_name: str, out_dir: str) -> str:
+    """The one line of a run that SIGINT or SIGTERM stopped (after ``render.py: ``)."""
+    how = "interrupted by Ctrl-C (SIGINT)" if signal_name == "SIGINT" else f"stopped by {signal_name}"
+    return f"{how}: the renders finished before it are whole in {out_dir}, the one in progress left nothing"
+
+
+def _render_jobs(args, techniques, settings, written: list[str], fail, log) -> int:
+    """Render every job of the command line into ``args.out``; ``written`` grows as files land."""
     from .core.gpu_context import GPUContextError
     from .render.renderer import Renderer
 
@@ -563,7 +581,6 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_NO_GPU
 
     status = 0
-    written: list[str] = []
     try:
         if args.scene:
             jobs = [("scene", args.scene)]
@@ -590,17 +607,21 @@ def main(argv: list[str] | None = None) -> int:
             except (MeshError, InputError) as exc:
                 fail(str(exc))
                 status = EXIT_BAD_INPUT
-            except ValueError as exc:
-                fail(f"{path}: {exc}")
-                status = EXIT_BAD_INPUT
-            except OSError as exc:
+            except (ValueError, OSError) as exc:
+                if files.signal_received():  # an error raised while a signal unwinds the render is the signal's
+                    raise files.Interrupted(files.signal_received()) from exc
+                if not isinstance(exc, OSError):
+                    fail(f"{path}: {exc}")
+                    status = EXIT_BAD_INPUT
+                    continue
                 where = exc.filename or args.out
                 fail(f"{where}: cannot write output ({exc.strerror})" if exc.strerror else str(exc))
                 status = EXIT_BAD_INPUT
             else:
                 log(f"{path}: done in {time.perf_counter() - start:.2f} s")
     finally:
-        renderer.free()
+        with files.held_signals():
+            renderer.free()
     log(written_summary(args.out, written, notes))
     return status
 

@@ -158,3 +158,84 @@ def test_read_only_out_is_found_before_rendering_and_named(tmp_path, capsys):
     assert code == 2 and f"--out {folder}: cannot write to the output folder" in err, err
     assert len(err.strip().splitlines()) == 1 and ".tmp" not in err and "probe" not in err
     assert "done in" not in stdout  # refused before the render, not after it
+
+
+# -- item 4: interrupts ---------------------------------------------------------------------------
+
+
+def _render_child(out, *extra):
+    import subprocess
+    import sys
+
+    meshes = [asset(n) for n in ("stanford-bunny.obj", "fandisk.obj", "spot.obj", "teapot.obj")]
+    args = [sys.executable, RENDER, "-o", *meshes, "--technique", "all", "--passes", "--size", "160x120"]
+    return subprocess.Popen(
+        [*args, "--out", str(out), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def _whole_sets(out) -> list[str]:
+    """The folder holds only whole renders: every PNG with its sidecar and NPZ, no temporary."""
+    names = sorted(os.listdir(out))
+    assert not [n for n in names if n.startswith(".") or ".tmp" in n], names
+    bases = {n.rsplit(".", 1)[0] for n in names}
+    renders = {b for b in bases if not b.endswith("_volumes")}
+    for base in renders:
+        assert {f"{base}.png", f"{base}.json", f"{base}.npz"} <= set(names), (base, names)
+    assert len(names) == 3 * len(renders), names
+    return sorted(renders)
+
+
+@pytest.mark.parametrize(
+    "sig, when, code, words",
+    [
+        ("SIGTERM", "first", 143, "stopped by SIGTERM"),
+        ("SIGINT", "first", 130, "interrupted by Ctrl-C (SIGINT)"),
+        ("SIGTERM", "temporary", 143, "stopped by SIGTERM"),
+        ("SIGINT", "temporary", 130, "interrupted by Ctrl-C (SIGINT)"),
+    ],
+)
+def test_a_signal_mid_run_leaves_whole_renders_one_line_and_its_exit_code(tmp_path, sig, when, code, words):
+    """A real child killed after its first render landed, or while a temporary file is on disk."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = _render_child(out)
+    deadline = time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < deadline:
+        names = os.listdir(out)
+        if when == "first" and any(n.endswith(".json") for n in names):
+            break
+        if when == "temporary" and any(".tmp" in n for n in names):
+            break
+        time.sleep(0.002)
+    assert proc.poll() is None, "the run ended before the signal"
+    proc.send_signal(getattr(signal, sig))
+    stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == code, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and str(out) in lines[0], stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    renders = _whole_sets(out)
+    assert 1 <= len(renders) < 4 * 5  # stopped part-way: some renders whole, not all
+
+
+def test_output_set_is_whole_or_absent(tmp_path):
+    """An error inside the set removes every temporary and no file of the set appears."""
+    import numpy as np
+
+    from shadow_addon.output import files
+
+    with pytest.raises(RuntimeError):
+        with files.OutputSet() as out:
+            out.json(str(tmp_path / "a.json"), {"x": 1})
+            out.npz(str(tmp_path / "a.npz"), {"p": np.zeros(3)})
+            raise RuntimeError("the render failed after two files")
+    assert os.listdir(tmp_path) == [] and not files._TEMPS
+    with files.OutputSet() as out:
+        out.json(str(tmp_path / "a.json"), {"x": 1})
+        out.npz(str(tmp_path / "a.npz"), {"p": np.zeros(3)})
+        assert sorted(os.listdir(tmp_path))[0].startswith(".a.json.")  # temporaries until the set is whole
+    assert sorted(os.listdir(tmp_path)) == ["a.json", "a.npz"]
