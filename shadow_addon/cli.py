@@ -223,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         metavar="PATH",
         default=[],
-        help="OBJ file(s) or glob(s) to render, each in its own scene (default: the built-in dodecahedron)",
+        help="mesh file(s) or glob(s) to render, each in its own scene: OBJ, and PLY, STL, OFF, glTF/GLB where "
+        "trimesh is installed (default: the built-in dodecahedron)",
     )
     p.add_argument(
         "--technique",

@@ -80,7 +80,8 @@ def _object_mode(context) -> bool:
 
 
 class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
-    """Import an OBJ file through the toolkit's loader (its own reader, vertices welded at seams)"""
+    """Import an OBJ file through the toolkit's loader (its own reader, vertices welded at seams); PLY, STL, OFF
+    and glTF/GLB too where trimesh is installed"""
 
     bl_idname = "shadowtk.import_obj"
     bl_label = "Import OBJ (Shadow Toolkit)"
@@ -100,6 +101,12 @@ class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
     @classmethod
     def poll(cls, context):
         return _object_mode(context)
+
+    def invoke(self, context, event):
+        from ..core.mesh_formats import file_patterns
+
+        self.filter_glob = file_patterns()  # *.obj, and the trimesh formats where trimesh imports
+        return super().invoke(context, event)
 
     def execute(self, context):
         path = bpy.path.abspath(self.filepath)

@@ -275,8 +275,8 @@ def _size_text(n: float) -> str:
     return f"{int(n)} bytes"
 
 
-def read_obj_bytes(path: str, max_bytes: int | None = None) -> bytes:
-    """The bytes of an OBJ file, after checking it is a regular file of an acceptable size."""
+def read_obj_bytes(path: str, max_bytes: int | None = None, what: str = "an OBJ file") -> bytes:
+    """The bytes of a mesh file (``what`` names its kind), after checking it is a regular file of an acceptable size."""
     max_bytes = MAX_OBJ_BYTES if max_bytes is None else max_bytes
     try:
         st = os.stat(path)
@@ -285,9 +285,9 @@ def read_obj_bytes(path: str, max_bytes: int | None = None) -> bytes:
     except OSError as exc:
         raise MeshError(f"{path}: cannot read ({exc.strerror or 'not accessible'})") from None
     if stat.S_ISDIR(st.st_mode):
-        raise MeshError(f"{path}: is a directory, not an OBJ file")
+        raise MeshError(f"{path}: is a directory, not {what}")
     if not stat.S_ISREG(st.st_mode):
-        raise MeshError(f"{path}: is {_kind_of(st.st_mode)}, not an OBJ file")
+        raise MeshError(f"{path}: is {_kind_of(st.st_mode)}, not {what}")
     if st.st_size > max_bytes:
         raise MeshError(
             f"{path}: is {_size_text(st.st_size)}; OBJ files above {_size_text(max_bytes)} are refused "
@@ -310,14 +310,19 @@ def load_obj(path: str, keep_axes: bool = False, max_bytes: int | None = None) -
     matrix that converts them to Blender's Z-up frame (identity with ``keep_axes``).
     Raises :class:`MeshError` with a one-line message for anything unusable; what the
     reader skipped is in ``mesh.warnings`` (one line).  What is accepted and refused is
-    listed in :mod:`shadow_addon.core.obj_reader`.
+    listed in :mod:`shadow_addon.core.obj_reader`.  PLY, STL, OFF and glTF/GLB files (by extension) go
+    through trimesh instead (:mod:`.mesh_formats`), into the same welded mesh.
     """
+    from . import mesh_formats
     from .obj_reader import ObjError, parse
 
-    data = read_obj_bytes(path, max_bytes)
+    kind = mesh_formats.format_of(path)
+    data = read_obj_bytes(
+        path, max_bytes, what=f"an {kind.upper()} file" if kind in ("obj", "off") else f"a {kind.upper()} file"
+    )
     try:
-        obj = parse(data)
-    except ObjError as exc:
+        obj = parse(data) if kind == "obj" else mesh_formats.parse(data, kind, path)
+    except (ObjError, mesh_formats.FormatError) as exc:
         raise MeshError(f"{path}: {exc}") from None
     except MemoryError:
         raise MeshError(f"{path}: not enough memory to read this file ({_size_text(len(data))})") from None
@@ -332,13 +337,17 @@ def load_obj(path: str, keep_axes: bool = False, max_bytes: int | None = None) -
         colors = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
     stem = os.path.splitext(os.path.basename(path))[0]
     mesh = TriMesh(
-        positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)}, normals=obj.normals
+        positions,
+        triangles,
+        name=stem,
+        source={"type": "obj", "path": os.path.abspath(path), "format": kind},
+        normals=obj.normals,
     )
     mesh.colors = colors
     mesh.warnings = list(obj.warnings)
     if len(mesh.triangles) == np.count_nonzero(mesh.degenerate_mask):
         raise MeshError(f"{path}: every face is degenerate (zero area)")
-    axes = np.eye(4) if keep_axes else Y_UP_TO_Z_UP.copy()
+    axes = Y_UP_TO_Z_UP.copy() if mesh_formats.axes_of(kind, keep_axes) else np.eye(4)
     return mesh, axes
 
 
