@@ -510,7 +510,7 @@ def _expand(patterns: list[str]) -> list[str]:
     for pat in patterns:
         matches = sorted(glob.glob(pat)) if any(ch in pat for ch in "*?[") else []
         out.extend(matches or [pat])
-    return out
+    return naming.distinct_files(out)
 
 
 def _techniques(spec: str) -> list[tuple[str, ...]]:

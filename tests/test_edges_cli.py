@@ -239,3 +239,25 @@ def test_output_set_is_whole_or_absent(tmp_path):
         out.npz(str(tmp_path / "a.npz"), {"p": np.zeros(3)})
         assert sorted(os.listdir(tmp_path))[0].startswith(".a.json.")  # temporaries until the set is whole
     assert sorted(os.listdir(tmp_path)) == ["a.json", "a.npz"]
+
+
+# -- issue 25: a mesh named twice renders once ----------------------------------------------------
+
+
+def test_a_mesh_named_twice_renders_once(tmp_path, capsys, gpu_ready):
+    folder = tmp_path / "assets"
+    folder.mkdir()
+    for name in ("suzanne.obj", "dodecahedron.obj"):
+        (folder / name).write_bytes(open(asset(name), "rb").read())
+    os.symlink(folder / "suzanne.obj", tmp_path / "link.obj")
+    out = tmp_path / "o"
+    args = ["-o", folder / "suzanne.obj", str(folder / "*.obj"), f"{folder}/./suzanne.obj", tmp_path / "link.obj"]
+    code, stdout, err = run_cli([*args, "--size", "24x18", "--out", out], capsys)
+    assert code == 0, err
+    assert stdout.count("done in") == 2 and "shares the stem" not in stdout
+    assert sorted(os.listdir(out)) == [
+        "dodecahedron_none.json",
+        "dodecahedron_none.png",
+        "suzanne_none.json",
+        "suzanne_none.png",
+    ]

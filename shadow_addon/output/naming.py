@@ -12,6 +12,18 @@ from __future__ import annotations
 import os
 
 
+def distinct_files(paths: list[str]) -> list[str]:
+    """``paths`` without a file named twice (``-o a.obj 'assets/*.obj'``, a symlink to the same file): the
+    first mention stays, in order.  Paths that do not exist compare by their spelling (each is refused)."""
+    seen, out = set(), []
+    for path in paths:
+        key = os.path.normcase(os.path.realpath(path))
+        if key not in seen:
+            seen.add(key)
+            out.append(path)
+    return out
+
+
 def file_stem(path: str) -> str:
     """``dir/bunny.obj`` -> ``bunny``."""
     return os.path.splitext(os.path.basename(path))[0]
