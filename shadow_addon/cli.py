@@ -513,6 +513,30 @@ def _expand(patterns: list[str]) -> list[str]:
     return naming.distinct_files(out)
 
 
+def unused_settings(settings: dict, techniques, args) -> None:
+    """Refuse a setting of a technique the run does not render (``--technique ssao --sm-filter hard``).
+
+    A user who sets ``--sm-size`` expects shadow maps to change; rendering without them and saying
+    nothing hides a typo in ``--technique``, so the setting is refused in one line (exit 2), the way a
+    bad value of it is.  With ``--scene`` and no ``--technique`` the sidecar's own settings are used,
+    so a setting given on the command line would be ignored: refused too.
+    """
+    rendered = {n for names in techniques for n in names}
+    for name, given in settings.items():
+        cls = technique_registry.REGISTRY[name]
+        flags = [s.flag for s in cls.SETTINGS if s.flag and s.key in given]
+        what = f"{', '.join(flags)} {'is a setting' if len(flags) == 1 else 'are settings'} of {name}"
+        pronoun = "it" if len(flags) == 1 else "them"
+        if args.scene and args.technique == "none":
+            raise ValueError(
+                f"{what}, but --scene re-renders its sidecar's own settings (add --technique to change them)"
+            )
+        if name not in rendered:
+            raise ValueError(
+                f"{what}, which --technique {args.technique} does not render (drop {pronoun}, or render {name} as well)"
+            )
+
+
 def _techniques(spec: str) -> list[tuple[str, ...]]:
     if spec == "all":
         return technique_registry.expand_all()
@@ -543,6 +567,7 @@ def main(argv: list[str] | None = None) -> int:
         for names in techniques:  # validate settings before any work
             for n in names:
                 technique_registry.REGISTRY[n].resolve(settings.get(n))
+        unused_settings(settings, techniques, args)
     except ValueError as exc:
         fail(str(exc))
         return EXIT_BAD_INPUT

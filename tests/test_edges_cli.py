@@ -261,3 +261,33 @@ def test_a_mesh_named_twice_renders_once(tmp_path, capsys, gpu_ready):
         "suzanne_none.json",
         "suzanne_none.png",
     ]
+
+
+# -- issue 25: a setting of a technique not rendered is refused -----------------------------------
+
+
+@pytest.mark.parametrize(
+    "args, problem",
+    [
+        (["--technique", "none", "--sm-size", "1024"], "--sm-size is a setting of shadow-map, which --technique none"),
+        (["--technique", "ssao", "--sm-filter", "hard"], "--sm-filter is a setting of shadow-map"),
+        (["--technique", "shadow-map", "--ao-radius", "1", "--ao-bias", "0.1"], "--ao-radius, --ao-bias are settings"),
+        (["--technique", "shadow-map+ssao", "--sv-samples", "4"], "--sv-samples is a setting of shadow-volume"),
+    ],
+)
+def test_a_setting_of_a_technique_not_rendered_is_refused(tmp_path, capsys, args, problem):
+    code, _, err = run_cli([*args, "--size", "16x12", "--out", tmp_path], capsys)
+    assert code == 2 and problem in err and len(err.strip().splitlines()) == 1, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_settings_of_rendered_techniques_pass_and_scene_refuses_ignored_ones(tmp_path, capsys, gpu_ready):
+    code, _, err = run_cli(["--technique", "all", "--sm-size", "512", "--ao-radius", "0.4", "--size", "16x12",
+                            "--out", tmp_path], capsys)  # fmt: skip
+    assert code == 0, err
+    side = tmp_path / "default_shadow-map.json"
+    code, _, err = run_cli(["--scene", side, "--sm-filter", "hard", "--out", tmp_path / "again"], capsys)
+    assert code == 2 and "--scene re-renders its sidecar's own settings" in err, err
+    code, _, err = run_cli(["--scene", side, "--technique", "shadow-map", "--sm-filter", "hard",
+                            "--out", tmp_path / "again"], capsys)  # fmt: skip
+    assert code == 0, err
