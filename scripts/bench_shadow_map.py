@@ -173,8 +173,10 @@ def fidelity(renderer, meshes, types, elevs, width, height):
 
 def main(argv=None) -> int:
     p = script_parser("bench_shadow_map.py", __doc__, frames=5, warmup=2)
-    p.add_argument("--no-speed", action="store_true")
-    p.add_argument("--no-fidelity", action="store_true")
+    p.add_argument("--no-speed", action="store_true", help="skip the timed frames (fidelity only)")
+    p.add_argument(
+        "--no-fidelity", action="store_true", help="skip the comparison with the ray-cast oracle (speed only)"
+    )
     args = p.parse_args(argv)
 
     from shadow_addon.render.renderer import Renderer

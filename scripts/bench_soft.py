@@ -131,7 +131,7 @@ def speed(renderer, light_counts, frames, warmup, width, height):
 def main(argv=None) -> int:
     p = script_parser("bench_soft.py", __doc__, frames=3, warmup=1)
     p.add_argument("--no-eevee", action="store_true", help="skip EEVEE (its first frame compiles shaders: minutes)")
-    p.add_argument("--no-speed", action="store_true")
+    p.add_argument("--no-speed", action="store_true", help="skip the timed frames (penumbra errors only)")
     p.add_argument("--eevee-samples", type=int, default=16, help="EEVEE render samples (default 16)")
     args = p.parse_args(argv)
 

@@ -140,8 +140,10 @@ def fidelity(renderer, meshes, width, height):
 
 def main(argv=None) -> int:
     p = script_parser("bench_ssao.py", __doc__, frames=5, warmup=1)
-    p.add_argument("--no-speed", action="store_true")
-    p.add_argument("--no-fidelity", action="store_true")
+    p.add_argument("--no-speed", action="store_true", help="skip the timed frames (fidelity only)")
+    p.add_argument(
+        "--no-fidelity", action="store_true", help="skip the comparison with the ray-cast oracle (speed only)"
+    )
     p.add_argument("--all-meshes", action="store_true", help="fidelity on every test mesh")
     args = p.parse_args(argv)
 

@@ -48,9 +48,11 @@ def build(scene) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="scene_pictures.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"))
-    p.add_argument("--size", type=cli._size, default=(480, 320))
-    p.add_argument("--eevee-samples", type=int, default=16)
+    p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"), help="output folder (default docs/images)")
+    p.add_argument(
+        "--size", type=cli._size, default=(480, 320), metavar="WxH", help="each picture's size (default 480x320)"
+    )
+    p.add_argument("--eevee-samples", type=int, default=16, metavar="N", help="EEVEE render samples (default 16)")
     args = p.parse_args(argv)
 
     import bpy

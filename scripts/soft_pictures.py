@@ -28,8 +28,10 @@ LIGHT = "spot:elev=55:azim=20:radius=0.15"
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="soft_pictures.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"))
-    p.add_argument("--size", type=cli._size, default=(320, 240))
+    p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"), help="output folder (default docs/images)")
+    p.add_argument(
+        "--size", type=cli._size, default=(320, 240), metavar="WxH", help="each picture's size (default 320x240)"
+    )
     args = p.parse_args(argv)
 
     from shadow_addon.core.mesh import load_obj

@@ -37,10 +37,12 @@ def _srgb_to_linear(c):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "images"))
-    ap.add_argument("--size", default="480x270")
-    ap.add_argument("--technique", default="ssao+shadow-volume")
+    ap = argparse.ArgumentParser(prog="viewport_pictures.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "images"), help="output folder (default docs/images)")
+    ap.add_argument("--size", default="480x270", metavar="WxH", help="each picture's size (default 480x270)")
+    ap.add_argument(
+        "--technique", default="ssao+shadow-volume", help="the overlay's technique (default ssao+shadow-volume)"
+    )
     args = ap.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
 

@@ -229,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--technique",
         default="none",
-        help=f"one of {', '.join(names)}, or a shadow+AO combination such as ssao+shadow-map",
+        help=f"one of {', '.join(names)}, or a shadow+AO combination such as ssao+shadow-map (default none)",
     )
     p.add_argument("--lights", type=int, default=3, metavar="N", help="size of the default light rig (default 3)")
     p.add_argument(

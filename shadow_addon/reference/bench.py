@@ -93,9 +93,16 @@ def script_parser(prog: str, doc: str, frames: int, warmup: int):
 
     p = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="a small plan (smoke run)")
-    p.add_argument("--frames", type=int, default=frames, help="timed frames per configuration (median)")
-    p.add_argument("--warmup", type=int, default=warmup, help="untimed frames before each configuration")
-    p.add_argument("--json", default=None, help="write all figures to this JSON file")
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=frames,
+        help=f"timed frames per configuration, their median reported (default {frames})",
+    )
+    p.add_argument(
+        "--warmup", type=int, default=warmup, help=f"untimed frames before each configuration (default {warmup})"
+    )
+    p.add_argument("--json", default=None, help="write all figures to this JSON file (default: none, tables only)")
     return p
 
 
