@@ -14,29 +14,11 @@
  * texel centres, 2 takes the closest texel.  Filtering is done here with texelFetch so the
  * result does not depend on the texture's sampler state.
  */
-vec3 image_texel(ivec2 t, ivec2 size)
-{
-  t = ((t % size) + size) % size; /* repeat, for negative coordinates too */
-  return texelFetch(albedo_image, t, 0).rgb;
-}
-
-vec3 sample_image(vec2 st)
-{
-  ivec2 size = textureSize(albedo_image, 0);
-  vec2 f = st * vec2(size);
-  if (image_mode == 2) {
-    return image_texel(ivec2(floor(f)), size);
-  }
-  f -= 0.5;
-  ivec2 i = ivec2(floor(f));
-  vec2 w = f - floor(f);
-  vec3 a = mix(image_texel(i, size), image_texel(i + ivec2(1, 0), size), w.x);
-  vec3 b = mix(image_texel(i + ivec2(0, 1), size), image_texel(i + ivec2(1, 1), size), w.x);
-  return mix(a, b, w.y);
-}
-
 void main()
 {
+  if (alpha_clip > 0.0 && sample_alpha(tex_uv) < alpha_clip) {
+    discard; /* a cut-out (leaves, decals): nothing here */
+  }
   vec3 n = normalize(world_nor);
   if (!gl_FrontFacing) {
     n = -n;

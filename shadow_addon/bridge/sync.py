@@ -197,7 +197,51 @@ def material_from_blender(mat, images: dict | None = None) -> tuple[Material, li
         emission, warnings = _constant_emission(mat, shader, "Emission Color", "Emission Strength")
     base, base_warnings = _base_color(mat, shader.inputs[sockets[shader.type]], sockets[shader.type], fallback, images)
     base.emission = emission
+    if shader.type == "BSDF_PRINCIPLED" and "Alpha" in shader.inputs:
+        warnings += _read_alpha(mat, base, shader.inputs["Alpha"], images)
     return base, warnings + base_warnings
+
+
+def _blend_method(mat) -> str:
+    """``blended`` when the material asks to be blended over what is behind it, else ``dithered``
+    (Blender 4.2+ ``surface_render_method``; older releases' ``blend_method``)."""
+    method = getattr(mat, "surface_render_method", None)
+    if method is not None:
+        return "blended" if method == "BLENDED" else "dithered"
+    return "blended" if getattr(mat, "blend_method", "OPAQUE") == "BLEND" else "dithered"
+
+
+def _read_alpha(mat, material: Material, socket, images) -> list[str]:
+    """Fill ``material``'s opacity from a Principled BSDF's Alpha: a constant, or an Image Texture's
+    alpha; and how it shows (``scene.BLENDS``): an alpha image cuts the surface (``clip``) unless the
+    material is Blended, a constant opacity below 1 blends (as Cycles shows it whatever the method)."""
+    source = _upstream(socket)
+    if source is None:
+        material.alpha = float(socket.default_value)
+        if material.alpha < 1.0:
+            material.blend = "blend"
+        return []
+    if source.type == "TEX_IMAGE" and source.image is not None:
+        image = _image(source, images)
+        if image is not None:
+            material.alpha_image = image
+            material.blend = "blend" if _blend_method(mat) == "blended" else "clip"
+            return []
+    return [f"material {mat.name!r}: its Alpha comes from a {source.bl_label} node the toolkit does not read: opaque"]
+
+
+def _image(node, images) -> Image | None:
+    """The pixels of an Image Texture node's image (shared through ``images``), None without pixels."""
+    img = node.image
+    key = (img.name, tuple(img.size), bool(img.is_dirty))
+    cached = images.get(key) if images is not None else None
+    image = cached if cached is not None else image_from_blender(img)
+    if image is None:
+        return None
+    if images is not None:
+        images[key] = image
+    image.interpolation = "Closest" if node.interpolation == "Closest" else "Linear"
+    return image
 
 
 def _base_color(mat, socket, label: str, fallback, images) -> tuple[Material, list[str]]:
@@ -208,17 +252,12 @@ def _base_color(mat, socket, label: str, fallback, images) -> tuple[Material, li
     if source.type in ("VERTEX_COLOR", "ATTRIBUTE"):  # Color Attribute / Attribute node: the mesh's colours
         return Material(mat.name, fallback, vertex_colors=True), []
     if source.type == "TEX_IMAGE" and source.image is not None:
-        img = source.image
-        key = (img.name, tuple(img.size), bool(img.is_dirty))
-        cached = images.get(key) if images is not None else None
-        image = cached if cached is not None else image_from_blender(img)
+        image = _image(source, images)
         if image is None:
             return Material(mat.name, fallback), [
-                f"material {mat.name!r}: image {img.name!r} has no pixels (missing file?); using its viewport colour"
+                f"material {mat.name!r}: image {source.image.name!r} has no pixels (missing file?); "
+                "using its viewport colour"
             ]
-        if images is not None:
-            images[key] = image
-        image.interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
         return Material(mat.name, fallback, image=image), []
     return Material(mat.name, fallback), [
         f"material {mat.name!r}: its {label} comes from a {source.bl_label} node the toolkit "

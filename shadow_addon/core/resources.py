@@ -109,6 +109,26 @@ class Resources:
             out.append((index, self.cache("gbuffer_batch", f"{mesh.key}/{index}", build, nbytes)))
         return out
 
+    def cutout_batches(self, shader, mesh) -> list[tuple[int, gpu.types.GPUBatch]]:
+        """Positions and UVs per corner, one batch per material: the shadow maps' cut-out depth pass
+        (``[(material index, batch), ...]`` as :meth:`gbuffer_batches`, kind ``cutout_batch``)."""
+        out = []
+        for index, tris in mesh.material_groups:
+
+            def build(tris=tris):
+                from gpu_extras.batch import batch_for_shader
+
+                corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3).astype(np.float32)
+                if mesh.uvs is not None:
+                    uvs = mesh.uvs[tris].reshape(-1, 2).astype(np.float32)
+                else:
+                    uvs = np.zeros((len(corners), 2), np.float32)
+                return batch_for_shader(shader, "TRIS", {"pos": corners, "uv": uvs})
+
+            nbytes = len(tris) * 3 * (3 + 2) * 4
+            out.append((index, self.cache("cutout_batch", f"{mesh.key}/{index}", build, nbytes)))
+        return out
+
     def image_texture(self, image) -> gpu.types.GPUTexture:
         """A material image (:class:`~shadow_addon.core.scene.Image`) on the GPU, cached by its pixels."""
 

@@ -24,6 +24,13 @@ from .mesh import TriMesh, floor_mesh
 from .view import View, look_at, perspective
 
 LIGHT_TYPES = ("sun", "spot", "point", "area")
+BLENDS = ("opaque", "clip", "blend")
+"""How a material's opacity shows.  ``clip``: an alpha image cuts it (and its shadow-map shadow) where
+the opacity is below ALPHA_THRESHOLD; ``blend``: drawn over what is behind it with its opacity (the
+transparency pass, sorted back to front by object).  See docs/addon.md, "Transparency"."""
+ALPHA_THRESHOLD = 0.5
+"""Opacity below which a clipped surface is cut away, and below which a see-through surface casts no
+shadow (its shadow is the nearer of "none" and "opaque" to the light it lets through)."""
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 FLOOR_SIZE_RADII = 10.0
 """Side of the checker floor, in bounding-sphere radii."""
@@ -173,14 +180,30 @@ class Material:
     image: Image | None = None
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vertex_colors: bool = False
+    alpha: float = 1.0  # constant opacity (Principled Alpha)
+    alpha_image: Image | None = None  # an image whose alpha channel is the opacity (at the UVs)
+    blend: str = "opaque"  # BLENDS: how the opacity shows (see the module's transparency rules)
 
     def __post_init__(self):
         self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
         self.emission = np.asarray(self.emission, dtype=np.float64).reshape(3)
+        if self.blend not in BLENDS:
+            raise ValueError(f"material {self.name!r}: blend must be one of {', '.join(BLENDS)}, got {self.blend!r}")
 
     @property
     def emits(self) -> bool:
         return bool(np.any(self.emission > 0.0))
+
+    @property
+    def shadow_cutout(self) -> bool:
+        """Whether its shadow has holes: the depth pass discards where the opacity is below
+        :data:`ALPHA_THRESHOLD` (a clipped material, or a blended one with an alpha image)."""
+        return self.blend != "opaque" and self.alpha_image is not None
+
+    @property
+    def casts_shadow(self) -> bool:
+        """False for a see-through material whose constant opacity is below :data:`ALPHA_THRESHOLD`."""
+        return self.blend == "opaque" or self.alpha_image is not None or self.alpha >= ALPHA_THRESHOLD
 
     def to_dict(self) -> dict:
         out = {"name": self.name, "color": self.color.tolist(), "image": self.image.name if self.image else None}
@@ -188,6 +211,8 @@ class Material:
             out["emission"] = self.emission.tolist()
         if self.vertex_colors:
             out["vertex_colors"] = True
+        if self.blend != "opaque":
+            out.update(blend=self.blend, alpha=float(self.alpha), alpha_image=getattr(self.alpha_image, "name", None))
         return out
 
 
@@ -215,6 +240,22 @@ class SceneObject:
 
     def material(self, index: int) -> Material | None:
         return self.materials[index] if 0 <= index < len(self.materials) else None
+
+    @property
+    def blended(self) -> bool:
+        """Whether any of its materials is blended (drawn by the transparency pass, not the G-buffer)."""
+        return any(m is not None and m.blend == "blend" for m in self.materials)
+
+    @property
+    def shadow_cutout(self) -> bool:
+        """Whether its shadow-map depth needs the opacity of its materials (see :attr:`Material.shadow_cutout`)."""
+        return any(m is not None and (m.shadow_cutout or not m.casts_shadow) for m in self.materials)
+
+    @property
+    def casts_shadow(self) -> bool:
+        """False when every triangle is of a see-through material too thin to cast (Material.casts_shadow)."""
+        groups = [index for index, _tris in self.mesh.material_groups]
+        return any(self.material(i) is None or self.material(i).casts_shadow for i in groups)
 
     @property
     def is_floor(self) -> bool:

@@ -28,7 +28,7 @@ PUSH_CONSTANTS = PushConstants(
 def shader() -> gpu.types.GPUShader:
     return gpu_util.fullscreen_shader(
         "composite",
-        "composite/composite_frag.glsl",
+        ("composite/lighting_lib.glsl", "composite/composite_frag.glsl"),
         typedefs=[gpu_util.LIGHT_BLOCK_GLSL, gbuffer.EMISSION_BLOCK.glsl()],
         uniform_bufs=[("LightBlock", "light_data"), ("EmissionBlock", "emission_data")],
         push_constants=PUSH_CONSTANTS,

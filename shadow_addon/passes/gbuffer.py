@@ -13,6 +13,7 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
+from ..core.scene import ALPHA_THRESHOLD
 from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
 PUSH_CONSTANTS = PushConstants(
@@ -22,8 +23,9 @@ PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "checker_size", "checker square side in local units (0: plain base_color)"),
     Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours"),
     Uniform("INT", "surface", "SURFACE_PLAIN, SURFACE_HOLDOUT, or k >= 1: emits emission_data.emission[k]"),
+    Uniform("FLOAT", "alpha_clip", "cut where alpha_tex's opacity at the UVs is below this (0: no cut)"),
 )
-"""The G-buffer pass's per-object settings, one push constant each: 120 of Blender's 128 bytes in this
+"""The G-buffer pass's per-object settings, one push constant each: all 128 of Blender's 128 bytes in this
 order (model first would count 136, see gpu_util.push_constant_bytes)."""
 
 SURFACE_PLAIN, SURFACE_HOLDOUT = 0, -1
@@ -47,6 +49,18 @@ EMISSION_BLOCK = Struct(
 """The frame's emitting materials, indexed by the surface code the G-buffer writes."""
 
 
+def interface():
+    """The G-buffer vertex stage's outputs (the transparency pass reuses the stage)."""
+    return gpu_util.interface(
+        "gbuffer_iface",
+        ("smooth", "VEC3", "world_pos"),
+        ("smooth", "VEC3", "world_nor"),
+        ("smooth", "VEC3", "local_pos"),
+        ("smooth", "VEC2", "tex_uv"),
+        ("smooth", "VEC3", "vertex_color"),
+    )
+
+
 def shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
@@ -55,25 +69,19 @@ def shader() -> gpu.types.GPUShader:
         for pc in PUSH_CONSTANTS:
             info.push_constant(*pc)
         info.sampler(0, "FLOAT_2D", "albedo_image")
+        info.sampler(1, "FLOAT_2D", "alpha_tex")
         info.vertex_in(0, "VEC3", "pos")
         info.vertex_in(1, "VEC3", "nor")
         info.vertex_in(2, "VEC2", "uv")
         info.vertex_in(3, "VEC3", "vcol")
-        info.vertex_out(
-            gpu_util.interface(
-                "gbuffer_iface",
-                ("smooth", "VEC3", "world_pos"),
-                ("smooth", "VEC3", "world_nor"),
-                ("smooth", "VEC3", "local_pos"),
-                ("smooth", "VEC2", "tex_uv"),
-                ("smooth", "VEC3", "vertex_color"),
-            )
-        )
+        info.vertex_out(interface())
         info.fragment_out(0, "VEC4", "out_albedo")
         info.fragment_out(1, "VEC4", "out_position")
         info.fragment_out(2, "VEC4", "out_normal")
         info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
-        info.fragment_source(gpu_util.shader_source("base/gbuffer_frag.glsl"))
+        info.fragment_source(
+            gpu_util.shader_source("base/surface_lib.glsl", "base/alpha_lib.glsl", "base/gbuffer_frag.glsl")
+        )
         return info
 
     return gpu_util.cached_shader("gbuffer", build)
@@ -116,7 +124,7 @@ class GBuffer:
 _DUMMY_IMAGE: list = []
 
 
-def _dummy_image() -> gpu.types.GPUTexture:
+def dummy_image() -> gpu.types.GPUTexture:
     """A 1x1 texture bound when a material has no image (a sampler must always be bound)."""
     if not _DUMMY_IMAGE:
         data = gpu.types.Buffer("FLOAT", 4, [1.0, 1.0, 1.0, 1.0])
@@ -141,6 +149,10 @@ def draw_scene(sh, resources, scene) -> list:
             sh.uniform_float("checker_size", float(obj.checker))
             for index, batch in resources.gbuffer_batches(sh, obj.mesh):
                 mat = obj.material(index)
+                if mat is not None and mat.blend == "blend":
+                    _surface_code(obj, mat, emitters)  # its emission goes in the table the transparency pass reads
+                    continue  # drawn over the composite by the transparency pass
+                bind_alpha(sh, resources, mat)
                 if obj.checker > 0:
                     base, image = obj.checker_colors[0], None
                 else:
@@ -153,12 +165,23 @@ def draw_scene(sh, resources, scene) -> list:
                     has_colors = obj.mesh.colors is not None or obj.mesh.corner_colors is not None
                     own = (mat is None or mat.vertex_colors) and obj.checker <= 0 and has_colors
                     sh.uniform_int("image_mode", 3 if own else 0)
-                    sh.uniform_sampler("albedo_image", _dummy_image())
+                    sh.uniform_sampler("albedo_image", dummy_image())
                 sh.uniform_int("surface", _surface_code(obj, mat, emitters))
                 batch.draw(sh)
     finally:
         gpu.state.front_facing_set(False)
     return list(emitters)
+
+
+def bind_alpha(sh, resources, mat) -> None:
+    """The cut-out of one draw: ``alpha_clip`` and ``alpha_tex`` (a material with an alpha image that
+    is not opaque cuts at scene.ALPHA_THRESHOLD), or no cut."""
+    if mat is not None and mat.shadow_cutout:
+        sh.uniform_float("alpha_clip", ALPHA_THRESHOLD)
+        sh.uniform_sampler("alpha_tex", resources.image_texture(mat.alpha_image))
+    else:
+        sh.uniform_float("alpha_clip", 0.0)
+        sh.uniform_sampler("alpha_tex", dummy_image())
 
 
 def _surface_code(obj, mat, emitters: dict) -> int:

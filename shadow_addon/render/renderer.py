@@ -19,7 +19,7 @@ import numpy as np
 
 from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
-from ..passes import composite, gbuffer
+from ..passes import composite, gbuffer, transparent
 from ..passes.technique import TechniqueResult
 from . import registry as technique_registry
 
@@ -195,7 +195,7 @@ class Renderer:
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo)
         self.passes_run["gbuffer"] += 1
-        ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
+        ctx = FrameContext(self, casters_of(scene), view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
         results: dict[str, TechniqueResult] = {}
         for n in names:
             results[n] = self.technique(n).run(ctx, resolved[n])
@@ -208,6 +208,10 @@ class Renderer:
         with timer.section("composite", target.framebuffer):
             composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
         self.passes_run["composite"] += 1
+        if any(o.blended for o in scene.objects):
+            with timer.section("transparent", target.framebuffer):
+                transparent.run(target, gbuf, self.resources, scene, view, view_ubo, light_ubo)
+            self.passes_run["transparent"] += 1
         if factor:
             if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
                 self._factor = composite.FactorTarget(view.width, view.height)
@@ -253,6 +257,16 @@ class Renderer:
         normal = np.where(hit[..., None], n, np.nan).astype(np.float32)
         albedo = np.where(hit[..., None], alb[..., :3], np.nan).astype(np.float32)
         return {"position": position, "normal": normal, "albedo": albedo}
+
+
+def casters_of(scene):
+    """The scene the techniques see: without objects whose every material is too see-through to cast
+    a shadow (``SceneObject.casts_shadow``); the scene itself when there are none."""
+    if all(o.casts_shadow for o in scene.objects):
+        return scene
+    import dataclasses
+
+    return dataclasses.replace(scene, objects=[o for o in scene.objects if o.casts_shadow])
 
 
 def read_array(tex, layers: int) -> np.ndarray:

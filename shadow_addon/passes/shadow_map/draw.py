@@ -25,9 +25,32 @@ def _set_slot(dsh, s, mvp: np.ndarray, axis) -> None:
     gpu_util.set_push_constants(dsh, DEPTH_PUSH_CONSTANTS, values)
 
 
-def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True) -> None:
+def _draw_cutout(dsh, s, o, resources, mvp: np.ndarray, axis) -> None:
+    """One caster with cut-out or see-through materials: each material's triangles with the cut-out
+    depth shader (its opacity cut, none for opaque ones; a material that casts no shadow not at all)."""
+    from ...core.scene import ALPHA_THRESHOLD
+    from ..gbuffer import dummy_image
+    from .shaders import cutout_depth_shader
+
+    csh = cutout_depth_shader()
+    csh.bind()
+    _set_slot(csh, s, mvp, axis)
+    gpu.state.face_culling_set("NONE")
+    for index, batch in resources.cutout_batches(csh, o.mesh):
+        mat = o.material(index)
+        if mat is not None and not mat.casts_shadow:
+            continue
+        cut = mat is not None and mat.shadow_cutout
+        csh.uniform_float("alpha_clip", ALPHA_THRESHOLD if cut else 0.0)
+        csh.uniform_sampler("alpha_tex", resources.image_texture(mat.alpha_image) if cut else dummy_image())
+        batch.draw(csh)
+    dsh.bind()
+
+
+def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True, resources=None) -> None:
     """Draw slot ``s``'s map into ``fb``: every caster of ``objs`` with its face culling of ``modes``,
-    only the triangle chunks the slot's frustum can hold when ``chunks``."""
+    only the triangle chunks the slot's frustum can hold when ``chunks``; a caster with cut-out
+    materials (``SceneObject.shadow_cutout``) per material with its opacity cut (``resources``)."""
     with fb.bind():
         gpu.state.viewport_set(0, 0, size, size)
         fb.clear(depth=1.0)
@@ -46,6 +69,9 @@ def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True) -> None:
                 gpu.state.front_facing_set(bool(flip))
                 a = axis[:3] @ m[:3, :3]
                 w = float(axis[:3] @ m[:3, 3] + axis[3])
+                if resources is not None and o.shadow_cutout:
+                    _draw_cutout(dsh, s, o, resources, vp @ m, (*a, w))
+                    continue
                 _set_slot(dsh, s, vp @ m, (*a, w))
                 batch, bounds, n_tris = batches[id(o)]
                 ranges = chunk_ranges(bounds, vp @ m) if chunks else [[0, len(bounds) * CHUNK_TRIANGLES]]

@@ -33,6 +33,11 @@ DEPTH_PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "depth_near", "slot distance stored as depth 0"),
     Uniform("FLOAT", "depth_inv_range", "1 / (far - near): the slot's far distance stores 1"),
 )
+CUTOUT_PUSH_CONSTANTS = PushConstants(
+    *DEPTH_PUSH_CONSTANTS.uniforms,
+    Uniform("FLOAT", "alpha_clip", "no depth where alpha_tex's opacity at the UVs is below this (0: no cut)"),
+)
+"""The cut-out depth pass's settings: the depth pass's and the opacity cut."""
 """The depth pass's per-caster values, one push constant each."""
 
 _SETTING = setting_uniforms(SETTINGS)

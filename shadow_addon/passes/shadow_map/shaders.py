@@ -7,6 +7,7 @@ import gpu
 
 from ...core import compat, gpu_util
 from .iface import (
+    CUTOUT_PUSH_CONSTANTS,
     DEPTH_PUSH_CONSTANTS,
     SHADOW_BLOCK_GLSL,
     SLOT_FRAME_GLSL,
@@ -32,6 +33,29 @@ def depth_shader() -> gpu.types.GPUShader:
         return info
 
     return gpu_util.cached_shader("shadow_map_depth", build)
+
+
+def cutout_depth_shader() -> gpu.types.GPUShader:
+    """The depth pass for casters with cut-out materials: UVs in, no depth where the opacity is below
+    ``alpha_clip`` (see :attr:`~shadow_addon.core.scene.Material.shadow_cutout`)."""
+
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        for pc in CUTOUT_PUSH_CONSTANTS:
+            info.push_constant(*pc)
+        info.sampler(0, "FLOAT_2D", "alpha_tex")
+        info.vertex_in(0, "VEC3", "pos")
+        info.vertex_in(1, "VEC2", "uv")
+        info.vertex_out(
+            gpu_util.interface("sm_cutout_iface", ("smooth", "FLOAT", "lin_depth"), ("smooth", "VEC2", "tex_uv"))
+        )
+        compat.depth_write(info, "ANY")
+        info.fragment_out(0, "VEC4", "out_unused")
+        info.vertex_source(gpu_util.shader_source("shadow_map/cutout_depth_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("base/alpha_lib.glsl", "shadow_map/cutout_depth_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_map_cutout_depth", build)
 
 
 def visibility_shader(filter_name: str) -> gpu.types.GPUShader:

@@ -198,7 +198,7 @@ class ShadowMap(Targets, Technique):
             tuple(map(tuple, f.culling)),
             tuple(
                 (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
-                + tuple((o.mesh.key, o.matrix.tobytes()) for o in objs)
+                + tuple((o.mesh.key, o.matrix.tobytes(), _cutout_key(o)) for o in objs)
                 for ls, objs in zip(f.slots, f.casters)
                 for s in ls
                 if s is not None
@@ -228,7 +228,7 @@ class ShadowMap(Targets, Technique):
             for s in ls:
                 if s is None:
                     continue
-                draw_slot(dsh, s, objs, modes, f.batches, f.depth_fbs[s.layer], f.size, chunks)
+                draw_slot(dsh, s, objs, modes, f.batches, f.depth_fbs[s.layer], f.size, chunks, self.renderer.resources)
                 light = f.scene.lights[li]
                 caps = [caps_facing(light, o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"]
                 caps = [c for c in caps if len(c)]
@@ -239,7 +239,17 @@ class ShadowMap(Targets, Technique):
             if caps_show(dsh, s, caps, f.size, self._cap_framebuffer(f.size, s.layer)):
                 none = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
                 dsh.bind()
-                draw_slot(dsh, s, f.casters[li], none, f.batches, f.depth_fbs[s.layer], f.size, chunks)
+                draw_slot(
+                    dsh,
+                    s,
+                    f.casters[li],
+                    none,
+                    f.batches,
+                    f.depth_fbs[s.layer],
+                    f.size,
+                    chunks,
+                    self.renderer.resources,
+                )
                 used[li] = none
                 self.counters["depth_redrawn"] += 1
         return used
@@ -358,3 +368,14 @@ class ShadowMap(Targets, Technique):
             camera_inside=None if f.enclosure is None else f.enclosure.name,
             dark_lights=f.dark,
         )
+
+
+def _cutout_key(o):
+    """What a cut-out caster's depth also depends on: its materials' opacity (None for other casters)."""
+    if not o.shadow_cutout:
+        return None
+    return tuple(
+        (m.blend, m.alpha, m.alpha_image.key if m.alpha_image is not None else None)
+        for m in o.materials
+        if m is not None
+    )
