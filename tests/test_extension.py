@@ -21,7 +21,7 @@ import pytest
 from conftest import ROOT
 
 PKG = "bl_ext.user_default.shadow_toolkit"
-KEPT_UNIMPORTED = {"shadow_addon/core/shader_iface.py"}  # the shader-interface layer the passes are moving onto
+KEPT_UNIMPORTED: set[str] = set()  # modules kept in the zip though the add-on imports none of them
 LEFT_OUT = (
     "shadow_addon/sweep/",
     "shadow_addon/cli.py",
@@ -29,6 +29,7 @@ LEFT_OUT = (
     "shadow_addon/reference/fuzz.py",
     "shadow_addon/reference/scenes.py",
     "shadow_addon/core/synthetic.py",
+    "shadow_addon/output/naming.py",
 )
 
 pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix

@@ -38,7 +38,9 @@ def test_a_blended_plane_shows_what_is_behind_it(fresh, renderer, tmp_path):
     import bpy
 
     _mesh_object(fresh, "Floor", bpy.ops.mesh.primitive_plane_add, (0, 0, 0), _diffuse("F", (0.6, 0.6, 0.6)), size=8)
-    _mesh_object(fresh, "Red", bpy.ops.mesh.primitive_cube_add, (0, 1.0, 0.6), _diffuse("R", (0.8, 0.05, 0.05)), size=1.2)
+    _mesh_object(
+        fresh, "Red", bpy.ops.mesh.primitive_cube_add, (0, 1.0, 0.6), _diffuse("R", (0.8, 0.05, 0.05)), size=1.2
+    )
     glass = _diffuse("Glass", (0.2, 0.3, 0.9))
     _bsdf(glass).inputs["Alpha"].default_value = 0.25
     glass.surface_render_method = "BLENDED"

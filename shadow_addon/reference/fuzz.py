@@ -495,7 +495,8 @@ def run_cases(case_list, work_dir: str, log=None, time_limit: float | None = CAS
                 if has != (outcome == "rendered"):
                     anomalies.append(f"multi-file run: {os.path.basename(p)} was {outcome} alone, png {has} together")
             errors = [ln for ln in err.splitlines() if ln.strip()]
-            refused = sum(1 for _, o in paths if o == "refused")
+            # a file named twice (two special cases linking to the same device) renders or is refused once
+            refused = len({os.path.realpath(p) for p, o in paths if o == "refused"})
             if code is None or len(errors) != refused:
                 anomalies.append(f"multi-file run: exit {code}, {len(errors)} error lines for {refused} refused files")
     counts = {k: list(results.values()).count(k) for k in ("rendered", "refused", "crashed", "timeout", "skipped")}
