@@ -327,8 +327,10 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         bpy.data.objects.remove(floor)
         rec["overlay_deleted"] = draw("deleted")
         bpy.ops.mesh.primitive_grid_add(x_subdivisions=710, y_subdivisions=710, size=2)
+        os.environ["SHADOW_TOOLKIT_GPU_MEMORY_MB"] = "64"  # a GPU that cannot hold the million triangles
         rec["overlay_huge"] = draw("huge")
         rec["huge_render"] = run_op(bpy.ops.shadowtk.render_image)[1]
+        del os.environ["SHADOW_TOOLKIT_GPU_MEMORY_MB"]
         bpy.data.objects.remove(bpy.context.active_object)
         with undo_ctx():
             bpy.ops.ed.undo_push(message="x")
@@ -382,12 +384,13 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
         bpy.context.view_layer.update()
         draw_all()
         rec["panel_reports_after_edit"] = state.REPORTS.stats["reports_computed"] - start
-        ST().max_triangles = 10  # the dodecahedron's 36 triangles are now "large": a button, no work
+        panels_mod = importlib.import_module(PKG + ".shadow_addon.blender.panels")
+        panels_mod.REPORT_AUTO_TRIANGLES = 10  # the dodecahedron's 36 triangles are now "large": a button, no work
         state.REPORTS.clear()
         calls = draw_all()
         rec["panel_large_computed"] = state.REPORTS.stats["reports_computed"] - start - 2
         rec["panel_large_button"] = any(n == "operator" and a and a[0] == "shadowtk.mesh_report" for n, a, k in calls)
-        ST().max_triangles = 500_000
+        panels_mod.REPORT_AUTO_TRIANGLES = 500_000
         dodeca.data.vertices[0].co.z -= 0.01
         dodeca.data.update()
         bpy.context.view_layer.update()
@@ -795,8 +798,8 @@ def test_overlay_survives_deletes_huge_meshes_and_undo(session):
     rec, _ = session
     no_error(rec, "overlay")
     assert rec["overlay_deleted"]["ok"]
-    assert not rec["overlay_huge"]["ok"] and "triangle limit" in rec["overlay_huge"]["error"]
-    assert "triangle limit" in rec["huge_render"]
+    assert not rec["overlay_huge"]["ok"] and "GPU memory" in rec["overlay_huge"]["error"]
+    assert "GPU memory" in rec["huge_render"] and "SHADOW_TOOLKIT_GPU_MEMORY_MB" in rec["huge_render"]
     assert rec["overlay_after_undo"]["ok"]
 
 

@@ -142,3 +142,45 @@ def test_area_irradiance_tends_to_the_point_formula_far_away(gpu_ready, renderer
     got = frame.color[hit][:, 0]
     assert hit.mean() > 0.5
     assert np.allclose(got, want, rtol=3e-3), np.abs(got / want - 1).max()
+
+
+def _lit_share(render) -> np.ndarray:
+    """Per pixel: the render with the light's shadow over the same render with it off."""
+    import bpy
+
+    light = bpy.data.lights["Key"]
+    light.use_shadow = True
+    shadowed = render("on")
+    light.use_shadow = False
+    plain = render("off")
+    light.use_shadow = True
+    return shadowed[..., :3].mean(-1) / np.maximum(plain[..., :3].mean(-1), 1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["square", "rectangle", "disk", "point_r025"])
+@pytest.mark.parametrize("technique", ["shadow-map", "shadow-volume"])
+def test_shadows_of_lights_with_a_size_are_soft_as_in_cycles(fresh, renderer, tmp_path, name, technique):
+    """The floor's lit share (shadows on over shadows off) within 0.06 of Cycles' on average over the
+    shadow region, with the settings a Blender scene gets by default (soft from the light's size)."""
+    from shadow_addon.render.registry import REGISTRY
+
+    _area_scene(fresh, LIGHTS[name], shadow=True)
+    tech = REGISTRY[technique]
+    settings = {technique: {s.key: s.blender_default for s in tech.SETTINGS if s.blender_default is not None}}
+
+    def ours(tag):
+        scene = _read(fresh)
+        return renderer.render(scene, scene.camera.view(*_size()), technique, settings=settings, passes=True).color
+
+    share = _lit_share(ours)
+    theirs = _lit_share(lambda tag: _render_engine(fresh, "CYCLES", tmp_path, f"cycles_{name}_{tag}", samples=128))
+    scene = _read(fresh)
+    view = scene.camera.view(*_size())
+    masks = _solo_masks(renderer, scene, view)
+    floor = _erode(masks["Floor"]) & ~_erode(masks["Under"] | masks["Box"] | masks["Far"])
+    region = floor & (theirs < 0.97)
+    assert region.sum() > 500
+    err = np.abs(share[region] - theirs[region]).mean()
+    print(name, technique, f"lit share error {err:.3f} over {region.sum()} px")
+    assert err <= 0.06, (name, technique, err)

@@ -161,6 +161,27 @@ def test_instances_are_read_once_and_counted_against_the_limit(fresh, renderer):
         _read(fresh, max_triangles=tris - 1)
 
 
+@pytest.mark.slow
+def test_a_two_million_triangle_mesh_renders_with_default_settings(fresh, renderer, monkeypatch):
+    """The triangle limit comes from memory (0, the property's default: automatic): 2.1M triangles render;
+    a budget that cannot hold them refuses in one line with the estimate."""
+    import bpy
+
+    from shadow_addon.bridge.sync import SceneTooLarge
+
+    monkeypatch.delenv("SHADOW_TOOLKIT_GPU_MEMORY_MB", raising=False)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=1025, y_subdivisions=1025, size=4)
+    bpy.ops.object.light_add(type="SUN", location=(0, 0, 5))
+    _camera(fresh, (0.0, -5.0, 4.0), target=(0.0, 0.0, 0.0))
+    scene = _read(fresh, max_triangles=0)
+    assert sum(len(o.mesh.triangles) for o in scene.objects) > 2_000_000
+    frame = renderer.render(scene, scene.camera.view(64, 48), "shadow-map", passes=True)
+    assert np.isfinite(frame.passes["position"][..., 0]).mean() > 0.3
+    monkeypatch.setenv("SHADOW_TOOLKIT_GPU_MEMORY_MB", "256")
+    with pytest.raises(SceneTooLarge, match="GiB of GPU memory"):
+        _read(fresh, max_triangles=0)
+
+
 def test_hidden_and_excluded_objects_are_not_drawn_and_holdouts_are_marked(fresh):
     import bpy
 

@@ -1,7 +1,7 @@
 """Sidebar panel in the 3D viewport (N panel, "Shadows" tab) and its collapsible sub-panels.
 
 ``draw()`` only reads properties and caches: the mesh report comes from
-:data:`state.REPORTS` (computed once per geometry change, and above the triangle limit
+:data:`state.REPORTS` (computed once per geometry change, and above REPORT_AUTO_TRIANGLES
 only on request), the comparison figures from the error image's custom property.
 Technique sub-panels are generated from the technique registry, one per technique.
 """
@@ -18,6 +18,11 @@ MODE_LINES = {
     "REPLACE": "Replace: the toolkit's own picture, covering Blender's drawing beneath it",
 }
 """The panel's one line per Live Overlay mode."""
+
+
+REPORT_AUTO_TRIANGLES = 500_000
+"""Meshes up to this size get their mesh report computed as soon as they are selected; larger ones on
+request (Compute Mesh Report), so selecting a huge mesh never stalls the interface."""
 
 
 class _Sidebar:
@@ -109,7 +114,7 @@ class SHADOWTK_PT_mesh(_Sidebar, bpy.types.Panel):
         if report is ... and context.mode == "OBJECT":
             me = obj.data
             triangles = len(me.loops) - 2 * len(me.polygons)  # exact for polygons, no loop needed
-            if triangles <= context.scene.shadow_toolkit.max_triangles:
+            if triangles <= REPORT_AUTO_TRIANGLES:
                 report = REPORTS.get(obj, context.evaluated_depsgraph_get())
         if report is ...:
             layout.operator(operators.SHADOWTK_OT_mesh_report.bl_idname, icon="FILE_REFRESH")

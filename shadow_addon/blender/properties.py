@@ -12,6 +12,7 @@ their values.  :func:`technique_settings` turns the groups back into the
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import bpy
@@ -61,8 +62,9 @@ def load_techniques() -> dict[str, type]:
 
 
 def _property_for(setting: Setting):
-    """The bpy property of one declared setting (its kind, range, choices, label and tooltip)."""
-    s = setting
+    """The bpy property of one declared setting (its kind, range, choices, label and tooltip); its default
+    is the setting's ``blender_default`` where it has one (soft shadows from the lights' sizes)."""
+    s = setting if setting.blender_default is None else dataclasses.replace(setting, default=setting.blender_default)
     common = {"name": s.ui_label, "description": s.description(), "update": _update_overlay}
     if s.kind == "bool":
         return bpy.props.BoolProperty(**common, default=s.default)
@@ -214,11 +216,12 @@ def _settings_class(technique_groups: dict[str, type]) -> type:
         ),
         "max_triangles": bpy.props.IntProperty(
             name="Triangle Limit",
-            description="Scenes above this many triangles are refused by the overlay, renders and the automatic "
-            "mesh report, so a huge mesh never freezes the interface (renders take longer above it)",
-            default=500_000,
-            min=1,
-            soft_max=5_000_000,
+            description="Scenes above this many triangles are refused by the overlay and renders. 0: automatic, "
+            "whatever fits in GPU memory (the refusal gives the estimate; SHADOW_TOOLKIT_GPU_MEMORY_MB sets the "
+            "budget)",
+            default=0,
+            min=0,
+            soft_max=50_000_000,
         ),
         "save_render": bpy.props.BoolProperty(
             name="Save Render",

@@ -86,7 +86,9 @@ def build(
             visible=visible,
         )
     except sync.SceneTooLarge as exc:
-        raise RequestError(f"{exc}: raise it in the panel") from None
+        raise RequestError(
+            f"{exc}: raise the Triangle Limit in the panel" if settings.max_triangles else str(exc)
+        ) from None
     if require_objects and not scene.objects:
         raise RequestError("nothing to render: the scene has no visible mesh objects")
     if view_matrices is None:

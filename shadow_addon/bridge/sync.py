@@ -35,6 +35,7 @@ from collections import Counter
 
 import numpy as np
 
+from ..core import budget
 from ..core.mesh import TriMesh, weld
 from ..core.scene import CameraSpec, Image, Light, Material, Scene, SceneObject
 
@@ -561,9 +562,9 @@ def scene_from_blender(
     :class:`SceneSync`) reuses meshes and materials that did not change; ``visible(original
     object) -> bool`` leaves out what a viewport hides; ``render`` leaves out ``hide_render``
     objects and holdouts.  Lights whose ``shadow_toolkit_use`` is off are left out.  With
-    ``max_triangles``, a scene above it (instances counted) raises :class:`SceneTooLarge`
-    before any mesh is read.  The placement frame (center, radius) is the bounding box of the
-    meshes, for the techniques' defaults.
+    ``max_triangles`` (0: automatic, what fits in GPU memory: :mod:`shadow_addon.core.budget`), a
+    scene above it (instances counted) raises :class:`SceneTooLarge` before any mesh is read.  The
+    placement frame (center, radius) is the bounding box of the meshes, for the techniques' defaults.
     """
     if not (width and height):
         width, height = render_size(bl_scene)
@@ -578,7 +579,11 @@ def scene_from_blender(
                     per_mesh[ptr] = _mesh_triangles(obj.data)
                 total += per_mesh[ptr]
                 instances += 1
-        if total > max_triangles:
+        if max_triangles <= 0:
+            refusal = budget.too_large(total, instances)
+            if refusal:
+                raise SceneTooLarge(refusal)
+        elif total > max_triangles:
             raise SceneTooLarge(
                 f"{total:,} triangles ({instances:,} mesh instances) is above the triangle limit ({max_triangles:,})"
             )

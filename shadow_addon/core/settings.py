@@ -70,6 +70,9 @@ class Setting:
     """The push constant's GLSL name when it differs from :attr:`key`."""
     define: str = ""
     """The shader define that carries the setting (a choice: its index, plus ``DEFINE_<CHOICE>``)."""
+    blender_default: object = None
+    """The default in Blender scenes (the add-on's property) where it differs from :attr:`default`, the
+    command line's: e.g. soft shadows from the lights' sizes, as Blender's own engines make them."""
 
     def __post_init__(self):
         if not self.kind:

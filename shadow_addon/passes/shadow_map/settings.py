@@ -51,6 +51,7 @@ SETTINGS = (
         flag="--sm-filter",
         trades="Wider filters: softer, less aliased edges at more texture taps per pixel",
         define="FILTER",
+        blender_default="pcss",  # Blender scenes: penumbrae from each light's size, as EEVEE and Cycles
     ),
     Setting(
         "kernel",

@@ -80,6 +80,7 @@ class ShadowVolume(Technique):
             max=MAX_SAMPLES,
             flag="--sv-samples",
             trades="More samples: smoother penumbrae from the light's radius or size, one volume pass per sample",
+            blender_default=16,  # Blender scenes: soft from each light's size (a light without one: 1 pass)
         ),
         Setting(
             "method",
