@@ -103,7 +103,8 @@ class Oracle:
     def soft_visibility(
         self, position: np.ndarray, normal: np.ndarray, light, rays: int = 64, pixels=None, mask=None, seed: int = 0
     ) -> np.ndarray:
-        """Fractional visibility of a light with a size: the share of ``rays`` rays to its shape that arrive.
+        """Fractional visibility of a light with a size: the share of the light it receives that arrives,
+        over ``rays`` rays to its shape, each weighed by its point's geometric term (see below).
 
         Rays go to points of the light's shape (:mod:`shadow_addon.core.lightshape`: a point or
         spot light's sphere seen as a disk, a sun's cone, an area light's rectangle, disk or
@@ -147,8 +148,17 @@ class Oracle:
         ).reshape(len(p), rays)
         front = np.sign(np.einsum("nc,nc->n", n, np.mean(d, axis=1)))[:, None]  # the side the light is on
         arrived &= facing * front > 0.0
+        # each ray weighs by its point's share of the light the surface receives (as in Cycles): cos_r,
+        # over d^2 for a point, spot or area light, times cos_e at an area light's emitter
+        weight = np.abs(facing)
+        if light.type != "sun":
+            weight = weight / np.maximum(dist, 1e-12) ** 2
+        if light.type == "area":
+            weight = weight * np.maximum(-np.einsum("nrc,c->nr", d, np.asarray(light.direction, np.float64)), 0.0)
+        total = weight.sum(axis=1)
+        share = np.where(total > 0, (arrived * weight).sum(axis=1) / np.where(total > 0, total, 1.0), arrived.mean(1))
         out = np.full((h, w), np.nan, dtype=np.float32)
-        out[rows, cols] = arrived.mean(axis=1)
+        out[rows, cols] = share
         return out
 
     # -- ambient occlusion ---------------------------------------------------------------------------

@@ -153,11 +153,38 @@ def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=N
         gpu.state.blend_set("NONE")
 
 
-def resolve(f: VolumeFrame, counts, target_fb, weight: float, soft: bool) -> None:
-    """Count != 0 -> shadowed: write (``soft``: add) ``weight`` where lit into the light's layer."""
+_NO_SAMPLES: dict = gpu_util.register_cache("shadow_volume.no_samples", {})
+
+
+def _no_samples():
+    """An empty SampleBlock (a uniform block must be bound; hard shadows read none of it)."""
+    if "ubo" not in _NO_SAMPLES:
+        _NO_SAMPLES["ubo"] = gpu.types.GPUUniformBuf(iface.SAMPLE_BLOCK.zeros().tobytes())
+    return _NO_SAMPLES["ubo"]
+
+
+def sample_block(light, points) -> gpu.types.GPUUniformBuf:
+    """The SampleBlock of one light's sample lights ``points`` (``lightshape.sample_lights``)."""
+    rec = iface.SAMPLE_BLOCK.zeros()
+    if light.type == "sun":
+        rec["kind"] = iface.SAMPLE_KIND["direction"]
+        rec["points"][: len(points), :3] = [-p.direction for p in points]
+    else:
+        rec["kind"] = iface.SAMPLE_KIND["area" if light.type == "area" else "sphere"]
+        rec["points"][: len(points), :3] = [p.position for p in points]
+    rec["emit_axis"][:3] = light.direction
+    rec["count"] = len(points)
+    return gpu.types.GPUUniformBuf(rec.tobytes())
+
+
+def resolve(f: VolumeFrame, counts, target_fb, weight: float, soft: bool, samples=None, index: int = -1) -> None:
+    """Count != 0 -> shadowed: write (``soft``: add) ``weight`` where lit into the light's layer; with
+    ``samples`` (the light's SampleBlock buffer) the ``index``-th sample's per-pixel share instead."""
     sh, pcs = f.resolve, iface.RESOLVE_PUSH_CONSTANTS
     sh.bind()
-    gpu_util.set_push_constants(sh, pcs, pcs.values(weight=weight))
+    gpu_util.set_push_constants(sh, pcs, pcs.values(weight=weight, sample_index=index if samples is not None else -1))
+    sh.uniform_block("sample_data", samples if samples is not None else _no_samples())
     sh.uniform_sampler("counts", counts)
     sh.uniform_sampler("g_position", f.gbuf.position)
+    sh.uniform_sampler("g_normal", f.gbuf.normal)
     gpu_util.draw_fullscreen(sh, target_fb, f.size, blend="ADDITIVE_PREMULT" if soft else "NONE")

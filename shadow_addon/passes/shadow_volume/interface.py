@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.shader_iface import Field, PushConstants, Struct, Uniform
-from .planning import CLIP_PLANES, COUNT_EPS
+from .planning import CLIP_PLANES, COUNT_EPS, MAX_SAMPLES
 
 DATA_SHIFT = 12
 DATA_WIDTH = 1 << DATA_SHIFT
@@ -102,8 +102,32 @@ SILHOUETTE_PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "group_weight", "|weight| of this draw's volume triangles (the sign is in their winding)")
 )
 RESOLVE_PUSH_CONSTANTS = PushConstants(
-    Uniform("FLOAT", "weight", "share of the light this sample stands for (1: hard shadows)")
+    Uniform("FLOAT", "weight", "share of the light this sample stands for where samples are not weighed"),
+    Uniform("INT", "sample_index", "soft shadows: this pass's entry of sample_data, weighed per pixel; -1: weight"),
 )
+
+SAMPLE_KIND = {"direction": 0, "sphere": 1, "area": 2}
+"""How a light sample weighs at a receiver (SampleBlock.kind): a sun's direction by cos_r, a point or spot
+light's sphere by cos_r / d^2, an area light's emitter point by cos_r cos_e / d^2."""
+SAMPLE_BLOCK = Struct(
+    "SampleBlock",
+    [
+        Field(
+            "vec4",
+            "points",
+            "xyz: a sample's position (a sun: its unit direction towards the sun)",
+            count=MAX_SAMPLES,
+            count_name="MAX_SAMPLES",
+        ),
+        Field("vec4", "emit_axis", "xyz: the direction an area light shines along"),
+        Field("int", "count", "samples in use"),
+        Field("int", "kind", "SAMPLE_DIRECTION, SAMPLE_SPHERE or SAMPLE_AREA"),
+    ],
+    defines={"MAX_SAMPLES": MAX_SAMPLES} | {f"SAMPLE_{k.upper()}": v for k, v in SAMPLE_KIND.items()},
+)
+"""The points of one light's shape its soft shadow is cast from: the resolve weighs each pass at a pixel by
+that point's share of the light the pixel receives (so a big, near light's penumbra is what Cycles shows,
+not the unweighted share of its points)."""
 
 # -- samplers and varyings of each stage ---------------------------------------------------------------
 
@@ -111,7 +135,7 @@ VOLUME_SAMPLERS = ("vertices", "signs", "triangles", "records", "g_position")
 """all-edges volume shader (FLOAT_2D, slots in this order): mesh data textures, face signs, G-buffer."""
 SIGN_SAMPLERS = ("planes",)
 SILHOUETTE_SAMPLERS = ("g_position",)
-RESOLVE_SAMPLERS = ("counts", "g_position")
+RESOLVE_SAMPLERS = ("counts", "g_position", "g_normal")
 
 VOLUME_VARYINGS = (("smooth", "VEC2", "depth_h"), ("flat", "FLOAT", "weight"))
 """(view depth, w) of the volume point and its signed weight, for volume_frag.glsl."""

@@ -117,6 +117,8 @@ def resolve_shader() -> gpu.types.GPUShader:
         "shadow_volume_resolve",
         "shadow_volume/resolve_frag.glsl",
         defines=iface.RESOLVE_DEFINES,
+        typedefs=iface.SAMPLE_BLOCK.glsl(),
+        uniform_bufs=[("SampleBlock", "sample_data")],
         push_constants=iface.RESOLVE_PUSH_CONSTANTS,
         samplers=[("FLOAT_2D", name) for name in iface.RESOLVE_SAMPLERS],
         outputs=[("VEC4", "out_visibility")],

@@ -256,7 +256,8 @@ class ShadowVolume(Technique):
             with self._layer_fbs[i].bind():
                 self._layer_fbs[i].clear(color=(0.0, 0.0, 0.0, 0.0))
         volumes = None
-        for sample in points:
+        samples = counting.sample_block(light, points) if soft else None
+        for k, sample in enumerate(points):
             if f.silhouette:
                 volumes = self._plan(f, sample)
                 for v in volumes:
@@ -264,7 +265,7 @@ class ShadowVolume(Technique):
                     f.figures.caps[i] += v.caps
                     f.figures.counting[i].add("z-pass" if v.zpass else "z-fail")
             counting.count_pass(f, self._count_fb, i, sample, False, volumes)
-            counting.resolve(f, self._counts, self._layer_fbs[i], 1.0 / len(points), soft)
+            counting.resolve(f, self._counts, self._layer_fbs[i], 1.0 / len(points), soft, samples, k)
         if f.settings["debug"]:
             self._debug_light(f, i, light, volumes, soft)
 
