@@ -5,7 +5,7 @@ ARGS ?=
 # ARGS="--technique shadow-map" wins)
 RENDER_ARGS ?= --technique ssao+shadow-volume
 
-.PHONY: render test test-lts lint bench extension bootstrap bootstrap-lts
+.PHONY: render test test-lts test-gui lint bench extension bootstrap bootstrap-lts
 # The version matrix: `make test` runs the whole suite on Blender 5.0 (.venv), then the tests marked
 # `lts` (render, fidelity, add-on install and F12; not the `slow` sweeps) on each of these LTS releases (.venv-<X.Y>).
 LTS_VERSIONS ?= 4.2 4.5
@@ -30,6 +30,13 @@ test-lts: bootstrap-lts
 	  echo "== Blender $$v LTS: pytest -m 'lts and not slow'"; \
 	  .venv-$$v/bin/python -m pytest -m "lts and not slow" $(LTS_ARGS) || status=1; \
 	done; exit $$status
+
+# The real-window tier: Blender 4.3 of a Debian 13 root (scripts/gui_env.sh makes it once, under ~/.cache) in its
+# own Xvfb window per test, driving the add-on zip of `make extension`.  Without the root the tests skip with the
+# script's reason (in CI, CI=true, they fail instead).
+test-gui: bootstrap extension
+	@bash scripts/gui_env.sh || true
+	SHADOW_GUI_TIER=1 $(PY) -m pytest tests/gui $(GUI_ARGS)
 
 lint: bootstrap
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .
