@@ -12,6 +12,7 @@ import numpy as np
 def scenario(d):
     area = d.area()
     view = d.region(area)
+    bpy.data.objects.remove(bpy.data.objects["Cube"])  # the startup cube would hide the demo's dodecahedron
     with d.override(area):
         bpy.ops.shadowtk.add_demo_scene()
     scene = bpy.context.scene
@@ -80,7 +81,7 @@ def scenario(d):
     e0 = yield from d.save_frame("edit", area)
     import bmesh
 
-    bm = bmesh.from_edit_mesh(obj.data)  # lift the selected vertices by one object radius (the cube hides less)
+    bm = bmesh.from_edit_mesh(obj.data)  # lift the vertices by one object radius
     for v in bm.verts:
         v.co.z += 1.7
     bmesh.update_edit_mesh(obj.data)

@@ -1,0 +1,54 @@
+"""Orbit benchmark of the real window (issue 24): the redraw interval of each shading setup, one window, one run.
+
+The demo scene (startup cube removed) in Blender 4.3 of the Debian 13 root (``scripts/gui_env.sh``), the add-on
+installed from the ``make extension`` zip; the view turns 2 degrees per redraw, ``BENCH_STEPS`` (16) redraws per
+setup after a warm-up (EEVEE compiles its shaders), and a ``POST_PIXEL`` draw handler records ``perf_counter`` at
+each redraw.  Prints the median interval of each setup and the ratios issue 24 sets targets for:
+the overlay <= 1.15x Solid; the toolkit's Rendered shading >= 3x faster than EEVEE's and no slower than Solid.
+Not a test: on llvmpipe the figures move with the machine's load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+GUI = os.path.join(os.path.dirname(HERE), "tests", "gui")
+sys.path.insert(0, GUI)
+sys.path.insert(0, os.path.dirname(HERE))
+
+import harness  # noqa: E402
+
+
+def main() -> int:
+    ready, root, line = harness.env_status()
+    if not ready:
+        print(f"bench_orbit: {line} (run scripts/gui_env.sh)", file=sys.stderr)
+        return 1
+    zip_path = harness.build_zip(tempfile.mkdtemp(prefix="bench-orbit-zip-"))
+    run = harness.run_blender(root, zip_path, os.path.join(GUI, "scn_bench_orbit.py"), "bench-orbit", timeout=590)
+    if run.rc != 0 or run.result.get("errors") or "orbit" not in run.records:
+        print(f"bench_orbit: the Blender run failed (exit {run.rc}):", file=sys.stderr)
+        print("\n".join(run.result.get("errors", [])) or run.log[-3000:], file=sys.stderr)
+        return 1
+    orbit = run.records["orbit"]
+    print(f"Orbit, 2 degrees per redraw, median redraw interval ({harness.SCREEN[0]}x{harness.SCREEN[1]} window):")
+    for label, r in orbit.items():
+        print(f"  {label:34s} {r['median_ms']:7.0f} ms  (min {r['min_ms']:.0f}, max {r['max_ms']:.0f}, n {r['n']})")
+    solid = orbit["Solid"]["median_ms"]
+    overlay = orbit["Shadows over Blender (overlay)"]["median_ms"]
+    ours = orbit["Rendered: Shadow Toolkit"]["median_ms"]
+    eevee = orbit["Rendered: EEVEE"]["median_ms"]
+    print(f"overlay / Solid: {overlay / solid:.2f}x (target <= 1.15)")
+    print(f"EEVEE Rendered / toolkit Rendered: {eevee / ours:.2f}x (target >= 3)")
+    print(f"toolkit Rendered / Solid: {ours / solid:.2f}x (target <= 1)")
+    if "--json" in sys.argv:
+        print(json.dumps(orbit))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
