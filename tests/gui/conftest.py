@@ -34,7 +34,8 @@ def _asked_for(config) -> bool:
 
 
 def pytest_ignore_collect(collection_path, config):
-    if not _asked_for(config):
+    path = str(collection_path)
+    if (path == HERE or path.startswith(HERE + os.sep)) and not _asked_for(config):
         return True
     return None
 

@@ -27,7 +27,7 @@ def scenario(d):
     rot0, renders0 = rv3d.view_rotation.copy(), stats["renders"] + stats["refines"]
     cx, cy = view.x + view.width // 2, view.y + view.height // 2
     nav0 = stats["navigate_renders"]
-    yield from d.drag(cx, cy, cx + 150, cy + 40, steps=6, area=area)
+    yield from d.drag(cx, cy, cx + 150, cy, steps=6, area=area)  # turntable: the elevation stays
     angle = math.degrees(rot0.rotation_difference(rv3d.view_rotation).angle)
     d.record("orbit_degrees", angle)
     d.record("orbit_navigate_renders", stats["navigate_renders"] - nav0)

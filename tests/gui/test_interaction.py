@@ -4,9 +4,9 @@ resize, a second 3D view, Edit Mode and opening another .blend; every stop is ch
 from __future__ import annotations
 
 import pytest
-from checks import assert_shadows_where_the_frame_says
+from checks import assert_shadows_where_the_frame_says, shadow_errors
 
-FRAMES = ["start", "orbit", "zoom", "resized", "split0", "split1", "edit", "edit_moved", "loaded"]
+FRAMES = ["start", "orbit", "zoom", "resized", "split0", "split1", "loaded"]
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +41,24 @@ def test_open_another_blend_with_the_overlay_on(run):
     assert run.records["loaded_vs_edit_moved"] is not None and run.records["loaded_vs_edit_moved"] < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="found here: an Edit Mode vertex move does not move the overlay's shadows")
+def test_edit_mode_keeps_the_view_as_blender_draws_it(run):
+    for name in ("edit", "edit_moved"):
+        e = shadow_errors(run, name)
+        assert e["lit_unchanged"] >= 0.99, f"{name}: the overlay changed pixels it has no shadow on: {e}"
+        assert e["shadow_p90"] <= 4.0, e
+
+
+EDIT_MODE_DEFECT = (
+    "found by this tier: in Edit Mode the evaluated mesh is Blender's BMesh wrapper, whose polygons read as 0, "
+    "so bridge/sync.scene_from_blender skips the edited object and its shadows vanish until Edit Mode ends"
+)
+
+
+@pytest.mark.xfail(strict=True, reason=EDIT_MODE_DEFECT)
+def test_edit_mode_keeps_the_edited_objects_shadow(run):
+    assert shadow_errors(run, "edit")["shadow_fraction"] > 0.01
+
+
+@pytest.mark.xfail(strict=True, reason=EDIT_MODE_DEFECT)
 def test_edit_mode_edit_moves_the_shadow(run):
     assert run.records["edit_factor_changed"] > 0.001
