@@ -599,12 +599,18 @@ def scene_from_blender(
                     lights.append(light)
             continue
         me = obj.data
-        if me is None or len(me.polygons) == 0:  # e.g. a geometry-nodes object whose output is all instances
+        # an object in Edit Mode evaluates to Blender's edit-mesh wrapper, which shows no polygons: its
+        # mesh is read through to_mesh() (found by the real-window tests: its shadow vanished while editing)
+        editing = me is not None and len(me.polygons) == 0 and getattr(obj.original, "mode", "") == "EDIT"
+        if me is None or (len(me.polygons) == 0 and not editing):  # e.g. geometry nodes that output instances
             continue
         ptr = me.as_pointer()
         if ptr not in by_pointer:  # instances and linked duplicates share one evaluated mesh: read it once
-            by_pointer[ptr] = cache.mesh(obj, me=me) if cache is not None else read_mesh(obj, me=me)
-        seen.add((obj.original.name, me.name))
+            if editing:
+                by_pointer[ptr] = cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
+            else:
+                by_pointer[ptr] = cache.mesh(obj, me=me) if cache is not None else read_mesh(obj, me=me)
+        seen.add((obj.original.name, "" if editing else me.name))
         mesh = by_pointer[ptr]
         if mesh is None:
             continue

@@ -48,17 +48,13 @@ def test_edit_mode_keeps_the_view_as_blender_draws_it(run):
         assert e["shadow_p90"] <= 4.0, e
 
 
-EDIT_MODE_DEFECT = (
-    "found by this tier: in Edit Mode the evaluated mesh is Blender's BMesh wrapper, whose polygons read as 0, "
-    "so bridge/sync.scene_from_blender skips the edited object and its shadows vanish until Edit Mode ends"
-)
+# in Edit Mode the evaluated mesh is Blender's edit-mesh wrapper (no polygons): bridge/sync reads it through
+# to_mesh(), so the edited object keeps its shadow (this tier found it missing)
 
 
-@pytest.mark.xfail(strict=True, reason=EDIT_MODE_DEFECT)
 def test_edit_mode_keeps_the_edited_objects_shadow(run):
     assert shadow_errors(run, "edit")["shadow_fraction"] > 0.01
 
 
-@pytest.mark.xfail(strict=True, reason=EDIT_MODE_DEFECT)
 def test_edit_mode_edit_moves_the_shadow(run):
     assert run.records["edit_factor_changed"] > 0.001
