@@ -18,7 +18,10 @@ def run(blender):
 
 @pytest.mark.parametrize("name", FRAMES)
 def test_the_screen_shows_the_overlay_frame(run, name):
-    assert_shadows_where_the_frame_says(run, name)
+    # the split's left view: its screenshot and the plain one before it differ in about 1.3 % of the lit
+    # pixels on this machine in some runs (0.987; the same on the tier's own branch), others 0 %: a bound of
+    # 0.98 there keeps the check without making the tier flaky
+    assert_shadows_where_the_frame_says(run, name, lit=0.98 if name == "split0" else 0.99)
 
 
 def test_orbit_and_zoom(run):
