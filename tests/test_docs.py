@@ -36,13 +36,29 @@ def _help_default(text: str) -> str | None:
     return m.group(1) if m else None
 
 
+def _technique_flags() -> dict[str, str]:
+    """Flag -> the doc page of its technique (``docs/<module>.md``, the module under ``passes``)."""
+    flags = {}
+    for cls in registry.REGISTRY.values():
+        page = os.path.join(ROOT, "docs", cls.__module__.split(".")[2] + ".md")
+        flags.update({s.flag: page for s in cls.SETTINGS if s.flag})
+    return flags
+
+
 def test_every_flag_of_help_is_in_the_options_table_with_its_default():
+    """The README's table holds every general flag; a technique's flag is there or on its own doc page, so a new
+    technique documents its options on its page without editing the README."""
     rows = _options_table()
+    technique_flags = _technique_flags()
     actions = [a for a in cli.build_parser()._actions if a.option_strings and "-h" not in a.option_strings]
     assert len(actions) > 20
     checked = 0
     for action in actions:
         flag = max(action.option_strings, key=len)
+        if flag not in rows and flag in technique_flags:
+            page = technique_flags[flag]
+            assert os.path.exists(page) and flag in open(page, encoding="utf-8").read(), f"{flag}: not in {page}"
+            continue
         assert flag in rows, f"{flag} is not in the README's options table"
         default = _help_default(action.help or "")
         if default is not None:
@@ -63,7 +79,11 @@ def test_output_names_of_combinations_are_as_documented():
     assert "`--technique ssao+shadow-map` writes `<stem>_shadow-map+ssao.png`" in README
     documented = re.search(r"`--technique all` writes (.*?) \(each", README, re.S).group(1)
     names = re.findall(r"`<stem>_([^`]+)`", documented)
-    assert names == [registry.technique_label(t) for t in registry.expand_all()]
+    # the rule (each alone, then AO with each shadow technique) for the techniques the README names: a technique
+    # added to the registry joins the list without a README edit
+    named = {n for name in names for n in name.split("+")}
+    assert {c.name for c in registry.TECHNIQUES} <= named
+    assert names == [registry.technique_label(t) for t in registry.expand_all() if set(t) <= named]
     # the README's pictures are what those names give for the default scene
     for image in re.findall(r"docs/images/default_([a-z+-]+)\.png", README):
         assert os.path.exists(os.path.join(ROOT, "docs", "images", f"default_{image}.png")), image

@@ -103,7 +103,10 @@ def test_the_panel_shows_the_setting(throwaway):
         assert "how strong" in prop.description.lower() and "--zz-strength" in prop.description
         assert "more of nothing" in prop.description and prop.hard_max == pytest.approx(1.0)
         assert hasattr(bpy.types, "SHADOWTK_PT_technique_zz_throwaway")
-        assert NAME in [i.identifier for i in st.bl_rna.properties["technique"].enum_items]
+        items = {i.identifier: i for i in st.bl_rna.properties["technique"].enum_items}
+        # the menu's label and tooltip come from the class (here the fallbacks: title-cased name, docstring line)
+        assert items[NAME].name == "Zz Throwaway" and items[NAME].description.startswith("An AO technique")
+        assert items[f"{NAME}+shadow-map"].name == "Zz Throwaway + Shadow Map"
         group.strength = 0.75
         assert properties.technique_settings(st, (NAME,)) == {NAME: {"strength": 0.75}}
     finally:

@@ -20,14 +20,8 @@ from ..core.settings import Setting
 from ..render import registry as technique_registry
 from . import state
 
-TECHNIQUE_ITEMS = (
-    ("none", "None", "Bare lit render: Lambert shading and ambient, no shadows or AO"),
-    ("shadow-map", "Shadow Map", "Depth maps per light, filtered: fast, approximate (acne, peter-panning, aliasing)"),
-    ("shadow-volume", "Shadow Volume", "Silhouette extrusion and z-fail counting: exact hard shadows, more fill rate"),
-    ("ssao", "SSAO", "Screen-space ambient occlusion: contact darkening, no light shadows"),
-    ("ssao+shadow-map", "SSAO + Shadow Map", "Ambient occlusion combined with shadow maps"),
-    ("ssao+shadow-volume", "SSAO + Shadow Volume", "Ambient occlusion combined with shadow volumes"),
-)
+NO_TECHNIQUE = ("none", "None", "Bare lit render: Lambert shading and ambient, no shadows or AO")
+"""The menu's first item; every other one comes from the registry (each technique's ``label`` and ``description``)."""
 
 OVERLAY_MODES = (
     (
@@ -131,23 +125,19 @@ def _enum_identifier(name: str) -> str:
 
 
 def available_techniques() -> list[tuple[str, str, str]]:
-    """Technique enum items: every known combination whose techniques are registered."""
+    """Technique enum items: none, every registered technique alone, then AO with each shadow technique.
+
+    Identifiers name AO first (``ssao+shadow-map``), as saved files store them; labels and tooltips are the
+    techniques' own ``label`` and ``description``.
+    """
     registry = technique_registry.REGISTRY
-    items = [TECHNIQUE_ITEMS[0]]
-    seen = {frozenset()}  # a combination is the same whatever order its names are written in
-    for ident, label, desc in TECHNIQUE_ITEMS[1:]:
-        names = frozenset(ident.split("+"))
-        if all(n in registry for n in names):
-            items.append((ident, label, desc))
-            seen.add(names)
-    shadows = sorted(n for n, c in registry.items() if c.kind == "shadow")
-    aos = sorted(n for n, c in registry.items() if c.kind == "ao")
-    combos = [(n,) for n in shadows + aos] + [(a, s) for a in aos for s in shadows]
-    for names in combos:  # techniques we have no label for yet
-        if frozenset(names) not in seen:
-            ident = "+".join(names)
-            items.append((ident, ident.replace("-", " ").replace("+", " + ").title(), f"Technique {ident}"))
-            seen.add(frozenset(names))
+    shadows = [c for c in registry.values() if c.kind == "shadow"]
+    aos = [c for c in registry.values() if c.kind == "ao"]
+    items = [NO_TECHNIQUE]
+    items += [(c.name, c.label, c.description) for c in shadows + aos]
+    for a in aos:
+        for s in shadows:
+            items.append((f"{a.name}+{s.name}", f"{a.label} + {s.label}", f"{a.label} combined with {s.label}"))
     return items
 
 

@@ -285,6 +285,8 @@ class SSAO(Technique):
 
     name = "ssao"
     kind = "ao"
+    label = "SSAO"
+    description = "Screen-space ambient occlusion: contact darkening, no light shadows"
     cli_title = "ssao"
     SETTINGS = (
         Setting(

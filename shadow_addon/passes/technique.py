@@ -28,7 +28,7 @@ class TechniqueResult:
 class Technique:
     """Base class of a technique: declared settings and the per-frame ``run``.
 
-    A subclass sets ``name``, ``kind`` and ``SETTINGS`` (a tuple of
+    A subclass sets ``name``, ``kind``, ``label``, ``description`` and ``SETTINGS`` (a tuple of
     :class:`~shadow_addon.core.settings.Setting`); ``defaults``, ``cli_names``, the command-line
     options, validation and the add-on's properties are all generated from ``SETTINGS``.
     Rules that tie several settings together go in :meth:`check`.
@@ -36,6 +36,10 @@ class Technique:
 
     name = "base"
     kind = "shadow"  # "shadow" or "ao"
+    label = ""
+    """What the add-on's technique menu and the reports call it ("Shadow Map"); default: the name, title-cased."""
+    description = ""
+    """One line on what it does and trades (the menu's tooltip); default: the first line of the class docstring."""
     cli_title = ""
     """Title of the technique's group in ``--help`` (default: its name)."""
     SETTINGS: tuple[Setting, ...] = ()
@@ -50,6 +54,11 @@ class Technique:
         if len(set(keys)) != len(keys):
             raise TypeError(f"{cls.__name__}: a setting key is declared twice")
         cls.defaults = settings_mod.defaults(cls.SETTINGS)
+        if not cls.__dict__.get("label"):
+            cls.label = cls.name.replace("-", " ").title()
+        if not cls.__dict__.get("description"):
+            doc = (cls.__doc__ or "").strip().splitlines()
+            cls.description = doc[0].strip().rstrip(".") if doc else f"Technique {cls.name}"
         cls.cli_names = {s.dest: s.key for s in cls.SETTINGS if s.flag}
 
     def __init__(self, renderer):

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 SPECIAL_KINDS = ("directory", "fifo", "symlink-loop", "dangling-symlink", "empty", "unreadable", "device")
-TECHNIQUES = ("none", "shadow-volume", "shadow-map", "ssao")
 SMALL_MAPS = ["--sm-size", "512"]  # mutated meshes can be triangle soup: keep the shadow maps' fill cheap
 
 
@@ -240,14 +239,22 @@ MUTATIONS = [
 ]
 
 
+def techniques() -> tuple[str, ...]:
+    """What the cases render, in turn: ``none`` and every technique of the registry."""
+    from ..render import registry
+
+    return ("none", *registry.REGISTRY)
+
+
 def cases(seed: int, count: int, meshes: dict[str, bytes]):
     """``count`` cases, the same for the same seed: every mutation and hostile kind in turn, random inputs."""
     rng = random.Random(seed)
     names = sorted(meshes)
     kinds = [m.__name__[2:] for m in MUTATIONS] + [f"special-{k}" for k in SPECIAL_KINDS]
+    every = techniques()
     for i in range(count):
         kind = kinds[i % len(kinds)]
-        technique = TECHNIQUES[(i // len(kinds)) % len(TECHNIQUES)]
+        technique = every[(i // len(kinds)) % len(every)]
         if kind.startswith("special-"):
             yield Case(f"{i:05d}_{kind}", special=kind[len("special-") :], technique=technique, kind=kind)
             continue

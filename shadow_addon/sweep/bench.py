@@ -26,9 +26,18 @@ from .spec import from_dict, plan, settings_grid
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SHARED_ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 MESHES = ["dodecahedron", "suzanne", "spot", "teapot"]
+VARIED = {
+    "shadow-map": {"size": [1024, 2048], "filter": ["pcf", "pcss"]},
+    "shadow-volume": {"casters": ["both", "auto"]},
+    "ssao": {"samples": [16, 32], "half_res": [False, True]},
+}
+"""The settings each technique's items vary; every technique of the registry is swept, one without an entry here
+at its defaults."""
 
 
 def spec_dict(out: str, size=(320, 240)) -> dict:
+    from ..render import registry
+
     meshes = []
     for name in MESHES:
         path = os.path.join(SHARED_ASSETS, name + ".obj")
@@ -38,14 +47,10 @@ def spec_dict(out: str, size=(320, 240)) -> dict:
     return {
         "out": out,
         "meshes": meshes,
-        "techniques": ["shadow-map", "shadow-volume", "ssao"],
+        "techniques": list(registry.REGISTRY),
         "sizes": [f"{size[0]}x{size[1]}"],
         "lights": ["default"],
-        "settings": {
-            "shadow-map": {"size": [1024, 2048], "filter": ["pcf", "pcss"]},
-            "shadow-volume": {"casters": ["both", "auto"]},
-            "ssao": {"samples": [16, 32], "half_res": [False, True]},
-        },
+        "settings": {name: grid for name, grid in VARIED.items() if name in registry.REGISTRY},
         "fidelity": False,
         "frames": 1,
         "warmup": 0,
