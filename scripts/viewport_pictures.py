@@ -42,7 +42,9 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="480x270")
     ap.add_argument("--technique", default="ssao+shadow-volume")
     args = ap.parse_args(argv)
-    width, height = (int(v) for v in args.size.lower().split("x"))
+    from shadow_addon.core.view import parse_size
+
+    width, height = parse_size(args.size)
 
     import bpy
     import gpu

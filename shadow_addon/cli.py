@@ -19,6 +19,8 @@ import numpy as np
 
 from .core.mesh import MeshError, floor_mesh, load_obj
 from .core.scene import (
+    CAMERA_PLACEMENT,
+    LIGHT_PLACEMENT,
     LIGHT_TYPES,
     CameraSpec,
     Light,
@@ -29,6 +31,7 @@ from .core.scene import (
     light_from_placement,
     scene_from_mesh,
 )
+from .core.view import parse_size
 from .output import files
 from .render import registry as technique_registry
 from .render.renderer import to_srgb8
@@ -48,12 +51,9 @@ class InputError(ValueError):
 
 def _size(text: str) -> tuple[int, int]:
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must look like 640x480, got {text!r}") from None
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"size must be positive, got {text!r}")
-    return w, h
+        return parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _floats(text: str, n: int, what: str) -> list[float]:
@@ -101,7 +101,7 @@ def _keyvalues(text: str, what: str) -> dict[str, str]:
     return out
 
 
-LIGHT_KEYS = ("elev", "azim", "dist", "color", "energy", "angle", "blend", "radius", "size")
+LIGHT_KEYS = tuple(k.key for k in LIGHT_PLACEMENT)
 
 
 def parse_light(spec: str, center, radius) -> Light:
@@ -117,16 +117,7 @@ def parse_light(spec: str, center, radius) -> Light:
             f"--light {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(LIGHT_KEYS)})"
         )
     num = _spec_numbers(kv, [k for k in LIGHT_KEYS if k != "color"], f"--light {spec!r}")
-    kwargs = dict(
-        elev=num.get("elev", 45.0),
-        azim=num.get("azim", 30.0),
-        dist=num.get("dist", 4.0),
-        energy=num.get("energy"),
-        angle=num.get("angle", 60.0),
-        blend=num.get("blend", 0.15),
-        light_radius=num.get("radius", 0.0),
-        size=num.get("size", 0.0),
-    )
+    kwargs = {k.arg or k.key: num[k.key] for k in LIGHT_PLACEMENT if k.key in num}  # the rest: LIGHT_DEFAULTS
     if "color" in kv:
         kwargs["color"] = _floats(kv["color"], 3, f"--light {spec!r} color")
     try:
@@ -135,7 +126,7 @@ def parse_light(spec: str, center, radius) -> Light:
         raise InputError(f"--light {spec!r}: {exc}") from None
 
 
-CAMERA_KEYS = ("elev", "azim", "dist", "fov", "pos", "target")
+CAMERA_KEYS = tuple(k.key for k in CAMERA_PLACEMENT)
 
 
 def parse_camera(spec: str, center, radius) -> CameraSpec:
@@ -186,16 +177,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="TYPE[:key=value...]",
-        help="add a light, replacing the default rig: TYPE sun|spot|point|area; keys elev, azim (degrees around "
-        "the mesh's bounding-box centre), dist (bounding radii), color=R,G,B, energy, angle (spot cone, "
-        "degrees), blend (spot edge softness 0..1), radius (light size for soft shadows: bounding radii; for a "
-        "sun the tangent of its angular radius), size (an area light's side, bounding radii: a square emitter "
-        "facing the mesh)",
+        help="add a light, replacing the default rig: TYPE sun|spot|point|area; keys: "
+        + "; ".join(k.describe() for k in LIGHT_PLACEMENT),
     )
     p.add_argument(
         "--camera",
         metavar="key=value[:key=value...]",
-        help="elev, azim, dist, fov (degrees) in the scene frame, or pos=X,Y,Z:target=X,Y,Z in world units",
+        help="the camera, in the scene frame or with pos=X,Y,Z:target=X,Y,Z in world units; keys: "
+        + "; ".join(k.describe() for k in CAMERA_PLACEMENT),
     )
     p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="image size (default 800x600)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")

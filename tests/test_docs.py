@@ -67,6 +67,21 @@ def test_every_flag_of_help_is_in_the_options_table_with_its_default():
     assert checked >= 12  # most flags show a default
 
 
+def test_light_and_camera_keys_are_in_the_readme_with_their_defaults():
+    """--light / --camera keys come from one table (core.scene); --help shows it, the README rows say the same."""
+    from shadow_addon.core.scene import CAMERA_PLACEMENT, LIGHT_PLACEMENT
+
+    rows = _options_table()
+    helps = {a.option_strings[-1]: a.help for a in cli.build_parser()._actions if a.option_strings}
+    for flag, table in (("--light", LIGHT_PLACEMENT), ("--camera", CAMERA_PLACEMENT)):
+        for key in table:
+            assert f"`{key.key}" in rows[flag], f"{flag}: key {key.key} is not in the README row"
+            if key.default is not None:  # numbers: the same default in the row, right after the key
+                after = rows[flag].split(f"`{key.key}", 1)[1][:120]
+                assert f"default {key.shown_default}" in after, f"{flag} {key.key}: README default"
+            assert key.describe() in helps[flag], f"{flag} {key.key}: --help"
+
+
 def test_help_default_parser_reads_what_argparse_prints():
     assert _help_default("image size (default 800x600)") == "800x600"
     assert _help_default("OBJ file(s) to render (default: the built-in dodecahedron)") == "the built-in dodecahedron"

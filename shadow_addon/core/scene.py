@@ -47,6 +47,67 @@ RIG_COLORS = (
 )
 
 
+@dataclass(frozen=True)
+class PlacementKey:
+    """One key of a ``--light`` / ``--camera`` spec: its default and what it means, declared once.
+
+    The command line's parser and ``--help``, :func:`light_from_placement` / :func:`camera_from_placement`
+    and the README's rows read these (a test keeps the README in step).
+    """
+
+    key: str
+    default: object
+    help: str
+    arg: str = ""
+    """The keyword of the placement function when it differs from ``key`` (``radius`` -> ``light_radius``)."""
+    default_text: str = ""
+    """How ``--help`` shows a default that is not a number (``energy``: worked out from the distance)."""
+
+    @property
+    def shown_default(self) -> str:
+        if self.default_text:
+            return self.default_text
+        if isinstance(self.default, tuple):
+            return ",".join(f"{v:g}" for v in self.default)
+        return f"{self.default:g}"
+
+    def describe(self) -> str:
+        """``"elev (default 45): degrees above the floor, ..."``."""
+        return f"{self.key} (default {self.shown_default}): {self.help}"
+
+
+LIGHT_PLACEMENT = (
+    PlacementKey("elev", 45.0, "degrees above the floor, around the mesh's bounding-box centre"),
+    PlacementKey("azim", 30.0, "degrees from +X towards +Y"),
+    PlacementKey("dist", 4.0, "bounding radii from the centre"),
+    PlacementKey("color", (1.0, 1.0, 1.0), "R,G,B"),
+    PlacementKey("energy", None, "strength", default_text="irradiance 0.7 at the mesh's centre"),
+    PlacementKey("angle", 60.0, "spot cone, degrees"),
+    PlacementKey("blend", 0.15, "spot edge softness 0..1"),
+    PlacementKey(
+        "radius",
+        0.0,
+        "light size for soft shadows: bounding radii; for a sun the tangent of its angular radius",
+        arg="light_radius",
+    ),
+    PlacementKey("size", 0.0, "an area light's side, bounding radii: a square emitter facing the mesh"),
+)
+"""The keys of a light spec (``--light spot:elev=60:angle=40``), in the order ``--help`` lists them."""
+
+CAMERA_PLACEMENT = (
+    PlacementKey("elev", 25.0, "degrees above the floor, around the mesh's bounding-box centre"),
+    PlacementKey("azim", -60.0, "degrees from +X towards +Y"),
+    PlacementKey("dist", None, "bounding radii from the centre", default_text="the bounding sphere fits the view"),
+    PlacementKey("fov", 40.0, "vertical field of view, degrees, 1..170"),
+    PlacementKey("pos", None, "X,Y,Z in world units, instead of elev/azim/dist", default_text="unset"),
+    PlacementKey("target", None, "X,Y,Z in world units, with pos", default_text="the mesh's centre"),
+)
+"""The keys of a camera spec (``--camera elev=30:fov=50``)."""
+
+LIGHT_DEFAULTS = {p.key: p.default for p in LIGHT_PLACEMENT}
+CAMERA_DEFAULTS = {p.key: p.default for p in CAMERA_PLACEMENT}
+
+
 def spherical(elev_deg: float, azim_deg: float) -> np.ndarray:
     """Unit vector at ``elev`` above the XY plane and ``azim`` from +X towards +Y."""
     e, a = np.radians(elev_deg), np.radians(azim_deg)
@@ -62,8 +123,8 @@ class Light:
     direction: np.ndarray
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
     energy: float = 1.0
-    spot_angle: float = np.radians(60.0)  # full cone angle, radians
-    spot_blend: float = 0.15  # share of the cone's half angle that fades out
+    spot_angle: float = np.radians(LIGHT_DEFAULTS["angle"])  # full cone angle, radians
+    spot_blend: float = LIGHT_DEFAULTS["blend"]  # share of the cone's half angle that fades out
     radius: float = 0.0  # light size, for soft shadows
     cast_shadow: bool = True  # False: it lights, but nothing shadows it
     shape: str = "SQUARE"  # area lights: SQUARE, RECTANGLE, DISK or ELLIPSE
@@ -130,8 +191,8 @@ class Light:
             direction=d["direction"],
             color=d.get("color", (1, 1, 1)),
             energy=d.get("energy", 1.0),
-            spot_angle=np.radians(d["spot_angle"]) if d.get("spot_angle") is not None else np.radians(60.0),
-            spot_blend=d.get("spot_blend") if d.get("spot_blend") is not None else 0.15,
+            spot_angle=np.radians(d["spot_angle"] if d.get("spot_angle") is not None else LIGHT_DEFAULTS["angle"]),
+            spot_blend=d.get("spot_blend") if d.get("spot_blend") is not None else LIGHT_DEFAULTS["blend"],
             radius=d.get("radius", 0.0),
             cast_shadow=d.get("cast_shadow", True),
             shape=d.get("shape") or "SQUARE",
@@ -292,17 +353,18 @@ def light_from_placement(
     type: str,
     center: np.ndarray,
     radius: float,
-    elev: float = 45.0,
-    azim: float = 30.0,
-    dist: float = 4.0,
-    color=(1.0, 1.0, 1.0),
-    energy: float | None = None,
-    angle: float = 60.0,
-    blend: float = 0.15,
-    light_radius: float = 0.0,
-    size: float = 0.0,
+    elev: float = LIGHT_DEFAULTS["elev"],
+    azim: float = LIGHT_DEFAULTS["azim"],
+    dist: float = LIGHT_DEFAULTS["dist"],
+    color=LIGHT_DEFAULTS["color"],
+    energy: float | None = LIGHT_DEFAULTS["energy"],
+    angle: float = LIGHT_DEFAULTS["angle"],
+    blend: float = LIGHT_DEFAULTS["blend"],
+    light_radius: float = LIGHT_DEFAULTS["radius"],
+    size: float = LIGHT_DEFAULTS["size"],
 ) -> Light:
-    """A light placed in the scene's frame (degrees, bounding-sphere radii), aimed at the centre."""
+    """A light placed in the scene's frame (degrees, bounding-sphere radii), aimed at the centre
+    (:data:`LIGHT_PLACEMENT` says what each key means)."""
     for name, value in (("elev", elev), ("azim", azim), ("dist", dist)):
         if not np.isfinite(value):
             raise ValueError(f"light {name} must be finite, got {value}")
@@ -344,10 +406,7 @@ def default_rig(n: int, center: np.ndarray, radius: float, type: str = "spot") -
                 radius,
                 elev=50.0 - 10.0 * (i % 2),
                 azim=30.0 + 360.0 * i / max(n, 1),
-                dist=4.0,
                 color=RIG_COLORS[i % len(RIG_COLORS)],
-                energy=None,
-                angle=60.0,
             )
         )
     return lights
@@ -356,12 +415,12 @@ def default_rig(n: int, center: np.ndarray, radius: float, type: str = "spot") -
 def camera_from_placement(
     center: np.ndarray,
     radius: float,
-    elev: float = 25.0,
-    azim: float = -60.0,
-    dist: float | None = None,
-    fov: float = 40.0,
-    pos=None,
-    target=None,
+    elev: float = CAMERA_DEFAULTS["elev"],
+    azim: float = CAMERA_DEFAULTS["azim"],
+    dist: float | None = CAMERA_DEFAULTS["dist"],
+    fov: float = CAMERA_DEFAULTS["fov"],
+    pos=CAMERA_DEFAULTS["pos"],
+    target=CAMERA_DEFAULTS["target"],
 ) -> CameraSpec:
     """A camera in the scene's frame; with ``pos`` (and ``target``), in world units instead."""
     if not (1.0 <= fov <= 170.0):

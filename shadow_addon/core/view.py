@@ -105,3 +105,17 @@ class View:
         x = (ndc[..., 0] + 1.0) * 0.5 * self.width
         y = (1.0 - ndc[..., 1]) * 0.5 * self.height
         return np.stack([x, y], axis=-1)
+
+
+def parse_size(text) -> tuple[int, int]:
+    """``"640x480"`` (any case of ``x``) -> ``(640, 480)``; a ``ValueError`` in one line otherwise.
+
+    The one reader of an image size for the command line, sweep files and the scripts.
+    """
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size must look like 640x480, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"size must be positive, got {text!r}")
+    return w, h

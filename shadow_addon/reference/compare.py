@@ -155,7 +155,9 @@ def compare_frame(
             warnings.append("AO pass is not at the frame's resolution: AO not compared")
         else:
             ao_name = next(n for n in names if technique_registry.REGISTRY[n].kind == "ao")
-            radius = float(frame.settings[ao_name].get("radius", 0.5))
+            # the radius the frame used (resolved settings hold every key), else the technique's declared default
+            declared = technique_registry.REGISTRY[ao_name].defaults
+            radius = float({**declared, **frame.settings.get(ao_name, {})}["radius"])
             rows, cols = np.nonzero(hit)
             step = max(1, int(np.ceil(len(rows) / max_ao_pixels)))
             pixels = np.stack([rows[::step], cols[::step]], axis=1)

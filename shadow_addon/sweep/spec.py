@@ -108,13 +108,12 @@ def _list(value, what: str, where: str) -> list:
 
 
 def _size(text, where: str) -> tuple[int, int]:
+    from ..core.view import parse_size
+
     try:
-        w, h = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise SpecError(f"{where}: size must look like 320x240, got {text!r}") from None
-    if w < 1 or h < 1:
-        raise SpecError(f"{where}: size must be positive, got {text!r}")
-    return w, h
+        return parse_size(text)
+    except ValueError as exc:
+        raise SpecError(f"{where}: {exc}") from None
 
 
 def expand_meshes(patterns: list[str], base: str) -> tuple[list[str], list[str]]:
