@@ -109,6 +109,42 @@ def test_scene_sidecar_reproduces_the_image(tmp_path, capsys, gpu_ready):
     assert sa["camera"] == sb["camera"] and sa["lights"] == sb["lights"]
 
 
+def test_scene_refuses_a_mesh_that_changed_since_the_sidecar(tmp_path, capsys, gpu_ready):
+    """Issue 26 item 6: the sidecar keeps the OBJ's size, SHA-256 and reader version; --scene checks them."""
+    import hashlib
+
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n")
+    a = tmp_path / "a"
+    code, _, err = run_cli(["-o", mesh, "--size", "32x24", "--quiet", "--out", a], capsys)
+    assert code == 0, err
+    side = a / "tri_none.json"
+    src = json.loads(side.read_text())["objects"][0]["source"]
+    data = mesh.read_bytes()
+    assert (src["bytes"], src["sha256"]) == (len(data), hashlib.sha256(data).hexdigest())
+    assert src["reader"] == __import__("shadow_addon.core.mesh").core.mesh.READER_VERSION
+
+    mesh.write_text("v 0 0 0\nv 2 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n")  # same size, other content
+    b = tmp_path / "b"
+    code, out, err = run_cli(["--scene", side, "--out", b], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(side) in err and str(mesh) in err and "changed" in err and "--allow-changed-mesh" in err
+    assert not b.exists() or os.listdir(b) == []
+
+    code, out, err = run_cli(["--scene", side, "--allow-changed-mesh", "--out", b], capsys)
+    assert code == 0, err
+    assert "warning" in out and "changed since" in out
+    new = json.loads((b / "tri_none.json").read_text())["objects"][0]["source"]
+    assert new["sha256"] == hashlib.sha256(mesh.read_bytes()).hexdigest()  # the mesh it rendered, not the old one
+
+    old = json.loads((b / "tri_none.json").read_text())
+    old["objects"][0]["source"]["reader"] = 0  # a sidecar of an older reader: same bytes, a warning only
+    side.write_text(json.dumps(old))
+    code, out, err = run_cli(["--scene", side, "--out", tmp_path / "c"], capsys)
+    assert code == 0, err
+    assert "reader version 0" in out
+
+
 def test_light_and_camera_placement_in_the_scene_frame(tmp_path, capsys, gpu_ready):
     code, _, err = run_cli(
         [

@@ -149,6 +149,14 @@ def test_the_renderer_sits_above_the_passes_it_runs():
     assert not any(d.startswith("shadow_addon.blender") for d in graph["shadow_addon.reference.peers"])
 
 
+def test_the_sidecar_and_specs_live_below_the_entry_points():
+    """The sweep's render processes write sidecars and read light specs without the command line."""
+    graph = package_graph()
+    assert "shadow_addon.cli" not in graph["shadow_addon.sweep.render_server"]
+    assert "shadow_addon.output.sidecar" in graph["shadow_addon.sweep.render_server"]
+    assert "shadow_addon.output.sidecar" in graph["shadow_addon.cli"]
+
+
 @pytest.mark.parametrize(
     "graph, upward, cyclic",
     [

@@ -257,6 +257,10 @@ def weld(positions: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.n
     return positions[first], remap[np.asarray(triangles)].astype(np.int32)
 
 
+READER_VERSION = 1
+"""Version of what :func:`load_obj` makes of a file's bytes (parsing and welding): raise it when the same file
+would give other positions or triangles, so a sidecar written before says its mesh may differ."""
+
 MAX_OBJ_BYTES = 2_000_000_000
 """OBJ files larger than this (bytes) are refused before they are read; ``load_obj(max_bytes=...)`` overrides."""
 
@@ -331,9 +335,10 @@ def load_obj(path: str, keep_axes: bool = False, max_bytes: int | None = None) -
         c = np.clip(np.nan_to_num(obj.colors[used][first]), 0.0, 1.0)
         colors = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
     stem = os.path.splitext(os.path.basename(path))[0]
-    mesh = TriMesh(
-        positions, triangles, name=stem, source={"type": "obj", "path": os.path.abspath(path)}, normals=obj.normals
-    )
+    # the file's identity, as sidecars keep it: --scene tells a file that changed since (output.sidecar)
+    identity = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(), "reader": READER_VERSION}
+    source = {"type": "obj", "path": os.path.abspath(path), **identity}
+    mesh = TriMesh(positions, triangles, name=stem, source=source, normals=obj.normals)
     mesh.colors = colors
     mesh.warnings = list(obj.warnings)
     if len(mesh.triangles) == np.count_nonzero(mesh.degenerate_mask):

@@ -81,7 +81,7 @@ class State:
 
 def build_scene(mesh, axes, rig: str, camera: str):
     """The render.py scene of a mesh with a rig (``default``, ``default:N`` or light specs) and a camera."""
-    from ..cli import parse_camera, parse_light
+    from ..core.placement import parse_camera, parse_light
     from ..core.scene import scene_from_mesh
 
     rig = rig.strip()
@@ -175,8 +175,7 @@ def render_item(state: State, item: dict) -> dict:
 
 
 def _render(state: State, item: dict) -> dict:
-    from ..cli import sidecar
-    from ..output import files
+    from ..output import files, sidecar
     from ..render import registry
 
     renderer = state.renderer
@@ -206,7 +205,7 @@ def _render(state: State, item: dict) -> dict:
     files.write_png(image, frame.srgb8())
     if npz:
         files.write_npz(npz, frame.passes)
-    data = sidecar(
+    data = sidecar.build(
         scene, view, frame, stem, os.path.basename(image), npz and os.path.basename(npz), renderer.renderer_string
     )
     data["sweep_item"] = item["item"]
