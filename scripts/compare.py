@@ -1,10 +1,14 @@
 """Render one scene with every technique, Blender's engines and the reference; write a contact sheet.
 
-    .venv/bin/python scripts/compare.py [-o mesh.obj] [--light ...] [--size 320x240] [--out DIR] [--no-peers]
+    .venv/bin/python scripts/compare.py [-o mesh.obj [more.obj 'dir/*.obj']] [--light ...] [--size 320x240]
+                                        [--out DIR] [--no-peers] [--quiet]
 
-Writes ``<stem>_sheet.png`` (labelled tiles: images, visibility and AO passes, error heat
+Writes, per mesh, ``<stem>_sheet.png`` (labelled tiles: images, visibility and AO passes, error heat
 maps against the ray-cast reference) and ``<stem>_sheet.json`` (every figure, and each
-tile's box in the sheet).  The work is in :mod:`shadow_addon.reference.compare`.
+tile's box in the sheet).  A bad mesh is one error line and exit code 2; the other meshes still
+render.  With tqdm installed and stdout a terminal, a progress bar names the step running (the
+reference, each technique, each engine: EEVEE's first frame takes a while); ``--quiet`` turns it
+and the output lines off.  The work is in :mod:`shadow_addon.reference.compare`.
 """
 
 import argparse
@@ -22,8 +26,18 @@ SOFT_SETTINGS = {"shadow-map": {"filter": "pcss"}, "shadow-volume": {"samples": 
 
 
 def main(argv=None) -> int:
+    from shadow_addon.reference.compare import default_ao_radius
+
     p = argparse.ArgumentParser(prog="compare.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("-o", "--obj", help="OBJ file (default: the built-in dodecahedron)")
+    p.add_argument(
+        "-o",
+        "--obj",
+        action="extend",
+        nargs="+",
+        metavar="PATH",
+        default=[],
+        help="OBJ file(s) or glob(s), one sheet each (default: the built-in dodecahedron)",
+    )
     p.add_argument("--light", action="append", default=[], help="as in render.py; the first light is compared")
     p.add_argument("--lights", type=int, default=1, help="size of the default rig (default 1)")
     p.add_argument("--camera", help="as in render.py")
@@ -31,40 +45,64 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="out", help="output folder (default ./out)")
     p.add_argument("--no-peers", action="store_true", help="skip Workbench, EEVEE and Cycles")
     p.add_argument("--samples", type=int, default=16, help="samples for EEVEE and Cycles (default 16)")
-    p.add_argument("--ao-radius", type=float, help="AO radius in world units (default 0.5 bounding radii)")
+    p.add_argument(
+        "--ao-radius",
+        type=float,
+        help=f"AO radius in world units (default: SSAO's radius setting, {default_ao_radius():g})",
+    )
     p.add_argument(
         "--soft",
         action="store_true",
         help="soft shadows: shadow maps with PCSS and shadow volumes with 16 light samples (give the first "
         "--light a radius or size); the sheet gains a signed soft-shadow error column",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no output lines, only errors")
     args = p.parse_args(argv)
 
-    from shadow_addon.core.mesh import MeshError
-    from shadow_addon.core.scene import default_mesh_path, default_rig
-    from shadow_addon.output import files
-    from shadow_addon.reference import compare
+    from shadow_addon.core.scene import default_mesh_path
+    from shadow_addon.output.progress import Progress
     from shadow_addon.render.renderer import Renderer
 
-    path = args.obj or default_mesh_path()
+    unique: dict = {}
+    for path in cli._expand(args.obj):  # globs as render.py expands them; a mesh named twice renders once
+        unique.setdefault(os.path.realpath(path), path)
+    paths = list(unique.values()) or [None]
+    status = 0
+    with Renderer() as renderer:
+        for path in paths:
+            try:
+                written = sheet_for(renderer, path or default_mesh_path(), path is None, args, Progress)
+            except (ValueError, OSError) as exc:  # MeshError and InputError are ValueErrors: one line each
+                print(f"compare.py: error: {exc}", file=sys.stderr)
+                status = 2
+                continue
+            if not args.quiet:
+                print(written)
+    return status
+
+
+def sheet_for(renderer, path: str, is_default: bool, args, Progress) -> str:
+    """One mesh's sheet and JSON; returns the PNG's path."""
+    from shadow_addon.core.scene import default_rig
+    from shadow_addon.output import files
+    from shadow_addon.reference import compare
+
     ns = argparse.Namespace(keep_axes=False, lights=args.lights, light=args.light, camera=args.camera)
-    try:
-        scene, stem = cli.scene_for_obj(path, ns)
-    except (MeshError, cli.InputError) as exc:
-        print(f"compare.py: error: {exc}", file=sys.stderr)
-        return 2
+    scene, stem = cli.scene_for_obj(path, ns)
     if not args.light:
         scene.lights = default_rig(args.lights, scene.center, scene.radius, type="point")
-    stem = stem if args.obj else "default"
-    with Renderer() as renderer:
+    stem = "default" if is_default else stem
+    peers = () if args.no_peers else ("workbench", "eevee", "cycles")
+    with Progress(compare.steps(peers), desc=stem, quiet=args.quiet) as bar:
         tiles, figures = compare.build_tiles(
             renderer,
             scene,
             *args.size,
-            peers=() if args.no_peers else ("workbench", "eevee", "cycles"),
+            peers=peers,
             ao_radius=args.ao_radius,
             samples=args.samples,
             settings=SOFT_SETTINGS if args.soft else None,
+            log=bar.step,
         )
         sheet, boxes = compare.contact_sheet(tiles, *args.size, title=f"{stem}: techniques vs Blender vs ray cast")
     figures["tiles"] = boxes
@@ -72,8 +110,7 @@ def main(argv=None) -> int:
     base = os.path.join(args.out, f"{stem}_sheet")
     compare.write_sheet(base + ".png", sheet)
     files.write_json(base + ".json", figures)
-    print(base + ".png")
-    return 0
+    return base + ".png"
 
 
 if __name__ == "__main__":

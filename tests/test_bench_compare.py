@@ -133,3 +133,29 @@ def test_compare_sheet_tiles_match_individual_renders(tmp_path, capsys, gpu_read
     b = boxes[("none", 0)]
     strip = sheet[b["y"] - 20 : b["y"], b["x"] : b["x"] + b["w"], :3]
     assert (strip.max(axis=-1) > 150).sum() > 30
+    # every label fits its 160-pixel tile whole: wrapped at spaces, no figure cut, no ellipsis
+    from shadow_addon.reference import compare
+
+    measure = compare._measure()
+    long = [b["label"] for b in figures["tiles"] if measure(b["label"]) > b["w"] - 4]
+    assert long, "no label needed wrapping at 160 pixels: the test would not test anything"
+    for b in figures["tiles"]:
+        lines = compare.wrap_label(b["label"], b["w"] - 4, measure)
+        assert " ".join(lines) == b["label"] and all(measure(line) <= b["w"] - 4 for line in lines), lines
+    # the strips grew for the wrapped lines: tiles of one column sit further apart than one-line strips would
+    ys = sorted({b["y"] for b in figures["tiles"] if b["col"] == 0})
+    assert ys[1] - ys[0] > 120 + compare.LABEL_HEIGHT + compare.GAP
+
+
+def test_wrap_label_breaks_at_spaces_and_cuts_only_what_cannot_fit():
+    from shadow_addon.reference.compare import wrap_label
+
+    def measure(text):
+        return 7 * len(text)
+
+    assert wrap_label("mismatch 0.24%, interior 0.003%", 1000, measure) == ["mismatch 0.24%, interior 0.003%"]
+    assert wrap_label("mismatch 0.24%, interior 0.003%", 120, measure) == ["mismatch 0.24%,", "interior 0.003%"]
+    lines = wrap_label("averyveryverylongword x", 70, measure)
+    assert lines[0].endswith("…") and measure(lines[0]) <= 70 and lines[1] == "x"
+    lines = wrap_label("a b c d e f", 7, measure, max_lines=3)
+    assert lines[:2] == ["a", "b"] and len(lines) == 3 and measure(lines[2]) <= 7

@@ -481,19 +481,7 @@ def scene_from_blender(
         width, height = render_size(bl_scene)
     names = {o.name for o in objects} if objects is not None else None
     if max_triangles is not None:  # a first pass counts, so nothing is read above the limit
-        per_mesh: dict[int, int] = {}
-        total = instances = 0
-        for obj, _m, _p in _instances(depsgraph, names, visible, render):
-            if obj.type == "MESH" and obj.data is not None:
-                ptr = obj.data.as_pointer()
-                if ptr not in per_mesh:
-                    per_mesh[ptr] = _mesh_triangles(obj.data)
-                total += per_mesh[ptr]
-                instances += 1
-        if total > max_triangles:
-            raise SceneTooLarge(
-                f"{total:,} triangles ({instances:,} mesh instances) is above the triangle limit ({max_triangles:,})"
-            )
+        _check_triangle_limit(depsgraph, names, visible, render, max_triangles)
     scene_objects_, lights, seen, warnings = [], [], set(), []
     by_pointer: dict[int, TriMesh | None] = {}
     materials_by_pointer: dict[tuple, list] = {}
@@ -531,16 +519,39 @@ def scene_from_blender(
     if bl_scene.camera is not None:
         camera = camera_from_blender(_evaluated(bl_scene.camera, depsgraph), depsgraph, width, height)
     scene = Scene(objects=scene_objects_, lights=lights, camera=camera, warnings=warnings)
+    _world_and_frame(scene, bl_scene)
+    return scene
+
+
+def _check_triangle_limit(depsgraph, names, visible, render: bool, max_triangles: int) -> None:
+    """:class:`SceneTooLarge` when the instances to read hold more than ``max_triangles`` (each mesh counted once,
+    times its instances), before any mesh is read."""
+    per_mesh: dict[int, int] = {}
+    total = instances = 0
+    for obj, _m, _p in _instances(depsgraph, names, visible, render):
+        if obj.type == "MESH" and obj.data is not None:
+            ptr = obj.data.as_pointer()
+            if ptr not in per_mesh:
+                per_mesh[ptr] = _mesh_triangles(obj.data)
+            total += per_mesh[ptr]
+            instances += 1
+    if total > max_triangles:
+        raise SceneTooLarge(
+            f"{total:,} triangles ({instances:,} mesh instances) is above the triangle limit ({max_triangles:,})"
+        )
+
+
+def _world_and_frame(scene: Scene, bl_scene) -> None:
+    """The world's ambient (and background), and the placement frame: the meshes' bounding box, not the floor's
+    (as the command line's scenes are framed)."""
     world, world_warnings = world_from_blender(bl_scene)
     scene.warnings.extend(world_warnings)
     scene.ambient = world if world is not None else np.zeros(3)
     scene.background = scene.ambient.copy()
-    if scene_objects_:
-        # frame the meshes, not the floor (as the command line's scenes are framed)
-        lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene_objects_))
+    if scene.objects:
+        lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene.objects))
         scene.center = (lo + hi) / 2.0
         scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
-    return scene
 
 
 def triangle_count(scene: Scene) -> int:

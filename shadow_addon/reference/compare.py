@@ -28,6 +28,10 @@ from . import metrics
 SOFT_GAIN = 4.0
 """Soft-shadow error tiles show the signed error times this (penumbra errors are a few hundredths)."""
 LABEL_HEIGHT = 22
+"""Height of a one-line label strip; a label wrapped to more lines gets a taller strip (``LINE_HEIGHT`` each)."""
+LABEL_SIZE = 13
+LINE_HEIGHT = 16
+MAX_LABEL_LINES = 3
 GAP = 4
 BACKGROUND = (24, 24, 28)
 
@@ -170,6 +174,79 @@ def compare_frame(
     return FrameComparison(figures, lines, error.astype(np.float32), hit, warnings)
 
 
+def default_ao_radius(settings: dict | None = None) -> float:
+    """The AO radius the frames render with: the AO technique's ``radius`` setting as asked, else its default."""
+    ao = next(c for c in technique_registry.REGISTRY.values() if c.kind == "ao" and "radius" in c.defaults)
+    return float({**ao.defaults, **(settings or {}).get(ao.name, {})}["radius"])
+
+
+@dataclass
+class _Reference:
+    """What every row of a sheet is scored against: the bare frame's surface, light 1's exact (and soft)
+    visibility and mask, ray-traced AO."""
+
+    pos: np.ndarray
+    exact: np.ndarray | None
+    mask: np.ndarray | None
+    ao: np.ndarray
+    soft: np.ndarray | None
+
+
+def _reference(scene, base, ao_radius: float):
+    from .oracle import Oracle
+
+    pos, nor = base.passes["position"], base.passes["normal"]
+    oracle = Oracle(scene)
+    light = scene.lights[0] if scene.lights else None
+    exact = oracle.shadow_visibility(pos, nor, light) if light else None
+    mask = light_mask(light, pos, nor) if light else None
+    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=32)
+    soft = None
+    if light and has_size(light):  # the first light has a size: score penumbrae too
+        soft = oracle.soft_visibility(pos, nor, light, rays=64, pixels=soft_pixels(exact, mask), mask=mask)
+    return _Reference(pos, exact, mask, ao_ref, soft), oracle
+
+
+def _reference_row(tiles: list[Tile], figures: dict, ref: _Reference, base, oracle, ao_radius: float) -> None:
+    """Row 0: the bare render and the ground truth the error maps are drawn against."""
+    tiles.append(Tile("none: bare lit render", base.srgb8()[..., :3], 0, 0, source="none"))
+    if ref.exact is not None:
+        tiles.append(Tile("exact visibility (light 1, ray cast)", gray(ref.exact), 0, 1, source="reference"))
+    if ref.soft is not None:
+        tiles.append(Tile("soft visibility (light 1, 64 rays, edge band)", gray(ref.soft), 0, 5, source="reference"))
+    tiles.append(Tile(f"ray-traced AO (radius {ao_radius:.2f})", gray(ref.ao), 0, 3, source="reference"))
+    figures["methods"]["none"] = {"frame_ms": base.timings["total"]}
+    shadowed = (
+        metrics.shadow_metrics(ref.exact, ref.exact, ref.mask)["shadowed_fraction"] if ref.exact is not None else None
+    )
+    figures["reference"] = {"shadowed_fraction_light0": shadowed, "oracle_build_s": oracle.build_seconds}
+
+
+def _method_row(tiles: list[Tile], figures: dict, ref: _Reference, name: str, image, vis=None, ao=None) -> None:
+    """One method's row: its image, light 1's visibility and its error, AO and its error, the soft error."""
+    row = len({t.row for t in tiles})
+    entry: dict = {}
+    tiles.append(Tile(f"{name}", image, row, 0, source=name))
+    if vis is not None and ref.exact is not None:
+        m = metrics.shadow_metrics(vis, ref.exact, ref.mask)
+        entry["shadow_light0"] = m
+        tiles.append(Tile(f"{name}: visibility (light 1)", gray(vis), row, 1, source=name))
+        if ref.soft is not None:
+            sm = metrics.soft_shadow_metrics(vis, ref.soft, ref.mask)
+            entry["soft_light0"] = sm
+            error = signed_map8(SOFT_GAIN * signed_soft_error(vis, ref.soft), np.isfinite(ref.pos[..., 0]))
+            tiles.append(Tile(f"soft error x{SOFT_GAIN:g}: penumbra MAE {sm['penumbra_mae']:.3f}", error, row, 5, name))
+        label = f"mismatch {100 * m['mismatch']:.2f}%, interior {100 * m['interior_mismatch']:.3f}%"
+        tiles.append(Tile(label, visibility_error_map(vis, ref.exact, ref.mask), row, 2, source=name))
+    if ao is not None:
+        m = metrics.continuous_metrics(ao, ref.ao)
+        entry["ao"] = m
+        tiles.append(Tile(f"{name}: AO", gray(ao), row, 3, source=name))
+        label = f"AO error: MAE {m['mae']:.3f}, r {m['correlation']:.2f}"
+        tiles.append(Tile(label, ao_error_map(ao, ref.ao), row, 4, source=name))
+    figures["methods"][name] = entry
+
+
 def build_tiles(
     renderer,
     scene,
@@ -181,107 +258,68 @@ def build_tiles(
     log=print,
     settings: dict | None = None,
 ) -> tuple[list[Tile], dict]:
-    """Render everything and return the tiles and a metrics dict (also what the JSON holds)."""
-    from .oracle import Oracle
+    """Render everything and return the tiles and a metrics dict (also what the JSON holds).
 
+    ``log(name)`` is called before each step (the reference, each technique, each engine): a progress bar's
+    ``step``.  ``ao_radius`` defaults to the radius the AO technique renders with (its setting)."""
     view = scene.camera.view(width, height)
-    ao_radius = ao_radius if ao_radius is not None else 0.5 * scene.radius
+    ao_radius = ao_radius if ao_radius is not None else default_ao_radius(settings)
+    log("reference")
     base = renderer.render(scene, view, "none", passes=True)
-    pos, nor = base.passes["position"], base.passes["normal"]
-    oracle = Oracle(scene)
-    has_light = bool(scene.lights)
-    exact = oracle.shadow_visibility(pos, nor, scene.lights[0]) if has_light else None
-    mask = light_mask(scene.lights[0], pos, nor) if has_light else None
-    ao_ref = oracle.ambient_occlusion(pos, nor, ao_radius, rays=32)
-    soft_ref = None
-    if has_light and has_size(scene.lights[0]):  # the first light has a size: score penumbrae too
-        soft_ref = oracle.soft_visibility(
-            pos, nor, scene.lights[0], rays=64, pixels=soft_pixels(exact, mask), mask=mask
-        )
+    ref, oracle = _reference(scene, base, ao_radius)
     tiles: list[Tile] = []
     figures: dict = {"width": width, "height": height, "ao_radius": ao_radius, "methods": {}}
-
-    def add_row(name, image, vis=None, ao=None):
-        row = len({t.row for t in tiles})
-        entry: dict = {}
-        tiles.append(Tile(f"{name}", image, row, 0, source=name))
-        if vis is not None and has_light:
-            m = metrics.shadow_metrics(vis, exact, mask)
-            entry["shadow_light0"] = m
-            tiles.append(Tile(f"{name}: visibility (light 1)", gray(vis), row, 1, source=name))
-            if soft_ref is not None:
-                sm = metrics.soft_shadow_metrics(vis, soft_ref, mask)
-                entry["soft_light0"] = sm
-                tiles.append(
-                    Tile(
-                        f"soft error x{SOFT_GAIN:g}: penumbra MAE {sm['penumbra_mae']:.3f}",
-                        signed_map8(SOFT_GAIN * signed_soft_error(vis, soft_ref), np.isfinite(pos[..., 0])),
-                        row,
-                        5,
-                        source=name,
-                    )
-                )
-            tiles.append(
-                Tile(
-                    f"mismatch {100 * m['mismatch']:.2f}%, interior {100 * m['interior_mismatch']:.3f}%",
-                    visibility_error_map(vis, exact, mask),
-                    row,
-                    2,
-                    source=name,
-                )
-            )
-        if ao is not None:
-            m = metrics.continuous_metrics(ao, ao_ref)
-            entry["ao"] = m
-            tiles.append(Tile(f"{name}: AO", gray(ao), row, 3, source=name))
-            tiles.append(
-                Tile(
-                    f"AO error: MAE {m['mae']:.3f}, r {m['correlation']:.2f}",
-                    ao_error_map(ao, ao_ref),
-                    row,
-                    4,
-                    source=name,
-                )
-            )
-        figures["methods"][name] = entry
-
-    # row 0: the bare render and the ground truth the error maps are drawn against
-    tiles.append(Tile("none: bare lit render", base.srgb8()[..., :3], 0, 0, source="none"))
-    if has_light:
-        tiles.append(Tile("exact visibility (light 1, ray cast)", gray(exact), 0, 1, source="reference"))
-    if soft_ref is not None:
-        tiles.append(Tile("soft visibility (light 1, 64 rays, edge band)", gray(soft_ref), 0, 5, source="reference"))
-    tiles.append(Tile(f"ray-traced AO (radius {ao_radius:.2f})", gray(ao_ref), 0, 3, source="reference"))
-    figures["methods"]["none"] = {"frame_ms": base.timings["total"]}
-    figures["reference"] = {
-        "shadowed_fraction_light0": metrics.shadow_metrics(exact, exact, mask)["shadowed_fraction"]
-        if has_light
-        else None,
-        "oracle_build_s": oracle.build_seconds,
-    }
+    _reference_row(tiles, figures, ref, base, oracle, ao_radius)
     for names in technique_registry.expand_all():
         label = technique_registry.technique_label(names)
+        log(label)
         frame = renderer.render(scene, view, names, settings, passes=True)
-        vis = frame.passes["visibility"][0] if "visibility" in frame.passes and has_light else None
-        add_row(label, frame.srgb8()[..., :3], vis=vis, ao=frame.passes.get("ao"))
+        vis = frame.passes["visibility"][0] if "visibility" in frame.passes and scene.lights else None
+        _method_row(tiles, figures, ref, label, frame.srgb8()[..., :3], vis=vis, ao=frame.passes.get("ao"))
         figures["methods"][label]["frame_ms"] = frame.timings["total"]
-        log(f"  {label}")
     if peers:
         from .peers import PeerScene
 
         with PeerScene(scene, width, height) as peer:
             for engine in peers:
+                log(engine)
                 img, secs = peer.frame(engine, samples)
-                vis = peer.visibility(engine, 0, samples) if has_light else None
+                vis = peer.visibility(engine, 0, samples) if scene.lights else None
                 ao = peer.ambient_occlusion(engine, ao_radius, samples * 4) if engine != "workbench" else None
-                add_row(engine, to_srgb8(img)[..., :3], vis=vis, ao=ao)
+                _method_row(tiles, figures, ref, engine, to_srgb8(img)[..., :3], vis=vis, ao=ao)
                 figures["methods"][engine]["frame_ms"] = secs * 1000.0
-                log(f"  {engine}")
     return tiles, figures
 
 
-def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -> tuple[np.ndarray, list[dict]]:
-    """Lay tiles out on a grid with a label strip above each; return the sheet and tile boxes."""
+def steps(peers=("workbench", "eevee", "cycles")) -> int:
+    """How many times :func:`build_tiles` calls ``log``: the reference, each technique set, each engine."""
+    return 1 + len(technique_registry.expand_all()) + len(peers or ())
+
+
+def wrap_label(text: str, width: float, measure, max_lines: int = MAX_LABEL_LINES) -> list[str]:
+    """``text`` in lines no wider than ``width`` (``measure(s)`` gives a string's width), broken at spaces so a
+    figure ("0.24%,") is never split; a word wider than ``width`` alone, or what is left after ``max_lines``, is
+    cut with an ellipsis."""
+
+    def clip(line: str) -> str:
+        while line and measure(line + "…") > width:
+            line = line[:-1]
+        return line + "…"
+
+    lines: list[str] = []
+    for word in text.split():
+        if lines and measure(f"{lines[-1]} {word}") <= width:
+            lines[-1] = f"{lines[-1]} {word}"
+        else:
+            lines.append(word)
+    lines = [line if measure(line) <= width else clip(line) for line in lines] or [""]
+    if len(lines) > max_lines:
+        lines = lines[: max_lines - 1] + [clip(" ".join(lines[max_lines - 1 :]))]
+    return lines
+
+
+def _draw_text(sheet_w: int, sheet_h: int, texts) -> np.ndarray:
+    """``texts`` ``[(x, y, line), ...]`` (y of the line's top, row 0 at the top) drawn with ``blf``: (H, W, 4)."""
     import blf
     import bpy  # noqa: F401
     import gpu
@@ -289,22 +327,6 @@ def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -
 
     from ..core.gpu_util import buffer_to_numpy
 
-    rows = max(t.row for t in tiles) + 1
-    cols = max(t.col for t in tiles) + 1
-    top = LABEL_HEIGHT + GAP if title else 0
-    cell_w, cell_h = width + GAP, height + LABEL_HEIGHT + GAP
-    sheet_w, sheet_h = cols * cell_w + GAP, top + rows * cell_h + GAP
-    sheet = np.empty((sheet_h, sheet_w, 3), np.uint8)
-    sheet[:] = BACKGROUND
-    boxes = []
-    for t in tiles:
-        x = GAP + t.col * cell_w
-        y = top + GAP + t.row * cell_h + LABEL_HEIGHT
-        sheet[y : y + height, x : x + width] = t.pixels
-        boxes.append(
-            {"label": t.label, "source": t.source, "x": x, "y": y, "w": width, "h": height, "row": t.row, "col": t.col}
-        )
-    # labels: draw text with blf into an offscreen the size of the sheet, then keep only the label strips
     off = gpu.types.GPUOffScreen(sheet_w, sheet_h, format="RGBA8")
     try:
         with off.bind():
@@ -315,23 +337,57 @@ def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -
                 proj = Matrix.Identity(4)
                 proj[0][0], proj[1][1], proj[0][3], proj[1][3] = 2.0 / sheet_w, 2.0 / sheet_h, -1.0, -1.0
                 gpu.matrix.load_projection_matrix(proj)
-                blf.size(0, 13)
+                blf.size(0, LABEL_SIZE)
                 blf.color(0, 0.92, 0.92, 0.92, 1.0)
-                texts = [(b["x"] + 2, b["y"] - LABEL_HEIGHT + 6, b["label"]) for b in boxes]
-                if title:
-                    texts.append((GAP + 2, GAP + 6, title))
                 for x, y, text in texts:
-                    # framebuffer rows count from the bottom
-                    blf.position(0, x, sheet_h - y - 14, 0)
+                    blf.position(0, x, sheet_h - y - 14, 0)  # framebuffer rows count from the bottom
                     blf.draw(0, text)
             buf = fb.read_color(0, 0, sheet_w, sheet_h, 4, 0, "UBYTE")
-        text = buffer_to_numpy(buf).reshape(sheet_h, sheet_w, 4)[::-1]
+        return buffer_to_numpy(buf).reshape(sheet_h, sheet_w, 4)[::-1]
     finally:
         off.free()
+
+
+def _measure():
+    """A string's width in pixels at the labels' font size."""
+    import blf
+    import bpy  # noqa: F401
+
+    blf.size(0, LABEL_SIZE)
+    return lambda text: blf.dimensions(0, text)[0]
+
+
+def contact_sheet(tiles: list[Tile], width: int, height: int, title: str = "") -> tuple[np.ndarray, list[dict]]:
+    """Lay tiles out on a grid with a label strip above each; return the sheet and tile boxes.
+
+    Labels wrap at spaces to fit their tile (the strips grow to the longest label's lines, at most
+    ``MAX_LABEL_LINES``), and only the strips take text, so tile pixels stay the renders' pixels."""
+    measure = _measure()
+    wrapped = {id(t): wrap_label(t.label, width - 4, measure) for t in tiles}
+    label_h = LABEL_HEIGHT + LINE_HEIGHT * (max(len(v) for v in wrapped.values()) - 1)
+    rows = max(t.row for t in tiles) + 1
+    cols = max(t.col for t in tiles) + 1
+    top = LABEL_HEIGHT + GAP if title else 0
+    cell_w, cell_h = width + GAP, height + label_h + GAP
+    sheet_w, sheet_h = cols * cell_w + GAP, top + rows * cell_h + GAP
+    sheet = np.empty((sheet_h, sheet_w, 3), np.uint8)
+    sheet[:] = BACKGROUND
+    boxes, texts = [], []
+    for t in tiles:
+        x = GAP + t.col * cell_w
+        y = top + GAP + t.row * cell_h + label_h
+        sheet[y : y + height, x : x + width] = t.pixels
+        boxes.append(
+            {"label": t.label, "source": t.source, "x": x, "y": y, "w": width, "h": height, "row": t.row, "col": t.col}
+        )
+        texts += [(x + 2, y - label_h + 6 + LINE_HEIGHT * i, line) for i, line in enumerate(wrapped[id(t)])]
+    if title:  # the title's strip spans the sheet
+        texts.append((GAP + 2, GAP + 6, title))
+    text = _draw_text(sheet_w, sheet_h, texts)
     alpha = text[..., 3:4].astype(np.float32) / 255.0
     strips = np.zeros((sheet_h, sheet_w, 1), bool)
     for b in boxes:
-        strips[b["y"] - LABEL_HEIGHT : b["y"], b["x"] : b["x"] + width] = True
+        strips[b["y"] - label_h : b["y"], b["x"] : b["x"] + width] = True
     if title:
         strips[:top] = True
     blended = sheet * (1 - alpha) + text[..., :3] * alpha

@@ -72,7 +72,20 @@ def user_scene(scene):
     arr = cyl.modifiers.new("arr", "ARRAY")
     arr.count, arr.relative_offset_displace = 3, (0.0, 2.0, 0.0)
     expected["Cylinder"] = (0.2, 0.7, 0.25)
-    # an image texture: 2x1 texels, left red, right blue, sampled Closest on a plane with UVs 0..1
+    expected["Plane"] = _textured_plane(scene)
+    expected["Ico"] = _collection_instance(scene)
+    expected["Grid"] = _scattered_cubes(scene)
+    hidden = mesh_object(scene, "Hidden", bpy.ops.mesh.primitive_cube_add, (0.0, 0.0, 1.0), size=5.0)
+    hidden.hide_render = True  # a huge cube in front of everything: must not be drawn
+    sun = link(scene, bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN")))
+    sun.rotation_euler = (np.radians(40), 0, np.radians(30))
+    camera(scene, (0.0, -14.0, 1.3), target=(0.0, 0.0, 1.2), lens=42.0)
+    return expected
+
+
+def _textured_plane(scene):
+    """A plane with an image texture: 2x1 texels, left red, right blue, sampled Closest, UVs 0..1 (its albedo is
+    checked separately: None)."""
     img = bpy.data.images.new("LeftRight", 2, 1, alpha=True)
     img.colorspace_settings.name = "sRGB"  # before the pixels: a colour space change regenerates them
     img.pixels.foreach_set(np.array([0.8, 0.1, 0.1, 1.0, 0.1, 0.1, 0.8, 1.0], np.float32))
@@ -84,8 +97,13 @@ def user_scene(scene):
     tex_mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
     plane = mesh_object(scene, "Plane", bpy.ops.mesh.primitive_plane_add, (2.2, 0, 1), tex_mat, size=1.6)
     plane.rotation_euler = (np.radians(90), 0, 0)  # facing -Y, the camera
-    expected["Plane"] = None
-    # a collection instance of an icosphere whose material the reader does not understand
+    return None
+
+
+def _collection_instance(scene):
+    """A collection instance of an icosphere whose material the reader does not understand: its viewport colour."""
+    import bmesh  # bpy is imported: bmesh exists
+
     coll = bpy.data.collections.new("Holder")
     scene.collection.children.link(coll)
     odd = bpy.data.materials.new("Odd")
@@ -96,8 +114,6 @@ def user_scene(scene):
     bsdf = next(n for n in odd.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
     odd.node_tree.links.new(noise.outputs["Color"], bsdf.inputs["Base Color"])
     ico = bpy.data.objects.new("Ico", bpy.data.meshes.new("IcoMesh"))
-    import bmesh
-
     bm = bmesh.new()
     bmesh.ops.create_icosphere(bm, subdivisions=2, radius=0.6)
     bm.to_mesh(ico.data)
@@ -108,8 +124,13 @@ def user_scene(scene):
     scene.view_layers[0].layer_collection.children["Holder"].exclude = True  # only its instance shows
     inst = link(scene, bpy.data.objects.new("IcoInstance", None))
     inst.instance_type, inst.instance_collection, inst.location = "COLLECTION", coll, (4.6, 0, 1)
-    expected["Ico"] = (0.9, 0.5, 0.1)
-    # geometry nodes: a small grid of points, a cube on each (no material: the object colour)
+    return (0.9, 0.5, 0.1)
+
+
+def _scattered_cubes(scene):
+    """Geometry nodes: a small grid of points, a cube on each (no material: the object colour)."""
+    import bmesh  # bpy is imported: bmesh exists
+
     cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("CubeMesh"))
     bm = bmesh.new()
     bmesh.ops.create_cube(bm, size=0.35)
@@ -130,10 +151,4 @@ def user_scene(scene):
     ng.links.new(info.outputs["Geometry"], iop.inputs["Instance"])
     ng.links.new(iop.outputs[0], go.inputs[0])
     grid.modifiers.new("gn", "NODES").node_group = ng
-    expected["Grid"] = (0.2, 0.9, 0.3)
-    hidden = mesh_object(scene, "Hidden", bpy.ops.mesh.primitive_cube_add, (0.0, 0.0, 1.0), size=5.0)
-    hidden.hide_render = True  # a huge cube in front of everything: must not be drawn
-    sun = link(scene, bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN")))
-    sun.rotation_euler = (np.radians(40), 0, np.radians(30))
-    camera(scene, (0.0, -14.0, 1.3), target=(0.0, 0.0, 1.2), lens=42.0)
-    return expected
+    return (0.2, 0.9, 0.3)
