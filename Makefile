@@ -5,8 +5,9 @@ ARGS ?=
 # ARGS="--technique shadow-map" wins)
 RENDER_ARGS ?= --technique ssao+shadow-volume
 
-.PHONY: render test test-lts lint bench extension bootstrap bootstrap-lts
-# The version matrix: `make test` runs the whole suite on Blender 5.0 (.venv), then the tests marked
+.PHONY: render test test-unit test-lts lint bench extension bootstrap bootstrap-lts
+# The version matrix: `make test` runs the pure-numpy tier (tests/unit: no GPU, no bpy) first, then the rest of the
+# suite on Blender 5.0 (.venv), then the tests marked
 # `lts` (render, fidelity, add-on install and F12; not the `slow` sweeps) on each of these LTS releases (.venv-<X.Y>).
 LTS_VERSIONS ?= 4.2 4.5
 LTS_ARGS ?=
@@ -22,8 +23,13 @@ render: bootstrap
 
 test: bootstrap
 	$(PY) -m ruff check .
-	$(PY) -m pytest $(ARGS)
+	$(PY) -m pytest tests/unit
+	$(PY) -m pytest --ignore=tests/unit $(ARGS)
 	@$(MAKE) --no-print-directory test-lts
+
+# the pure-numpy tier alone (no GPU, no bpy import; seconds)
+test-unit: bootstrap
+	$(PY) -m pytest tests/unit $(ARGS)
 
 test-lts: bootstrap-lts
 	@status=0; for v in $(LTS_VERSIONS); do \

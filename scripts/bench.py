@@ -1,6 +1,6 @@
 """Benchmark every technique against the bare render, Blender's engines and ground truth.
 
-    .venv/bin/python scripts/bench.py [--quick] [--no-peers]
+    .venv/bin/python scripts/bench.py [--quick] [--no-peers] [--quiet]
 
 Writes ``bench/results.json`` (machine, renderer, Blender version, every figure) and
 ``docs/benchmarks.md`` (tables), and prints a short table last, with the targets that are
@@ -8,6 +8,8 @@ not met.  ``--quick`` is the CI smoke mode (a few minutes: small frame tables, t
 with fewer frames); it writes beside them, ``bench/results.quick.json`` and
 ``docs/benchmarks.quick.md``, so the committed full results stay.  The full run records its
 duration in both files.
+With tqdm installed and stdout a terminal, a progress bar counts the sections (``--quiet``: no bar and
+no per-row lines, only what was written and the short table).
 The work is in :mod:`shadow_addon.reference.bench`.
 """
 
@@ -45,6 +47,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--sweep", action="store_true", help="only measure sweep throughput, merged into the results file and tables"
     )
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no per-row lines")
     args = p.parse_args(argv)
     args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
     if args.sweep:
@@ -60,13 +63,18 @@ def main(argv=None) -> int:
             return 2
         wrote = args.markdown
     else:
+        from shadow_addon.output.progress import Progress
+
         partial = args.json + ".partial"
-        results = bench.run(
-            args.quick,
-            peers=not args.no_peers,
-            checkpoint=lambda r: files.write_json(partial, r),
-            sweep=None if args.no_sweep or args.quick else measure_sweep,
-        )
+        with Progress(desc="bench", quiet=args.quiet, unit="section") as bar:
+            results = bench.run(
+                args.quick,
+                log=bar.write,
+                peers=not args.no_peers,
+                checkpoint=lambda r: files.write_json(partial, r),
+                sweep=None if args.no_sweep or args.quick else measure_sweep,
+                progress=bar,
+            )
         if os.path.exists(partial):
             os.unlink(partial)
         files.write_json(args.json, results)

@@ -32,6 +32,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+from shadow_addon.reference.bench import TEST_MESHES as ALL_MESHES  # noqa: E402
 from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
@@ -61,15 +62,6 @@ FIDELITY_CONFIGS = {
     "horizon full res, not interleaved": {"mode": "horizon", "half_res": False, "interleave": "off"},
 }
 MESHES = ("spot.obj", "stanford-bunny.obj", "suzanne.obj")
-ALL_MESHES = (
-    "spot.obj",
-    "fandisk.obj",
-    "rocker-arm.obj",
-    "stanford-bunny.obj",
-    "teapot.obj",
-    "suzanne.obj",
-    "dodecahedron.obj",
-)
 
 
 def load(name: str, n_lights: int = 3):

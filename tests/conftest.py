@@ -18,6 +18,19 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 
+UNIT = os.path.join(ROOT, "tests", "unit")
+"""The pure-numpy tier: runs first (``make test``), with no GPU and without importing ``bpy`` at all."""
+
+
+@pytest.fixture(scope="session", autouse=True)
+def unit_tier_imports_no_blender(request):
+    """A session of tests/unit alone ends with ``bpy`` never imported (an error at teardown otherwise)."""
+    yield
+    items = request.session.items
+    if items and all(str(item.path).startswith(UNIT + os.sep) for item in items):
+        assert "bpy" not in sys.modules, "a test under tests/unit imported bpy: it belongs in tests/"
+
+
 def asset(name: str) -> str:
     """Path of a test mesh: the repository's ``assets/`` first, then the workspace's ../shared/assets."""
     path = os.path.join(ASSETS, name)
@@ -49,6 +62,24 @@ def load_scene(name: str, **kwargs):
 
     mesh, axes = load_obj(asset(name))
     return scene_from_mesh(mesh, axes, **kwargs)
+
+
+def recorder(rec: dict):
+    """``@check(name)`` for a scripted child session: runs the decorated function at once and records its
+    traceback in ``rec["errors"][name]`` instead of stopping, so one failed step leaves the others' results."""
+    import traceback
+
+    def check(name):
+        def deco(fn):
+            try:
+                fn()
+            except Exception:  # noqa: BLE001 - recorded for the test to show
+                rec["errors"][name] = traceback.format_exc()
+            return fn
+
+        return deco
+
+    return check
 
 
 def run_installed_child(script: str, label: str, tmp_path_factory, *args: str):

@@ -14,12 +14,11 @@ import json
 import os
 import sys
 import time
-import traceback
 
 import known_defects
 import numpy as np
 import pytest
-from conftest import no_error, png16
+from conftest import no_error, png16, recorder
 
 pytestmark = pytest.mark.lts  # also on the LTS releases of the version matrix
 
@@ -44,15 +43,7 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
     warnings.filterwarnings("error", category=DeprecationWarning, module=PKG.replace(".", r"\."))
     rec: dict = {"errors": {}}
 
-    def check(name):
-        def deco(fn):
-            try:
-                fn()
-            except Exception:  # noqa: BLE001 - recorded for the test to show
-                rec["errors"][name] = traceback.format_exc()
-            return fn
-
-        return deco
+    check = recorder(rec)
 
     def run_op(op, **kw):
         """Call an operator; ``(result, error message or None)``."""

@@ -17,11 +17,10 @@ import json
 import os
 import sys
 import time
-import traceback
 
 import numpy as np
 import pytest
-from conftest import no_error, png16
+from conftest import no_error, png16, recorder
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -36,15 +35,7 @@ def _child(zip_path: str, out_dir: str) -> None:
 
     rec: dict = {"errors": {}}
 
-    def check(name):
-        def deco(fn):
-            try:
-                fn()
-            except Exception:  # noqa: BLE001 - recorded for the test to show
-                rec["errors"][name] = traceback.format_exc()
-            return fn
-
-        return deco
+    check = recorder(rec)
 
     assert bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True) == {
         "FINISHED"

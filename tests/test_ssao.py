@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from conftest import load_scene
 
+from shadow_addon.reference.bench import TEST_MESHES as ALL_MESHES  # every test mesh of assets/
 from shadow_addon.reference.metrics import continuous_metrics, dilate
 
 W, H = 640, 480
@@ -27,15 +28,6 @@ BAND_PIXELS = 1500
 BAND = 3
 DEFAULT_CORRELATION = 0.85  # issue 15: what the fast defaults keep on every test mesh
 FAST_MESHES = ("spot.obj", "fandisk.obj", "suzanne.obj")
-ALL_MESHES = (
-    "spot.obj",
-    "fandisk.obj",
-    "rocker-arm.obj",
-    "stanford-bunny.obj",
-    "teapot.obj",
-    "suzanne.obj",
-    "dodecahedron.obj",
-)
 
 
 def ssao_settings(**kw) -> dict:

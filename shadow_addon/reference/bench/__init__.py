@@ -23,6 +23,7 @@ from .plan import (
     PEER_LIGHTS,
     ROOT,
     TARGET_SIZE,
+    TEST_MESHES,
     Plan,
     finish_script,
     interleaved_timings,
@@ -38,6 +39,7 @@ __all__ = [
     "ROOT",
     "SPEED_BEGIN",
     "SPEED_END",
+    "TEST_MESHES",
     "Plan",
     "finish_script",
     "interleaved_timings",
@@ -53,42 +55,53 @@ __all__ = [
 ]
 
 
-def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None) -> dict:
+def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None, progress=None) -> dict:
     """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive).
 
     ``sweep`` is a callable ``sweep(log) -> dict`` (``shadow_addon.sweep.bench.measure``, one layer
-    up: the caller passes it) that adds the sweep throughput section; None leaves it out."""
+    up: the caller passes it) that adds the sweep throughput section; None leaves it out.  ``progress``
+    (an :class:`~shadow_addon.output.progress.Progress`) is told the number of sections and each one as it starts."""
     from ...render.renderer import Renderer
     from .. import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
     checkpoint = checkpoint or (lambda results: None)
+    names = ["frames", "targets", "mesh prep", "memory"] + ["peers", "target peers"] * peers + ["sweep"] * bool(sweep)
+    if progress is not None:
+        progress.set_total(len(names))
+
+    def section(name: str, title: str) -> None:
+        if progress is not None:
+            progress.step(name)
+        log(title)
+
     plan = Plan(quick)
     start = time.perf_counter()
     with Renderer() as renderer:
         results = {"quick": quick, "machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
         results["techniques"] = [technique_registry.technique_label(t) for t in technique_sets()]
-        log("frames (median ms, ratio to the bare lit render)")
+        section("frames", "frames (median ms, ratio to the bare lit render)")
         results["frames"] = measure_frames(renderer, plan, log)
         checkpoint(results)
-        log("targets: the bunny at 1280x720, sphere-1M with 8 lights")
+        section("targets", "targets: the bunny at 1280x720, sphere-1M with 8 lights")
         results["target_frames"] = measure_target_frames(renderer, plan, log)
         checkpoint(results)
-        log("mesh preparation")
+        section("mesh prep", "mesh preparation")
         results["mesh_prep"] = measure_prep(renderer, plan, log)
-        log("memory")
+        section("memory", "memory")
         results["memory"] = measure_memory(renderer, log)
         checkpoint(results)
         if peers:
-            log("peers (Blender's engines)")
+            section("peers", "peers (Blender's engines)")
             results["peers"] = measure_peers(renderer, plan, log)
             checkpoint(results)
-            log(f"peers on the bunny, {PEER_LIGHTS} point lights, {TARGET_SIZE[0]}x{TARGET_SIZE[1]}")
+            w, h = TARGET_SIZE
+            section("target peers", f"peers on the bunny, {PEER_LIGHTS} point lights, {w}x{h}")
             results["target_peers"] = measure_target_peers(renderer, plan, log)
             checkpoint(results)
         results["targets"] = target_checks(results["target_frames"], results.get("target_peers"))
         results["scaling"] = scaling(results["frames"])
     if sweep is not None:
-        log("sweep throughput (items per second)")
+        section("sweep", "sweep throughput (items per second)")
         results["sweep"] = sweep(log)
     results["duration_s"] = time.perf_counter() - start
     return results

@@ -19,6 +19,17 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.a
 
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
+TEST_MESHES = (
+    "spot.obj",
+    "fandisk.obj",
+    "rocker-arm.obj",
+    "stanford-bunny.obj",
+    "teapot.obj",
+    "suzanne.obj",
+    "dodecahedron.obj",
+)
+"""The seven meshes of ``assets/`` that fidelity figures are quoted over ("on every test mesh"): the test suite
+and the bench scripts read this one list."""
 
 
 class Plan:

@@ -16,11 +16,12 @@ sure an upward import and a cycle are caught.
 from __future__ import annotations
 
 import ast
+import functools
 import os
 
 import pytest
+from conftest import ROOT
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = "shadow_addon"
 
 LAYERS = {
@@ -123,6 +124,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+@functools.cache
 def package_graph() -> dict[str, set[str]]:
     mods = modules()
     known = set(mods)
