@@ -29,15 +29,7 @@ def main(argv=None) -> int:
     from shadow_addon.reference.compare import default_ao_radius
 
     p = argparse.ArgumentParser(prog="compare.py", description=__doc__.split("\n\n")[0])
-    p.add_argument(
-        "-o",
-        "--obj",
-        action="extend",
-        nargs="+",
-        metavar="PATH",
-        default=[],
-        help="OBJ file(s) or glob(s), one sheet each (default: the built-in dodecahedron)",
-    )
+    cli.add_mesh_argument(p, "OBJ file(s) or glob(s), one sheet each (default: the built-in dodecahedron)")
     p.add_argument("--light", action="append", default=[], help="as in render.py; the first light is compared")
     p.add_argument("--lights", type=int, default=1, help="size of the default rig (default 1)")
     p.add_argument("--camera", help="as in render.py")

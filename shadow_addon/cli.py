@@ -40,6 +40,11 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def add_mesh_argument(parser, help: str) -> None:
+    """``-o/--obj PATH...``: files or globs, repeatable (what render.py and compare.py take; `_expand` reads it)."""
+    parser.add_argument("-o", "--obj", action="extend", nargs="+", metavar="PATH", default=[], help=help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     names = ["none", *sorted(technique_registry.REGISTRY), "all"]
     p = argparse.ArgumentParser(
@@ -48,15 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Combinations: --technique ssao+shadow-map. "
         "Inside Blender: blender -b --python scripts/render.py -- ARGS",
     )
-    p.add_argument(
-        "-o",
-        "--obj",
-        action="extend",
-        nargs="+",
-        metavar="PATH",
-        default=[],
-        help="OBJ file(s) or glob(s) to render, each in its own scene (default: the built-in dodecahedron)",
-    )
+    add_mesh_argument(p, "OBJ file(s) or glob(s) to render, each in its own scene (default: the built-in dodecahedron)")
     p.add_argument(
         "--technique",
         default="none",

@@ -141,7 +141,8 @@ def test_compare_sheet_tiles_match_individual_renders(tmp_path, capsys, gpu_read
     assert long, "no label needed wrapping at 160 pixels: the test would not test anything"
     for b in figures["tiles"]:
         lines = compare.wrap_label(b["label"], b["w"] - 4, measure)
-        assert " ".join(lines) == b["label"] and all(measure(line) <= b["w"] - 4 for line in lines), lines
+        assert "".join(lines).replace(" ", "") == b["label"].replace(" ", ""), lines  # nothing cut
+        assert all(measure(line) <= b["w"] - 4 for line in lines), lines
     # the strips grew for the wrapped lines: tiles of one column sit further apart than one-line strips would
     ys = sorted({b["y"] for b in figures["tiles"] if b["col"] == 0})
     assert ys[1] - ys[0] > 120 + compare.LABEL_HEIGHT + compare.GAP
@@ -157,5 +158,6 @@ def test_wrap_label_breaks_at_spaces_and_cuts_only_what_cannot_fit():
     assert wrap_label("mismatch 0.24%, interior 0.003%", 120, measure) == ["mismatch 0.24%,", "interior 0.003%"]
     lines = wrap_label("averyveryverylongword x", 70, measure)
     assert lines[0].endswith("…") and measure(lines[0]) <= 70 and lines[1] == "x"
+    assert wrap_label("shadow-map+ssao: AO", 84, measure) == ["shadow-map+", "ssao: AO"]
     lines = wrap_label("a b c d e f", 7, measure, max_lines=3)
     assert lines[:2] == ["a", "b"] and len(lines) == 3 and measure(lines[2]) <= 7

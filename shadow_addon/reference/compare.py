@@ -15,6 +15,7 @@ exactly the renders' pixels (the tests check this).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -298,20 +299,24 @@ def steps(peers=("workbench", "eevee", "cycles")) -> int:
 
 def wrap_label(text: str, width: float, measure, max_lines: int = MAX_LABEL_LINES) -> list[str]:
     """``text`` in lines no wider than ``width`` (``measure(s)`` gives a string's width), broken at spaces so a
-    figure ("0.24%,") is never split; a word wider than ``width`` alone, or what is left after ``max_lines``, is
-    cut with an ellipsis."""
+    figure ("0.24%,") is never split, and after the ``+`` of a combination too wide alone ("shadow-map+" /
+    "ssao:"); a piece still wider than ``width``, or what is left after ``max_lines``, is cut with an ellipsis."""
 
     def clip(line: str) -> str:
         while line and measure(line + "…") > width:
             line = line[:-1]
         return line + "…"
 
-    lines: list[str] = []
+    tokens = []  # (piece, what joins it to the one before): a word too wide alone breaks after its "+"
     for word in text.split():
-        if lines and measure(f"{lines[-1]} {word}") <= width:
-            lines[-1] = f"{lines[-1]} {word}"
+        pieces = re.findall(r"[^+]+\+?|\+", word) if measure(word) > width else [word]
+        tokens += [(piece, " " if i == 0 else "") for i, piece in enumerate(pieces)]
+    lines: list[str] = []
+    for piece, sep in tokens:
+        if lines and measure(lines[-1] + sep + piece) <= width:
+            lines[-1] += sep + piece
         else:
-            lines.append(word)
+            lines.append(piece)
     lines = [line if measure(line) <= width else clip(line) for line in lines] or [""]
     if len(lines) > max_lines:
         lines = lines[: max_lines - 1] + [clip(" ".join(lines[max_lines - 1 :]))]

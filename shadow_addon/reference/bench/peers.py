@@ -9,19 +9,9 @@ import time
 from ...core.scene import default_rig, scene_from_mesh
 from ...render import registry as technique_registry
 from .. import metrics
+from . import plan as setup  # the plan, meshes and timing loop the frame tables use too
 from .fidelity import ao_radius, references
-from .plan import (
-    PEER_LIGHTS,
-    TARGET_SCENE,
-    TARGET_SIZE,
-    Plan,
-    interleaved_timings,
-    mesh_for,
-    target_configs,
-    target_scene,
-    technique_sets,
-    timed_configs,
-)
+from .plan import PEER_LIGHTS, TARGET_SCENE, TARGET_SIZE, Plan
 
 
 def measure_target_peers(renderer, plan: Plan, log) -> dict:
@@ -33,9 +23,9 @@ def measure_target_peers(renderer, plan: Plan, log) -> dict:
     visibility against exact ray casts, AO against cosine-weighted rays at SSAO's radius."""
     from ..peers import PeerScene
 
-    configs, labels = target_configs()
-    mesh, axes = mesh_for(TARGET_SCENE)
-    scene = target_scene(mesh, axes, PEER_LIGHTS, "point")
+    configs, labels = setup.target_configs()
+    mesh, axes = setup.mesh_for(TARGET_SCENE)
+    scene = setup.target_scene(mesh, axes, PEER_LIGHTS, "point")
     w, h = TARGET_SIZE
     view = scene.camera.view(w, h)
     walls = [[] for _ in configs]
@@ -100,13 +90,13 @@ def measure_peers(renderer, plan: Plan, log) -> list[dict]:
     """Blender's engines on the dodecahedron scene, against our techniques and the oracle."""
     from ..peers import PeerScene
 
-    mesh, axes = mesh_for("dodecahedron")
+    mesh, axes = setup.mesh_for("dodecahedron")
     scene = scene_from_mesh(mesh, axes, n_lights=1)
     scene.lights = default_rig(1, scene.center, scene.radius, type="point")
     w, h = plan.peer_size
     view = scene.camera.view(w, h)
-    sets = technique_sets()
-    timed = interleaved_timings(renderer, scene, view, timed_configs(sets), plan.frames, plan.warmup)
+    sets = setup.technique_sets()
+    timed = setup.interleaved_timings(renderer, scene, view, setup.timed_configs(sets), plan.frames, plan.warmup)
     ours = {technique_registry.technique_label(n): t["total"] for n, t in zip(sets, timed)}
     radius = ao_radius()
     ref = references(renderer, scene, view, radius)
