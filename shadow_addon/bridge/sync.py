@@ -6,7 +6,7 @@
   share one :class:`TriMesh`, hence one GPU upload) with ``foreach_get``: welded positions,
   Blender's own corner normals (flat, smooth, sharp edges, Smooth by Angle, custom
   normals), the active UV map and the triangles' material indices.
-- **Materials** (:func:`material_from_blender`): a Principled (or Diffuse) BSDF's Base Color
+- **Materials** (:func:`.materials.material_from_blender`): a Principled (or Diffuse) BSDF's Base Color
   when it is a constant, an Image Texture feeding it (sampled with the active UV map,
   sRGB-decoded), else the material's viewport display colour, with one warning naming the
   material; the object colour where an object has no material; the toolkit's checker for a
@@ -37,6 +37,7 @@ import numpy as np
 
 from ..core.mesh import TriMesh, weld
 from ..core.scene import CameraSpec, Image, Light, Material, Scene, SceneObject
+from .materials import material_from_blender
 
 DEFAULT_COLOR = (0.8, 0.8, 0.8)
 """Albedo of an object with neither a material nor an object colour of its own."""
@@ -70,6 +71,7 @@ def light_from_blender(obj, matrix=None) -> Light | None:
     if data.type in ("POINT", "SPOT"):
         energy = float(data.energy) / (4.0 * np.pi**2)
         radius = float(getattr(data, "shadow_soft_size", 0.0))
+        soft = bool(getattr(data, "use_soft_falloff", False))  # Blender 4.0+, on by default
         if data.type == "SPOT":
             return Light(
                 "spot",
@@ -81,8 +83,9 @@ def light_from_blender(obj, matrix=None) -> Light | None:
                 spot_blend=float(data.spot_blend),
                 radius=radius,
                 cast_shadow=casts,
+                soft_falloff=soft,
             )
-        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts)
+        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts, soft_falloff=soft)
     if data.type == "AREA":
         sx, sy = np.linalg.norm(mw[:3, 0]), np.linalg.norm(mw[:3, 1])  # the object's scale stretches the shape
         shape = str(data.shape)
@@ -131,76 +134,6 @@ def world_from_blender(bl_scene) -> tuple[np.ndarray | None, list[str]]:
     return np.array(world.color[:3], dtype=np.float64), []
 
 
-# -- materials --------------------------------------------------------------------------------------
-
-
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def image_from_blender(img) -> Image | None:
-    """An Image Texture's pixels as linear RGBA (None when the image has no pixels, e.g. a missing file)."""
-    w, h = (int(v) for v in img.size)
-    if w == 0 or h == 0 or not getattr(img, "has_data", True) and not img.pixels:
-        return None
-    px = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(px)
-    px = px.reshape(h, w, 4)
-    if not img.is_float and img.colorspace_settings.name == "sRGB":
-        px[..., :3] = _srgb_to_linear(px[..., :3])
-    return Image(img.name, px)
-
-
-def _upstream(socket):
-    """The node feeding ``socket``, through reroutes (None when nothing is linked)."""
-    while socket is not None and socket.is_linked:
-        node = socket.links[0].from_node
-        if node.type == "REROUTE":
-            socket = node.inputs[0]
-            continue
-        return node
-    return None
-
-
-def material_from_blender(mat, images: dict | None = None) -> tuple[Material, list[str]]:
-    """``(Material, warnings)``: what the G-buffer's albedo reads for ``mat`` (see the module docstring)."""
-    fallback = np.array(mat.diffuse_color[:3], dtype=np.float64)
-    nt = mat.node_tree
-    if nt is None:
-        return Material(mat.name, fallback), []
-    out = next((n for n in nt.nodes if n.type == "OUTPUT_MATERIAL" and n.is_active_output), None)
-    out = out or next((n for n in nt.nodes if n.type == "OUTPUT_MATERIAL"), None)
-    shader = _upstream(out.inputs["Surface"]) if out is not None else None
-    if shader is None:
-        return Material(mat.name, fallback), []
-    sockets = {"BSDF_PRINCIPLED": "Base Color", "BSDF_DIFFUSE": "Color"}
-    if shader.type not in sockets:
-        return Material(mat.name, fallback), [
-            f"material {mat.name!r}: its surface is a {shader.bl_label} shader; using its viewport display colour"
-        ]
-    socket = shader.inputs[sockets[shader.type]]
-    source = _upstream(socket)
-    if source is None:
-        return Material(mat.name, np.array(socket.default_value[:3], dtype=np.float64)), []
-    if source.type == "TEX_IMAGE" and source.image is not None:
-        img = source.image
-        key = (img.name, tuple(img.size), bool(img.is_dirty))
-        cached = images.get(key) if images is not None else None
-        image = cached if cached is not None else image_from_blender(img)
-        if image is None:
-            return Material(mat.name, fallback), [
-                f"material {mat.name!r}: image {img.name!r} has no pixels (missing file?); using its viewport colour"
-            ]
-        if images is not None:
-            images[key] = image
-        image.interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
-        return Material(mat.name, fallback, image=image), []
-    return Material(mat.name, fallback), [
-        f"material {mat.name!r}: its {sockets[shader.type]} comes from a {source.bl_label} node the toolkit "
-        "does not read; using its viewport display colour"
-    ]
-
-
 # -- meshes -----------------------------------------------------------------------------------------
 
 
@@ -245,6 +178,7 @@ def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | No
         uv = np.empty(nl * 2, dtype=np.float32)
         layer.uv.foreach_get("vector", uv)
         uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2)
+    colors = _corner_colors(me, tri.reshape(-1, 3), loops.reshape(-1, 3))
     positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
     return TriMesh(
         positions,
@@ -254,7 +188,24 @@ def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | No
         normals=normals,
         uvs=uvs,
         material_index=mat if mat.any() else None,
+        corner_colors=colors,
     )
+
+
+def _corner_colors(me, tri: np.ndarray, loops: np.ndarray) -> np.ndarray | None:
+    """The mesh's render colour attribute (the one a Color Attribute node with no name reads) as linear
+    RGB per triangle corner (T, 3, 3), from the point or the corner domain; None without one."""
+    attrs = getattr(me, "color_attributes", None)
+    if attrs is None or len(attrs) == 0:
+        return None
+    name = getattr(attrs, "default_color_name", "") or attrs.active_color_name
+    attr = attrs.get(name) if name else None
+    if attr is None or attr.domain not in ("POINT", "CORNER"):
+        return None
+    values = np.empty(len(attr.data) * 4, np.float32)
+    attr.data.foreach_get("color", values)  # linear for byte and float colours alike
+    rgb = values.reshape(-1, 4)[:, :3]
+    return rgb[tri if attr.domain == "POINT" else loops]
 
 
 def from_blender_object(obj, depsgraph) -> TriMesh | None:
@@ -405,12 +356,20 @@ def _is_holdout(orig, held: set[str]) -> bool:
     return bool(held) and any(c.name in held for c in orig.users_collection)
 
 
+def holdout_test(depsgraph, render: bool):
+    """``test(original object, instancer or None) -> bool``: whether an instance is a holdout in a
+    render (the object's Holdout, or a holdout collection of the view layer); never outside renders."""
+    if not render:
+        return lambda orig, parent: False
+    held = _holdout_collections(getattr(depsgraph, "view_layer", None))
+    return lambda orig, parent: _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held))
+
+
 def _instances(depsgraph, names, visible, render: bool):
     """``(evaluated object, world matrix, instancer original or None)`` of every mesh and light shown.
 
     The objects an instance yields are only valid until the iteration moves on (Blender reuses
     them): whatever is read from one must be read before taking the next."""
-    held = _holdout_collections(getattr(depsgraph, "view_layer", None)) if render else set()
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in ("MESH", "LIGHT"):
@@ -421,8 +380,6 @@ def _instances(depsgraph, names, visible, render: bool):
             continue
         if render:
             if orig.hide_render or (parent is not None and parent.hide_render):
-                continue
-            if _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held)):
                 continue
         if visible is not None and not visible(parent if parent is not None else orig):
             continue
@@ -483,9 +440,10 @@ def scene_from_blender(
     if max_triangles is not None:  # a first pass counts, so nothing is read above the limit
         _check_triangle_limit(depsgraph, names, visible, render, max_triangles)
     scene_objects_, lights, seen, warnings = [], [], set(), []
+    is_holdout = holdout_test(depsgraph, render)
     by_pointer: dict[int, TriMesh | None] = {}
     materials_by_pointer: dict[tuple, list] = {}
-    for obj, matrix, _parent in _instances(depsgraph, names, visible, render):
+    for obj, matrix, parent in _instances(depsgraph, names, visible, render):
         if obj.type == "LIGHT":
             if _uses(obj):
                 light = light_from_blender(obj, matrix)
@@ -511,7 +469,15 @@ def scene_from_blender(
                 materials_by_pointer[mkey] = _object_materials(obj, me, cache, warnings)
             mats = materials_by_pointer[mkey]
         scene_objects_.append(
-            SceneObject(mesh, matrix, color=_object_color(orig), checker=checker, materials=mats, name=orig.name)
+            SceneObject(
+                mesh,
+                matrix,
+                color=_object_color(orig),
+                checker=checker,
+                materials=mats,
+                name=orig.name,
+                holdout=is_holdout(orig, parent),
+            )
         )
     if cache is not None and objects is None:
         cache.prune(seen)

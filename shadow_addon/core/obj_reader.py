@@ -113,11 +113,15 @@ def _normalise(data: bytes) -> np.ndarray:
 
 
 def _join_continuations(a: np.ndarray) -> None:
-    """``\\`` before the line end continues the line: blank both (same length)."""
+    """``\\`` before the line end continues the line: blank both (same length).
+
+    The buffer's final LF stays: a continuation on the last line continues into nothing (the
+    line ends there), and every later step relies on the buffer ending with an LF."""
     if not (a == 92).any():
         return
+    last = len(a) - 1
     for m in re.finditer(rb"\\ *\n", a.tobytes()):
-        a[m.start() : m.end()] = SPACE
+        a[m.start() : min(m.end(), last)] = SPACE
 
 
 def _tokens(buf: bytes, n_lines: int, split: bool = True) -> tuple[list[bytes] | None, np.ndarray, np.ndarray]:
@@ -263,7 +267,8 @@ def parse(data: bytes) -> ObjData:
     if tri_normals is not None:
         n = vn[tri_normals]
         length = np.linalg.norm(n, axis=-1, keepdims=True)
-        if np.all(length > 1e-12):  # a zero or broken normal anywhere: the crease rule shades the mesh
+        # a zero normal anywhere (relative to the file's largest: normals need no unit length) -> the crease rule
+        if len(length) and np.all(length > 1e-12 * length.max()):
             out.normals = n / length
     if warnings:
         out.warnings.append("skipped " + "; ".join(warnings))

@@ -14,9 +14,9 @@ from conftest import ROOT
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80
 
-NOT_YET_SPLIT = ("shadow_addon/passes/shadow_map", "shadow_addon/passes/shadow_volume")
-"""TEMPORARY: the two shadow techniques, being turned into packages on other branches (issue 21 item 1).
-Empty this tuple once those branches are merged; nothing else may be added to it."""
+NOT_YET_SPLIT: tuple[str, ...] = ()
+"""TEMPORARY exemptions while a module is being split on another branch; empty since the two shadow techniques
+became packages (issue 21 item 1).  Nothing is to be added here."""
 
 
 def _sources():
@@ -25,7 +25,7 @@ def _sources():
             if name.endswith(".py"):
                 path = os.path.join(folder, name)
                 rel = os.path.relpath(path, ROOT).replace(os.sep, "/")
-                if not rel.startswith(NOT_YET_SPLIT):
+                if not (NOT_YET_SPLIT and rel.startswith(NOT_YET_SPLIT)):
                     yield rel, path
 
 
@@ -57,4 +57,4 @@ def test_the_scan_sees_the_package():
     """The scan reads every module (but the temporary exceptions): a wrong root would pass vacuously."""
     found = dict(_sources())
     assert "shadow_addon/cli.py" in found and "shadow_addon/passes/ssao.py" in found and len(found) > 50
-    assert not any(rel.startswith(NOT_YET_SPLIT) for rel in found)
+    assert not any(NOT_YET_SPLIT and rel.startswith(NOT_YET_SPLIT) for rel in found)
