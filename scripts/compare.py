@@ -55,10 +55,7 @@ def main(argv=None) -> int:
     from shadow_addon.output.progress import Progress
     from shadow_addon.render.renderer import Renderer
 
-    unique: dict = {}
-    for path in cli._expand(args.obj):  # globs as render.py expands them; a mesh named twice renders once
-        unique.setdefault(os.path.realpath(path), path)
-    paths = list(unique.values()) or [None]
+    paths = cli._expand(args.obj) or [None]  # globs as render.py expands them; a mesh named twice renders once
     status = 0
     with Renderer() as renderer:
         for path in paths:

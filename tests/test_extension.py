@@ -27,6 +27,7 @@ LEFT_OUT = (
     "shadow_addon/cli.py",
     "shadow_addon/reference/bench/",
     "shadow_addon/reference/fuzz.py",
+    "shadow_addon/reference/fuzz_formats.py",
     "shadow_addon/reference/scenes.py",
     "shadow_addon/core/synthetic.py",
     "shadow_addon/core/placement.py",

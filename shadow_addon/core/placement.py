@@ -83,6 +83,7 @@ def parse_light(spec: str, center, radius) -> Light:
             f"--light {spec!r}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(LIGHT_KEYS)})"
         )
     num = _spec_numbers(kv, [k for k in LIGHT_KEYS if k != "color"], f"--light {spec!r}")
+    _check_light_size(type_, num, spec)
     kwargs = {k.arg or k.key: num[k.key] for k in LIGHT_PLACEMENT if k.key in num}  # the rest: LIGHT_DEFAULTS
     if "color" in kv:
         kwargs["color"] = _floats(kv["color"], 3, f"--light {spec!r} color")
@@ -90,6 +91,15 @@ def parse_light(spec: str, center, radius) -> Light:
         return light_from_placement(type_, np.asarray(center), radius, **kwargs)
     except (ValueError, OverflowError) as exc:
         raise InputError(f"--light {spec!r}: {exc}") from None
+
+
+def _check_light_size(type_: str, num: dict, spec: str) -> None:
+    """A light's size is never negative, and an area light has an area: refused, not clamped."""
+    for key in ("radius", "size"):
+        if num.get(key, 0.0) < 0:
+            raise InputError(f"--light {spec!r}: {key} must be >= 0, got {num[key]:g}")
+    if type_ == "area" and num.get("size", 0.0) <= 0:
+        raise InputError(f"--light {spec!r}: an area light needs size > 0 (its side in bounding radii, e.g. size=0.4)")
 
 
 CAMERA_KEYS = tuple(k.key for k in CAMERA_PLACEMENT)

@@ -48,6 +48,7 @@ class Case:
     special: str | None = None
     technique: str = "none"
     kind: str = ""
+    suffix: str = ".obj"  # the file's extension: other mesh formats go through trimesh (fuzz_formats)
 
 
 # -- mutations ------------------------------------------------------------------------------------
@@ -341,7 +342,7 @@ def _apply(mutate, rng, data: bytes, sizes=None) -> bytes:
 
 def make_file(case: Case, folder: str) -> tuple[str, bool]:
     """Put the case on disk; returns ``(path, usable)`` (False where the platform cannot make it)."""
-    path = os.path.join(folder, case.name + ".obj")
+    path = os.path.join(folder, case.name + case.suffix)
     kind = case.special
     if kind is None:
         with open(path, "wb") as fh:

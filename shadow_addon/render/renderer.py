@@ -19,7 +19,7 @@ import numpy as np
 
 from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
-from ..passes import composite, gbuffer
+from ..passes import composite, gbuffer, transparent
 from ..passes.technique import TechniqueResult
 from . import registry as technique_registry
 
@@ -195,7 +195,7 @@ class Renderer:
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo)
         self.passes_run["gbuffer"] += 1
-        ctx = FrameContext(self, scene, view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
+        ctx = FrameContext(self, casters_of(scene), view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
         results: dict[str, TechniqueResult] = {}
         for n in names:
             results[n] = self.technique(n).run(ctx, resolved[n])
@@ -208,13 +208,12 @@ class Renderer:
         with timer.section("composite", target.framebuffer):
             composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
         self.passes_run["composite"] += 1
+        if any(o.blended for o in scene.objects):
+            with timer.section("transparent", target.framebuffer):
+                transparent.run(target, gbuf, self.resources, scene, view, view_ubo, light_ubo)
+            self.passes_run["transparent"] += 1
         if factor:
-            if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
-                self._factor = composite.FactorTarget(view.width, view.height)
-            with timer.section("factor", self._factor.framebuffer):
-                shadowed = visibility is not None or ao is not None
-                composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
-            self.passes_run["factor"] += 1
+            self._render_factor(view, timer, target, gbuf, light_ubo, scene, visibility is not None or ao is not None)
         self.resources.prune()
 
         color = gpu_util.read_texture(target.color) if read_color else None
@@ -228,17 +227,31 @@ class Renderer:
             images={k: v for r in results.values() for k, v in r.images.items()},
         )
         if passes:
-            frame.passes.update(self.read_gbuffer_passes(gbuf))
-            for r in results.values():
-                if r.visibility is not None:
-                    frame.passes["visibility"] = read_array(r.visibility, len(scene.lights))
-                if r.ao is not None:
-                    frame.passes["ao"] = gpu_util.read_texture(r.ao)
-                frame.passes.update(r.arrays)
-            if factor:
-                frame.passes["factor"] = gpu_util.read_texture(self._factor.factor)
+            frame.passes.update(self._read_passes(gbuf, results, len(scene.lights), factor))
         frame.timings["total"] = float(sum(v for k, v in frame.timings.items()))
         return frame
+
+    def _render_factor(self, view, timer, target, gbuf, light_ubo, scene, shadowed: bool) -> None:
+        """The viewport's shadow/AO factor (``render(factor=True)``) into :attr:`factor_texture`."""
+        if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
+            self._factor = composite.FactorTarget(view.width, view.height)
+        with timer.section("factor", self._factor.framebuffer):
+            composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
+        self.passes_run["factor"] += 1
+
+    def _read_passes(self, gbuf, results: dict, n_lights: int, factor: bool) -> dict:
+        """The frame's data passes read back: the G-buffer's, each technique's ``visibility`` / ``ao`` and arrays,
+        the factor."""
+        out = self.read_gbuffer_passes(gbuf)
+        for r in results.values():
+            if r.visibility is not None:
+                out["visibility"] = read_array(r.visibility, n_lights)
+            if r.ao is not None:
+                out["ao"] = gpu_util.read_texture(r.ao)
+            out.update(r.arrays)
+        if factor:
+            out["factor"] = gpu_util.read_texture(self._factor.factor)
+        return out
 
     @staticmethod
     def read_gbuffer_passes(gbuf) -> dict:
@@ -253,6 +266,16 @@ class Renderer:
         normal = np.where(hit[..., None], n, np.nan).astype(np.float32)
         albedo = np.where(hit[..., None], alb[..., :3], np.nan).astype(np.float32)
         return {"position": position, "normal": normal, "albedo": albedo}
+
+
+def casters_of(scene):
+    """The scene the techniques see: without objects whose every material is too see-through to cast
+    a shadow (``SceneObject.casts_shadow``); the scene itself when there are none."""
+    if all(o.casts_shadow for o in scene.objects):
+        return scene
+    import dataclasses
+
+    return dataclasses.replace(scene, objects=[o for o in scene.objects if o.casts_shadow])
 
 
 def read_array(tex, layers: int) -> np.ndarray:
