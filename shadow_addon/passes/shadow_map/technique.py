@@ -92,6 +92,8 @@ class ShadowMap(Targets, Technique):
 
     name = "shadow-map"
     kind = "shadow"
+    label = "Shadow Map"
+    description = "Depth maps per light, filtered: fast, approximate (acne, peter-panning, aliasing)"
     cli_title = "shadow-map"
     SETTINGS = SETTINGS
 

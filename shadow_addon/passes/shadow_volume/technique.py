@@ -51,6 +51,8 @@ from .shaders import volume_shader as all_edges_shader
 class ShadowVolume(Technique):
     name = "shadow-volume"
     kind = "shadow"
+    label = "Shadow Volume"
+    description = "Silhouette extrusion and z-fail counting: exact hard shadows, more fill rate"
     cli_title = "shadow volumes (--technique shadow-volume)"
     SETTINGS = (
         Setting(
