@@ -32,8 +32,9 @@ class Progress:
 
     def step(self, text: str = "") -> None:
         if self.bar is not None:
-            self.bar.set_postfix_str(text, refresh=False)
-            self.bar.update(1 if self.started else 0)
+            if self.started:
+                self.bar.update(1)
+            self.bar.set_postfix_str(text)  # drawn now: the step that has just begun
             self.started = True
 
     def write(self, line: str = "") -> None:
