@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import struct
@@ -14,7 +15,7 @@ from conftest import ASSETS, ROOT, asset
 
 from shadow_addon import cli
 from shadow_addon.core import mesh_formats
-from shadow_addon.core.mesh import MeshError, load_obj
+from shadow_addon.core.mesh import READER_VERSION, MeshError, load_obj
 
 trimesh = pytest.importorskip("trimesh")  # the project's venv installs it (requirements.txt)
 
@@ -63,7 +64,9 @@ def test_each_format_loads_the_same_welded_surface_as_the_obj(tmp_path, spot, na
     path = _export(spot, tmp_path / name, **kw)
     mesh, axes = load_obj(path)
     kind = name.rsplit(".", 1)[1]
-    assert mesh.source == {"type": "obj", "path": os.path.abspath(path), "format": kind}
+    data = open(path, "rb").read()
+    identity = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(), "reader": READER_VERSION}
+    assert mesh.source == {"type": "obj", "path": os.path.abspath(path), "format": kind, **identity}
     assert mesh.triangles.shape == spot.triangles.shape and mesh.report == spot.report  # STL's soup welded too
     np.testing.assert_allclose(mesh.positions[mesh.triangles], spot.positions[spot.triangles], atol=1e-6)
     if kw.get("normals"):  # the file's normals shade the mesh, per corner
