@@ -44,7 +44,9 @@ def main(argv=None) -> int:
         "--technique", default="ssao+shadow-volume", help="the overlay's technique (default ssao+shadow-volume)"
     )
     args = ap.parse_args(argv)
-    width, height = (int(v) for v in args.size.lower().split("x"))
+    from shadow_addon.core.view import parse_size
+
+    width, height = parse_size(args.size)
 
     import bpy
     import gpu

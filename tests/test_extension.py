@@ -25,10 +25,15 @@ KEPT_UNIMPORTED: set[str] = set()  # modules kept in the zip though the add-on i
 LEFT_OUT = (
     "shadow_addon/sweep/",
     "shadow_addon/cli.py",
-    "shadow_addon/reference/bench.py",
+    "shadow_addon/reference/bench/",
     "shadow_addon/reference/fuzz.py",
+    "shadow_addon/reference/fuzz_formats.py",
     "shadow_addon/reference/scenes.py",
     "shadow_addon/core/synthetic.py",
+    "shadow_addon/core/placement.py",
+    "shadow_addon/core/errors.py",
+    "shadow_addon/output/sidecar.py",
+    "shadow_addon/output/progress.py",
     "shadow_addon/output/naming.py",
 )
 

@@ -213,12 +213,7 @@ class Renderer:
                 transparent.run(target, gbuf, self.resources, scene, view, view_ubo, light_ubo)
             self.passes_run["transparent"] += 1
         if factor:
-            if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
-                self._factor = composite.FactorTarget(view.width, view.height)
-            with timer.section("factor", self._factor.framebuffer):
-                shadowed = visibility is not None or ao is not None
-                composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
-            self.passes_run["factor"] += 1
+            self._render_factor(view, timer, target, gbuf, light_ubo, scene, visibility is not None or ao is not None)
         self.resources.prune()
 
         color = gpu_util.read_texture(target.color) if read_color else None
@@ -232,17 +227,31 @@ class Renderer:
             images={k: v for r in results.values() for k, v in r.images.items()},
         )
         if passes:
-            frame.passes.update(self.read_gbuffer_passes(gbuf))
-            for r in results.values():
-                if r.visibility is not None:
-                    frame.passes["visibility"] = read_array(r.visibility, len(scene.lights))
-                if r.ao is not None:
-                    frame.passes["ao"] = gpu_util.read_texture(r.ao)
-                frame.passes.update(r.arrays)
-            if factor:
-                frame.passes["factor"] = gpu_util.read_texture(self._factor.factor)
+            frame.passes.update(self._read_passes(gbuf, results, len(scene.lights), factor))
         frame.timings["total"] = float(sum(v for k, v in frame.timings.items()))
         return frame
+
+    def _render_factor(self, view, timer, target, gbuf, light_ubo, scene, shadowed: bool) -> None:
+        """The viewport's shadow/AO factor (``render(factor=True)``) into :attr:`factor_texture`."""
+        if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
+            self._factor = composite.FactorTarget(view.width, view.height)
+        with timer.section("factor", self._factor.framebuffer):
+            composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
+        self.passes_run["factor"] += 1
+
+    def _read_passes(self, gbuf, results: dict, n_lights: int, factor: bool) -> dict:
+        """The frame's data passes read back: the G-buffer's, each technique's ``visibility`` / ``ao`` and arrays,
+        the factor."""
+        out = self.read_gbuffer_passes(gbuf)
+        for r in results.values():
+            if r.visibility is not None:
+                out["visibility"] = read_array(r.visibility, n_lights)
+            if r.ao is not None:
+                out["ao"] = gpu_util.read_texture(r.ao)
+            out.update(r.arrays)
+        if factor:
+            out["factor"] = gpu_util.read_texture(self._factor.factor)
+        return out
 
     @staticmethod
     def read_gbuffer_passes(gbuf) -> dict:

@@ -242,10 +242,11 @@ def test_large_file_loads_fast(tmp_path):
 
     m = sphere_for(200_000)
     p = tmp_path / "sphere.obj"
-    with open(p, "wb") as fh:
-        np.savetxt(fh, m.positions, fmt="v %.6f %.6f %.6f")
-        np.savetxt(fh, m.vertex_normals, fmt="vn %.4f %.4f %.4f")
-        np.savetxt(fh, np.repeat(m.triangles + 1, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+    corners = np.repeat(m.triangles + 1, 2, axis=1)
+    text = ("v %.6f %.6f %.6f\n" * len(m.positions)) % tuple(m.positions.ravel())  # one C-level format each:
+    text += ("vn %.4f %.4f %.4f\n" * len(m.vertex_normals)) % tuple(m.vertex_normals.ravel())  # np.savetxt
+    text += ("f %d//%d %d//%d %d//%d\n" * len(corners)) % tuple(corners.ravel().tolist())  # loops per row
+    p.write_bytes(text.encode())
     start = time.perf_counter()
     mesh, _ = load_obj(str(p))
     elapsed = time.perf_counter() - start

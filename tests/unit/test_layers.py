@@ -16,11 +16,12 @@ sure an upward import and a cycle are caught.
 from __future__ import annotations
 
 import ast
+import functools
 import os
 
 import pytest
+from conftest import ROOT
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = "shadow_addon"
 
 LAYERS = {
@@ -123,6 +124,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+@functools.cache
 def package_graph() -> dict[str, set[str]]:
     mods = modules()
     known = set(mods)
@@ -147,6 +149,14 @@ def test_the_renderer_sits_above_the_passes_it_runs():
     assert "shadow_addon.passes.shadow_map" in graph["shadow_addon.render.registry"]
     assert {"shadow_addon.passes.composite", "shadow_addon.passes.gbuffer"} <= graph["shadow_addon.render.renderer"]
     assert not any(d.startswith("shadow_addon.blender") for d in graph["shadow_addon.reference.peers"])
+
+
+def test_the_sidecar_and_specs_live_below_the_entry_points():
+    """The sweep's render processes write sidecars and read light specs without the command line."""
+    graph = package_graph()
+    assert "shadow_addon.cli" not in graph["shadow_addon.sweep.render_server"]
+    assert "shadow_addon.output.sidecar" in graph["shadow_addon.sweep.render_server"]
+    assert "shadow_addon.output.sidecar" in graph["shadow_addon.cli"]
 
 
 @pytest.mark.parametrize(
