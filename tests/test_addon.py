@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import time
 
@@ -93,8 +94,13 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
                 if group is None or spec is None or not hasattr(group, spec["prop"]):
                     missing.append(f"{name}.{key}")
         rec["missing_settings"] = missing
-        rec["settings_equal_defaults"] = {
-            name: props.technique_settings(ST())[name] == {k: v for k, v in cls.defaults.items() if v is not None}
+        rec["settings_equal_defaults"] = {  # a Blender scene's defaults: the settings' blender_default where given
+            name: props.technique_settings(ST())[name]
+            == {
+                s.key: s.default if s.blender_default is None else s.blender_default
+                for s in cls.SETTINGS
+                if s.default is not None
+            }
             for name, cls in registry.items()
         }
         tips = []
@@ -197,10 +203,12 @@ def _child(zip_path: str, out_dir: str, assets: str) -> None:  # noqa: C901 - on
 
     @check("cli_reference")
     def _():
-        cli = importlib.import_module(PKG + ".shadow_addon.cli")
-        for tech in ("none", "shadow-map"):
-            code = cli.main(["--size", f"{W}x{H}", "--technique", tech, "--out", out_dir, "--quiet"])
-            rec[f"cli_{tech}"] = code
+        # the command line (not in the zip: the checkout's scripts/render.py in its own process), with the
+        # shadow-map filter a Blender scene defaults to
+        for tech, extra in (("none", []), ("shadow-map", ["--sm-filter", "pcss"])):
+            argv = [sys.executable, os.path.join(ROOT, "scripts", "render.py"), "--size", f"{W}x{H}"]
+            argv += ["--technique", tech, "--out", out_dir, "--quiet", *extra]
+            rec[f"cli_{tech}"] = subprocess.run(argv, capture_output=True, text=True).returncode
 
     @check("render_image")
     def _():
