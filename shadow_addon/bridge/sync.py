@@ -387,6 +387,19 @@ def _instances(depsgraph, names, visible, render: bool):
         yield obj, matrix_np(inst.matrix_world), parent
 
 
+def _in_edit_mode(obj, me) -> bool:
+    """Whether ``obj`` is in Edit Mode: it then evaluates to Blender's edit-mesh wrapper, which shows no
+    polygons (found by the real-window tests: the edited object's shadow vanished while editing)."""
+    return me is not None and len(me.polygons) == 0 and getattr(obj.original, "mode", "") == "EDIT"
+
+
+def _read_instance_mesh(obj, me, depsgraph, cache, editing: bool) -> TriMesh | None:
+    """An instance's mesh: its own evaluated Mesh, or, in Edit Mode, the edit mesh through ``to_mesh()``."""
+    if editing:
+        return cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
+    return cache.mesh(obj, me=me) if cache is not None else read_mesh(obj, me=me)
+
+
 def _object_materials(obj, me, cache, warnings: list) -> list:
     """The materials of a mesh instance, by slot (object-linked slots override the mesh's)."""
     mats = list(me.materials)
@@ -452,17 +465,12 @@ def scene_from_blender(
                     lights.append(light)
             continue
         me = obj.data
-        # an object in Edit Mode evaluates to Blender's edit-mesh wrapper, which shows no polygons: its
-        # mesh is read through to_mesh() (found by the real-window tests: its shadow vanished while editing)
-        editing = me is not None and len(me.polygons) == 0 and getattr(obj.original, "mode", "") == "EDIT"
+        editing = _in_edit_mode(obj, me)
         if me is None or (len(me.polygons) == 0 and not editing):  # e.g. geometry nodes that output instances
             continue
         ptr = me.as_pointer()
         if ptr not in by_pointer:  # instances and linked duplicates share one evaluated mesh: read it once
-            if editing:
-                by_pointer[ptr] = cache.mesh(obj, depsgraph) if cache is not None else read_mesh(obj, depsgraph)
-            else:
-                by_pointer[ptr] = cache.mesh(obj, me=me) if cache is not None else read_mesh(obj, me=me)
+            by_pointer[ptr] = _read_instance_mesh(obj, me, depsgraph, cache, editing)
         seen.add((obj.original.name, "" if editing else me.name))
         mesh = by_pointer[ptr]
         if mesh is None:
