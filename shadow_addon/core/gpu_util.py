@@ -5,7 +5,7 @@
 - packing matrices and light lists into std140 uniform buffers,
 - the full-screen pass: one shader builder (:func:`fullscreen_shader`) and one draw
   (:func:`draw_fullscreen`) for every pass that shades each pixel of a target once,
-- a GPU sync for timings,
+- a GPU sync for timings, and the draw state a pass sets and puts back (:func:`draw_state`),
 - one registry of the GPU objects cached at module level (:func:`register_cache`, :func:`free_all`).
 """
 
@@ -179,6 +179,28 @@ class Timer:
             if self.enabled and fb is not None:
                 sync(fb, depth)
             self.times[name] = self.times.get(name, 0.0) + (time.perf_counter() - start) * 1000.0
+
+
+@contextmanager
+def draw_state(*, depth_test="NONE", depth_write=False, cull="NONE", blend="NONE", color_write=True):
+    """Set the fixed-function state of a pass's draws for the block, then put back the neutral state
+    every pass starts from and leaves (no depth test or write, no culling, no blending, colour written,
+    counter-clockwise front faces), also when a draw raises."""
+    gpu.state.depth_test_set(depth_test)
+    gpu.state.depth_mask_set(depth_write)
+    gpu.state.face_culling_set(cull)
+    gpu.state.blend_set(blend)
+    if not color_write:
+        gpu.state.color_mask_set(False, False, False, False)
+    try:
+        yield
+    finally:
+        gpu.state.face_culling_set("NONE")
+        gpu.state.front_facing_set(False)
+        gpu.state.color_mask_set(True, True, True, True)
+        gpu.state.blend_set("NONE")
+        gpu.state.depth_test_set("NONE")
+        gpu.state.depth_mask_set(False)
 
 
 # -- shaders ------------------------------------------------------------------------------------

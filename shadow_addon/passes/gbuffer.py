@@ -61,6 +61,20 @@ def interface():
     )
 
 
+def add_surface_stage(info) -> None:
+    """Declare on ``info`` what every surface draw shares (the G-buffer's, the transparency pass's): the
+    material samplers (albedo image, opacity texture), the mesh's position, normal, UV and colour in,
+    :func:`interface` out, and the vertex stage ``base/gbuffer_vert.glsl``."""
+    info.sampler(0, "FLOAT_2D", "albedo_image")
+    info.sampler(1, "FLOAT_2D", "alpha_tex")
+    info.vertex_in(0, "VEC3", "pos")
+    info.vertex_in(1, "VEC3", "nor")
+    info.vertex_in(2, "VEC2", "uv")
+    info.vertex_in(3, "VEC3", "vcol")
+    info.vertex_out(interface())
+    info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
+
+
 def shader() -> gpu.types.GPUShader:
     def build():
         info = gpu.types.GPUShaderCreateInfo()
@@ -68,17 +82,10 @@ def shader() -> gpu.types.GPUShader:
         info.uniform_buf(0, "ViewBlock", "view_data")
         for pc in PUSH_CONSTANTS:
             info.push_constant(*pc)
-        info.sampler(0, "FLOAT_2D", "albedo_image")
-        info.sampler(1, "FLOAT_2D", "alpha_tex")
-        info.vertex_in(0, "VEC3", "pos")
-        info.vertex_in(1, "VEC3", "nor")
-        info.vertex_in(2, "VEC2", "uv")
-        info.vertex_in(3, "VEC3", "vcol")
-        info.vertex_out(interface())
+        add_surface_stage(info)
         info.fragment_out(0, "VEC4", "out_albedo")
         info.fragment_out(1, "VEC4", "out_position")
         info.fragment_out(2, "VEC4", "out_normal")
-        info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
         info.fragment_source(
             gpu_util.shader_source("base/surface_lib.glsl", "base/alpha_lib.glsl", "base/gbuffer_frag.glsl")
         )
@@ -203,14 +210,7 @@ def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
     with gbuf.framebuffer.bind():
         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
         gbuf.framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
-        gpu.state.depth_test_set("LESS_EQUAL")
-        gpu.state.depth_mask_set(True)
-        gpu.state.face_culling_set("NONE")
-        gpu.state.blend_set("NONE")
-        try:
+        with gpu_util.draw_state(depth_test="LESS_EQUAL", depth_write=True):
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
             gbuf.emitters = draw_scene(sh, resources, scene)
-        finally:
-            gpu.state.depth_test_set("NONE")
-            gpu.state.depth_mask_set(False)

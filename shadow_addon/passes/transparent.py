@@ -46,15 +46,8 @@ def shader() -> gpu.types.GPUShader:
         info.uniform_buf(2, "EmissionBlock", "emission_data")
         for pc in FORWARD_PUSH_CONSTANTS:
             info.push_constant(*pc)
-        info.sampler(0, "FLOAT_2D", "albedo_image")
-        info.sampler(1, "FLOAT_2D", "alpha_tex")
-        info.vertex_in(0, "VEC3", "pos")
-        info.vertex_in(1, "VEC3", "nor")
-        info.vertex_in(2, "VEC2", "uv")
-        info.vertex_in(3, "VEC3", "vcol")
-        info.vertex_out(gbuffer.interface())
+        gbuffer.add_surface_stage(info)
         info.fragment_out(0, "VEC4", "out_color")
-        info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
         info.fragment_source(
             gpu_util.shader_source(
                 "base/surface_lib.glsl",
@@ -105,11 +98,7 @@ def run(target, gbuf, resources, scene, view, view_ubo, light_ubo) -> int:
     draws = 0
     with fb.bind():
         gpu.state.viewport_set(0, 0, target.width, target.height)
-        gpu.state.depth_test_set("LESS_EQUAL")
-        gpu.state.depth_mask_set(False)
-        gpu.state.face_culling_set("NONE")
-        gpu.state.blend_set("ALPHA_PREMULT")
-        try:
+        with gpu_util.draw_state(depth_test="LESS_EQUAL", blend="ALPHA_PREMULT"):
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
             sh.uniform_block("light_data", light_ubo)
@@ -124,10 +113,6 @@ def run(target, gbuf, resources, scene, view, view_ubo, light_ubo) -> int:
                     _set_material(sh, resources, obj, mat, emitters)
                     batch.draw(sh)
                     draws += 1
-        finally:
-            gpu.state.front_facing_set(False)
-            gpu.state.blend_set("NONE")
-            gpu.state.depth_test_set("NONE")
     return draws
 
 

@@ -55,13 +55,9 @@ def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True, resources=Non
         gpu.state.viewport_set(0, 0, size, size)
         fb.clear(depth=1.0)
         gpu.state.viewport_set(*s.viewport(size))
-        gpu.state.depth_test_set("LESS")
-        gpu.state.depth_mask_set(True)
-        gpu.state.blend_set("NONE")
-        gpu.state.color_mask_set(False, False, False, False)
         vp = s.view_proj
         axis = s.axis
-        try:
+        with gpu_util.draw_state(depth_test="LESS", depth_write=True, color_write=False):
             for o, mode in zip(objs, modes):
                 m = o.matrix
                 flip = np.linalg.det(m[:3, :3]) < 0.0  # a mirroring model matrix turns windings
@@ -80,12 +76,6 @@ def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True, resources=Non
                 else:  # only the chunks the slot's frustum can hold: the same depths
                     for first, count in ranges:
                         batch.draw_range(dsh, elem_start=3 * first, elem_count=3 * min(count, n_tris - first))
-        finally:
-            gpu.state.face_culling_set("NONE")
-            gpu.state.front_facing_set(False)
-            gpu.state.color_mask_set(True, True, True, True)
-            gpu.state.depth_test_set("NONE")
-            gpu.state.depth_mask_set(False)
 
 
 def caps_show(dsh, s, caps: np.ndarray, size: int, fb) -> bool:
@@ -98,16 +88,10 @@ def caps_show(dsh, s, caps: np.ndarray, size: int, fb) -> bool:
         gpu.state.viewport_set(0, 0, size, size)
         fb.clear(color=(0.0, 0.0, 0.0, 0.0))
         gpu.state.viewport_set(*s.viewport(size))
-        gpu.state.depth_test_set("LESS")
-        gpu.state.depth_mask_set(False)
-        gpu.state.blend_set("NONE")
-        gpu.state.face_culling_set("NONE")
-        try:
+        with gpu_util.draw_state(depth_test="LESS"):
             dsh.bind()
             _set_slot(dsh, s, s.view_proj, s.axis)
             batch.draw(dsh)
-        finally:
-            gpu.state.depth_test_set("NONE")
         rect = cap_texels(caps, s, size)  # read back only the texels the caps can cover
         if rect is None:
             return False
