@@ -59,50 +59,28 @@ def light_from_blender(obj, matrix=None) -> Light | None:
     direction = -mw[:3, 2]  # Blender lights shine along their local -Z
     color = np.array(data.color[:3], dtype=np.float64)
     casts = bool(getattr(data, "use_shadow", True))
+
+    def light(kind: str, energy: float, **extra) -> Light:
+        return Light(kind, mw[:3, 3], direction, color, energy, cast_shadow=casts, **extra)
+
     if data.type == "SUN":
-        return Light(
-            "sun",
-            mw[:3, 3],
-            direction,
-            color,
-            float(data.energy) / np.pi,
-            radius=float(np.tan(data.angle / 2)),
-            cast_shadow=casts,
-        )
+        return light("sun", float(data.energy) / np.pi, radius=float(np.tan(data.angle / 2)))
     if data.type in ("POINT", "SPOT"):
         energy = float(data.energy) / (4.0 * np.pi**2)
         radius = float(getattr(data, "shadow_soft_size", 0.0))
         soft = bool(getattr(data, "use_soft_falloff", False))  # Blender 4.0+, on by default
-        if data.type == "SPOT":
-            return Light(
-                "spot",
-                mw[:3, 3],
-                direction,
-                color,
-                energy,
-                spot_angle=float(data.spot_size),
-                spot_blend=float(data.spot_blend),
-                radius=radius,
-                cast_shadow=casts,
-                soft_falloff=soft,
-            )
-        return Light("point", mw[:3, 3], direction, color, energy, radius=radius, cast_shadow=casts, soft_falloff=soft)
+        cone = (
+            {"spot_angle": float(data.spot_size), "spot_blend": float(data.spot_blend)} if data.type == "SPOT" else {}
+        )
+        return light(data.type.lower(), energy, radius=radius, soft_falloff=soft, **cone)
     if data.type == "AREA":
         sx, sy = np.linalg.norm(mw[:3, 0]), np.linalg.norm(mw[:3, 1])  # the object's scale stretches the shape
         shape = str(data.shape)
         w = float(data.size) * sx
         h = (float(data.size_y) if shape in ("RECTANGLE", "ELLIPSE") else float(data.size)) * sy
-        return Light(
-            "area",
-            mw[:3, 3],
-            direction,
-            color,
-            float(data.energy) / np.pi**2,
-            radius=0.5 * max(w, h),
-            cast_shadow=casts,
-            shape=shape,
-            size=(w, h),
-            tangent=mw[:3, 0] / max(sx, 1e-30),
+        tangent = mw[:3, 0] / max(sx, 1e-30)
+        return light(
+            "area", float(data.energy) / np.pi**2, radius=0.5 * max(w, h), shape=shape, size=(w, h), tangent=tangent
         )
     return None
 

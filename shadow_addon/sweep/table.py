@@ -16,58 +16,47 @@ import json
 import math
 import os
 
-COLUMNS = [
-    "item",
-    "mesh",
-    "mesh_name",
-    "technique",
-    "settings",
-    "settings_label",
-    "rig",
-    "camera",
-    "width",
-    "height",
-    "triangles",
-    "lights",
-    "mesh_loaded",
-    "frame_ms",
-    "wall_s",
-    "timings",
-    "mismatch",
-    "interior_mismatch",
-    "shadow_pixels",
-    "ao_mae",
-    "ao_correlation",
-    "ao_pixels",
-    "fidelity_s",
-    "image",
-    "worker",
-    "render_pid",
-    "warnings",
-    "finished_at",
-    "error",
-    "error_kind",
-]
-NUMERIC = {
-    "width",
-    "height",
-    "triangles",
-    "lights",
-    "frame_ms",
-    "wall_s",
-    "mismatch",
-    "interior_mismatch",
-    "shadow_pixels",
-    "ao_mae",
-    "ao_correlation",
-    "ao_pixels",
-    "fidelity_s",
-    "render_pid",
+COLUMN_KINDS = {
+    "item": "str",
+    "mesh": "str",
+    "mesh_name": "str",
+    "technique": "str",
+    "settings": "json",
+    "settings_label": "str",
+    "rig": "str",
+    "camera": "str",
+    "width": "int",
+    "height": "int",
+    "triangles": "int",
+    "lights": "int",
+    "mesh_loaded": "flag",
+    "frame_ms": "float",
+    "wall_s": "float",
+    "timings": "json",
+    "mismatch": "float",
+    "interior_mismatch": "float",
+    "shadow_pixels": "int",
+    "ao_mae": "float",
+    "ao_correlation": "float",
+    "ao_pixels": "int",
+    "fidelity_s": "float",
+    "image": "str",
+    "worker": "str",
+    "render_pid": "int",
+    "warnings": "json",
+    "finished_at": "str",
+    "error": "str",
+    "error_kind": "str",
 }
-JSON_CELLS = {"settings", "timings", "warnings", "mesh_loaded"}
+"""Every column of the table, in order, with its kind: ``int`` and ``float`` numbers, ``str`` text, ``json``
+(a dict or list cell, JSON text in both files) and ``flag`` (a boolean: JSON text in the CSV, a boolean column
+in the parquet file)."""
+COLUMNS = list(COLUMN_KINDS)
+INTEGER = {c for c, kind in COLUMN_KINDS.items() if kind == "int"}
+NUMERIC = INTEGER | {c for c, kind in COLUMN_KINDS.items() if kind == "float"}
+JSON_CELLS = {c for c, kind in COLUMN_KINDS.items() if kind in ("json", "flag")}
 CSV_NAME = "results.csv"
 PARQUET_NAME = "results.parquet"
-INTEGER = {"width", "height", "triangles", "lights", "shadow_pixels", "ao_pixels", "render_pid"}
 
 
 def _cell(name: str, value):
@@ -114,7 +103,7 @@ def arrow_table(rows: list[dict]):
             typ, data = pa.int64(), [number(v, int) for v in values]
         elif c in NUMERIC:
             typ, data = pa.float64(), [number(v, float) for v in values]
-        elif c == "mesh_loaded":
+        elif COLUMN_KINDS[c] == "flag":
             typ, data = pa.bool_(), [None if v is None else bool(v) for v in values]
         elif c in JSON_CELLS:
             typ, data = pa.string(), [None if v is None else json.dumps(v, sort_keys=True) for v in values]
