@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 import pytest
 from conftest import asset, load_scene
+from silhouettes import independent_multiplicities
 
 from shadow_addon.core.mesh import TriMesh, load_obj
 from shadow_addon.core.scene import Light, SceneObject, camera_from_placement, light_from_placement, light_mask
@@ -396,30 +397,16 @@ def test_uniform_blocks_of_removed_lights_are_released(renderer):
 
 def independent_silhouette_edges(mesh, matrix, light, front: bool) -> tuple[int, int, float]:
     """(edges with a non-zero multiplicity, faces that cast, smallest |plane side| / tolerance) from the
-    triangles alone: winding normals in mesh space, each unique edge's m = sum of d(t) s(t)."""
-    p = mesh.positions[mesh.triangles]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    triangles alone, by the unit tier's independent counter (winding normals in mesh space, each unique
+    edge's m = sum of d(t) s(t)) with the light brought into mesh space here."""
     inv = np.linalg.inv(matrix)
     if light.type == "sun":
         lo = inv[:3, :3] @ -light.direction
-        side = n @ (lo / np.linalg.norm(lo))
-        tol = 1e-5
+        light_obj = np.append(lo / np.linalg.norm(lo), 0.0)
     else:
-        lo = (inv @ np.append(light.position, 1.0))[:3]
-        side = np.einsum("ij,ij->i", n, lo - p.mean(axis=1))
-        size = np.linalg.norm(mesh.positions.max(axis=0) - mesh.positions.min(axis=0))
-        tol = 1e-5 * (np.linalg.norm(lo) + size)
-    s = np.sign(side).astype(int)
-    if front:
-        s = np.maximum(s, 0)
-    t = mesh.triangles
-    a, b = t.reshape(-1), np.roll(t, -1, axis=1).reshape(-1)
-    d = np.where(a < b, 1, -1)
-    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
-    _, edge = np.unique(pairs, axis=0, return_inverse=True)
-    m = np.bincount(edge.reshape(-1), weights=d * np.repeat(s, 3))
-    return int(np.count_nonzero(m)), int(np.count_nonzero(s)), float(np.abs(side).min() / tol)
+        light_obj = np.append((inv @ np.append(light.position, 1.0))[:3], 1.0)
+    m, s, clearance = independent_multiplicities(mesh, light_obj, front)
+    return sum(1 for k in m.values() if k), int(np.count_nonzero(s)), clearance
 
 
 @pytest.mark.parametrize("name", ["dodecahedron.obj", "teapot.obj"])

@@ -34,6 +34,7 @@ from shadow_addon.passes.shadow_volume.planning import (
     zpass_hull,
 )
 from tests.conftest import ROOT, asset
+from tests.silhouettes import independent_multiplicities
 
 
 def torus(n: int = 24, m: int = 12, r: float = 1.0, tube: float = 0.35) -> TriMesh:
@@ -51,31 +52,6 @@ def torus(n: int = 24, m: int = 12, r: float = 1.0, tube: float = 0.35) -> TriMe
 class _Obj:
     def __init__(self, matrix):
         self.matrix = np.asarray(matrix, np.float64)
-
-
-def independent_multiplicities(mesh, light_obj, front: bool) -> tuple[dict, np.ndarray, float]:
-    """(unique edge (lo, hi) -> m, s per face, smallest |side| / tolerance) from the triangles alone:
-    winding normals, the side of the light at each centroid, m = sum over the edge's faces of d * s."""
-    p = mesh.positions[mesh.triangles]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    if light_obj[3] == 0.0:
-        side = n @ light_obj[:3]
-        tol = planning.PLANE_TOLERANCE
-    else:
-        side = np.einsum("ij,ij->i", n, light_obj[:3] - p.mean(axis=1))
-        size = np.linalg.norm(mesh.positions.max(axis=0) - mesh.positions.min(axis=0))
-        tol = planning.PLANE_TOLERANCE * (np.linalg.norm(light_obj[:3]) + size)
-    s = np.sign(side).astype(int)
-    if front:
-        s = np.maximum(s, 0)
-    t = mesh.triangles
-    a, b = t.reshape(-1), np.roll(t, -1, axis=1).reshape(-1)
-    d = np.where(a < b, 1, -1)
-    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
-    edges, edge = np.unique(pairs, axis=0, return_inverse=True)
-    m = np.bincount(edge.reshape(-1), weights=d * np.repeat(s, 3)).astype(int)
-    return {tuple(e): int(k) for e, k in zip(edges.tolist(), m)}, s, float(np.abs(side).min() / tol)
 
 
 def planned_multiplicities(plan: SilhouettePlan, s: np.ndarray) -> dict:
