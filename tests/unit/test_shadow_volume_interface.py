@@ -37,12 +37,9 @@ def test_volume_block_packs_as_the_hand_counted_layout():
     rng = np.random.default_rng(5)
     mvp, clip = rng.normal(size=(4, 4)), rng.normal(size=(CLIP_PLANES, 4))
     d_obj, d_world, light = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4)
+    scene = dict(mvp=mvp, depth_obj=d_obj, depth_world=d_world, light=light, plane_tolerance=1e-5)
     got = iface.volume_block(
-        mvp=mvp,
-        depth_obj=d_obj,
-        depth_world=d_world,
-        light=light,
-        plane_tolerance=1e-5,
+        **scene,
         orientation=-1.0,
         depth_bias=3e-4,
         count_mode=iface.COUNT_ZPASS,
@@ -53,16 +50,7 @@ def test_volume_block_packs_as_the_hand_counted_layout():
     want = hand_packed(mvp, d_obj, d_world, light, 1e-5, -1.0, 3e-4, iface.COUNT_ZPASS, 12345, True, clip)
     assert len(got) == 240 and got == want
     unclipped = iface.volume_block(
-        mvp=mvp,
-        depth_obj=d_obj,
-        depth_world=d_world,
-        light=light,
-        plane_tolerance=1e-5,
-        orientation=1.0,
-        depth_bias=0.0,
-        count_mode=iface.COUNT_ZFAIL,
-        edge_records=0,
-        front_only=False,
+        **scene, orientation=1.0, depth_bias=0.0, count_mode=iface.COUNT_ZFAIL, edge_records=0, front_only=False
     )
     assert unclipped[144:] == bytes(96)  # no clip planes: zero
 
