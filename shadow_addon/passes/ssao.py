@@ -416,7 +416,6 @@ class SSAO(Technique):
     kind = "ao"
     label = "SSAO"
     description = "Screen-space ambient occlusion: contact darkening, no light shadows"
-    cli_title = "ssao"
     SETTINGS = SETTINGS
 
     def __init__(self, renderer):

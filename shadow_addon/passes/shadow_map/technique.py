@@ -94,7 +94,6 @@ class ShadowMap(Targets, Technique):
     kind = "shadow"
     label = "Shadow Map"
     description = "Depth maps per light, filtered: fast, approximate (acne, peter-panning, aliasing)"
-    cli_title = "shadow-map"
     SETTINGS = SETTINGS
 
     def __init__(self, renderer):
