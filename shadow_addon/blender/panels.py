@@ -31,6 +31,21 @@ class _Sidebar:
     bl_category = "Shadows"
 
 
+class _SubPanel(_Sidebar):
+    """A sidebar panel inside the main one, closed until opened."""
+
+    bl_parent_id = "SHADOWTK_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
+def _switched_prop(row, data, switch: str, prop: str, align: bool = False, **switch_args) -> None:
+    """Boolean property ``switch`` and, beside it in ``row``, ``prop`` (no label) greyed out while it is off."""
+    row.prop(data, switch, **switch_args)
+    sub = row.row(align=align)
+    sub.active = getattr(data, switch)
+    sub.prop(data, prop, text="")
+
+
 class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
     bl_label = "Shadow & AO Toolkit"
     bl_idname = "SHADOWTK_PT_main"
@@ -40,10 +55,7 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         layout = self.layout
         layout.prop(settings, "technique")
         row = layout.row(align=True)
-        row.prop(settings, "overlay", toggle=True, icon="OVERLAY")
-        sub = row.row(align=True)
-        sub.active = settings.overlay
-        sub.prop(settings, "overlay_opacity", text="")
+        _switched_prop(row, settings, "overlay", "overlay_opacity", align=True, toggle=True, icon="OVERLAY")
         if settings.overlay:
             col = layout.column(align=True)
             col.row(align=True).prop(settings, "overlay_mode", expand=True)
@@ -63,11 +75,9 @@ class SHADOWTK_PT_main(_Sidebar, bpy.types.Panel):
         col.operator(operators.SHADOWTK_OT_import_obj.bl_idname, text="Import OBJ", icon="IMPORT")
 
 
-class SHADOWTK_PT_lights(_Sidebar, bpy.types.Panel):
+class SHADOWTK_PT_lights(_SubPanel, bpy.types.Panel):
     bl_label = "Lights"
     bl_idname = "SHADOWTK_PT_lights"
-    bl_parent_id = "SHADOWTK_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = self.layout
@@ -97,11 +107,9 @@ def _draw_report(layout, report) -> None:
     col.label(text=f"Degenerate triangles: {report.degenerate_triangles:,}")
 
 
-class SHADOWTK_PT_mesh(_Sidebar, bpy.types.Panel):
+class SHADOWTK_PT_mesh(_SubPanel, bpy.types.Panel):
     bl_label = "Mesh Report"
     bl_idname = "SHADOWTK_PT_mesh"
-    bl_parent_id = "SHADOWTK_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = self.layout
@@ -126,11 +134,9 @@ class SHADOWTK_PT_mesh(_Sidebar, bpy.types.Panel):
         layout.operator(operators.SHADOWTK_OT_check_mesh.bl_idname, icon="SELECT_SET")
 
 
-class SHADOWTK_PT_output(_Sidebar, bpy.types.Panel):
+class SHADOWTK_PT_output(_SubPanel, bpy.types.Panel):
     bl_label = "Render & Compare"
     bl_idname = "SHADOWTK_PT_output"
-    bl_parent_id = "SHADOWTK_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         settings = context.scene.shadow_toolkit
@@ -185,23 +191,17 @@ def _technique_panel(name: str) -> type:
         layout.active = name in settings.technique.split("+")
         for spec in properties.technique_specs(name).values():
             if spec["use"] is not None:
-                row = layout.row(heading=spec["label"])
-                row.prop(group, spec["use"], text="")
-                sub = row.row()
-                sub.active = getattr(group, spec["use"])
-                sub.prop(group, spec["prop"], text="")
+                _switched_prop(layout.row(heading=spec["label"]), group, spec["use"], spec["prop"], text="")
             else:
                 layout.prop(group, spec["prop"])
 
     ident = properties._enum_identifier(name)
     return type(
         f"SHADOWTK_PT_technique_{ident}",
-        (_Sidebar, bpy.types.Panel),
+        (_SubPanel, bpy.types.Panel),
         {
             "bl_label": name.replace("-", " ").title(),
             "bl_idname": f"SHADOWTK_PT_technique_{ident}",
-            "bl_parent_id": "SHADOWTK_PT_main",
-            "bl_options": {"DEFAULT_CLOSED"},
             "draw": draw,
             "__doc__": f"Settings of the {name} technique",
         },
