@@ -4,6 +4,16 @@ lines, from the results dict :func:`shadow_addon.reference.bench.run` returns.""
 from __future__ import annotations
 
 
+def _frame_row(r: dict, where: str) -> str:
+    """One row of a frame-time table: scene, triangles, lights, ``where`` (the size or the rig), technique, frame
+    ms, the ratio to the bare render and the passes' times."""
+    passes = ", ".join(f"{k} {v:.1f}" for k, v in r["passes_ms"].items())
+    return (
+        f"| {r['scene']} | {r['triangles']} | {r['lights']} | {where} | {r['technique']} | "
+        f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} |"
+    )
+
+
 def markdown(results: dict) -> str:
     m = results["machine"]
     out = [
@@ -21,12 +31,7 @@ def markdown(results: dict) -> str:
         "| scene | triangles | lights | size | technique | frame ms | × none | passes (ms) |",
         "| --- | ---: | ---: | --- | --- | ---: | ---: | --- |",
     ]
-    for r in results["frames"]:
-        passes = ", ".join(f"{k} {v:.1f}" for k, v in r["passes_ms"].items())
-        out.append(
-            f"| {r['scene']} | {r['triangles']} | {r['lights']} | {r['width']}x{r['height']} | {r['technique']} | "
-            f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} |"
-        )
+    out += [_frame_row(r, f"{r['width']}x{r['height']}") for r in results["frames"]]
     out += targets_markdown(results)
     if results.get("target_peers"):
         out += ["", "## Speed against Blender's engines (the README's table)", "", speed_table(results)]
@@ -117,13 +122,8 @@ def targets_markdown(results: dict) -> list[str]:
             "| --- | ---: | ---: | --- | --- | ---: | ---: | --- | --- |",
         ]
         for r in results["target_frames"]:
-            passes = ", ".join(f"{k} {v:.1f}" for k, v in r["passes_ms"].items())
             quads = r.get("volume_quads_per_light")
-            out.append(
-                f"| {r['scene']} | {r['triangles']} | {r['lights']} | {r['rig']} | {r['technique']} | "
-                f"{r['frame_ms']:.1f} | {r['ratio_to_none']:.2f} | {passes} | "
-                f"{', '.join(str(q) for q in quads) if quads else '-'} |"
-            )
+            out.append(_frame_row(r, r["rig"]) + f" {', '.join(str(q) for q in quads) if quads else '-'} |")
     tp = results.get("target_peers")
     if tp:
         labels = [t["technique"] for t in tp["ours"]]
