@@ -23,7 +23,6 @@ mismatch per mesh and light type, with default settings (2048^2) and with hard 4
 from __future__ import annotations
 
 import os
-import platform
 import sys
 import time
 
@@ -31,7 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser, script_renderer  # noqa: E402
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
@@ -172,20 +171,11 @@ def fidelity(renderer, meshes, types, elevs, width, height):
 
 
 def main(argv=None) -> int:
-    p = script_parser("bench_shadow_map.py", __doc__, frames=5, warmup=2)
-    p.add_argument("--no-speed", action="store_true", help="skip the timed frames (fidelity only)")
-    p.add_argument(
-        "--no-fidelity", action="store_true", help="skip the comparison with the ray-cast oracle (speed only)"
-    )
+    p = script_parser("bench_shadow_map.py", __doc__, frames=5, warmup=2, fidelity=True)
     args = p.parse_args(argv)
 
-    from shadow_addon.render.renderer import Renderer
-
     start = time.perf_counter()
-    results = {"technique": TECH, "python": platform.python_version(), "machine": platform.machine()}
-    with Renderer() as renderer:
-        results["renderer"] = renderer.renderer_string
-        print(f"GPU: {renderer.renderer_string}")
+    with script_renderer(TECH) as (renderer, results):
         if not args.no_speed:
             print("issue 15 (bunny, 1280x720, 2048 maps redrawn every frame; before = one_pass and depth_culling off):")
             frames = min(args.frames, 3) if args.quick else args.frames

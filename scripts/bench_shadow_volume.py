@@ -28,7 +28,6 @@ Per-frame CPU time, on the tori (10k -> 1M triangles), one light, 320x240:
 from __future__ import annotations
 
 import os
-import platform
 import statistics
 import sys
 import time
@@ -40,7 +39,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from shadow_addon.passes.shadow_volume import METHODS  # noqa: E402
-from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser, script_renderer  # noqa: E402
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
@@ -247,14 +246,9 @@ def main(argv=None) -> int:
     p = script_parser("bench_shadow_volume.py", __doc__, frames=5, warmup=2)
     args = p.parse_args(argv)
 
-    from shadow_addon.render.renderer import Renderer
-
     start = time.perf_counter()
-    results = {"technique": TECH, "python": platform.python_version(), "machine": platform.machine()}
     sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
-    with Renderer() as renderer:
-        results["renderer"] = renderer.renderer_string
-        print(f"GPU: {renderer.renderer_string}")
+    with script_renderer(TECH) as (renderer, results):
         print("adjacency build (best of 3; bmesh once):")
         results["adjacency"], meshes = adjacency_rows(sizes, bmesh_limit=200_000 if args.quick else 2_000_000)
         print("frame time (1280x720, ratio to 'none' in the same run):")

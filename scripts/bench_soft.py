@@ -18,7 +18,6 @@ measured interleaved in the same run.
 from __future__ import annotations
 
 import os
-import platform
 import sys
 import time
 
@@ -28,7 +27,7 @@ if ROOT not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser, script_renderer  # noqa: E402
 
 ASSETS = os.path.normpath(os.path.join(ROOT, "..", "shared", "assets"))
 if not os.path.isdir(ASSETS):
@@ -135,13 +134,8 @@ def main(argv=None) -> int:
     p.add_argument("--eevee-samples", type=int, default=16, help="EEVEE render samples (default 16)")
     args = p.parse_args(argv)
 
-    from shadow_addon.render.renderer import Renderer
-
     start = time.perf_counter()
-    results = {"python": platform.python_version(), "machine": platform.machine()}
-    with Renderer() as renderer:
-        results["renderer"] = renderer.renderer_string
-        print(f"GPU: {renderer.renderer_string}")
+    with script_renderer() as (renderer, results):
         print("fidelity (320x240, vs 64 rays per pixel to the light's shape):")
         cases = CASES[:2] if args.quick else CASES
         results["eevee"] = None if args.no_eevee else {"samples": args.eevee_samples, "shadow_resolution": "default"}

@@ -22,7 +22,6 @@ pixels, the same radius).
 from __future__ import annotations
 
 import os
-import platform
 import sys
 import time
 
@@ -33,7 +32,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from shadow_addon.reference.bench import TEST_MESHES as ALL_MESHES  # noqa: E402
-from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser  # noqa: E402
+from shadow_addon.reference.bench import finish_script, interleaved_timings, script_parser, script_renderer  # noqa: E402
 
 ASSETS = os.path.join(ROOT, "assets")  # the test meshes ship with the repository
 
@@ -131,21 +130,12 @@ def fidelity(renderer, meshes, width, height):
 
 
 def main(argv=None) -> int:
-    p = script_parser("bench_ssao.py", __doc__, frames=5, warmup=1)
-    p.add_argument("--no-speed", action="store_true", help="skip the timed frames (fidelity only)")
-    p.add_argument(
-        "--no-fidelity", action="store_true", help="skip the comparison with the ray-cast oracle (speed only)"
-    )
+    p = script_parser("bench_ssao.py", __doc__, frames=5, warmup=1, fidelity=True)
     p.add_argument("--all-meshes", action="store_true", help="fidelity on every test mesh")
     args = p.parse_args(argv)
 
-    from shadow_addon.render.renderer import Renderer
-
     start = time.perf_counter()
-    results = {"technique": "ssao", "python": platform.python_version(), "machine": platform.machine()}
-    with Renderer() as renderer:
-        results["renderer"] = renderer.renderer_string
-        print(f"GPU: {renderer.renderer_string}")
+    with script_renderer("ssao") as (renderer, results):
         if not args.no_speed:
             print("speed (bunny, default rig, radius 0.5, defaults unless named):")
             plan = [((640, 360), 1)] if args.quick else [((1280, 720), 1), ((1280, 720), 4), ((1920, 1080), 1)]

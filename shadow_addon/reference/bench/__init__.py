@@ -30,6 +30,7 @@ from .plan import (
     machine,
     mesh_for,
     script_parser,
+    script_renderer,
     technique_sets,
 )
 from .report import SPEED_BEGIN, SPEED_END, markdown, short_table, speed_table, sweep_markdown, with_speed_table
@@ -48,6 +49,7 @@ __all__ = [
     "mesh_for",
     "run",
     "script_parser",
+    "script_renderer",
     "short_table",
     "speed_table",
     "sweep_markdown",

@@ -7,6 +7,7 @@ import os
 import platform
 import statistics
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -101,8 +102,9 @@ def target_scene(mesh, axes, n_lights: int, rig: str):
     return scene
 
 
-def script_parser(prog: str, doc: str, frames: int, warmup: int):
-    """The options every ``scripts/bench_<technique>.py`` shares (``--quick``, ``--frames``, ...)."""
+def script_parser(prog: str, doc: str, frames: int, warmup: int, fidelity: bool = False):
+    """The options every ``scripts/bench_<technique>.py`` shares (``--quick``, ``--frames``, ...); ``fidelity``:
+    also ``--no-speed`` and ``--no-fidelity``, for a script that times frames and compares with the oracle."""
     import argparse
 
     p = argparse.ArgumentParser(prog=prog, description=doc.split("\n\n")[0])
@@ -117,7 +119,26 @@ def script_parser(prog: str, doc: str, frames: int, warmup: int):
         "--warmup", type=int, default=warmup, help=f"untimed frames before each configuration (default {warmup})"
     )
     p.add_argument("--json", default=None, help="write all figures to this JSON file (default: none, tables only)")
+    if fidelity:
+        p.add_argument("--no-speed", action="store_true", help="skip the timed frames (fidelity only)")
+        p.add_argument(
+            "--no-fidelity", action="store_true", help="skip the comparison with the ray-cast oracle (speed only)"
+        )
     return p
+
+
+@contextmanager
+def script_renderer(technique: str | None = None):
+    """A bench script's renderer and the figures' dict it fills in: ``(renderer, results)``, the dict holding the
+    technique (where the script has one), Python's version, the machine and the GPU (also printed)."""
+    from ...render.renderer import Renderer
+
+    results = {} if technique is None else {"technique": technique}
+    results |= {"python": platform.python_version(), "machine": platform.machine()}
+    with Renderer() as renderer:
+        results["renderer"] = renderer.renderer_string
+        print(f"GPU: {renderer.renderer_string}")
+        yield renderer, results
 
 
 def finish_script(results: dict, start: float, json_path: str | None) -> int:
