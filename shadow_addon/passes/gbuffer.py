@@ -16,12 +16,17 @@ from ..core import gpu_util
 from ..core.scene import ALPHA_THRESHOLD
 from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
+MODEL = Uniform("MAT4", "model", "raw mesh coordinates -> world")
+IMAGE_MODE = Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours")
+"""The push constants of every surface draw (see :func:`add_surface_stage`) that mean the same in each: the
+vertex stage's model matrix and the albedo's source."""
+
 PUSH_CONSTANTS = PushConstants(
     Uniform("VEC3", "base_color", "albedo, or the checker's light squares"),
     Uniform("VEC3", "checker_dark", "albedo of the checker's dark squares"),
-    Uniform("MAT4", "model", "raw mesh coordinates -> world"),
+    MODEL,
     Uniform("FLOAT", "checker_size", "checker square side in local units (0: plain base_color)"),
-    Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours"),
+    IMAGE_MODE,
     Uniform("INT", "surface", "SURFACE_PLAIN, SURFACE_HOLDOUT, or k >= 1: emits emission_data.emission[k]"),
     Uniform("FLOAT", "alpha_clip", "cut where alpha_tex's opacity at the UVs is below this (0: no cut)"),
 )

@@ -28,8 +28,8 @@ from . import gbuffer
 
 FORWARD_PUSH_CONSTANTS = PushConstants(
     Uniform("VEC3", "base_color", "albedo"),
-    Uniform("MAT4", "model", "raw mesh coordinates -> world"),
-    Uniform("INT", "image_mode", "0: base_color, 1: image bilinear, 2: image closest texel, 3: vertex colours"),
+    gbuffer.MODEL,
+    gbuffer.IMAGE_MODE,
     Uniform("INT", "surface", "SURFACE_PLAIN, or k >= 1: emits emission_data.emission[k]"),
     Uniform("INT", "use_alpha_tex", "1: the opacity is alpha_tex's at the UVs, 0: opacity"),
     Uniform("FLOAT", "opacity", "the material's constant opacity"),
