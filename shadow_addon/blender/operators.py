@@ -63,29 +63,36 @@ def add_camera(context, spec, name: str = "ShadowTK Camera") -> bpy.types.Object
     return obj
 
 
-def _select_only(context, objs) -> None:
-    for o in context.view_layer.objects:
-        o.select_set(False)
-    for o in objs:
-        o.select_set(True)
-    if objs:
-        context.view_layer.objects.active = objs[0]
+class _AddsObjects:
+    """An operator that adds objects to the scene: undoable, only in Object Mode, and what it added is selected."""
 
+    bl_options = {"REGISTER", "UNDO"}
 
-def _object_mode(context) -> bool:
-    return context.mode == "OBJECT"
+    @classmethod
+    def poll(cls, context):
+        return context.mode == "OBJECT"
+
+    def added(self, context, objs, message: str) -> set:
+        """Select ``objs`` alone (the first active), report ``message`` and finish."""
+        for o in context.view_layer.objects:
+            o.select_set(False)
+        for o in objs:
+            o.select_set(True)
+        if objs:
+            context.view_layer.objects.active = objs[0]
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
 
 
 # -- import ---------------------------------------------------------------------------------------
 
 
-class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
+class SHADOWTK_OT_import_obj(_AddsObjects, bpy.types.Operator, ImportHelper):
     """Import an OBJ file through the toolkit's loader (its own reader, vertices welded at seams); PLY, STL, OFF
     and glTF/GLB too where trimesh is installed"""
 
     bl_idname = "shadowtk.import_obj"
     bl_label = "Import OBJ (Shadow Toolkit)"
-    bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".obj"
     filter_glob: bpy.props.StringProperty(default="*.obj", options={"HIDDEN"})
@@ -97,10 +104,6 @@ class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
         description="Scale to bounding-sphere radius 1 and stand on z = 0, as the command line's scenes do",
         default=False,
     )
-
-    @classmethod
-    def poll(cls, context):
-        return _object_mode(context)
 
     def invoke(self, context, event):
         from ..core.mesh_formats import file_patterns
@@ -124,43 +127,34 @@ class SHADOWTK_OT_import_obj(bpy.types.Operator, ImportHelper):
         positions = mesh.positions @ matrix[:3, :3].T + matrix[:3, 3]
         obj = bpy.data.objects.new(mesh.name, scene_build.mesh_data(mesh.name, positions, mesh.triangles))
         _link(context, obj)
-        _select_only(context, [obj])
-        self.report({"INFO"}, f"Imported {mesh.name}: {mesh.report.summary()}")
-        return {"FINISHED"}
+        return self.added(context, [obj], f"Imported {mesh.name}: {mesh.report.summary()}")
 
 
 # -- adding things --------------------------------------------------------------------------------
 
 
-class SHADOWTK_OT_add_checker_floor(bpy.types.Operator):
+class SHADOWTK_OT_add_checker_floor(_AddsObjects, bpy.types.Operator):
     """Add the toolkit's checker floor: a square at z = 0 whose checker pattern shows shadow edges"""
 
     bl_idname = "shadowtk.add_checker_floor"
     bl_label = "Checker Floor"
-    bl_options = {"REGISTER", "UNDO"}
 
     size: bpy.props.FloatProperty(name="Size", description="Side of the floor", default=10.0, min=1e-3)
     square: bpy.props.FloatProperty(
         name="Checker Size", description="Side of one checker square", default=0.5, min=1e-3
     )
 
-    @classmethod
-    def poll(cls, context):
-        return _object_mode(context)
-
     def execute(self, context):
         obj = add_floor(context, self.size, self.square)
-        _select_only(context, [obj])
-        self.report({"INFO"}, f"Added {obj.name} ({self.size:g} x {self.size:g}, squares of {self.square:g})")
-        return {"FINISHED"}
+        size = f"{self.size:g} x {self.size:g}, squares of {self.square:g}"
+        return self.added(context, [obj], f"Added {obj.name} ({size})")
 
 
-class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
+class SHADOWTK_OT_add_demo_scene(_AddsObjects, bpy.types.Operator):
     """Add the original project's scene: a dodecahedron on a checker floor, three coloured lights and a camera"""
 
     bl_idname = "shadowtk.add_demo_scene"
     bl_label = "Shadow Demo Scene"
-    bl_options = {"REGISTER", "UNDO"}
 
     light_type: bpy.props.EnumProperty(
         name="Lights",
@@ -168,10 +162,6 @@ class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
         default="spot",
     )
     lights: bpy.props.IntProperty(name="Count", description="Number of coloured lights", default=3, min=0, max=8)
-
-    @classmethod
-    def poll(cls, context):
-        return _object_mode(context)
 
     def execute(self, context):
         try:
@@ -197,13 +187,12 @@ class SHADOWTK_OT_add_demo_scene(bpy.types.Operator):
         context.scene.camera = cam
         # the toolkit's ambient term comes from the world: give the demo the command line's ambient
         context.scene.world = scene_build.world("ShadowTK World", demo.ambient)
-        _select_only(context, made[:1])
-        self.report(
-            {"INFO"},
+        return self.added(
+            context,
+            made[:1],
             f"Added the demo scene: dodecahedron, checker floor, {len(demo.lights)} lights, camera, "
             "and a world 'ShadowTK World' (the scene's world now) for the ambient light",
         )
-        return {"FINISHED"}
 
 
 # -- checking meshes ------------------------------------------------------------------------------
