@@ -4,6 +4,11 @@ lines, from the results dict :func:`shadow_addon.reference.bench.run` returns.""
 from __future__ import annotations
 
 
+def _section(title: str, text: str, *table: str) -> list[str]:
+    """A section's lines: its heading, its paragraph and the header lines of its table."""
+    return ["", f"## {title}", "", text, "", *table]
+
+
 def _frame_row(r: dict, where: str) -> str:
     """One row of a frame-time table: scene, triangles, lights, ``where`` (the size or the rig), technique, frame
     ms, the ratio to the bare render and the passes' times."""
@@ -112,15 +117,12 @@ def targets_markdown(results: dict) -> list[str]:
             value = "-" if c["measured"] is None else f"{c['measured']:.2f}"
             out.append(f"| {c['target']} | {value} | {sign} {c['limit']:.2f} | {'yes' if c['met'] else '**no**'} |")
     if results.get("target_frames"):
-        out += [
-            "",
-            "## The bunny at 1280x720 and sphere-1M with 8 lights",
-            "",
+        out += _section(
+            "The bunny at 1280x720 and sphere-1M with 8 lights",
             "`spot`: the default rig of spot lights; `point`: the same placements as point lights (cube maps).",
-            "",
             "| scene | triangles | lights | rig | technique | frame ms | × none | passes (ms) | volume quads / light |",
             "| --- | ---: | ---: | --- | --- | ---: | ---: | --- | --- |",
-        ]
+        )
         for r in results["target_frames"]:
             quads = r.get("volume_quads_per_light")
             out.append(_frame_row(r, r["rig"]) + f" {', '.join(str(q) for q in quads) if quads else '-'} |")
@@ -150,16 +152,13 @@ def targets_markdown(results: dict) -> list[str]:
         for t in tp["ours"]:
             out.append(f"| ours: {t['technique']} | {t['frame_ms']:.0f} | {blanks} | {_fidelity_cells(t)} |")
     if results.get("scaling"):
-        out += [
-            "",
-            "## Scaling",
-            "",
+        out += _section(
+            "Scaling",
             "Cost over the bare render: per light (the slope over 1, 4, 8 lights on one scene) and per million "
             "triangles (the slope over the scenes at one light count), from the frame table above.",
-            "",
             "| technique | size | ms per light (by scene) | ms per M triangles (by light count) |",
             "| --- | --- | --- | --- |",
-        ]
+        )
         for r in results["scaling"]:
             per_light = ", ".join(f"{k} {v:.1f}" for k, v in r["ms_per_light"].items()) or "-"
             per_m = ", ".join(f"{k} lights {v:.0f}" for k, v in r["ms_per_mtriangles"].items()) or "-"
