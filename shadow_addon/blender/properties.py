@@ -152,6 +152,19 @@ def _update_view(self, context):
     state.tag_redraw()
 
 
+def _view_factor(name: str, description: str, default: float, minimum: float):
+    """A share up to 1 (a slider) of how the viewport draws: changing it only redraws (:func:`_update_view`)."""
+    return bpy.props.FloatProperty(
+        name=name,
+        description=description,
+        default=default,
+        min=minimum,
+        max=1.0,
+        subtype="FACTOR",
+        update=_update_view,
+    )
+
+
 def _update_object(self, context):
     """A checker size change can turn a plane into the floor: re-read that object's mesh."""
     state.STATE.sync.mark({self.name})
@@ -184,25 +197,19 @@ def _settings_class(technique_groups: dict[str, type]) -> type:
             description="What the Live Overlay draws over Blender's viewport",
             update=_update_view,
         ),
-        "overlay_opacity": bpy.props.FloatProperty(
-            name="Opacity",
-            description="Replace: blend of the toolkit's picture over Blender's drawing. "
+        "overlay_opacity": _view_factor(
+            "Opacity",
+            "Replace: blend of the toolkit's picture over Blender's drawing. "
             "Shadows: strength of the shadows and AO (0: none, 1: as rendered)",
             default=1.0,
-            min=0.0,
-            max=1.0,
-            subtype="FACTOR",
-            update=_update_view,
+            minimum=0.0,
         ),
-        "navigate_scale": bpy.props.FloatProperty(
-            name="Navigation Resolution",
-            description="While the view moves, the overlay and Rendered shading render at this share of the "
+        "navigate_scale": _view_factor(
+            "Navigation Resolution",
+            "While the view moves, the overlay and Rendered shading render at this share of the "
             "region's size and refine to full size when it stops (1: always full size)",
             default=0.5,
-            min=0.1,
-            max=1.0,
-            subtype="FACTOR",
-            update=_update_view,
+            minimum=0.1,
         ),
         "max_triangles": bpy.props.IntProperty(
             name="Triangle Limit",
