@@ -297,7 +297,7 @@ def test_free_releases_and_rerenders(renderer):
     before = render(renderer, scene, width=64, height=48).passes["visibility"]
     tech = renderer.technique("shadow-map")
     tech.free()
-    assert tech._depth is None and not tech._vis and tech._ubo is None
+    assert tech._depth is None and not tech._vis and tech._slot_ubo.ubo is None
     after = render(renderer, scene, width=64, height=48).passes["visibility"]
     np.testing.assert_array_equal(before, after)
 

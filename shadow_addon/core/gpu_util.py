@@ -2,7 +2,8 @@
 
 - reading textures back into numpy correctly (``Buffer`` exposes Fortran strides in 5.0.1),
 - loading GLSL stage sources from ``gpu_shaders/`` and caching compiled shaders,
-- packing matrices and light lists into std140 uniform buffers,
+- packing matrices and light lists into std140 uniform buffers, and a buffer kept across frames
+  (:class:`KeptUniformBuf`),
 - the full-screen pass: one shader builder (:func:`fullscreen_shader`) and one draw
   (:func:`draw_fullscreen`) for every pass that shades each pixel of a target once,
 - a GPU sync for timings, and the draw state a pass sets and puts back (:func:`draw_state`),
@@ -275,6 +276,26 @@ LIGHT_BLOCK = Struct(
 )
 """Every light of a frame (the composite, the shadow maps' visibility pass)."""
 LIGHT_BLOCK_GLSL = LIGHT_BLOCK.glsl()
+
+
+class KeptUniformBuf:
+    """A uniform buffer kept across frames: made on first use, rewritten only when its bytes change."""
+
+    def __init__(self):
+        self.ubo = None
+        self.data = None
+
+    def get(self, data: bytes) -> gpu.types.GPUUniformBuf:
+        """The buffer, holding ``data``."""
+        if self.ubo is None:
+            self.ubo = gpu.types.GPUUniformBuf(data)
+        elif data != self.data:
+            self.ubo.update(data)
+        self.data = data
+        return self.ubo
+
+    def free(self) -> None:
+        self.ubo = self.data = None
 
 
 def mat_std140(m: np.ndarray) -> np.ndarray:

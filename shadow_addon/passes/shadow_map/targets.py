@@ -70,22 +70,6 @@ class Targets:
             self._fused[key] = draws
         return draws
 
-    def _slot_frame_ubo(self, data: bytes):
-        if self._frame_ubo is None:
-            self._frame_ubo = gpu.types.GPUUniformBuf(data)
-        elif data != self._frame_ubo_bytes:
-            self._frame_ubo.update(data)
-        self._frame_ubo_bytes = data
-        return self._frame_ubo
-
-    def _slot_ubo(self, data: bytes):
-        if self._ubo is None:
-            self._ubo = gpu.types.GPUUniformBuf(data)
-        elif data != self._ubo_bytes:
-            self._ubo.update(data)
-        self._ubo_bytes = data
-        return self._ubo
-
     def _cap_framebuffer(self, size: int, layer: int):
         """The hole check's framebuffer of one layer: the layer's depth and an R8 colour target."""
         if self._cap_target is None or self._cap_target[0] != size:
@@ -115,7 +99,9 @@ class Targets:
         return self.renderer.resources.cache("shadow_map_caster", mesh.key, build)
 
     def free(self) -> None:
-        self._depth = self._ubo = self._frame_ubo = self._cap_target = None
+        self._depth = self._cap_target = None
+        self._slot_ubo.free()
+        self._slot_frame_ubo.free()
         self._vis.clear()
         self._fused.clear()
-        self._ubo_bytes = self._frame_ubo_bytes = self._depth_key = None
+        self._depth_key = None

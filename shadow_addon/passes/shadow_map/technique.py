@@ -101,10 +101,8 @@ class ShadowMap(Targets, Technique):
         self._depth = None  # (size, layers, texture, [framebuffers])
         self._vis = OrderedDict()  # (width, height, layers) -> (texture, [framebuffers]), most recent last
         self._fused = {}  # (width, height, layers) -> [(first, count, framebuffer, [scratch textures])]
-        self._ubo = None
-        self._ubo_bytes = None
-        self._frame_ubo = None
-        self._frame_ubo_bytes = None
+        self._slot_ubo = gpu_util.KeptUniformBuf()  # the slots' block
+        self._slot_frame_ubo = gpu_util.KeptUniformBuf()  # the slot frames of the fused visibility pass
         self._depth_key = None
         self.counters = {
             "depth_arrays_built": 0,
@@ -258,7 +256,7 @@ class ShadowMap(Targets, Technique):
     def _upload_slots(self, f: MapFrame) -> None:
         """The slot uniform block (ShadowBlock) and the slots' frames for the one-pass shader."""
         block, f.frames = shadow_block(f.layouts, f.slots, f.size)
-        f.shadow_ubo = self._slot_ubo(block.tobytes())
+        f.shadow_ubo = self._slot_ubo.get(block.tobytes())
 
     def _find_enclosure(self, f: MapFrame) -> None:
         """A camera inside a closed caster sees nothing a light outside it lights (:mod:`.enclosure`):
@@ -318,7 +316,7 @@ class ShadowMap(Targets, Technique):
         """Up to six lights per draw, each draw limited to its lights' footprints (lit outside)."""
         pcs = visibility_push_constants(f.settings["filter"], one_pass=True)
         rects = self._footprints(f)
-        frame_ubo = self._slot_frame_ubo(slot_frame_bytes(f.frames, rects, width, height))
+        frame_ubo = self._slot_frame_ubo.get(slot_frame_bytes(f.frames, rects, width, height))
         f.footprints = []
         for first, count, fb, scratch in self._fused_targets(width, height, len(f.scene.lights)):
             rect = union_rect(rects[first : first + count], width, height)
