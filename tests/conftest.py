@@ -112,6 +112,37 @@ def run_installed_child(script: str, label: str, tmp_path_factory, *args: str):
     return proc, out, record
 
 
+BLOCK_TRIMESH = r"""
+import importlib.abc, runpy, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "trimesh" or name.startswith("trimesh."):
+            raise ModuleNotFoundError("No module named 'trimesh' (blocked: a stock Blender has none)")
+        return None
+sys.meta_path.insert(0, Block())
+try:
+    import trimesh  # noqa: F401
+except ModuleNotFoundError:
+    pass
+else:
+    raise SystemExit("the blocker did not block")
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+"""
+"""``python no_trimesh.py SCRIPT ARGS...``: SCRIPT run as in a stock Blender's Python, where ``trimesh`` cannot
+be imported (it stops at once if the block does not hold)."""
+
+
+def render_without_trimesh(tmp_path, *args: str):
+    """``scripts/render.py ARGS`` in a child process that cannot import trimesh: the completed process."""
+    import subprocess
+
+    wrapper = tmp_path / "no_trimesh.py"
+    wrapper.write_text(BLOCK_TRIMESH)
+    cmd = [sys.executable, str(wrapper), os.path.join(ROOT, "scripts", "render.py"), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+
+
 def no_error(record: dict, name: str) -> None:
     """The child's check ``name`` ran without an exception (its record keeps them under ``errors``)."""
     assert name not in record["errors"], record["errors"].get(name)

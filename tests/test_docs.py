@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, render_without_trimesh
 
 from shadow_addon import cli
 from shadow_addon.render import registry
@@ -140,33 +140,11 @@ def test_render_ends_by_printing_the_folder_and_files(tmp_path, capsys, gpu_read
     assert sorted(os.listdir(tmp_path)) == ["default_shadow-volume+ssao.json", "default_shadow-volume+ssao.png"]
 
 
-BLOCK_TRIMESH = r"""
-import importlib.abc, runpy, sys
-class Block(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name == "trimesh" or name.startswith("trimesh."):
-            raise ModuleNotFoundError("No module named 'trimesh' (blocked: a stock Blender has none)")
-        return None
-sys.meta_path.insert(0, Block())
-try:
-    import trimesh  # noqa: F401
-except ModuleNotFoundError:
-    pass
-else:
-    raise SystemExit("the blocker did not block")
-sys.argv = sys.argv[1:]
-runpy.run_path(sys.argv[0], run_name="__main__")
-"""
-
-
 def test_render_runs_where_trimesh_cannot_be_imported(tmp_path):
     """Item 8a: a stock Blender's Python has no trimesh; every OBJ path works without it."""
-    wrapper = tmp_path / "no_trimesh.py"
-    wrapper.write_text(BLOCK_TRIMESH)
     obj = os.path.join(ROOT, "assets", "spot.obj")
-    args = [sys.executable, str(wrapper), os.path.join(ROOT, "scripts", "render.py")]
-    args += ["-o", obj, "--technique", "ssao+shadow-volume", "--size", "48x36", "--out", str(tmp_path / "o")]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    args = ["-o", obj, "--technique", "ssao+shadow-volume", "--size", "48x36", "--out", str(tmp_path / "o")]
+    proc = render_without_trimesh(tmp_path, *args)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "trimesh" not in proc.stderr
     assert sorted(os.listdir(tmp_path / "o")) == ["spot_shadow-volume+ssao.json", "spot_shadow-volume+ssao.png"]

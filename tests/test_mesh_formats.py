@@ -6,12 +6,10 @@ import hashlib
 import json
 import os
 import struct
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ASSETS, ROOT, asset
+from conftest import ASSETS, asset, render_without_trimesh
 
 from shadow_addon import cli
 from shadow_addon.core import mesh_formats
@@ -156,27 +154,11 @@ def test_a_ply_renders_and_its_sidecar_records_the_format_and_rerenders(tmp_path
     )
 
 
-BLOCK_TRIMESH = r"""
-import importlib.abc, runpy, sys
-class Block(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name == "trimesh" or name.startswith("trimesh."):
-            raise ModuleNotFoundError("No module named 'trimesh'")
-        return None
-sys.meta_path.insert(0, Block())
-sys.argv = sys.argv[1:]
-runpy.run_path(sys.argv[0], run_name="__main__")
-"""
-
-
 def test_without_trimesh_obj_renders_and_other_formats_say_they_need_it(tmp_path, spot):
     """A stock Blender's Python: OBJ through the own reader, a PLY refused in one line naming trimesh."""
-    wrapper = tmp_path / "no_trimesh.py"
-    wrapper.write_text(BLOCK_TRIMESH)
     ply = _export(spot, tmp_path / "spot.ply")
-    args = [sys.executable, str(wrapper), os.path.join(ROOT, "scripts", "render.py"), "-o", ply]
-    args += [asset("dodecahedron.obj"), "--size", "24x18", "--out", str(tmp_path / "o")]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    args = ["-o", ply, asset("dodecahedron.obj"), "--size", "24x18", "--out", str(tmp_path / "o")]
+    proc = render_without_trimesh(tmp_path, *args)
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"render.py: error: {ply}: {mesh_formats.NEEDS_TRIMESH}"
     assert sorted(os.listdir(tmp_path / "o")) == ["dodecahedron_none.json", "dodecahedron_none.png"]
