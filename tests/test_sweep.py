@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import signal
+import textwrap
 import xml.dom.minidom
 
 import numpy as np
@@ -22,27 +23,24 @@ def write_spec(folder, text: str) -> str:
     return path
 
 
+def documented_example() -> str:
+    """The sweep file that :mod:`shadow_addon.sweep.spec`'s docstring shows (the block after its ``::``)."""
+    block = sweep_spec.__doc__.split("::\n\n", 1)[1].split("\n\n", 1)[0]
+    return textwrap.dedent(block)
+
+
 def test_relative_paths_globs_dedupe_and_grid(tmp_path):
+    """The documented example, its meshes in a folder of the test's: paths, globs, dedupe, the grid."""
     assets = tmp_path / "assets"
     assets.mkdir()
-    for name in ("dodecahedron.obj", "suzanne.obj"):
+    for name in ("dodecahedron.obj", "spot.obj"):
         shutil.copy(asset(name), assets / name)
-    path = write_spec(
-        tmp_path,
-        """
-out: results/demo
-meshes: [assets/suzanne.obj, "assets/*.obj"]
-techniques: [shadow-map, shadow-volume, ssao+shadow-map]
-sizes: [64x48]
-lights: ["default", "sun:elev=30 point:elev=60:dist=3"]
-settings:
-  shadow-map: {size: [1024, 2048], filter: [pcf, pcss]}
-  shadow-volume: {casters: [both, auto]}
-""",
-    )
+    text = documented_example()
+    assert '[../shared/assets/spot.obj, "../shared/assets/*.obj"]' in text
+    path = write_spec(tmp_path, text.replace("../shared/assets/", "assets/"))
     s = sweep_spec.load(path)
-    assert s.out == str(tmp_path / "results" / "demo")  # relative to the sweep file's folder
-    assert s.meshes == [str(assets / "suzanne.obj"), str(assets / "dodecahedron.obj")]  # matched twice: once
+    assert s.out == str(tmp_path / "sweeps" / "demo")  # relative to the sweep file's folder
+    assert s.meshes == [str(assets / "spot.obj"), str(assets / "dodecahedron.obj")]  # matched twice: once
     items = sweep_spec.plan(s)
     # per mesh and rig: shadow-map 4 settings + shadow-volume 2 + ssao+shadow-map 4 (ssao has no grid)
     assert len(items) == 2 * 2 * (4 + 2 + 4)
@@ -53,7 +51,7 @@ settings:
     }
     again = [it["item"] for it in sweep_spec.plan(sweep_spec.load(path))]
     assert again == [it["item"] for it in items]  # keys are stable
-    with open(assets / "suzanne.obj", "a", encoding="utf-8") as fh:
+    with open(assets / "spot.obj", "a", encoding="utf-8") as fh:
         fh.write("\n# edited\n")
     changed = {it["item"] for it in sweep_spec.plan(sweep_spec.load(path))}
     assert len(changed & {it["item"] for it in items}) == len(items) // 2  # a changed mesh is new work
