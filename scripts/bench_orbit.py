@@ -10,6 +10,7 @@ Not a test: on llvmpipe the figures move with the machine's load.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -23,7 +24,13 @@ sys.path.insert(0, os.path.dirname(HERE))
 import harness  # noqa: E402
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        description="Time an orbit of the demo scene in a real Blender 4.3 window, each shading setup in turn "
+        "(needs the Debian 13 root that scripts/gui_env.sh makes).",
+    )
+    parser.add_argument("--json", action="store_true", help="also print every setup's figures as one JSON line")
+    args = parser.parse_args(argv)
     ready, root, line = harness.env_status()
     if not ready:
         print(f"bench_orbit: {line} (run scripts/gui_env.sh)", file=sys.stderr)
@@ -45,7 +52,7 @@ def main() -> int:
     print(f"overlay / Solid: {overlay / solid:.2f}x (target <= 1.15)")
     print(f"EEVEE Rendered / toolkit Rendered: {eevee / ours:.2f}x (target >= 3)")
     print(f"toolkit Rendered / Solid: {ours / solid:.2f}x (target <= 1)")
-    if "--json" in sys.argv:
+    if args.json:
         print(json.dumps(orbit))
     return 0
 
