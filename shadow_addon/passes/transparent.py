@@ -103,16 +103,19 @@ def run(target, gbuf, resources, scene, view, view_ubo, light_ubo) -> int:
             sh.uniform_block("view_data", view_ubo)
             sh.uniform_block("light_data", light_ubo)
             sh.uniform_block("emission_data", gbuf.emission_block())
-            for obj in objs:
-                gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
-                sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-                for index, batch in resources.gbuffer_batches(gbuffer.shader(), obj.mesh):
-                    mat = obj.material(index)
-                    if mat is None or mat.blend != "blend":
-                        continue
-                    _set_material(sh, resources, obj, mat, emitters)
-                    batch.draw(sh)
-                    draws += 1
+            try:
+                for obj in objs:
+                    gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
+                    sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
+                    for index, batch in resources.gbuffer_batches(gbuffer.shader(), obj.mesh):
+                        mat = obj.material(index)
+                        if mat is None or mat.blend != "blend":
+                            continue
+                        _set_material(sh, resources, obj, mat, emitters)
+                        batch.draw(sh)
+                        draws += 1
+            finally:
+                gpu.state.front_facing_set(False)  # a mirrored object's winding rule is not left behind
     return draws
 
 
