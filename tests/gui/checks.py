@@ -50,7 +50,13 @@ def shadow_errors(run, name: str) -> dict:
     }
 
 
-def assert_shadows_where_the_frame_says(run, name: str, p90: float = 4.0, lit: float = 0.99) -> dict:
+LIT_UNCHANGED = 0.98
+"""Share of the pixels the overlay's factor leaves lit that must be unchanged on screen.  Two screenshots of one
+unchanged view differ in about 1 % of them on this loaded machine (0.987-0.990 measured in views the overlay
+cannot touch there), so 0.98 keeps the check (an overlay that darkens lit pixels drops far below) without flakes."""
+
+
+def assert_shadows_where_the_frame_says(run, name: str, p90: float = 4.0, lit: float = LIT_UNCHANGED) -> dict:
     e = shadow_errors(run, name)
     assert e["shadow_fraction"] > 0.01, f"{name}: the overlay's factor shows almost no shadow: {e}"
     assert e["shadow_p90"] <= p90, f"{name}: the screen is not darkened as the overlay's factor says: {e}"

@@ -4,7 +4,7 @@ resize, a second 3D view, Edit Mode and opening another .blend; every stop is ch
 from __future__ import annotations
 
 import pytest
-from checks import assert_shadows_where_the_frame_says, shadow_errors
+from checks import LIT_UNCHANGED, assert_shadows_where_the_frame_says, shadow_errors
 
 FRAMES = ["start", "orbit", "zoom", "resized", "split0", "split1", "loaded"]
 
@@ -18,10 +18,7 @@ def run(blender):
 
 @pytest.mark.parametrize("name", FRAMES)
 def test_the_screen_shows_the_overlay_frame(run, name):
-    # the split's left view: its screenshot and the plain one before it differ in about 1.3 % of the lit
-    # pixels on this machine in some runs (0.987; the same on the tier's own branch), others 0 %: a bound of
-    # 0.98 there keeps the check without making the tier flaky
-    assert_shadows_where_the_frame_says(run, name, lit=0.98 if name == "split0" else 0.99)
+    assert_shadows_where_the_frame_says(run, name)
 
 
 def test_orbit_and_zoom(run):
@@ -47,7 +44,7 @@ def test_open_another_blend_with_the_overlay_on(run):
 def test_edit_mode_keeps_the_view_as_blender_draws_it(run):
     for name in ("edit", "edit_moved"):
         e = shadow_errors(run, name)
-        assert e["lit_unchanged"] >= 0.99, f"{name}: the overlay changed pixels it has no shadow on: {e}"
+        assert e["lit_unchanged"] >= LIT_UNCHANGED, f"{name}: the overlay changed pixels it has no shadow on: {e}"
         assert e["shadow_p90"] <= 4.0, e
 
 

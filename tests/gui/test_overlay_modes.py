@@ -22,7 +22,7 @@ def run(blender):
     return r
 
 
-@pytest.mark.parametrize("shading, p90, lit", [("SOLID", 4.0, 0.99), ("MATERIAL", 8.0, 0.97)])
+@pytest.mark.parametrize("shading, p90, lit", [("SOLID", 4.0, 0.98), ("MATERIAL", 8.0, 0.97)])
 def test_shadows_over_blender_darkens_where_the_factor_says(run, shading, p90, lit):
     assert_shadows_where_the_frame_says(run, f"{shading}_SHADOWS", p90, lit)
 
