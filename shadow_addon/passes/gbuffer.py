@@ -165,24 +165,36 @@ def draw_scene(sh, resources, scene) -> list:
                     _surface_code(obj, mat, emitters)  # its emission goes in the table the transparency pass reads
                     continue  # drawn over the composite by the transparency pass
                 bind_alpha(sh, resources, mat)
-                if obj.checker > 0:
-                    base, image = obj.checker_colors[0], None
-                else:
-                    base, image = (mat.color, mat.image) if mat is not None else (obj.color, None)
-                sh.uniform_float("base_color", tuple(base))
-                if image is not None:
-                    sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
-                    sh.uniform_sampler("albedo_image", resources.image_texture(image))
-                else:  # the mesh's own vertex colours where no material and no checker says otherwise
-                    has_colors = obj.mesh.colors is not None or obj.mesh.corner_colors is not None
-                    own = (mat is None or mat.vertex_colors) and obj.checker <= 0 and has_colors
-                    sh.uniform_int("image_mode", 3 if own else 0)
-                    sh.uniform_sampler("albedo_image", dummy_image())
+                bind_albedo(sh, resources, obj, mat)
                 sh.uniform_int("surface", _surface_code(obj, mat, emitters))
                 batch.draw(sh)
     finally:
         gpu.state.front_facing_set(False)
     return list(emitters)
+
+
+def bind_albedo(sh, resources, obj, mat) -> None:
+    """The albedo of one draw (``base_color``, ``image_mode``, ``albedo_image``): the checker, the
+    material's colour or image, or the mesh's own vertex colours where no material (or a material that
+    reads them) and no checker says otherwise.  The G-buffer and the transparency pass both draw with it."""
+    if obj.checker > 0:
+        base, image = obj.checker_colors[0], None
+    else:
+        base, image = (mat.color, mat.image) if mat is not None else (obj.color, None)
+    sh.uniform_float("base_color", tuple(base))
+    if image is not None:
+        sh.uniform_int("image_mode", 2 if image.interpolation == "Closest" else 1)
+        sh.uniform_sampler("albedo_image", resources.image_texture(image))
+    else:
+        has_colors = obj.mesh.colors is not None or obj.mesh.corner_colors is not None
+        own = (mat is None or mat.vertex_colors) and obj.checker <= 0 and has_colors
+        sh.uniform_int("image_mode", 3 if own else 0)
+        sh.uniform_sampler("albedo_image", dummy_image())
+
+
+def emission_key(mat) -> tuple:
+    """How the emission table tells emitting materials apart: their linear radiance."""
+    return tuple(float(v) for v in mat.emission)
 
 
 def bind_alpha(sh, resources, mat) -> None:
@@ -202,7 +214,7 @@ def _surface_code(obj, mat, emitters: dict) -> int:
         return SURFACE_HOLDOUT
     if mat is None or not mat.emits:
         return SURFACE_PLAIN
-    rgb = tuple(float(v) for v in mat.emission)
+    rgb = emission_key(mat)
     if rgb not in emitters:
         if len(emitters) >= MAX_EMITTERS - 1:
             return SURFACE_PLAIN

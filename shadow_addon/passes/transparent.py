@@ -103,32 +103,22 @@ def run(target, gbuf, resources, scene, view, view_ubo, light_ubo) -> int:
             sh.uniform_block("view_data", view_ubo)
             sh.uniform_block("light_data", light_ubo)
             sh.uniform_block("emission_data", gbuf.emission_block())
-            try:
-                for obj in objs:
-                    gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
-                    sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-                    for index, batch in resources.gbuffer_batches(gbuffer.shader(), obj.mesh):
-                        mat = obj.material(index)
-                        if mat is None or mat.blend != "blend":
-                            continue
-                        _set_material(sh, resources, obj, mat, emitters)
-                        batch.draw(sh)
-                        draws += 1
-            finally:
-                gpu.state.front_facing_set(False)  # a mirrored object's winding rule is not left behind
+            for obj in objs:  # draw_state puts the front-facing rule back after a mirrored object
+                gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
+                sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
+                for index, batch in resources.gbuffer_batches(gbuffer.shader(), obj.mesh):
+                    mat = obj.material(index)
+                    if mat is None or mat.blend != "blend":
+                        continue
+                    _set_material(sh, resources, obj, mat, emitters)
+                    batch.draw(sh)
+                    draws += 1
     return draws
 
 
 def _set_material(sh, resources, obj, mat, emitters: dict) -> None:
-    sh.uniform_float("base_color", tuple(mat.color))
-    if mat.image is not None:
-        sh.uniform_int("image_mode", 2 if mat.image.interpolation == "Closest" else 1)
-        sh.uniform_sampler("albedo_image", resources.image_texture(mat.image))
-    else:
-        own = mat.vertex_colors and (obj.mesh.colors is not None or obj.mesh.corner_colors is not None)
-        sh.uniform_int("image_mode", 3 if own else 0)
-        sh.uniform_sampler("albedo_image", gbuffer.dummy_image())
-    sh.uniform_int("surface", emitters.get(tuple(float(v) for v in mat.emission), 0) if mat.emits else 0)
+    gbuffer.bind_albedo(sh, resources, obj, mat)
+    sh.uniform_int("surface", emitters.get(gbuffer.emission_key(mat), 0) if mat.emits else 0)
     sh.uniform_int("use_alpha_tex", 1 if mat.alpha_image is not None else 0)
     sh.uniform_float("opacity", float(mat.alpha))
     image = mat.alpha_image
