@@ -28,10 +28,14 @@ a refused scene, a failure while writing the result) is reported as an ``ERROR``
 ``bpy.ops.render.render`` raise ``RuntimeError`` with that line and saves no image: a failed render
 never passes for a blank success.
 
-An animation keeps one renderer and its mesh cache (:data:`.state.RENDER_JOB`) from frame to
-frame: an unchanged mesh is neither read again nor uploaded again.  A still frees them at
-its end; an animation when the job ends (``render_complete`` / ``render_cancel``, see
-:mod:`.lifetime`).
+Work kept between renders (:data:`.state.RENDER_JOB`): one renderer and a mesh cache per scene
+and view layer stay from frame to frame and from F12 to F12 (and animation to animation): an
+unchanged mesh is neither read again nor uploaded again, a moved object costs its matrix.  What
+changed is what Blender's ``depsgraph_update_post`` reported (:meth:`.state.RenderJob.note_updates`),
+with geometry fingerprints where no handler could tell (animation frames, undo).  In a window the
+renderer's framebuffers are freed at the end of each frame (each render job has its own GPU
+context); batches, textures and the CPU caches stay.  Everything is freed when a file is loaded,
+the add-on is disabled or Blender exits (:mod:`.lifetime`).
 """
 
 from __future__ import annotations
@@ -93,8 +97,8 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self.report({"ERROR"}, f"Shadow Toolkit: {request.first_line(exc)}")
         finally:
             self.end_result(result)
-            if not self.is_animation:  # a still's job ends here, while its GPU context is current
-                state.RENDER_JOB.free()
+            if not bpy.app.background:  # a window's render job has its own GPU context: free its framebuffers
+                state.RENDER_JOB.release_context()  # while it is current; batches and caches stay
 
     # -- Rendered shading in the 3D view ---------------------------------------------------------
     def view_update(self, context, depsgraph):
@@ -108,7 +112,11 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")
         try:
-            renderer, cache = state.RENDER_JOB.frame(f"{bl_scene.name}/{depsgraph.view_layer.name}")
+            renderer, cache = state.RENDER_JOB.frame(
+                f"{bl_scene.name}/{depsgraph.view_layer.name}",
+                (bl_scene.frame_current, float(bl_scene.frame_subframe)),
+                animation=bool(self.is_animation),
+            )
             req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
@@ -124,7 +132,9 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
                 f"{result.resolution_x}x{result.resolution_y}"
             )
         pixels = combined_pixels(frame.color, bl_scene.render.film_transparent, region)
-        result.layers[0].passes["Combined"].rect = pixels
+        # foreach_set copies the float32 buffer at once; assigning ``rect`` walks it as a Python sequence
+        # (0.22 s at 640x360)
+        result.layers[0].passes["Combined"].rect.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
         for w in frame.warnings:  # once per render job: an animation does not repeat them every frame
             if w not in state.RENDER_JOB.reported:
                 state.RENDER_JOB.reported.add(w)

@@ -17,11 +17,12 @@ renderer) and runs:
 - before a file is loaded (``load_pre``): the old file's renderers have nothing left to draw;
 - when the add-on is disabled (:func:`unregister`, first).
 
-The render engine's job (:data:`.state.RENDER_JOB`) is also freed when a render job ends
-(``render_complete``, which fires once per job in background mode too, after the last
-frame; ``render_cancel``) and when one starts (``render_init``: nothing from an
-interrupted job is reused).  A still's job is freed by the engine itself at the end of
-its frame.
+The render engine's renderer and mesh caches (:data:`.state.RENDER_JOB`) are kept from render
+to render and freed only by :func:`free_gpu`.  The handlers here tell it what happens meanwhile:
+``depsgraph_update_post`` which objects' geometry changed and whether materials may have
+(:meth:`~.state.RenderJob.note_updates`), ``undo_post`` / ``redo_post`` that every mesh must be
+verified, ``render_init`` / ``render_complete`` / ``render_cancel`` where a render job begins and
+ends (its counts and its once-per-job warnings).
 """
 
 from __future__ import annotations
@@ -55,16 +56,36 @@ def on_load_pre(*_args) -> None:
 
 
 @persistent
-def on_render_job_edge(*_args) -> None:
-    """A render job starts or ends: drop the engine's renderer and mesh caches."""
-    RENDER_JOB.free()
+def on_render_init(*_args) -> None:
+    """A render job starts: its counts and once-per-job warnings start empty (the caches stay)."""
+    RENDER_JOB.begin_job()
+
+
+@persistent
+def on_render_end(*_args) -> None:
+    """A render job ended or was cancelled: its counts go to ``RENDER_JOB.last`` (the caches stay)."""
+    RENDER_JOB.end_job()
+
+
+@persistent
+def on_depsgraph_update(_scene, depsgraph) -> None:
+    """Objects moved or edited, materials changed: tell the engine's caches (cheap: no mesh is read)."""
+    RENDER_JOB.note_updates(depsgraph)
+
+
+@persistent
+def on_undo(*_args) -> None:
+    RENDER_JOB.note_undo()
 
 
 _APP_HANDLERS = (
     ("load_pre", on_load_pre),
-    ("render_init", on_render_job_edge),
-    ("render_complete", on_render_job_edge),
-    ("render_cancel", on_render_job_edge),
+    ("render_init", on_render_init),
+    ("render_complete", on_render_end),
+    ("render_cancel", on_render_end),
+    ("depsgraph_update_post", on_depsgraph_update),
+    ("undo_post", on_undo),
+    ("redo_post", on_undo),
 )
 
 

@@ -196,27 +196,81 @@ def _attribute_crc(attr) -> int:
 
 
 class GeometrySync(sync.SceneSync):
-    """A :class:`~shadow_addon.bridge.sync.SceneSync` for the frames of one render job.
+    """The render engine's :class:`~shadow_addon.bridge.sync.SceneSync`, kept from render to render.
 
-    No depsgraph handler marks it between the frames of an animation, so each object's
-    evaluated geometry is fingerprinted (:func:`geometry_fingerprint`) every frame and
-    re-read only when the fingerprint changed: a moving object keeps its mesh (only its
-    matrix changes), a deforming one is read again.
+    Meshes are keyed by the original object's ``session_uid`` (unique in a Blender session, kept
+    across renames and undo; two objects named alike in different libraries differ), the evaluated
+    mesh's name and whether the object is a checker floor.  What changed between renders is told in
+    two ways:
+
+    - **trusted** (a still, or an animation's first frame, at the frame the last render saw): the
+      ``depsgraph_update_post`` handler (:meth:`RenderJob.note_updates`) marked every object whose
+      geometry changed since (an edited mesh marks its users, a modifier's moved target marks the
+      modified object: Blender reports it as a geometry update).  Unmarked meshes are kept as they
+      are, at no cost per object; a moved object costs a matrix.
+    - **verified** (every other animation frame, after undo, and whenever the frame differs from
+      the last render's): each object's evaluated geometry is fingerprinted
+      (:func:`geometry_fingerprint`) and re-read only when the fingerprint changed.  A mesh with no
+      fingerprint yet is re-read unless the frame is trusted.
+
+    Objects in Edit Mode are read again every render (Blender's edit mesh is converted each time).
+    ``stats['mesh_reads']`` and ``stats['fingerprints']`` count the work done.
     """
 
     def __init__(self):
         super().__init__()
-        self._prints: dict[str, tuple | None] = {}
+        self._prints: dict[tuple, tuple | None] = {}
+        self._dirty_uids: set[int] = set()
+        self._verify_next = False  # undo: nothing the handler said before it holds
+        self.last_frame: tuple | None = None  # (frame, subframe) of the last render
+        self.trusted = False
+        self.fingerprint = False
+
+    # -- what the handler says --------------------------------------------------------------------
+    def mark_uids(self, uids) -> None:
+        """These original objects' geometry changed: read them again on the next render."""
+        self._dirty_uids.update(uids)
+
+    def mark_all(self) -> None:
+        """Undo or redo: verify every mesh by its fingerprint on the next render (unprinted: read again)."""
+        self._verify_next = True
+
+    # -- one frame -------------------------------------------------------------------------------
+    def begin(self, frame: tuple, animation: bool) -> set[int]:
+        """Start a frame: decide trusted or verified, and take the handler's marks made so far
+        (marks that arrive while this frame renders stay for the next one)."""
+        self.trusted = not self._verify_next and self.last_frame == frame
+        self.fingerprint = animation or not self.trusted
+        self._verify_next = False
+        self.last_frame = frame
+        dirty, self._dirty_uids = self._dirty_uids, set()
+        for key in [k for k in self._meshes if k[0] in dirty]:
+            del self._meshes[key]
+            self._prints.pop(key, None)
+        return dirty
+
+    def key(self, obj, me=None) -> tuple:
+        original = obj.original
+        checker = float(getattr(original, "shadow_toolkit_checker", 0.0)) > 0.0
+        return original.session_uid, me.name if me is not None else "", checker
 
     def mesh(self, obj, depsgraph=None, me=None):
-        fp = geometry_fingerprint(me if me is not None else obj)
-        if me is not None:
-            fp = (fp, float(getattr(obj.original, "shadow_toolkit_checker", 0.0)) > 0.0)
-        key = (obj.original.name, me.name if me is not None else "")
-        if self._prints.get(key, ...) != fp:
+        key = self.key(obj, me)
+        if me is None and getattr(obj.original, "mode", "") == "EDIT":
+            self._meshes.pop(key, None)  # Edit Mode: Blender's edit mesh is read afresh
+            self._prints.pop(key, None)
+        elif self.fingerprint:
+            fp = geometry_fingerprint(me if me is not None else obj)
+            self.stats["fingerprints"] += 1
+            old = self._prints.get(key, ...)
+            if (old is ... and not self.trusted) or (old is not ... and old != fp):
+                self._meshes.pop(key, None)  # changed, or unknown and not vouched for: read again
             self._prints[key] = fp
-            self._meshes.pop(key, None)  # this mesh changed: read it again
-        return super().mesh(obj, depsgraph, me)
+        if key not in self._meshes:
+            self._meshes[key] = read_mesh_counted(self, obj, depsgraph, me)
+            if not self.fingerprint:
+                self._prints.pop(key, None)  # a print of an older version would wrongly vouch for it
+        return self._meshes[key]
 
     def prune(self, keep: set) -> None:
         super().prune(keep)
@@ -227,15 +281,40 @@ class GeometrySync(sync.SceneSync):
     def clear(self) -> None:
         super().clear()
         self._prints.clear()
+        self._dirty_uids.clear()
+        self.last_frame = None
+
+
+def read_mesh_counted(cache, obj, depsgraph, me):
+    """:func:`~shadow_addon.bridge.sync.read_mesh`, counted in ``cache.stats['mesh_reads']``."""
+    cache.stats["mesh_reads"] += 1
+    return sync.read_mesh(obj, depsgraph, me)
+
+
+MAX_LAYERS = 4
+"""Scene / view layer mesh caches the render engine keeps; the least recently rendered go first."""
 
 
 class RenderJob:
-    """One renderer and a mesh cache per scene and view layer, kept from frame to frame of one render job.
+    """The render engine's renderer and per scene / view layer mesh caches, kept from render to render.
 
-    The engine asks for them with :meth:`frame` every frame; the first frame makes the
-    renderer.  :meth:`free` releases everything (the engine calls it after a still, the
-    ``render_complete`` / ``render_cancel`` handlers after an animation) and keeps the
-    job's counts in :attr:`last` (frames, renderers made, mesh reads, batches built, ...).
+    F12 after F12, animation after animation: the renderer keeps its GPU batches, per-mesh
+    technique data and (where the GPU context allows) targets and shadow maps; the caches keep
+    every mesh and material read from Blender.  Freed (:meth:`free`) only when a file is loaded,
+    the add-on is disabled or the process exits (:mod:`.lifetime`).
+
+    A render job is one F12 or one animation: :meth:`begin_job` (``render_init``) and
+    :meth:`end_job` (``render_complete`` / ``render_cancel``) delimit it; :attr:`last` holds the
+    counts of the last job (frames, renderers made, mesh reads, fingerprints, batches built, ...,
+    each the job's own) and :attr:`reported` the warnings already reported in the job in progress.
+
+    In a window Blender gives each render job its own GPU context and frees it when the job is
+    done (``RE_FreeUnusedGPUResources``, from the event loop); framebuffers and vertex arrays
+    belong to one context, so there :meth:`release_context` frees the renderer's targets and
+    techniques (their framebuffers) at the end of each frame, while it is current; batches,
+    textures and every CPU cache stay (buffers and textures are shared between contexts, and
+    Blender remakes a batch's vertex array in a new context).  In background mode the context
+    lives as long as the process: everything stays.
     """
 
     def __init__(self):
@@ -244,37 +323,123 @@ class RenderJob:
         self.stats: Counter = Counter()
         self.last: dict = {}
         self.reported: set[str] = set()  # warnings already reported in this job
+        self.in_job = False
+        self._base: Counter = Counter()  # the renderer's resources stats when the job began
+        self._material_update = False  # the handler saw an update of something besides objects and meshes
 
-    def frame(self, layer: str = ""):
-        """``(renderer, mesh cache)`` for this frame of the job; ``layer`` names the scene and view layer."""
+    # -- the handler ----------------------------------------------------------------------------
+    def note_updates(self, depsgraph) -> None:
+        """``depsgraph_update_post``: mark the objects whose geometry changed in every cache; an
+        update of anything but objects and meshes (materials, node trees, images, the world, the
+        scene, or an update Blender reports with no IDs, as it does for a material colour) makes
+        materials be read again."""
+        if not self.syncs:
+            return
+        updates = list(depsgraph.updates)
+        uids, meshes = set(), set()
+        if not updates:
+            self._material_update = True
+        for update in updates:
+            ident = update.id
+            if isinstance(ident, bpy.types.Object):
+                if update.is_updated_geometry:
+                    uids.add(ident.original.session_uid)
+            elif isinstance(ident, bpy.types.Mesh):
+                meshes.add(ident.original.session_uid)
+            else:  # objects moved or edited leave materials as read
+                self._material_update = True
+        if meshes:  # a Mesh datablock edit: every object using it
+            for ob in bpy.data.objects:
+                data = ob.data
+                if ob.type == "MESH" and data is not None and data.session_uid in meshes:
+                    uids.add(ob.session_uid)
+        if uids:
+            for cache in self.syncs.values():
+                cache.mark_uids(uids)
+
+    def note_undo(self) -> None:
+        """Undo / redo: verify every mesh on the next render, and read materials again."""
+        for cache in self.syncs.values():
+            cache.mark_all()
+        self._material_update = True
+
+    # -- jobs -----------------------------------------------------------------------------------
+    def begin_job(self) -> None:
+        """A render job starts: its counts and its reported warnings start empty."""
+        self.in_job = True
+        self.stats = Counter()
+        self.reported = set()
+        for cache in self.syncs.values():
+            cache.stats = Counter()
+        self._base = Counter(self.renderer.resources.stats) if self.renderer is not None else Counter()
+
+    def end_job(self) -> None:
+        """A render job ended: keep its counts in :attr:`last` (nothing is freed)."""
+        if not self.in_job:
+            return
+        self.in_job = False
+        last = dict(self.stats)
+        for name in ("mesh_reads", "fingerprints", "material_reads"):
+            last[name] = sum(c.stats[name] for c in self.syncs.values())
+        if self.renderer is not None:
+            stats = self.renderer.resources.stats
+            last.update({k: v - self._base.get(k, 0) for k, v in stats.items()})
+        self.last = last
+
+    def frame(self, layer: str = "", frame: tuple = (0, 0.0), animation: bool = False):
+        """``(renderer, mesh cache)`` for this frame; ``layer`` names the scene and view layer, ``frame``
+        is the depsgraph's ``(frame, subframe)``."""
+        if not self.in_job:  # no render_init seen (e.g. the handlers were not registered)
+            self.begin_job()
         if self.renderer is None:
             from ..render.renderer import Renderer
 
             self.renderer = Renderer()
             self.stats["renderers_made"] += 1
-        cache = self.syncs.get(layer)
+        cache = self.syncs.pop(layer, None)
         if cache is None:
-            cache = self.syncs[layer] = GeometrySync()
+            cache = GeometrySync()
+        self.syncs[layer] = cache  # most recently rendered last
+        while len(self.syncs) > MAX_LAYERS:
+            self.syncs.pop(next(iter(self.syncs))).clear()
+        if self._material_update or self.stats["frames"] == 0:  # materials: once per job, or when edited
+            cache.mark_materials()
+        self._material_update = False
+        cache.begin(frame, animation)
         self.stats["frames"] += 1
+        if cache.trusted and not cache.fingerprint:
+            self.stats["trusted_frames"] += 1
         return self.renderer, cache
 
-    def free(self) -> None:
-        if self.renderer is None and not self.syncs:
+    def release_context(self) -> None:
+        """Free what belongs to the current GPU context (the renderer's targets and techniques: their
+        framebuffers), keep the batches, textures and CPU caches; call it while that context is current."""
+        if self.renderer is None:
             return
-        last = dict(self.stats)
-        last["mesh_reads"] = sum(c.stats["mesh_reads"] for c in self.syncs.values())
-        if self.renderer is not None:
-            last.update(self.renderer.resources.stats)
+        shared = self.renderer.resources
+        self.renderer.resources = type(shared)()
+        try:
             self.renderer.free()
-        self.last = last
+        finally:
+            self.renderer.resources = shared
+        from ..core import gpu_util
+
+        gpu_util.free_cache("transparent.framebuffers")  # keyed by texture ids: a new target could match an old one
+
+    def free(self) -> None:
+        """Free everything (file load, add-on disabled, exit); a job in progress keeps its counts."""
+        if self.in_job:
+            self.end_job()
+        if self.renderer is not None:
+            self.renderer.free()
         self.renderer = None
+        for cache in self.syncs.values():
+            cache.clear()
         self.syncs.clear()
-        self.stats = Counter()
-        self.reported = set()
 
     def __len__(self) -> int:
         return int(self.renderer is not None)
 
 
 RENDER_JOB = RenderJob()
-"""The render engine's job in progress (empty between jobs)."""
+"""The render engine's renderer and mesh caches (kept between renders, see :class:`RenderJob`)."""

@@ -262,9 +262,13 @@ class SceneSync:
                 del self._meshes[key]
             self._dirty.clear()
 
+    def key(self, obj, me=None) -> tuple:
+        """The cache key of an instance's mesh (``me``: its evaluated Mesh; None: read through the object)."""
+        return obj.original.name, me.name if me is not None else ""
+
     def mesh(self, obj, depsgraph=None, me=None) -> TriMesh | None:
         self._settle()
-        key = (obj.original.name, me.name if me is not None else "")
+        key = self.key(obj, me)
         if key not in self._meshes:
             self._meshes[key] = read_mesh(obj, depsgraph, me)
             self.stats["mesh_reads"] += 1
@@ -449,7 +453,8 @@ def scene_from_blender(
         ptr = me.as_pointer()
         if ptr not in by_pointer:  # instances and linked duplicates share one evaluated mesh: read it once
             by_pointer[ptr] = _read_instance_mesh(obj, me, depsgraph, cache, editing)
-        seen.add((obj.original.name, "" if editing else me.name))
+        if cache is not None:
+            seen.add(cache.key(obj, None if editing else me))
         mesh = by_pointer[ptr]
         if mesh is None:
             continue

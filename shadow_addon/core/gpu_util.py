@@ -82,6 +82,13 @@ def register_cache(name: str, container):
     return container
 
 
+def free_cache(name: str) -> None:
+    """Empty one registered cache (e.g. framebuffers of a GPU context that is going away)."""
+    container = _CACHES.get(name)
+    if container is not None:
+        container.clear()
+
+
 def cached_objects() -> dict[str, int]:
     """How many GPU objects each registered cache holds now (all 0 after :func:`free_all`)."""
     return {name: len(c) for name, c in _CACHES.items()}
