@@ -6,7 +6,8 @@ with ``SHADOW_TOOLKIT``:
 - Film > Transparent on and off; Workbench with flat shading, no anti-aliasing and Film >
   Transparent gives the object coverage independently (alpha 0 off objects);
 - a 10-frame animation of a static scene of about 100k triangles: the job's counts
-  (``state.RENDER_JOB.last``) say how many renderers were made, meshes read and batches built;
+  (``state.RENDER_JOB.last``, the job's own) say how many renderers were made, meshes read and
+  batches built (the renderer and caches of the renders before are kept: see test_engine_persist.py);
 - a 3-frame animation of a deforming object (a shape key): each frame must match Render
   Image of that frame, which reads the scene afresh.
 """
@@ -102,7 +103,7 @@ def _child(zip_path: str, out_dir: str) -> None:
         bpy.ops.render.render(animation=True)
         rec["static_seconds"] = time.perf_counter() - start
         rec["static_job"] = dict(state.RENDER_JOB.last)
-        rec["job_freed_after_animation"] = state.RENDER_JOB.renderer is None and not state.RENDER_JOB.syncs
+        rec["job_kept_after_animation"] = state.RENDER_JOB.renderer is not None and bool(state.RENDER_JOB.syncs)
         rec["static_files"] = sorted(f for f in os.listdir(out_dir) if f.startswith("static_"))
 
     @check("deforming_animation")
@@ -199,18 +200,18 @@ def test_animation_of_a_static_scene_reads_and_uploads_its_meshes_once(session):
     assert rec["static_files"] == [f"static_{i:04d}.png" for i in range(1, 11)]
     job = rec["static_job"]
     assert job["frames"] == 10
-    assert job["renderers_made"] == 1
+    assert job.get("renderers_made", 0) <= 1  # the renderer of the renders before is kept
     assert job["mesh_reads"] == 2  # the sphere and the plane, on the first frame only
     assert job["gbuffer_batch_built"] == 2
     assert job["targets_built"] == 1
-    assert rec["job_freed_after_animation"]
+    assert rec["job_kept_after_animation"]  # for the next F12 (freed on file load, disable, exit)
 
 
 def test_animation_of_a_deforming_object_rereads_it_and_renders_each_frame_right(session):
     rec, out = session
     no_error(rec, "deforming_animation")
     job = rec["deform_job"]
-    assert job["frames"] == 3 and job["renderers_made"] == 1
+    assert job["frames"] == 3 and job.get("renderers_made", 0) <= 1
     # the deforming dodecahedron is read every frame, every other mesh once
     assert job["mesh_reads"] == rec["deform_objects"] + 2
     first, last = (png16(os.path.join(out, f"deform_{f:04d}.png")) for f in (1, 3))

@@ -231,6 +231,11 @@ class GeometrySync(sync.SceneSync):
         """These original objects' geometry changed: read them again on the next render."""
         self._dirty_uids.update(uids)
 
+    def reread_materials(self) -> None:
+        """Read materials again on the next frame, keeping the images' pixels (a new job: an edit the
+        handler could not see, e.g. an animated colour, shows)."""
+        self._materials.clear()
+
     def mark_all(self) -> None:
         """Undo or redo: verify every mesh by its fingerprint on the next render (unprinted: read again)."""
         self._verify_next = True
@@ -345,7 +350,8 @@ class RenderJob:
                 if update.is_updated_geometry:
                     uids.add(ident.original.session_uid)
             elif isinstance(ident, bpy.types.Mesh):
-                meshes.add(ident.original.session_uid)
+                if update.is_updated_geometry:  # a material edit updates its meshes too, geometry unchanged
+                    meshes.add(ident.original.session_uid)
             else:  # objects moved or edited leave materials as read
                 self._material_update = True
         if meshes:  # a Mesh datablock edit: every object using it
@@ -402,8 +408,10 @@ class RenderJob:
         self.syncs[layer] = cache  # most recently rendered last
         while len(self.syncs) > MAX_LAYERS:
             self.syncs.pop(next(iter(self.syncs))).clear()
-        if self._material_update or self.stats["frames"] == 0:  # materials: once per job, or when edited
+        if self._material_update:  # a material, node tree, image or world edit: materials and images again
             cache.mark_materials()
+        elif self.stats["frames"] == 0:  # materials once per job besides (cheap: one read per material)
+            cache.reread_materials()
         self._material_update = False
         cache.begin(frame, animation)
         self.stats["frames"] += 1
