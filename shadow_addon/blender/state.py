@@ -165,10 +165,13 @@ def geometry_fingerprint(obj) -> tuple | None:
     starts = np.empty(len(me.polygons), np.int32)
     me.polygons.foreach_get("loop_start", starts)
     checker = float(getattr(getattr(obj, "original", None), "shadow_toolkit_checker", 0.0)) > 0.0
+    attributes = me.attributes
+    uv = me.uv_layers.active
     extra = []
-    for attr in me.attributes:
-        if attr.name in _SHADING_ATTRIBUTES or (me.uv_layers.active and attr.name == me.uv_layers.active.name):
-            extra.append((attr.name, _attribute_crc(attr)))
+    for name in _SHADING_ATTRIBUTES + ((uv.name,) if uv is not None else ()):
+        attr = attributes.get(name)  # a look-up each: cheaper than walking every attribute
+        if attr is not None:
+            extra.append((name, _attribute_crc(attr)))
     return nv, nl, len(starts), zlib.crc32(co), zlib.crc32(cv), zlib.crc32(starts), checker, tuple(extra)
 
 
@@ -259,8 +262,8 @@ class GeometrySync(sync.SceneSync):
         checker = float(getattr(original, "shadow_toolkit_checker", 0.0)) > 0.0
         return original.session_uid, me.name if me is not None else "", checker
 
-    def mesh(self, obj, depsgraph=None, me=None):
-        key = self.key(obj, me)
+    def mesh(self, obj, depsgraph=None, me=None, key=None):
+        key = self.key(obj, me) if key is None else key
         if me is None and getattr(obj.original, "mode", "") == "EDIT":
             self._meshes.pop(key, None)  # Edit Mode: Blender's edit mesh is read afresh
             self._prints.pop(key, None)
