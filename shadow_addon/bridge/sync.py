@@ -350,8 +350,9 @@ def holdout_test(depsgraph, render: bool):
     return lambda orig, parent: _is_holdout(orig, held) or (parent is not None and _is_holdout(parent, held))
 
 
-def _instances(depsgraph, names, visible, render: bool):
-    """``(evaluated object, world matrix, instancer original or None)`` of every mesh and light shown.
+def _instances(depsgraph, names, visible, render: bool, matrices: bool = True):
+    """``(evaluated object, world matrix, instancer original or None)`` of every mesh and light shown
+    (``matrices=False``: None for the matrix, for a pass that only counts).
 
     The objects an instance yields are only valid until the iteration moves on (Blender reuses
     them): whatever is read from one must be read before taking the next."""
@@ -368,7 +369,7 @@ def _instances(depsgraph, names, visible, render: bool):
                 continue
         if visible is not None and not visible(parent if parent is not None else orig):
             continue
-        yield obj, matrix_np(inst.matrix_world), parent
+        yield obj, matrix_np(inst.matrix_world) if matrices else None, parent
 
 
 def _in_edit_mode(obj, me) -> bool:
@@ -496,7 +497,7 @@ def _check_triangle_limit(depsgraph, names, visible, render: bool, max_triangles
     times its instances; 0: what fits in GPU memory, :mod:`shadow_addon.core.budget`), before any mesh is read."""
     per_mesh: dict[int, int] = {}
     total = instances = 0
-    for obj, _m, _p in _instances(depsgraph, names, visible, render):
+    for obj, _m, _p in _instances(depsgraph, names, visible, render, matrices=False):
         if obj.type == "MESH" and obj.data is not None:
             ptr = obj.data.as_pointer()
             if ptr not in per_mesh:
