@@ -4,8 +4,8 @@
   property groups are generated, read by the panels and :func:`properties.technique_settings`);
 - :data:`REPORTS`: the manifold reports shown in the panel (marked by the depsgraph handler);
 - :data:`STATE`: the overlay's caches (scene sync, renderers per region, last error);
-- :data:`RENDER_JOB`: the render engine's renderer and mesh caches for the render job in
-  progress (one F12 or one animation), freed when the job ends;
+- :data:`RENDER_JOB`: the render engine's renderer and mesh caches, kept from render to render
+  (F12 after F12, animation after animation) and freed on file load, disable and exit;
 - :func:`tag_redraw`: redraw every 3D view; :func:`settings_changed` also tells the idle
   blit that what it drew is stale.
 
