@@ -160,12 +160,13 @@ def _child(zip_path: str, out_dir: str) -> None:
 
     @check("undo")
     def _():
+        y = bpy.data.objects["ob13"].location.y
         bpy.ops.ed.undo_push(message="before")
         bpy.data.objects["ob13"].location.y += 0.7
         bpy.ops.ed.undo_push(message="moved")
         bpy.ops.render.render()
         bpy.ops.ed.undo()
-        rec["undo_location_restored"] = True
+        rec["undo_location_restored"] = abs(bpy.data.objects["ob13"].location.y - y) < 1e-6
         f12("undo")
 
     @check("file_load")
@@ -250,6 +251,8 @@ def test_shading_edits_show_on_the_next_f12(session, label):
 
 
 def test_undo_is_verified_by_fingerprints(session):
+    rec, _ = session
+    assert rec["undo_location_restored"]  # the undo really happened
     step, _ = _step(session, "undo")
     assert step["job"].get("fingerprints", 0) >= 40  # every mesh checked, not trusted blindly
 
