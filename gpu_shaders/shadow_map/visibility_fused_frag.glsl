@@ -122,6 +122,29 @@ Receiver receiver(int slot, vec3 p, vec3 n, vec3 light_pos, float tan_t, float f
   return R;
 }
 
+/* visibility of one slot of light L at p (1 = lit): the receiver set-up and the filter */
+float slot_visibility(int slot, vec3 p, vec3 n, LightData L, bool sun, float tan_t)
+{
+  float fsize = float(map_size);
+  Receiver R = receiver(slot, p, n, L.position.xyz, tan_t, fsize);
+  float v = 1.0;
+  /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
+  float reach = FILTER_REACH + 2.0;
+  if (all(greaterThan(R.c, vec2(-reach))) && all(lessThan(R.c, vec2(fsize + reach)))) {
+#if FILTER == FILTER_HARD
+    v = tap(R, ivec2(floor(R.c + 0.5)), map_size);
+#elif FILTER == FILTER_PCF
+    v = filter_pcf_gather(R, kernel, map_size);
+#elif FILTER == FILTER_POISSON
+    v = filter_poisson(R, 0.5 * float(kernel), map_size, true);
+#else
+    v = filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, true);
+#endif
+    v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
+  }
+  return v;
+}
+
 /* visibility of light `li` at a surface point p with unit normal n (1 = lit) */
 float light_visibility(int li, vec3 p, vec3 n)
 {
@@ -141,21 +164,12 @@ float light_visibility(int li, vec3 p, vec3 n)
       float cos_t = max(ndotl, 1e-4);
       float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
       float tan_t = min(sin_t / cos_t, MAX_TAN);
-      float fsize = float(map_size);
-      Receiver R = receiver(slot, p, n, L.position.xyz, tan_t, fsize);
-      /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
-      float reach = FILTER_REACH + 2.0;
-      if (all(greaterThan(R.c, vec2(-reach))) && all(lessThan(R.c, vec2(fsize + reach)))) {
-#if FILTER == FILTER_HARD
-        v = tap(R, ivec2(floor(R.c + 0.5)), map_size);
-#elif FILTER == FILTER_PCF
-        v = filter_pcf_gather(R, kernel, map_size);
-#elif FILTER == FILTER_POISSON
-        v = filter_poisson(R, 0.5 * float(kernel), map_size, true);
-#else
-        v = filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, true);
-#endif
-        v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
+      v = slot_visibility(slot, p, n, L, sun, tan_t);
+      /* a sun's cascades: in the band before a cascade's end, mixed with the next one */
+      int next;
+      float w = cascade_blend(li, p, next);
+      if (w > 0.0) {
+        v = mix(v, slot_visibility(next, p, n, L, sun, tan_t), w);
       }
     }
   }

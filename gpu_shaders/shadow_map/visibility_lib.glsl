@@ -30,7 +30,7 @@
  * Defines from Python (visibility_defines), so both sides share one value:
  *   FILTER            the filter of this variant, one of FILTER_HARD, FILTER_PCF,
  *                     FILTER_POISSON, FILTER_PCSS (the filter setting's define="FILTER");
- *   LAYOUT_SINGLE/_CUBE  how a light's LightSlots are laid out (LAYOUT_CODE);
+ *   LAYOUT_SINGLE/_CUBE/_CASCADE  how a light's LightSlots are laid out (LAYOUT_CODE);
  *   PCSS_MAX_RADIUS   most texels a PCSS blocker search or penumbra filter may reach (the
  *                     map margin, margin_texels(), covers it).
  */
@@ -80,6 +80,41 @@ void set_receiver_plane(inout Receiver R, vec3 a0, vec2 grad, float tan_t)
   R.bias = R.texel * (bias_constant + bias_slope * tan_t) * R.inv_range;
 }
 
+/* A sun's cascades (passes/shadow_map/cascades.py): the cascade (0..3) whose view-depth range holds
+ * p; cascade_end is 1e30 from the last one on, so the last one takes every depth past its start. */
+int cascade_index(LightSlots ls, vec3 p)
+{
+  float d = dot(ls.eye_axis.xyz, p) + ls.eye_axis.w;
+  int k = 0;
+  for (int i = 0; i < 3; i++) {
+    if (d > ls.cascade_end[i]) {
+      k = i + 1;
+    }
+  }
+  return k;
+}
+
+/* The weight of the next cascade at p (0 outside a blend band, or for a light without cascades)
+ * and its slot: over the last cascade_blend share of a cascade's range (from the previous one's
+ * end, 0 for the first) the two maps' visibilities are mixed linearly in view depth, so no seam
+ * shows where the texel size changes (cascades.py fits the next cascade from there). */
+float cascade_blend(int light, vec3 p, out int next)
+{
+  LightSlots ls = shadow_data.lights[light];
+  next = -1;
+  float w = 0.0;
+  if (ls.slot_layout == LAYOUT_CASCADE) {
+    int k = cascade_index(ls, p);
+    float band = ls.cascade_blend * (ls.cascade_end[k] - ((k > 0) ? ls.cascade_end[k - 1] : 0.0));
+    if (k < 3 && ls.cascade_end[k] < 1e29 && band > 0.0) {
+      float d = dot(ls.eye_axis.xyz, p) + ls.eye_axis.w;
+      next = ls.faces_xy[k + 1];
+      w = clamp((d - (ls.cascade_end[k] - band)) / band, 0.0, 1.0);
+    }
+  }
+  return (next >= 0) ? w : 0.0;
+}
+
 int slot_of_light(int light, vec3 p, vec3 light_pos)
 {
   LightSlots ls = shadow_data.lights[light];
@@ -87,6 +122,9 @@ int slot_of_light(int light, vec3 p, vec3 light_pos)
   ivec2 b = ls.faces_z;
   if (ls.slot_layout == LAYOUT_SINGLE) {
     return a.x;
+  }
+  if (ls.slot_layout == LAYOUT_CASCADE) {
+    return a[cascade_index(ls, p)];
   }
   /* cube: faces in the order +X, -X, +Y, -Y, +Z, -Z; the major axis of p - light picks one */
   vec3 d = p - light_pos;

@@ -90,9 +90,17 @@ LIGHT_SLOTS = Struct(
     [
         Field("ivec4", "faces_xy", "slots of the +X -X +Y -Y cube faces; a single slot is faces_xy.x (-1 = none)"),
         Field("ivec2", "faces_z", "slots of the +Z -Z cube faces (-1 = none)"),
-        Field("int", "slot_layout", "LAYOUT_SINGLE or LAYOUT_CUBE"),
+        Field("int", "slot_layout", "LAYOUT_SINGLE, LAYOUT_CUBE or LAYOUT_CASCADE (faces_xy: up to 4 cascades)"),
+        Field(
+            "float",
+            "cascade_blend",
+            "cascades: share of each one's depth range, from the previous one's end (0 for the first), "
+            "before its end where it blends into the next",
+        ),
+        Field("vec4", "eye_axis", "cascades: a world point's view depth, dot(eye_axis.xyz, p) + eye_axis.w"),
+        Field("vec4", "cascade_end", "cascades: the view depth where each one ends (1e30 past the last)"),
     ],
-    "One light's slots.",
+    "One light's slots (64 bytes: the block stays within the 16 KiB every GL implementation allows).",
 )
 SHADOW_BLOCK = Struct(
     "ShadowBlock",
@@ -144,6 +152,7 @@ def shadow_block(layouts: list, slots: list, size: int) -> tuple[np.ndarray, np.
     block, frames = SHADOW_BLOCK.zeros(), SLOT_FRAME_BLOCK.zeros()
     data, lights, frame = block["slots"], block["lights"], frames["frames"]
     lights["faces_xy"], lights["faces_z"] = -1, -1
+    lights["cascade_end"] = 1e30
     index = 0
     for li, (layout, ls) in enumerate(zip(layouts, slots)):
         lights["slot_layout"][li] = LAYOUT_CODE[layout]
@@ -157,6 +166,10 @@ def shadow_block(layouts: list, slots: list, size: int) -> tuple[np.ndarray, np.
             data["texel_const"][index], data["texel_per_dist"][index] = s.texel_const, s.texel_per_dist
             frame["right"][index] = (*s.view[0, :3], s.texels_per_unit(size))
             frame["up"][index, :3] = s.view[1, :3]
+            if s.cascade is not None:
+                lights["eye_axis"][li] = s.cascade.eye_axis
+                lights["cascade_end"][li, fi] = s.cascade.end if fi < len(ls) - 1 else 1e30
+                lights["cascade_blend"][li] = s.cascade.blend
             if fi < 4:
                 lights["faces_xy"][li, fi] = index
             else:

@@ -142,6 +142,35 @@ SETTINGS = (
         "map doubles the tiny mismatch of a 2048 one); fixed: every map is size texels",
     ),
     Setting(
+        "cascades",
+        4,
+        "sun cascades: splits of the view's depth range, each with its own map fitted to what it sees "
+        "(only where the shadowed depth range's far / near exceeds 8: one mesh on its floor keeps one map)",
+        min=1,
+        max=4,
+        flag="--sm-cascades",
+        trades="More cascades: finer sun shadows near the camera over large scenes, one more map each to "
+        "draw and keep; 1: one map over every caster",
+    ),
+    Setting(
+        "cascade_lambda",
+        0.75,
+        "sun cascades' split: the practical scheme's mix of logarithmic (1) and uniform (0) splits",
+        min=0.0,
+        max=1.0,
+        flag="--sm-cascade-lambda",
+        trades="Nearer 1: finer texels close to the camera, coarser far away; nearer 0: the reverse",
+    ),
+    Setting(
+        "cascade_blend",
+        0.1,
+        "sun cascades: share of a cascade's depth range over which it blends into the next",
+        min=0.0,
+        max=0.5,
+        flag="--sm-cascade-blend",
+        trades="Wider: no visible seam between cascades, two lookups per pixel in the band",
+    ),
+    Setting(
         "light_sizes",
         None,
         "map resolution per light (empty entries take size)",

@@ -28,13 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core.view import look_at, orthographic
+from .cascades import cascade_windows
 from .settings import MIN_SIZE, margin_texels
 
 MAX_SLOTS = 128
 """Shadow-map layers one frame may use (the slot uniform block is sized for this many)."""
 CUBE_SPOT_ANGLE = math.radians(120.0)
 """Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
-LAYOUT_CODE = {"single": 0, "cube": 1}
+LAYOUT_CODE = {"single": 0, "cube": 1, "cascade": 2}
 """How a light's slots are laid out, as ``LightSlots.slot_layout`` stores it (shader: LAYOUT_* defines)."""
 NEAR_EPS = 1e-3
 """Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
@@ -80,6 +81,7 @@ class Slot:
     layer: int = -1
     resolution: int = 0  # texels across the window (the light's own size; <= the array's)
     texel_at_casters: float = 0.0  # world size of a texel at the casters' mean distance (a report figure)
+    cascade: object = None  # a sun's cascade: the view depths it covers (.cascades.Cascade)
 
     @property
     def view_proj(self) -> np.ndarray:
@@ -190,6 +192,22 @@ def light_slots(
     for i, (forward, up) in enumerate(CUBE_FACES):
         faces.append(_perspective_slot(light.position, forward, up, casters, far, 1.0, margin, size, radius, face=i))
     return ("cube", faces)
+
+
+def sun_cascades(light, single: Slot, casters, receivers, size, margin, view, settings) -> list | None:
+    """The sun's cascade slots (:func:`.cascades.cascade_windows`) in the light view and depth range of
+    its ``single`` slot, or None where that one slot does as well."""
+    windows = cascade_windows(light, casters, receivers, size, margin, single.view, view, settings)
+    if windows is None:
+        return None
+    out = []
+    for (left, right, bottom, top), cascade in windows:
+        proj = orthographic(left, right, bottom, top, single.near, single.far)
+        texel = (right - left) / size
+        s = Slot(single.view, proj, single.near, single.far, False, texel, 0.0, face=cascade.index, resolution=size)
+        s.texel_at_casters, s.cascade = texel, cascade
+        out.append(s)
+    return out
 
 
 HULL_LIMIT = 200_000
@@ -372,10 +390,11 @@ def light_size(settings: dict, index: int) -> int:
     return min(size, settings["size_limit"]) if "size_limit" in settings else size
 
 
-def plan_slots(scene, settings: dict, world: dict) -> tuple[list, list, list]:
+def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, list, list]:
     """Slots of every light: ``(layouts, slots_per_light, casters_per_light)``, layers numbered in order.
 
-    ``world`` is :func:`world_support` of the scene."""
+    ``world`` is :func:`world_support` of the scene; with the ``view``, a sun over a scene large
+    for what the view sees gets cascades (:func:`sun_cascades`, layout ``"cascade"``)."""
     margin = margin_texels(settings["filter"])
     receivers = box_corners(*scene_box(scene, world))
     points = {k: w[0] for k, w in world.items()}
@@ -388,6 +407,10 @@ def plan_slots(scene, settings: dict, world: dict) -> tuple[list, list, list]:
         count = sum(world[id(o)][2] for o in objs)
         centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
         layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
+        if light.type == "sun" and len(pts) and view is not None:
+            cascaded = sun_cascades(light, light_slots_[0], pts, receivers, size, margin, view, settings)
+            if cascaded is not None:
+                layout, light_slots_ = "cascade", cascaded
         for s in light_slots_:
             if s is not None:
                 s.layer = layer

@@ -125,12 +125,13 @@ class ShadowMap(Targets, Technique):
         """:func:`.caps.hole_caps` of a mesh, once per mesh content (``None``: its back faces are never culled)."""
         return self.renderer.resources.cache("shadow_map_caps", mesh.key, lambda: [hole_caps(mesh)])[0]
 
-    def plan(self, scene, settings: dict, world: dict | None = None) -> tuple[list, list, list]:
+    def plan(self, scene, settings: dict, world: dict | None = None, view=None) -> tuple[list, list, list]:
         """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only).
 
-        ``world`` is :func:`.slots.world_support` of the scene (computed here if not given)."""
+        ``world`` is :func:`.slots.world_support` of the scene (computed here if not given); the
+        ``view`` lets a sun over a large scene take cascades."""
         world = world_support(scene, self.support) if world is None else world
-        return plan_slots(scene, settings, world)
+        return plan_slots(scene, settings, world, view)
 
     @staticmethod
     def light_size(settings: dict, index: int) -> int:
@@ -177,7 +178,7 @@ class ShadowMap(Targets, Technique):
 
     def _plan_layers(self, f: MapFrame) -> None:
         """The slots, the depth array that holds them, the caster batches and the face culling."""
-        f.layouts, f.slots, f.casters = self.plan(f.scene, f.settings, f.world)
+        f.layouts, f.slots, f.casters = self.plan(f.scene, f.settings, f.world, f.ctx.view)
         f.n_layers = sum(s is not None for ls in f.slots for s in ls)
         max_layers = int(gpu.capabilities.max_texture_layers_get())
         if f.n_layers > min(MAX_SLOTS, max_layers):
