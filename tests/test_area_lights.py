@@ -184,7 +184,7 @@ def test_shadows_of_lights_with_a_size_are_soft_as_in_cycles(fresh, renderer, tm
     err = np.abs(share[region] - theirs[region]).mean()
     bias = (share[region] - theirs[region]).mean()
     print(name, technique, f"lit share error {err:.3f} (mean signed {bias:+.3f}) over {region.sum()} px")
-    # shadow volumes meet issue 22's 0.06; PCSS's blocker search reaches PCSS_MAX_RADIUS texels, less than
-    # these near 1.4-2.2 m lights' penumbrae need, so its share is off by 0.11-0.14 here (a known limit,
-    # docs/shadow_map.md): the bound keeps it from getting worse
-    assert err <= (0.06 if technique == "shadow-volume" or name == "point_r025" else 0.16), (name, technique, err)
+    # issue 22's 0.06 for both: shadow maps draw these lights (large for their distance) from 6 points of
+    # their shape, weighed per pixel as the volumes weigh theirs (0.042-0.055 measured; PCSS from the centre
+    # alone, before: 0.11-0.14), docs/shadow_map.md
+    assert err <= 0.06, (name, technique, err)

@@ -683,7 +683,7 @@ def test_uniform_blocks_are_declared_once_and_the_glsl_uses_their_names():
     block = iface.SHADOW_BLOCK
     assert block.dtype["slots"].base.itemsize == 112 and block.offset("lights") == 128 * 112
     assert block.dtype.itemsize == 128 * 112 + gpu_util.MAX_LIGHTS * 64 <= 16384  # GL's least limit
-    assert iface.SLOT_FRAME_BLOCK.offset("footprint") == 128 * 32
+    assert iface.SLOT_FRAME_BLOCK.offset("footprint") == 128 * 48
     glsl = "".join(open(f, encoding="utf-8").read() for f in glob.glob(f"{ROOT}/gpu_shaders/shadow_map/*.glsl"))
     for struct in (iface.SLOT_DATA, iface.LIGHT_SLOTS, iface.SHADOW_BLOCK, iface.SLOT_FRAME, iface.SLOT_FRAME_BLOCK):
         assert (

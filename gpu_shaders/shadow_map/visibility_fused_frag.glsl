@@ -122,11 +122,12 @@ Receiver receiver(int slot, vec3 p, vec3 n, vec3 light_pos, float tan_t, float f
   return R;
 }
 
-/* visibility of one slot of light L at p (1 = lit): the receiver set-up and the filter */
-float slot_visibility(int slot, vec3 p, vec3 n, LightData L, bool sun, float tan_t)
+/* visibility of one slot at p (1 = lit), the slot drawn from `eye` (a sun's: unused): the receiver
+ * set-up and the filter (PCSS with a light of `radius`) */
+float slot_visibility(int slot, vec3 p, vec3 n, vec3 eye, bool sun, float tan_t, float radius)
 {
   float fsize = float(map_size);
-  Receiver R = receiver(slot, p, n, L.position.xyz, tan_t, fsize);
+  Receiver R = receiver(slot, p, n, eye, tan_t, fsize);
   float v = 1.0;
   /* a filter footprint entirely off the map finds no caster: lit, nothing to filter */
   float reach = FILTER_REACH + 2.0;
@@ -138,11 +139,59 @@ float slot_visibility(int slot, vec3 p, vec3 n, LightData L, bool sun, float tan
 #elif FILTER == FILTER_POISSON
     v = filter_poisson(R, 0.5 * float(kernel), map_size, true);
 #else
-    v = filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, true);
+    v = filter_pcss(R, radius, sun, 0.5 * float(kernel), map_size, true);
 #endif
     v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
   }
   return v;
+}
+
+/* A light large for its distance (LAYOUT_SAMPLES, slots.sample_slots): cube faces from each of up
+ * to 6 points of its shape (faces_xy, faces_z: a point's first slot * 64 + the mask of its faces that
+ * have one; slot_frames.frames[slot].origin is the point), each point weighed by its share of the
+ * light the pixel receives, as the soft shadow volumes weigh theirs (resolve_frag.glsl): cos_r / d^2
+ * for a sphere's point, cos_r cos_e / d^2 for an area light's.  Each map is filtered for the part of
+ * the light around its point (PCSS with radius / sqrt(count)), so the points' steps blend; a face
+ * without a slot holds no caster: lit. */
+float sampled_visibility(LightSlots ls, vec3 p, vec3 n, LightData L)
+{
+  bool area = (L.position.w == LIGHT_AREA);
+  int count = 0;
+  for (int j = 0; j < 6; j++) {
+    count += (((j < 4) ? ls.faces_xy[j] : ls.faces_z[j - 4]) >= 0) ? 1 : 0;
+  }
+  float radius = L.radius * inversesqrt(float(max(count, 1)));
+  float sum = 0.0;
+  float total = 0.0;
+  for (int j = 0; j < 6; j++) {
+    int code = (j < 4) ? ls.faces_xy[j] : ls.faces_z[j - 4];
+    if (code >= 0) {
+      int first = code / 64;
+      int mask = code % 64;
+      vec3 origin = slot_frames.frames[first].origin.xyz;
+      vec3 d = origin - p;
+      float dist2 = max(dot(d, d), 1e-12);
+      vec3 l = d * inversesqrt(dist2);
+      float cos_r = dot(n, l);
+      float g = max(cos_r, 0.0) / dist2 * (area ? max(-dot(l, L.direction.xyz), 0.0) : 1.0);
+      if (g > 0.0) {
+        /* the cube face of p seen from the point: the major axis of p - origin */
+        vec3 m = abs(d);
+        int face = (m.x >= m.y && m.x >= m.z) ? ((d.x <= 0.0) ? 0 : 1) :
+                                                 ((m.y >= m.z) ? ((d.y <= 0.0) ? 2 : 3) : ((d.z <= 0.0) ? 4 : 5));
+        float v = 1.0;
+        if (((mask >> face) & 1) != 0) {
+          int slot = first + bitCount(mask & ((1 << face) - 1));
+          float cos_t = max(cos_r, 1e-4);
+          float tan_t = min(sqrt(max(1.0 - cos_t * cos_t, 0.0)) / cos_t, MAX_TAN);
+          v = slot_visibility(slot, p, n, origin, false, tan_t, radius);
+        }
+        sum += g * v;
+        total += g;
+      }
+    }
+  }
+  return (total > 0.0) ? sum / total : 1.0;
 }
 
 /* visibility of light `li` at a surface point p with unit normal n (1 = lit) */
@@ -160,16 +209,19 @@ float light_visibility(int li, vec3 p, vec3 n)
   float v = (ndotl <= 0.0) ? 0.0 : 1.0;
   if (ndotl > 0.0 && !unlit) {
     int slot = slot_of_light(li, p, L.position.xyz);
-    if (slot >= 0) {
+    if (shadow_data.lights[li].slot_layout == LAYOUT_SAMPLES) {
+      v = sampled_visibility(shadow_data.lights[li], p, n, L);
+    }
+    else if (slot >= 0) {
       float cos_t = max(ndotl, 1e-4);
       float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
       float tan_t = min(sin_t / cos_t, MAX_TAN);
-      v = slot_visibility(slot, p, n, L, sun, tan_t);
+      v = slot_visibility(slot, p, n, L.position.xyz, sun, tan_t, L.radius);
       /* a sun's cascades: in the band before a cascade's end, mixed with the next one */
       int next;
       float w = cascade_blend(li, p, next);
       if (w > 0.0) {
-        v = mix(v, slot_visibility(next, p, n, L, sun, tan_t), w);
+        v = mix(v, slot_visibility(next, p, n, L.position.xyz, sun, tan_t, L.radius), w);
       }
     }
   }

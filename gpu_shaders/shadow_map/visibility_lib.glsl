@@ -30,7 +30,8 @@
  * Defines from Python (visibility_defines), so both sides share one value:
  *   FILTER            the filter of this variant, one of FILTER_HARD, FILTER_PCF,
  *                     FILTER_POISSON, FILTER_PCSS (the filter setting's define="FILTER");
- *   LAYOUT_SINGLE/_CUBE/_CASCADE  how a light's LightSlots are laid out (LAYOUT_CODE);
+ *   LAYOUT_SINGLE/_CUBE/_CASCADE/_SAMPLES  how a light's LightSlots are laid out (LAYOUT_CODE;
+ *                     the per-light path reads a sampled light's first map only);
  *   PCSS_MAX_RADIUS   most texels a PCSS blocker search or penumbra filter may reach (the
  *                     map margin, margin_texels(), covers it).
  */
@@ -120,7 +121,7 @@ int slot_of_light(int light, vec3 p, vec3 light_pos)
   LightSlots ls = shadow_data.lights[light];
   ivec4 a = ls.faces_xy;
   ivec2 b = ls.faces_z;
-  if (ls.slot_layout == LAYOUT_SINGLE) {
+  if (ls.slot_layout == LAYOUT_SINGLE || ls.slot_layout == LAYOUT_SAMPLES) {
     return a.x;
   }
   if (ls.slot_layout == LAYOUT_CASCADE) {

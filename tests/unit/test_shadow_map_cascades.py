@@ -90,3 +90,27 @@ def test_windows_move_by_whole_texels_with_the_camera():
             shift = (wb[0] - wa[0]) / texel
             assert abs(shift - round(shift)) < 1e-6, shift
     assert same >= 3
+
+
+def test_a_large_light_is_drawn_from_points_of_its_shape():
+    """An area light 1.6 m above small casters: cube faces from 6 points of its square, each slot
+    knowing its point; a flat floor under it is left out; the same light far away keeps one map set."""
+    from shadow_addon.passes.shadow_map import slots
+
+    area = Light("area", np.array([0.0, 0.0, 1.6]), np.array([0.0, 0.0, -1.0]), shape="SQUARE", size=(1.4, 1.4))
+    area.radius = 0.7
+    ball = cascades.box_corners(np.array([-0.45, -0.45, 0.0]), np.array([0.45, 0.45, 0.9]))
+    receivers = cascades.box_corners(np.array([-5.0, -5.0, 0.0]), np.array([5.0, 5.0, 1.6]))
+    out = slots.sample_slots(area, ball, receivers, 1024, 18, 1.0, 6)
+    assert out is not None and 6 <= len(out) <= 36
+    points = {id(s.sample) for s in out}
+    assert len(points) == 6
+    for s in out:
+        assert np.allclose(s.sample.position[2], 1.6) and np.max(np.abs(s.sample.position[:2])) <= 0.7 + 1e-9
+        assert s.perspective and 0 <= s.face < 6
+    floor = np.array([[-5.0, -5.0, 0.0], [5.0, -5.0, 0.0], [5.0, 5.0, 0.0], [-5.0, 5.0, 0.0]])
+    assert slots._plane_faces(floor, area) and not slots._plane_faces(ball, area)
+    far = Light("area", np.array([0.0, 0.0, 20.0]), np.array([0.0, 0.0, -1.0]), shape="SQUARE", size=(1.4, 1.4))
+    far.radius = 0.7
+    assert slots.sample_slots(far, ball, receivers, 1024, 18, 1.0, 6) is None
+    assert slots.sample_slots(area, ball, receivers, 1024, 18, 1.0, 1) is None

@@ -90,7 +90,12 @@ LIGHT_SLOTS = Struct(
     [
         Field("ivec4", "faces_xy", "slots of the +X -X +Y -Y cube faces; a single slot is faces_xy.x (-1 = none)"),
         Field("ivec2", "faces_z", "slots of the +Z -Z cube faces (-1 = none)"),
-        Field("int", "slot_layout", "LAYOUT_SINGLE, LAYOUT_CUBE or LAYOUT_CASCADE (faces_xy: up to 4 cascades)"),
+        Field(
+            "int",
+            "slot_layout",
+            "LAYOUT_SINGLE, LAYOUT_CUBE, LAYOUT_CASCADE (faces_xy: up to 4 cascades) or LAYOUT_SAMPLES (faces_xy, "
+            "faces_z: up to 6 points of the light, each its first slot * 64 + the mask of its cube faces with a slot)",
+        ),
         Field(
             "float",
             "cascade_blend",
@@ -123,6 +128,7 @@ SLOT_FRAME = Struct(
             "view x / distance (perspective)",
         ),
         Field("vec4", "up", "xyz: the slot view's y axis (world); w: unused"),
+        Field("vec4", "origin", "xyz: the point of a sampled light this slot is drawn from; w: unused"),
     ],
     "A slot's view axes, for the receiver plane's closed-form gradient (one-pass shader).",
 )
@@ -156,6 +162,7 @@ def shadow_block(layouts: list, slots: list, size: int) -> tuple[np.ndarray, np.
     index = 0
     for li, (layout, ls) in enumerate(zip(layouts, slots)):
         lights["slot_layout"][li] = LAYOUT_CODE[layout]
+        points = []  # a sampled light's points: [first slot, mask of the cube faces with a slot]
         for fi, s in enumerate(ls):
             if s is None:
                 continue
@@ -166,15 +173,23 @@ def shadow_block(layouts: list, slots: list, size: int) -> tuple[np.ndarray, np.
             data["texel_const"][index], data["texel_per_dist"][index] = s.texel_const, s.texel_per_dist
             frame["right"][index] = (*s.view[0, :3], s.texels_per_unit(size))
             frame["up"][index, :3] = s.view[1, :3]
+            if s.sample is not None:
+                frame["origin"][index, :3] = s.sample.position
             if s.cascade is not None:
                 lights["eye_axis"][li] = s.cascade.eye_axis
                 lights["cascade_end"][li, fi] = s.cascade.end if fi < len(ls) - 1 else 1e30
                 lights["cascade_blend"][li] = s.cascade.blend
-            if fi < 4:
+            if layout == "samples":  # per point of the light: its first slot * 64 + its cube faces' mask
+                if fi == 0 or s.sample is not ls[fi - 1].sample:
+                    points.append([index, 0])
+                points[-1][1] |= 1 << s.face
+            elif fi < 4:
                 lights["faces_xy"][li, fi] = index
             else:
                 lights["faces_z"][li, fi - 4] = index
             index += 1
+        for j, (first, mask) in enumerate(points):
+            lights["faces_xy" if j < 4 else "faces_z"][li, j % 4] = first * 64 + mask
     return block, frames
 
 

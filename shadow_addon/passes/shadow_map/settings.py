@@ -171,6 +171,17 @@ SETTINGS = (
         trades="Wider: no visible seam between cascades, two lookups per pixel in the band",
     ),
     Setting(
+        "light_samples",
+        6,
+        "maps per light large for its distance (size >= 0.2 of its distance to the casters: area lights "
+        "close by), each from a point of its shape, weighed per pixel by that point's share of the light",
+        min=1,
+        max=6,
+        flag="--sm-light-samples",
+        trades="More: penumbrae of large lights closer to Cycles', one more depth map and lookup each; 1: one "
+        "map from the light's centre (PCSS alone)",
+    ),
+    Setting(
         "light_sizes",
         None,
         "map resolution per light (empty entries take size)",

@@ -21,12 +21,14 @@ technique.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ...core import lightshape
 from ...core.view import look_at, orthographic
 from .cascades import cascade_windows
 from .settings import MIN_SIZE, margin_texels
@@ -35,7 +37,7 @@ MAX_SLOTS = 128
 """Shadow-map layers one frame may use (the slot uniform block is sized for this many)."""
 CUBE_SPOT_ANGLE = math.radians(120.0)
 """Spot cones wider than this use cube faces like a point light (one frustum would smear texels)."""
-LAYOUT_CODE = {"single": 0, "cube": 1, "cascade": 2}
+LAYOUT_CODE = {"single": 0, "cube": 1, "cascade": 2, "samples": 3}
 """How a light's slots are laid out, as ``LightSlots.slot_layout`` stores it (shader: LAYOUT_* defines)."""
 NEAR_EPS = 1e-3
 """Closest a caster may come to a light before a slot stops narrowing its window (bounding radii)."""
@@ -82,6 +84,7 @@ class Slot:
     resolution: int = 0  # texels across the window (the light's own size; <= the array's)
     texel_at_casters: float = 0.0  # world size of a texel at the casters' mean distance (a report figure)
     cascade: object = None  # a sun's cascade: the view depths it covers (.cascades.Cascade)
+    sample: object = None  # a large light's point this slot is drawn from (a point-like core.scene.Light)
 
     @property
     def view_proj(self) -> np.ndarray:
@@ -207,6 +210,53 @@ def sun_cascades(light, single: Slot, casters, receivers, size, margin, view, se
         s = Slot(single.view, proj, single.near, single.far, False, texel, 0.0, face=cascade.index, resolution=size)
         s.texel_at_casters, s.cascade = texel, cascade
         out.append(s)
+    return out
+
+
+SAMPLE_MIN_RATIO = 0.2
+"""A point, spot or area light gets maps from several points of its shape when its size (a sphere's
+radius, half an area light's larger side) is at least this share of its distance to the casters' centre."""
+MAX_SAMPLE_MAPS = 6
+"""Points of a sampled light: each is one entry of its ``LightSlots.faces_xy``/``faces_z`` (its first
+slot times 64 plus the mask of its cube faces that have one, see ``iface.shadow_block``)."""
+
+
+def _plane_faces(points: np.ndarray, light) -> bool:
+    """Whether a caster is flat (its points in one plane, within 1e-6 of its size) with the whole light
+    (a sphere or an area light's shape) strictly on one side: such a plane (a floor) shadows only what
+    lies behind it, so a sampled light's maps leave it out (the floor's own rule, ``light_casters``;
+    a receiver behind it reads lit)."""
+    if light.type == "sun" or len(points) < 3:
+        return False
+    c = points.mean(axis=0)
+    _, sv, vt = np.linalg.svd(points - c, full_matrices=False)
+    if sv[0] <= 0.0 or sv[-1] > 1e-6 * sv[0]:
+        return False
+    extent = 0.5 * max(light.size) if light.type == "area" else light.radius
+    return abs(float(np.dot(light.position - c, vt[-1]))) > extent * 1.01 + 1e-9
+
+
+def sample_slots(light, casters, receivers, size, margin, radius, count: int) -> list | None:
+    """A large light's slots: the cube faces (narrowed to the casters, empty ones left out, as a point
+    light's) of each of ``count`` points of its shape (:func:`.core.lightshape.sample_lights`, the points
+    the soft shadow volumes use); each slot's ``sample`` is its point's light.  None where one map set
+    from the centre is used: a sun, a light without a size or small for its distance
+    (:data:`SAMPLE_MIN_RATIO`)."""
+    count = min(int(count), MAX_SAMPLE_MAPS)
+    if count < 2 or light.type == "sun" or not lightshape.has_size(light) or len(casters) == 0:
+        return None
+    centre = (casters.min(axis=0) + casters.max(axis=0)) / 2.0
+    extent = 0.5 * max(light.size) if light.type == "area" else light.radius
+    if extent < SAMPLE_MIN_RATIO * float(np.linalg.norm(centre - light.position)):
+        return None
+    out = []
+    for point in lightshape.sample_lights(light, count, centre):
+        as_point = dataclasses.replace(point, type="point")
+        _, faces = light_slots(as_point, casters, receivers, size, margin, radius)
+        for s in faces:
+            if s is not None:
+                s.sample = point
+                out.append(s)
     return out
 
 
@@ -394,7 +444,8 @@ def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, lis
     """Slots of every light: ``(layouts, slots_per_light, casters_per_light)``, layers numbered in order.
 
     ``world`` is :func:`world_support` of the scene; with the ``view``, a sun over a scene large
-    for what the view sees gets cascades (:func:`sun_cascades`, layout ``"cascade"``)."""
+    for what the view sees gets cascades (:func:`sun_cascades`, layout ``"cascade"``); a light large
+    for its distance gets maps from points of its shape (:func:`sample_slots`, layout ``"samples"``)."""
     margin = margin_texels(settings["filter"])
     receivers = box_corners(*scene_box(scene, world))
     points = {k: w[0] for k, w in world.items()}
@@ -407,7 +458,13 @@ def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, lis
         count = sum(world[id(o)][2] for o in objs)
         centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
         layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
-        if light.type == "sun" and len(pts) and view is not None:
+        held = [o for o in objs if not _plane_faces(points[id(o)], light)]  # a floor shadows only behind it
+        held_pts = np.concatenate([points[id(o)] for o in held]) if held else np.zeros((0, 3))
+        samples = settings.get("light_samples", 1)
+        sampled = sample_slots(light, held_pts, receivers, size, margin, scene.radius, samples) if held else None
+        if sampled is not None:
+            layout, light_slots_, objs = "samples", sampled, held
+        elif light.type == "sun" and len(pts) and view is not None:
             cascaded = sun_cascades(light, light_slots_[0], pts, receivers, size, margin, view, settings)
             if cascaded is not None:
                 layout, light_slots_ = "cascade", cascaded

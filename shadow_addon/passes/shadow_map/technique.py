@@ -190,6 +190,9 @@ class ShadowMap(Targets, Technique):
         dsh = depth_shader()
         f.batches = {id(o): self._caster_batch(dsh, o.mesh) for objs in f.casters for o in objs}
         f.culling = face_culling(f.scene.lights, f.casters, f.settings, self._caps)
+        for li, layout in enumerate(f.layouts):  # maps from points off the light's centre: every face
+            if layout == "samples":
+                f.culling[li] = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
 
     def _draw_depth(self, f: MapFrame) -> None:
         """The depth passes, skipped when the maps would come out the same as the last ones."""
@@ -306,12 +309,20 @@ class ShadowMap(Targets, Technique):
         if not f.settings["scissor"]:
             return [None] * len(f.scene.lights)
         reach = margin_texels(f.settings["filter"]) + f.settings["normal_offset"] + 2.0
-        return [
-            (0, 0, 0, 0)  # written 0 after the draw (see _find_enclosure): nothing to look up
-            if li in f.dark
-            else shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world)
-            for li, light in enumerate(f.scene.lights)
-        ]
+        out = []
+        for li, light in enumerate(f.scene.lights):
+            if li in f.dark:  # written 0 after the draw (see _find_enclosure): nothing to look up
+                out.append((0, 0, 0, 0))
+                continue
+            if f.layouts[li] != "samples":
+                out.append(shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world))
+                continue
+            # a light sampled by maps from points of its shape: the union of the points' footprints
+            rects = [
+                shadow_footprint(s.sample, f.casters[li], [s], f.scene, f.ctx.view, reach, f.world) for s in f.slots[li]
+            ]
+            out.append(union_rect(rects, f.ctx.view.width, f.ctx.view.height))
+        return out
 
     def _visibility_one_pass(self, f: MapFrame, width: int, height: int) -> None:
         """Up to six lights per draw, each draw limited to its lights' footprints (lit outside)."""
