@@ -216,9 +216,21 @@ def sun_cascades(light, single: Slot, casters, receivers, size, margin, view, se
 SAMPLE_MIN_RATIO = 0.2
 """A point, spot or area light gets maps from several points of its shape when its size (a sphere's
 radius, half an area light's larger side) is at least this share of its distance to the casters' centre."""
+SAMPLE_LAYER_BUDGET = 64
+"""Layers the sampled lights of a frame may fill (of :data:`MAX_SLOTS`); past it a light keeps its centre's maps."""
 MAX_SAMPLE_MAPS = 6
 """Points of a sampled light: each is one entry of its ``LightSlots.faces_xy``/``faces_z`` (its first
 slot times 64 plus the mask of its cube faces that have one, see ``iface.shadow_block``)."""
+
+
+def _large_for_its_distance(light, casters: np.ndarray, count: int) -> bool:
+    """Whether ``light`` is drawn from ``count`` points (see :func:`sample_slots`): a point, spot or area
+    light with a size at least :data:`SAMPLE_MIN_RATIO` of its distance to the casters' box centre."""
+    if count < 2 or light.type == "sun" or not lightshape.has_size(light) or len(casters) == 0:
+        return False
+    centre = (casters.min(axis=0) + casters.max(axis=0)) / 2.0
+    extent = 0.5 * max(light.size) if light.type == "area" else light.radius
+    return extent >= SAMPLE_MIN_RATIO * float(np.linalg.norm(centre - light.position))
 
 
 def _plane_faces(points: np.ndarray, light) -> bool:
@@ -243,12 +255,9 @@ def sample_slots(light, casters, receivers, size, margin, radius, count: int) ->
     from the centre is used: a sun, a light without a size or small for its distance
     (:data:`SAMPLE_MIN_RATIO`)."""
     count = min(int(count), MAX_SAMPLE_MAPS)
-    if count < 2 or light.type == "sun" or not lightshape.has_size(light) or len(casters) == 0:
+    if not _large_for_its_distance(light, casters, count):
         return None
     centre = (casters.min(axis=0) + casters.max(axis=0)) / 2.0
-    extent = 0.5 * max(light.size) if light.type == "area" else light.radius
-    if extent < SAMPLE_MIN_RATIO * float(np.linalg.norm(centre - light.position)):
-        return None
     out = []
     for point in lightshape.sample_lights(light, count, centre):
         as_point = dataclasses.replace(point, type="point")
@@ -458,10 +467,14 @@ def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, lis
         count = sum(world[id(o)][2] for o in objs)
         centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
         layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
-        held = [o for o in objs if not _plane_faces(points[id(o)], light)]  # a floor shadows only behind it
-        held_pts = np.concatenate([points[id(o)] for o in held]) if held else np.zeros((0, 3))
-        samples = settings.get("light_samples", 1)
-        sampled = sample_slots(light, held_pts, receivers, size, margin, scene.radius, samples) if held else None
+        sampled, held = None, objs
+        if _large_for_its_distance(light, pts, settings.get("light_samples", 1)):
+            held = [o for o in objs if not _plane_faces(points[id(o)], light)]  # a floor shadows only behind it
+            held_pts = np.concatenate([points[id(o)] for o in held]) if held else np.zeros((0, 3))
+            samples = settings.get("light_samples", 1)
+            sampled = sample_slots(light, held_pts, receivers, size, margin, scene.radius, samples) if held else None
+            if sampled is not None and layer + len(sampled) > SAMPLE_LAYER_BUDGET:
+                sampled = None  # the layers are spent: this light's maps from its centre
         if sampled is not None:
             layout, light_slots_, objs = "samples", sampled, held
         elif light.type == "sun" and len(pts) and view is not None:
