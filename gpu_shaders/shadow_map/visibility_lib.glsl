@@ -121,15 +121,23 @@ int slot_of_light(int light, vec3 p, vec3 light_pos)
   LightSlots ls = shadow_data.lights[light];
   ivec4 a = ls.faces_xy;
   ivec2 b = ls.faces_z;
-  if (ls.slot_layout == LAYOUT_SINGLE || ls.slot_layout == LAYOUT_SAMPLES) {
+  if (ls.slot_layout == LAYOUT_SINGLE) {
     return a.x;
+  }
+  vec3 d = p - light_pos;
+  vec3 m = abs(d);
+  if (ls.slot_layout == LAYOUT_SAMPLES) {
+    /* the per-light path: the first point's cube face of p (faces chosen from the light's centre);
+     * faces_xy.x is that point's first slot * 64 + the mask of its faces with a slot */
+    int face = (m.x >= m.y && m.x >= m.z) ? ((d.x >= 0.0) ? 0 : 1) :
+                                             ((m.y >= m.z) ? ((d.y >= 0.0) ? 2 : 3) : ((d.z >= 0.0) ? 4 : 5));
+    int mask = a.x % 64;
+    return (((mask >> face) & 1) != 0) ? a.x / 64 + bitCount(mask & ((1 << face) - 1)) : -1;
   }
   if (ls.slot_layout == LAYOUT_CASCADE) {
     return a[cascade_index(ls, p)];
   }
   /* cube: faces in the order +X, -X, +Y, -Y, +Z, -Z; the major axis of p - light picks one */
-  vec3 d = p - light_pos;
-  vec3 m = abs(d);
   if (m.x >= m.y && m.x >= m.z) {
     return (d.x >= 0.0) ? a.x : a.y;
   }
