@@ -531,3 +531,76 @@ def test_zpass_and_zfail_objects_in_one_light(renderer):
     assert (frame.passes["visibility"] != old.passes["visibility"]).sum() <= 4
     (m,) = metrics_per_light(scene, frame)
     assert m["interior_mismatch"] <= MAX_INTERIOR and m["mismatch"] <= MAX_MISMATCH, m
+
+
+# -- camera-only redraws --------------------------------------------------------------------------------
+
+
+def _orbit_camera(scene, azim: float, elev: float = 25.0, dist: float = 3.2):
+    a, e = np.radians(azim), np.radians(elev)
+    pos = scene.center + dist * scene.radius * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    return camera_from_placement(scene.center, scene.radius, pos=pos, target=scene.center, fov=50.0)
+
+
+def _fresh(scene, width, height, **settings):
+    """The same frame from a new renderer (nothing kept from earlier frames)."""
+    from shadow_addon.render.renderer import Renderer
+
+    r = Renderer()
+    try:
+        return render(r, scene, width, height, **settings)
+    finally:
+        r.free()
+
+
+def test_camera_only_redraw_reuses_every_light_space_volume(renderer):
+    """Orbiting the camera plans no silhouette and uploads no volume batch; the pictures equal a fresh
+    renderer's, also when the camera walks into a shadow (z-pass -> z-fail for that light)."""
+    scene = three_light_scene("teapot.obj")
+    scene.camera = _orbit_camera(scene, 10.0)
+    tech = renderer.technique(TECH)
+    first = render(renderer, scene, 160, 120).info[TECH]
+    assert first["volumes_planned"] == 3 and first["volumes_reused"] == 0 and first["batches_built"] > 0
+    built = tech.counters["batches_built"]
+    for azim in (14.0, 18.0):  # an orbit step
+        scene.camera = _orbit_camera(scene, azim)
+        frame = render(renderer, scene, 160, 120)
+        info = frame.info[TECH]
+        assert (info["volumes_planned"], info["volumes_reused"], info["batches_built"]) == (0, 3, 0)
+        assert info["counting_per_light"] == first["counting_per_light"]
+        fresh = _fresh(scene, 160, 120)
+        assert np.array_equal(frame.passes["visibility"], fresh.passes["visibility"])
+        assert np.array_equal(frame.color, fresh.color)
+    assert tech.counters["batches_built"] == built
+    # into the umbra of the point light: that light switches to z-fail, its volumes are still not re-planned
+    scene.camera = umbra_camera(scene, scene.lights[2])
+    frame = render(renderer, scene, 160, 120)
+    info = frame.info[TECH]
+    assert "z-fail" in info["counting_per_light"] and (info["volumes_planned"], info["volumes_reused"]) == (0, 3)
+    assert info["batches_built"] > 0  # the capped set, made once
+    fresh = _fresh(scene, 160, 120)
+    assert np.array_equal(frame.passes["visibility"], fresh.passes["visibility"])
+    assert info["caps_per_light"] == fresh.info[TECH]["caps_per_light"]
+    # a moved light or object, or another casters setting, plans again (only what changed)
+    scene.lights[0] = light_from_placement("sun", scene.center, scene.radius, elev=50.0, azim=35.0)
+    info = render(renderer, scene, 160, 120).info[TECH]
+    assert (info["volumes_planned"], info["volumes_reused"]) == (1, 2)
+    scene.objects[0].matrix = scene.objects[0].matrix @ np.diag([1.0, 1.0, 1.1, 1.0])
+    frame = render(renderer, scene, 160, 120)
+    assert (frame.info[TECH]["volumes_planned"], frame.info[TECH]["volumes_reused"]) == (3, 0)
+    assert np.array_equal(frame.passes["visibility"], _fresh(scene, 160, 120).passes["visibility"])
+    info = render(renderer, scene, 160, 120, casters="both").info[TECH]
+    assert (info["volumes_planned"], info["volumes_reused"]) == (3, 0)
+
+
+def test_soft_light_samples_are_each_reused(renderer):
+    scene = load_scene("suzanne.obj", n_lights=1)
+    light = light_from_placement("point", scene.center, scene.radius, elev=45.0, azim=30.0, dist=4.0)
+    light.radius = 0.2 * scene.radius
+    scene.lights = [light]
+    scene.camera = _orbit_camera(scene, 0.0)
+    render(renderer, scene, 120, 90, samples=4)
+    scene.camera = _orbit_camera(scene, 5.0)
+    frame = render(renderer, scene, 120, 90, samples=4)
+    assert (frame.info[TECH]["volumes_planned"], frame.info[TECH]["volumes_reused"]) == (0, 4)
+    assert np.array_equal(frame.passes["visibility"], _fresh(scene, 120, 90, samples=4).passes["visibility"])

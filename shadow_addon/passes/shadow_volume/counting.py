@@ -65,16 +65,32 @@ def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolum
         clipped = mode == iface.COUNT_ZPASS and f.clip is not None
         if f.can_clip:
             gpu.state.clip_distances_set(CLIP_PLANES if clipped else 0)
-        vbo = v.caster.mesh.vertex_buffer()
         sh.bind()
         sh.uniform_block("vol", volume_ubo(f, v.caster, light_index, v.params, mode, f.clip if clipped else None))
         sh.uniform_sampler("g_position", f.gbuf.position)
-        for weight, tris in v.groups.items():
-            if len(tris):
-                batch = gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=gpu.types.GPUIndexBuf(type="TRIS", seq=tris))
-                gpu_util.set_push_constants(sh, pcs, pcs.values(group_weight=float(weight)))
-                batch.draw(sh)
-                f.figures.draws[light_index] += not fog
+        for weight, batch in group_batches(f, v).items():
+            gpu_util.set_push_constants(sh, pcs, pcs.values(group_weight=float(weight)))
+            batch.draw(sh)
+            f.figures.draws[light_index] += not fog
+
+
+def group_batches(f: VolumeFrame, v: CasterVolumes) -> dict:
+    """weight -> GPUBatch of ``v.groups`` (empty groups left out); kept on ``v.light_space`` (when the
+    technique keeps it between frames) for the z-pass or z-fail set, so a camera-only redraw uploads nothing."""
+    ls = v.light_space
+    caps = not v.zpass
+    if ls is not None and caps in ls.batches:
+        return ls.batches[caps]
+    vbo = v.caster.mesh.vertex_buffer()
+    batches = {
+        weight: gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=gpu.types.GPUIndexBuf(type="TRIS", seq=tris))
+        for weight, tris in v.groups.items()
+        if len(tris)
+    }
+    f.batches_built += len(batches)
+    if ls is not None:
+        ls.batches[caps] = batches
+    return batches
 
 
 # -- all-edges -------------------------------------------------------------------------------------

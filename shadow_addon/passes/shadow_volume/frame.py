@@ -78,6 +78,12 @@ class VolumeFrame:
     ubo: Callable
     """``(key, bytes) -> GPUUniformBuf``: the technique's uniform blocks, kept between frames."""
     figures: LightFigures
+    cache: object = None
+    """The technique's :class:`.planning.VolumeCache` (camera-free volumes kept between frames), or None."""
+    batches_built: int = 0
+    """GPU index batches made this frame (0 on a camera-only redraw that reuses every volume)."""
+    reuse: dict = field(default_factory=dict)
+    """The frame's ``volumes_planned``, ``volumes_reused`` and ``batches_built`` (the sidecar's)."""
     counts: list = field(default_factory=list)
     """debug: each light's count target read back, (H, W)."""
     layers: list = field(default_factory=list)

@@ -367,26 +367,132 @@ class CasterVolumes:
     """Silhouette records drawn (m != 0)."""
     caps: int
     """Cap triangles drawn (0 for z-pass)."""
+    light_space: LightSpaceVolumes | None = None
+    """The camera-free half it was made from (kept between frames by the technique; it also holds the
+    GPU batches of ``groups``, see :attr:`LightSpaceVolumes.batches`)."""
 
 
-def plan_silhouettes(casters, light, near_quad, radius: float, casters_mode: str) -> list[CasterVolumes]:
+class LightSpaceVolumes:
+    """One caster's volumes for one light (sample) without the camera: signs, silhouette, triangles.
+
+    Everything here follows from the mesh, the object's matrix, the light and the ``casters``
+    setting, so a camera-only redraw reuses it (:func:`plan_silhouettes` with a ``cache``).  The one
+    camera-dependent choice, z-pass (no caps) or z-fail (caps), picks one of two triangle sets,
+    each made on first use: :meth:`groups`.  ``batches`` is the GPU side's slot for the index
+    buffers of each set (``counting.draw_silhouettes`` fills it), so they are uploaded once too.
+    """
+
+    def __init__(self, caster: Caster, light, casters_mode: str):
+        vm, matrix = caster.mesh, caster.obj.matrix
+        self.mesh = vm
+        self.params = light_params(vm, matrix, light, casters_mode)
+        self.corners = box_corners(vm.lo, vm.hi, matrix)
+        p = self.params
+        self.signs = vm.signs(p.light_obj, p.orientation, p.tolerance, p.front)
+        self.records, self.m = vm.silhouette(self.signs)
+        self._groups: dict[bool, dict] = {}
+        self.batches: dict[bool, dict] = {}
+
+    def groups(self, caps: bool) -> dict:
+        """weight -> triangles, with the caps (z-fail) or without (z-pass); made once per choice."""
+        g = self._groups.get(caps)
+        if g is None:
+            g = self._groups[caps] = self.mesh.volume_triangles(self.signs, self.records, self.m, caps=caps)
+        return g
+
+    @property
+    def nbytes(self) -> int:
+        """Host bytes held (signs, records, triangle sets); the cache's budget counts them."""
+        held = self.signs.nbytes + self.records.nbytes + self.m.nbytes
+        return held + sum(t.nbytes for g in self._groups.values() for t in g.values())
+
+
+def light_key(light) -> tuple:
+    """What of a light (sample) shapes its volumes: its type, position and direction, by value."""
+    return (
+        light.type,
+        np.asarray(light.position, np.float64).tobytes(),
+        np.asarray(light.direction, np.float64).tobytes(),
+    )
+
+
+def volume_key(caster: Caster, lkey: tuple, casters_mode: str) -> tuple:
+    """The key of one caster's :class:`LightSpaceVolumes`: mesh content, matrix, light, ``casters``."""
+    return (caster.obj.mesh.key, np.asarray(caster.obj.matrix, np.float64).tobytes(), lkey, casters_mode)
+
+
+def plan_silhouettes(casters, light, near_quad, radius: float, casters_mode: str, cache=None) -> list[CasterVolumes]:
     """Every caster's volume triangles for one light (sample): signs, silhouette, z-pass or z-fail.
 
     ``near_quad``: the near-plane rectangle when z-pass may be used (``counting=auto``, perspective),
     else None (z-fail with caps everywhere); ``casters``: :class:`Caster` whose ``mesh`` is a
-    :class:`SilhouettePlan`."""
+    :class:`SilhouettePlan`.  ``cache``: an object with ``get(key)`` and ``put(key, value)`` (the
+    technique's :class:`VolumeCache`) that keeps each caster's :class:`LightSpaceVolumes` between
+    frames; only the z-pass test (the camera's near plane against the light) runs again then."""
     hull = None if near_quad is None else zpass_hull(near_quad, light, ZPASS_MARGIN * radius)
+    lkey = light_key(light) if cache is not None else None
     out = []
     for c in casters:
-        vm = c.mesh
-        params = light_params(vm, c.obj.matrix, light, casters_mode)
-        zpass = hull is not None and outside_hull(hull, box_corners(vm.lo, vm.hi, c.obj.matrix))
-        s = vm.signs(params.light_obj, params.orientation, params.tolerance, params.front)
-        records, m = vm.silhouette(s)
-        groups = vm.volume_triangles(s, records, m, caps=not zpass)
-        n_caps = sum(len(t) for t in groups.values()) - 2 * len(records)
-        out.append(CasterVolumes(c, params, zpass, groups, len(records), n_caps))
+        ls = None
+        if cache is not None:
+            key = volume_key(c, lkey, casters_mode)
+            ls = cache.get(key)
+        if ls is None:
+            ls = LightSpaceVolumes(c, light, casters_mode)
+            if cache is not None:
+                cache.put(key, ls)
+        zpass = hull is not None and outside_hull(hull, ls.corners)
+        groups = ls.groups(caps=not zpass)
+        n_caps = sum(len(t) for t in groups.values()) - 2 * len(ls.records)
+        out.append(CasterVolumes(c, ls.params, zpass, groups, len(ls.records), n_caps, ls))
     return out
+
+
+class VolumeCache:
+    """The technique's :class:`LightSpaceVolumes` by :func:`volume_key`, kept from one frame to the next.
+
+    A frame marks what it uses (:meth:`get` / :meth:`put`); :meth:`end_frame` drops the rest, so
+    moved objects, changed lights and settings leave nothing behind.  At most ``budget`` host
+    bytes are kept (a soft-shadowed light plans one set per sample): past it a plan is used for
+    the frame and not kept.  ``counters``: ``volumes_planned`` (made anew), ``volumes_reused``
+    (taken from the last frame), ``volumes_uncached`` (past the budget).
+    """
+
+    def __init__(self, budget: int):
+        self.budget = budget
+        self._items: dict = {}
+        self._used: dict = {}
+        self._bytes = 0
+        self.counters = {"volumes_planned": 0, "volumes_reused": 0, "volumes_uncached": 0}
+
+    def get(self, key):
+        ls = self._used.get(key)
+        if ls is None:
+            ls = self._items.get(key)
+            if ls is None:
+                return None
+            self._used[key] = ls
+        self.counters["volumes_reused"] += 1
+        return ls
+
+    def put(self, key, ls) -> None:
+        self.counters["volumes_planned"] += 1
+        if self._bytes + ls.nbytes > self.budget:
+            self.counters["volumes_uncached"] += 1
+            return
+        self._used[key] = self._items[key] = ls
+        self._bytes += ls.nbytes
+
+    def end_frame(self) -> None:
+        """Keep only what this frame used."""
+        self._items, self._used = self._used, {}
+        self._bytes = sum(ls.nbytes for ls in self._items.values())
+
+    def clear(self) -> None:
+        self._items, self._used, self._bytes = {}, {}, 0
+
+    def __len__(self) -> int:
+        return len(self._items)
 
 
 # -- reading the counts ------------------------------------------------------------------------------

@@ -13,8 +13,13 @@
    debug arrays.
 
 Cached on the technique: the count target and the visibility array (per frame size and light
-count), one uniform block per mesh, light and mode, the all-edges template batches.  Nothing that
-depends on a light is kept between frames: every frame finds its silhouettes anew.
+count), one uniform block per mesh, light and mode, the all-edges template batches, and (silhouette)
+every caster's light-space volumes per light sample (:class:`.planning.VolumeCache`: signs,
+silhouette records, volume triangles and their GPU index batches, keyed by the mesh's content, the
+object's matrix, the light sample and ``casters``).  A redraw where only the camera moved plans
+nothing: per caster and light it only tests the near plane against the light (z-pass without caps
+or z-fail with them, each set made once) and uploads the frame's view matrices
+(``counters['volumes_reused']``, ``batches_built`` unchanged).
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from .planning import (
     MAX_SAMPLES,
     METHODS,
     Caster,
+    VolumeCache,
     debug_image,
     invertible,
     mesh_bounds,
@@ -46,6 +52,10 @@ from .planning import (
 )
 from .shaders import SilhouetteMesh, VolumeMesh, resolve_shader, sign_shader, silhouette_shader, template_batches
 from .shaders import volume_shader as all_edges_shader
+
+VOLUME_CACHE_BYTES = 256 * 1024 * 1024
+"""Most host bytes of light-space volumes kept between frames (signs, records, triangles; the GPU index
+buffers made from the triangles about as much again); past it a frame plans the rest anew."""
 
 
 class ShadowVolume(Technique):
@@ -124,6 +134,9 @@ class ShadowVolume(Technique):
         self._layer_fbs: list = []
         self._ubos: dict = {}
         self._template = None
+        self._volumes = VolumeCache(VOLUME_CACHE_BYTES)
+        self.counters = self._volumes.counters  # volumes_planned / volumes_reused / volumes_uncached
+        self.counters["batches_built"] = 0
 
     # -- resources ------------------------------------------------------------------------------
     def _targets(self, width: int, height: int, layers: int):
@@ -166,12 +179,14 @@ class ShadowVolume(Technique):
         self._layer_fbs = []
         self._ubos = {}
         self._template = None
+        self._volumes.clear()
         self._size = None
 
     # -- the frame ----------------------------------------------------------------------------------
     def run(self, ctx, settings: dict) -> TechniqueResult:
         """One frame: set up (:meth:`_begin`), each light's layer (:meth:`_shadow_light`), the result."""
         f = self._begin(ctx, settings)
+        start = dict(self.counters)
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             counting.begin()
             for i, light in enumerate(f.lights):
@@ -182,6 +197,9 @@ class ShadowVolume(Technique):
         # uniform blocks are keyed (object index, light index, mode): drop those of objects or lights now gone
         n_objects, n_lights = len(f.scene.objects), len(f.lights)
         self._ubos = {k: u for k, u in self._ubos.items() if k[0] < n_objects and k[1] < n_lights}
+        self._volumes.end_frame()  # light-space volumes this frame did not use are dropped
+        self.counters["batches_built"] += f.batches_built
+        f.reuse = {k: self.counters[k] - start[k] for k in ("volumes_planned", "volumes_reused", "batches_built")}
         return self._result(f)
 
     @staticmethod
@@ -240,12 +258,15 @@ class ShadowVolume(Technique):
             clip=clip,
             ubo=self._ubo,
             figures=LightFigures.for_lights(len(scene.lights)),
+            cache=self._volumes if silhouette else None,
         )
 
     def _plan(self, f: VolumeFrame, light) -> list[planning.CasterVolumes]:
         """silhouette: every caster's volume triangles for one light (sample), found with numpy."""
         start = time.perf_counter()
-        volumes = planning.plan_silhouettes(f.casters, light, f.near_quad, f.scene.radius, f.settings["casters"])
+        volumes = planning.plan_silhouettes(
+            f.casters, light, f.near_quad, f.scene.radius, f.settings["casters"], cache=f.cache
+        )
         f.figures.modes.update("front" if v.params.front else "both" for v in volumes)
         f.figures.cpu_seconds += time.perf_counter() - start
         return volumes
@@ -295,6 +316,9 @@ class ShadowVolume(Technique):
             "counting_per_light": fig.counting_labels(),
             "draw_calls_per_light": fig.draws,
             "silhouette_ms": round(fig.cpu_seconds * 1000.0, 3),
+            # silhouette: caster x light-sample volumes planned anew / taken from the last frame (a
+            # camera-only redraw plans none), GPU index batches uploaded
+            **f.reuse,
             "light_samples": [f.settings["samples"] if has_size(light) else 1 for light in f.lights],
             "gpu_bytes": int(
                 sum(vm.bytes for vm in meshes)
