@@ -45,6 +45,13 @@ def main(argv=None) -> int:
     print(f"Orbit, 2 degrees per redraw, median redraw interval ({harness.SCREEN[0]}x{harness.SCREEN[1]} window):")
     for label, r in orbit.items():
         print(f"  {label:34s} {r['median_ms']:7.0f} ms  (min {r['min_ms']:.0f}, max {r['max_ms']:.0f}, n {r['n']})")
+    region = run.records.get("region")
+    print(f"The toolkit's share, median ms per redraw (3D view region {region[0]}x{region[1]}):" if region else "")
+    for label, r in orbit.items():
+        if "toolkit_ms" in r:
+            parts = ", ".join(f"{k} {v:.1f}" for k, v in r["toolkit_ms"].items())
+            frames = ", ".join(f"{k} {v}" for k, v in r.get("frames", {}).items() if v)
+            print(f"  {label:34s} {parts}  ({frames})")
     solid = orbit["Solid"]["median_ms"]
     overlay = orbit["Shadows over Blender (overlay)"]["median_ms"]
     ours = orbit["Rendered: Shadow Toolkit"]["median_ms"]

@@ -23,6 +23,10 @@ Caching, so an idle redraw costs a blit:
   equal to the region's last one -> the cached textures are drawn again, no pass runs
   (``STATE.stats['blits']``); while the view moves a reduced frame (``navigate_scale``) is drawn
   and a timer refines it once the view stops;
+- the scene: a redraw whose :func:`render_key` differs from the view's last one only in the view
+  matrices or size (an orbit, a zoom, a resize) reuses that render's core scene, technique names
+  and settings (:data:`_REQUESTS`, ``STATE.stats['requests_reused']``) and makes only the new
+  :class:`~shadow_addon.core.view.View`: no object, light or material is read from Blender;
 - meshes: a :class:`~shadow_addon.bridge.sync.SceneSync` (``state.STATE.sync``) keeps each
   object's welded mesh until the ``depsgraph_update_post`` handler reports that object's
   geometry changed;
@@ -30,7 +34,8 @@ Caching, so an idle redraw costs a blit:
   keyed by mesh content (``renderer.resources.stats`` counts builds);
 - render targets and technique state: one :class:`Renderer` per region (several 3D views
   at once each keep their own size), so the shadow map's depth pass is reused when only a
-  filter setting changed.
+  filter setting or the camera changed, and the shadow volumes' silhouettes and volume batches
+  when only the camera changed.
 
 Lifetime: every handler lives in :data:`_HANDLES` / :data:`_APP_HANDLERS` and is removed
 by :func:`unregister`; :func:`arm` is idempotent and re-run by the ``load_post``
@@ -47,6 +52,7 @@ from bpy.app.handlers import persistent
 
 from ..bridge import sync
 from ..core import gpu_util
+from ..core.view import View
 from . import properties, request
 from .state import REPORTS, STATE, ViewEntry, add_app_handlers, remove_app_handlers, tag_redraw
 
@@ -140,17 +146,27 @@ def render_key(bl_scene, depsgraph, width: int, height: int, view_matrix, proj_m
     )
 
 
-def render_view(
-    bl_scene, depsgraph, width: int, height: int, view_matrix, proj_matrix, key=0, factor: bool = False, visible=None
-):
-    """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
+MAX_REQUESTS = 8
+"""Views whose last request :data:`_REQUESTS` keeps (a few 3D views and their engine views)."""
 
-    ``view_matrix`` (world -> view) and ``proj_matrix`` (view -> clip, OpenGL) are what
-    ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  ``factor`` also
-    makes the renderer's shadow factor; ``visible(original object)`` is what the viewport shows
-    (:func:`viewport_visibility`).  Raises ValueError with a one-line message for a scene the
-    overlay refuses.
-    """
+_REQUESTS: dict = {}
+"""View key -> (the scene part of its last :func:`render_key`, that render's :class:`~.request.RenderRequest`)."""
+
+
+def scene_key(full_key: tuple) -> tuple:
+    """What of a :func:`render_key` the request's scene and settings depend on: all but size and matrices."""
+    return full_key[4:]
+
+
+def _request(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, visible, reuse):
+    """The frame's request: the view's last one with a new View when ``reuse`` = ``(view key, scene key)``
+    matches what it was built for (only the camera or the size changed), else :func:`request.build`."""
+    if reuse is not None:
+        hit = _REQUESTS.get(reuse[0])
+        if hit is not None and hit[0] == reuse[1]:
+            STATE.stats["requests_reused"] += 1
+            view = View(width, height, sync.matrix_np(view_matrix), sync.matrix_np(proj_matrix))
+            return request.RenderRequest(hit[1].scene, view, hit[1].names, hit[1].settings, (width, height)), True
     req = request.build(
         bl_scene,
         depsgraph,
@@ -160,9 +176,40 @@ def render_view(
         render=False,
         visible=visible,
     )
+    if reuse is not None:
+        _REQUESTS.pop(reuse[0], None)
+        _REQUESTS[reuse[0]] = (reuse[1], req)
+        while len(_REQUESTS) > MAX_REQUESTS:
+            del _REQUESTS[next(iter(_REQUESTS))]
+    return req, False
+
+
+def render_view(
+    bl_scene,
+    depsgraph,
+    width: int,
+    height: int,
+    view_matrix,
+    proj_matrix,
+    key=0,
+    factor: bool = False,
+    visible=None,
+    reuse=None,
+):
+    """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
+
+    ``view_matrix`` (world -> view) and ``proj_matrix`` (view -> clip, OpenGL) are what
+    ``RegionView3D.view_matrix`` / ``window_matrix`` hold (or a camera's).  ``factor`` also
+    makes the renderer's shadow factor; ``visible(original object)`` is what the viewport shows
+    (:func:`viewport_visibility`).  Raises ValueError with a one-line message for a scene the
+    overlay refuses.  ``reuse``: ``(view key, scene key)`` lets a redraw where only the view moved take
+    the view's last request (:func:`_request`).
+    """
+    req, reused = _request(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, visible, reuse)
     renderer = STATE.renderer(key)
     frame = req.render(renderer, read_color=False, timings=False, factor=factor)
-    STATE.scene_signature = _scene_signature(bl_scene, depsgraph)
+    if not reused:  # a reused request saw no update since its build, which stored the signature
+        STATE.scene_signature = _scene_signature(bl_scene, depsgraph)
     STATE.frames += 1
     STATE.last_info = {
         "technique": frame.technique,
@@ -204,7 +251,16 @@ def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key
         STATE.stats["refines" if entry is not None and entry.scale < 1.0 else "renders"] += 1
     STATE.views.pop(key, None)  # a failed render leaves no stale entry
     renderer, _ = render_view(
-        bl_scene, depsgraph, w, h, view_matrix, proj_matrix, renderer_key, factor=factor, visible=visible
+        bl_scene,
+        depsgraph,
+        w,
+        h,
+        view_matrix,
+        proj_matrix,
+        renderer_key,
+        factor=factor,
+        visible=visible,
+        reuse=(key, scene_key(full_key)),
     )
     STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale)
     return renderer
@@ -408,6 +464,7 @@ def on_load_post(*_args) -> None:
     """A new file: forget every mesh of the old one and make sure the draw handler is armed."""
     STATE.sync.clear()
     STATE.generation += 1
+    _REQUESTS.clear()
     REPORTS.clear()
     STATE.error = None
     arm()
@@ -418,6 +475,7 @@ def on_undo(*_args) -> None:
     """Undo/redo swaps datablocks under unchanged names: re-read every mesh on the next draw."""
     STATE.sync.mark_all()
     STATE.generation += 1
+    _REQUESTS.clear()
     REPORTS.clear()
 
 
@@ -448,4 +506,5 @@ def unregister() -> None:
     if bpy.app.timers.is_registered(_refine_timer):
         bpy.app.timers.unregister(_refine_timer)
     STATE.free()
+    _REQUESTS.clear()
     REPORTS.clear()

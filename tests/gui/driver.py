@@ -81,8 +81,10 @@ class Driver:
         self.record("install_s", time.perf_counter() - t)
 
     def module(self, name: str):
-        """A module of the installed add-on, e.g. ``shadow_addon.blender.state``."""
-        return sys.modules[f"{ADDON}.{name}"]
+        """A module of the installed add-on, e.g. ``shadow_addon.blender.state`` (imported if it is not yet)."""
+        import importlib
+
+        return importlib.import_module(f"{ADDON}.{name}")
 
     @property
     def state(self):

@@ -1,8 +1,14 @@
 """Scenario of scripts/bench_orbit.py: the demo scene orbited 2 degrees per redraw under each shading setup, in one
-window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json."""
+window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json.
+
+Where the toolkit's share of a redraw goes is recorded too: the region's size, the overlay's frame counters of
+each setup (renders, navigation renders, refines, blits) and the median wall time of each redraw spent in
+``overlay.draw_view`` and, inside it, in ``request.build`` (scene sync), the renderer and the blit (wrappers put
+on the module's functions; the GPU work lands wherever llvmpipe finishes it, mostly in the renderer)."""
 
 import math
 import os
+import time
 
 import bpy
 from mathutils import Quaternion
@@ -18,6 +24,32 @@ SETUPS = [
 ]
 
 
+def _timed(spans: dict, name: str, fn):
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spans.setdefault(name, []).append(1000.0 * (time.perf_counter() - start))
+
+    return wrapper
+
+
+def _instrument(d, spans: dict) -> None:
+    """Time the toolkit's draw and its parts (module attributes: the overlay looks them up at each call)."""
+    overlay = d.module("shadow_addon.blender.overlay")
+    renderer_mod = d.module("shadow_addon.render.renderer")
+    overlay.draw_view = _timed(spans, "draw_view", overlay.draw_view)
+    overlay.request.build = _timed(spans, "request.build", overlay.request.build)
+    overlay.blit = _timed(spans, "blit", overlay.blit)
+    renderer_mod.Renderer.render = _timed(spans, "render", renderer_mod.Renderer.render)
+
+
+def _median(values) -> float:
+    values = sorted(values)
+    return round(values[len(values) // 2], 1) if values else 0.0
+
+
 def scenario(d):
     area = d.area()
     region = d.region(area)
@@ -30,6 +62,8 @@ def scenario(d):
     rv3d = space.region_3d
     rv3d.view_distance *= 0.8
     key = region.as_pointer()
+    spans: dict = {}
+    _instrument(d, spans)
     results = {}
     for label, shading, engine, wb_shadow, overlay in SETUPS:
         if engine:
@@ -40,6 +74,8 @@ def scenario(d):
         yield from d.stable(area, name=label)  # EEVEE compiles its shaders first
         step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
         times = []
+        spans.clear()
+        stats0 = dict(d.state.stats)
         for _ in range(STEPS):
             n = len(d.draws.get(key, ()))
             rv3d.view_rotation = step @ rv3d.view_rotation
@@ -49,6 +85,10 @@ def scenario(d):
             times.append(d.draws[key][-1])
         gaps = sorted(1000.0 * (b - a) for a, b in zip(times, times[1:]))
         results[label] = {"median_ms": gaps[len(gaps) // 2], "min_ms": gaps[0], "max_ms": gaps[-1], "n": len(gaps)}
-        d.log(f"{label}: median {results[label]['median_ms']:.0f} ms")
+        if spans:
+            results[label]["toolkit_ms"] = {name: _median(v) for name, v in spans.items()}
+            results[label]["frames"] = {k: v - stats0.get(k, 0) for k, v in d.state.stats.items()}
+        d.log(f"{label}: median {results[label]['median_ms']:.0f} ms {results[label].get('toolkit_ms', '')}")
     d.record("orbit", results)
+    d.record("region", [region.width, region.height])
     d.record("overlay_stats", dict(d.state.stats))
