@@ -2,8 +2,10 @@
 
 The demo scene (startup cube removed) in Blender 4.3 of the Debian 13 root (``scripts/gui_env.sh``), the add-on
 installed from the ``make extension`` zip; the view turns 2 degrees per redraw, ``BENCH_STEPS`` (16) redraws per
-setup after a warm-up (EEVEE compiles its shaders), and a ``POST_PIXEL`` draw handler records ``perf_counter`` at
-each redraw.  Prints the median interval of each setup and the ratios issue 24 sets targets for:
+setup after a warm-up (EEVEE compiles its shaders), the setups taking turns for ``BENCH_ROUNDS`` (3) rounds, and a
+``POST_PIXEL`` draw handler records ``perf_counter`` at each redraw.  Prints the median interval of each setup (all
+its redraws), where the toolkit's share of a redraw goes (scene sync, renderer, blit) and the ratios issue 24 sets
+targets for, over all redraws and within each round:
 the overlay <= 1.15x Solid; the toolkit's Rendered shading >= 3x faster than EEVEE's and no slower than Solid.
 Not a test: on llvmpipe the figures move with the machine's load.
 """
@@ -52,13 +54,23 @@ def main(argv=None) -> int:
             parts = ", ".join(f"{k} {v:.1f}" for k, v in r["toolkit_ms"].items())
             frames = ", ".join(f"{k} {v}" for k, v in r.get("frames", {}).items() if v)
             print(f"  {label:34s} {parts}  ({frames})")
-    solid = orbit["Solid"]["median_ms"]
-    overlay = orbit["Shadows over Blender (overlay)"]["median_ms"]
-    ours = orbit["Rendered: Shadow Toolkit"]["median_ms"]
-    eevee = orbit["Rendered: EEVEE"]["median_ms"]
-    print(f"overlay / Solid: {overlay / solid:.2f}x (target <= 1.15)")
-    print(f"EEVEE Rendered / toolkit Rendered: {eevee / ours:.2f}x (target >= 3)")
-    print(f"toolkit Rendered / Solid: {ours / solid:.2f}x (target <= 1)")
+    names = {
+        "overlay": "Shadows over Blender (overlay)",
+        "ours": "Rendered: Shadow Toolkit",
+        "eevee": "Rendered: EEVEE",
+        "solid": "Solid",
+    }
+    m = {k: orbit[v]["median_ms"] for k, v in names.items()}
+    per_round = {k: orbit[v].get("round_medians_ms", [m[k]]) for k, v in names.items()}
+
+    def ratio(a: str, b: str) -> str:
+        rounds = sorted(x / y for x, y in zip(per_round[a], per_round[b]))
+        within = f"; per round {', '.join(f'{x:.2f}' for x in rounds)}" if len(rounds) > 1 else ""
+        return f"{m[a] / m[b]:.2f}x (medians of all redraws{within})"
+
+    print(f"overlay / Solid: {ratio('overlay', 'solid')} (target <= 1.15)")
+    print(f"EEVEE Rendered / toolkit Rendered: {ratio('eevee', 'ours')} (target >= 3)")
+    print(f"toolkit Rendered / Solid: {ratio('ours', 'solid')} (target <= 1)")
     if args.json:
         print(json.dumps(orbit))
     return 0

@@ -2,7 +2,7 @@
 
 The add-on is registered from source in this process and each frame goes through the overlay's own ``draw_view``
 into an offscreen, as the draw handler would (tests/gui/ does the same in a real window).  A view turned about the
-scene reuses the last request's scene (``requests_reused``), the shadow maps' depth pass and the shadow volumes'
+scene reuses the last request's scene (``overlay.REQUEST_STATS``), the shadow maps' depth pass and the shadow volumes'
 light-space volumes, and draws what a fresh overlay state draws for that view; moving an object reads the scene
 again.
 """
@@ -69,17 +69,17 @@ def _fresh(scene, degrees: float):
 def test_an_orbit_step_reuses_the_request_and_every_light(demo, technique):
     import bpy
 
-    from shadow_addon.blender import state
+    from shadow_addon.blender import overlay, state
 
     demo.shadow_toolkit.technique = technique
     _draw(demo, 0.0)
-    stats = state.STATE.stats
-    reads, reused = state.STATE.sync.stats["mesh_reads"], stats["requests_reused"]
+    stats = overlay.REQUEST_STATS
+    reads, reused = state.STATE.sync.stats["mesh_reads"], stats["reused"]
     tech = state.STATE.renderers[1].technique(technique)
     before = dict(tech.counters)
     for step, degrees in enumerate((2.0, 4.0), start=1):
         img = _draw(demo, degrees)
-        assert stats["requests_reused"] == reused + step
+        assert stats["reused"] == reused + step
         assert state.STATE.sync.stats["mesh_reads"] == reads
         if technique == "shadow-map":
             assert tech.counters["depth_passes"] == before["depth_passes"]
@@ -90,10 +90,10 @@ def test_an_orbit_step_reuses_the_request_and_every_light(demo, technique):
     assert np.array_equal(img, _fresh(demo, 4.0))
     # an object moved: the next redraw reads the scene again and the picture follows it
     _draw(demo, 4.0)
-    reused = stats["requests_reused"]
+    reused = stats["reused"]
     bpy.data.objects["ShadowTK Dodecahedron"].location.x += 0.3
     bpy.context.view_layer.update()  # runs the depsgraph_update_post handler, as Blender does after an edit
     moved = _draw(demo, 6.0)
-    assert stats["requests_reused"] == reused
+    assert stats["reused"] == reused
     assert not np.array_equal(moved, img)
     assert np.array_equal(moved, _fresh(demo, 6.0))

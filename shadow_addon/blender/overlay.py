@@ -25,7 +25,7 @@ Caching, so an idle redraw costs a blit:
   and a timer refines it once the view stops;
 - the scene: a redraw whose :func:`render_key` differs from the view's last one only in the view
   matrices or size (an orbit, a zoom, a resize) reuses that render's core scene, technique names
-  and settings (:data:`_REQUESTS`, ``STATE.stats['requests_reused']``) and makes only the new
+  and settings (:data:`_REQUESTS`, ``REQUEST_STATS['reused']``) and makes only the new
   :class:`~shadow_addon.core.view.View`: no object, light or material is read from Blender;
 - meshes: a :class:`~shadow_addon.bridge.sync.SceneSync` (``state.STATE.sync``) keeps each
   object's welded mesh until the ``depsgraph_update_post`` handler reports that object's
@@ -45,6 +45,7 @@ handler (as Screencast Keys does).  Nothing here touches the GPU before the firs
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 import bpy
 import gpu
@@ -152,6 +153,9 @@ MAX_REQUESTS = 8
 _REQUESTS: dict = {}
 """View key -> (the scene part of its last :func:`render_key`, that render's :class:`~.request.RenderRequest`)."""
 
+REQUEST_STATS: Counter = Counter()
+"""Requests ``built`` (:func:`request.build`: the scene read from Blender) and ``reused`` (only the view changed)."""
+
 
 def scene_key(full_key: tuple) -> tuple:
     """What of a :func:`render_key` the request's scene and settings depend on: all but size and matrices."""
@@ -164,7 +168,7 @@ def _request(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, visib
     if reuse is not None:
         hit = _REQUESTS.get(reuse[0])
         if hit is not None and hit[0] == reuse[1]:
-            STATE.stats["requests_reused"] += 1
+            REQUEST_STATS["reused"] += 1
             view = View(width, height, sync.matrix_np(view_matrix), sync.matrix_np(proj_matrix))
             return request.RenderRequest(hit[1].scene, view, hit[1].names, hit[1].settings, (width, height)), True
     req = request.build(
@@ -176,6 +180,7 @@ def _request(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, visib
         render=False,
         visible=visible,
     )
+    REQUEST_STATS["built"] += 1
     if reuse is not None:
         _REQUESTS.pop(reuse[0], None)
         _REQUESTS[reuse[0]] = (reuse[1], req)

@@ -1,5 +1,7 @@
 """Scenario of scripts/bench_orbit.py: the demo scene orbited 2 degrees per redraw under each shading setup, in one
-window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json.
+window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json.  The setups
+take turns, ``BENCH_ROUNDS`` (3) rounds of ``BENCH_STEPS`` (16) redraws each, so the machine's changing load
+falls on all of them; each round's median is kept for ratios taken within one round.
 
 Where the toolkit's share of a redraw goes is recorded too: the region's size, the overlay's frame counters of
 each setup (renders, navigation renders, refines, blits) and the median wall time of each redraw spent in
@@ -14,6 +16,7 @@ import bpy
 from mathutils import Quaternion
 
 STEPS = int(os.environ.get("BENCH_STEPS", "16"))
+ROUNDS = int(os.environ.get("BENCH_ROUNDS", "3"))
 SETUPS = [
     ("Solid", "SOLID", None, False, False),
     ("Solid + Workbench shadow", "SOLID", None, True, False),
@@ -50,6 +53,11 @@ def _median(values) -> float:
     return round(values[len(values) // 2], 1) if values else 0.0
 
 
+def _summary(gaps) -> dict:
+    gaps = sorted(gaps)
+    return {"median_ms": gaps[len(gaps) // 2], "min_ms": gaps[0], "max_ms": gaps[-1], "n": len(gaps)}
+
+
 def scenario(d):
     area = d.area()
     region = d.region(area)
@@ -64,31 +72,44 @@ def scenario(d):
     key = region.as_pointer()
     spans: dict = {}
     _instrument(d, spans)
+    gaps = {label: [] for label, *_ in SETUPS}
+    rounds = {label: [] for label, *_ in SETUPS}  # each round's median, for ratios within a round
+    toolkit = {label: {} for label, *_ in SETUPS}
+    frames = {label: {} for label, *_ in SETUPS}
+    step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
+    for r in range(ROUNDS):  # interleaved: a change of the machine's load falls on every setup alike
+        for label, shading, engine, wb_shadow, overlay in SETUPS:
+            if engine:
+                scene.render.engine = engine
+            space.shading.type = shading
+            space.shading.show_shadows = wb_shadow
+            settings.overlay = overlay
+            yield from d.stable(area, name=label)  # EEVEE compiles its shaders first
+            times = []
+            spans.clear()
+            stats0 = dict(d.state.stats)
+            for _ in range(STEPS):
+                n = len(d.draws.get(key, ()))
+                rv3d.view_rotation = step @ rv3d.view_rotation
+                area.tag_redraw()
+                while len(d.draws.get(key, ())) == n:
+                    yield 0.0
+                times.append(d.draws[key][-1])
+            g = [1000.0 * (b - a) for a, b in zip(times, times[1:])]
+            gaps[label] += g
+            rounds[label].append(_summary(g)["median_ms"])
+            for name, v in spans.items():
+                toolkit[label].setdefault(name, []).extend(v)
+            for k, v in d.state.stats.items():
+                if v - stats0.get(k, 0):
+                    frames[label][k] = frames[label].get(k, 0) + v - stats0.get(k, 0)
+            d.log(f"round {r + 1} {label}: median {rounds[label][-1]:.0f} ms")
     results = {}
-    for label, shading, engine, wb_shadow, overlay in SETUPS:
-        if engine:
-            scene.render.engine = engine
-        space.shading.type = shading
-        space.shading.show_shadows = wb_shadow
-        settings.overlay = overlay
-        yield from d.stable(area, name=label)  # EEVEE compiles its shaders first
-        step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
-        times = []
-        spans.clear()
-        stats0 = dict(d.state.stats)
-        for _ in range(STEPS):
-            n = len(d.draws.get(key, ()))
-            rv3d.view_rotation = step @ rv3d.view_rotation
-            area.tag_redraw()
-            while len(d.draws.get(key, ())) == n:
-                yield 0.0
-            times.append(d.draws[key][-1])
-        gaps = sorted(1000.0 * (b - a) for a, b in zip(times, times[1:]))
-        results[label] = {"median_ms": gaps[len(gaps) // 2], "min_ms": gaps[0], "max_ms": gaps[-1], "n": len(gaps)}
-        if spans:
-            results[label]["toolkit_ms"] = {name: _median(v) for name, v in spans.items()}
-            results[label]["frames"] = {k: v - stats0.get(k, 0) for k, v in d.state.stats.items()}
-        d.log(f"{label}: median {results[label]['median_ms']:.0f} ms {results[label].get('toolkit_ms', '')}")
+    for label in gaps:
+        results[label] = {**_summary(gaps[label]), "round_medians_ms": rounds[label]}
+        if toolkit[label]:
+            results[label]["toolkit_ms"] = {name: _median(v) for name, v in toolkit[label].items()}
+            results[label]["frames"] = frames[label]
     d.record("orbit", results)
     d.record("region", [region.width, region.height])
     d.record("overlay_stats", dict(d.state.stats))
