@@ -269,6 +269,50 @@ def test_plan_silhouettes_takes_zpass_only_clear_of_the_hull():
     assert not zfail.zpass and zfail.quads == far.quads and zfail.caps > 0
 
 
+def test_volume_cache_keeps_light_space_volumes_for_a_moved_camera():
+    """With a cache, a second plan for the same casters and light under another camera takes every
+    caster's volumes from it (the z-pass choice made again) and gives the triangles an uncached plan gives."""
+    mesh = torus()
+    plan = SilhouettePlan(mesh, build_adjacency(mesh))
+    light = Light("point", (0.0, 0.0, 6.0), (0.0, 0.0, -1.0))
+    clear, between = np.eye(4), np.eye(4)
+    clear[:3, 3] = (-3.0, 4.0, 0.0)
+    view = _camera()
+    between[:3, 3] = 0.5 * (view.position + light.position)
+
+    class Obj(_Obj):
+        def __init__(self, matrix):
+            super().__init__(matrix)
+            self.mesh = mesh
+
+    casters = [Caster(0, Obj(clear), plan), Caster(1, Obj(between), plan)]
+    cache = planning.VolumeCache(1 << 30)
+    first = plan_silhouettes(casters, light, near_rectangle(view), 1.0, "auto", cache=cache)
+    assert cache.counters == {"volumes_planned": 2, "volumes_reused": 0, "volumes_uncached": 0}
+    cache.end_frame()
+    # the camera alone changes (no near plane: z-fail everywhere): nothing is planned again
+    second = plan_silhouettes(casters, light, None, 1.0, "auto", cache=cache)
+    assert cache.counters["volumes_planned"] == 2 and cache.counters["volumes_reused"] == 2
+    assert [v.light_space for v in second] == [v.light_space for v in first]
+    fresh = plan_silhouettes(casters, light, None, 1.0, "auto")
+    for got, want in zip(second, fresh):
+        assert got.zpass == want.zpass and (got.quads, got.caps) == (want.quads, want.caps)
+        assert got.groups.keys() == want.groups.keys()
+        assert all(np.array_equal(got.groups[k], want.groups[k]) for k in want.groups)
+    cache.end_frame()
+    # a moved light plans anew; what the frame did not use is dropped at its end
+    moved = Light("point", (0.5, 0.0, 6.0), (0.0, 0.0, -1.0))
+    plan_silhouettes(casters[:1], moved, None, 1.0, "auto", cache=cache)
+    assert cache.counters["volumes_planned"] == 3
+    cache.end_frame()
+    assert len(cache) == 1
+    # past the budget a plan is used for its frame and not kept
+    small = planning.VolumeCache(1)
+    plan_silhouettes(casters, light, None, 1.0, "auto", cache=small)
+    small.end_frame()
+    assert small.counters["volumes_uncached"] == 2 and len(small) == 0
+
+
 def test_planning_imports_without_blender():
     """The plain-numpy modules import with bpy, gpu, mathutils and bmesh unavailable, and the
     package's GPU names are loaded only when asked for."""
