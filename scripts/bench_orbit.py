@@ -38,7 +38,7 @@ def main(argv=None) -> int:
         print(f"bench_orbit: {line} (run scripts/gui_env.sh)", file=sys.stderr)
         return 1
     zip_path = harness.build_zip(tempfile.mkdtemp(prefix="bench-orbit-zip-"))
-    run = harness.run_blender(root, zip_path, os.path.join(GUI, "scn_bench_orbit.py"), "bench-orbit", timeout=590)
+    run = harness.run_blender(root, zip_path, os.path.join(GUI, "scn_bench_orbit.py"), "bench-orbit", timeout=1500)
     if run.rc != 0 or run.result.get("errors") or "orbit" not in run.records:
         print(f"bench_orbit: the Blender run failed (exit {run.rc}):", file=sys.stderr)
         print("\n".join(run.result.get("errors", [])) or run.log[-3000:], file=sys.stderr)
