@@ -1,13 +1,22 @@
 """Scenario of scripts/bench_orbit.py: the demo scene orbited 2 degrees per redraw under each shading setup, in one
-window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json."""
+window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json.  The setups
+take turns, ``BENCH_ROUNDS`` (3) rounds of ``BENCH_STEPS`` (16) redraws each, so the machine's changing load
+falls on all of them; each round's median is kept for ratios taken within one round.
+
+Where the toolkit's share of a redraw goes is recorded too: the region's size, the overlay's frame counters of
+each setup (renders, navigation renders, refines, blits) and the median wall time of each redraw spent in
+``overlay.draw_view`` and, inside it, in ``request.build`` (scene sync), the renderer and the blit (wrappers put
+on the module's functions; the GPU work lands wherever llvmpipe finishes it, mostly in the renderer)."""
 
 import math
 import os
+import time
 
 import bpy
 from mathutils import Quaternion
 
 STEPS = int(os.environ.get("BENCH_STEPS", "16"))
+ROUNDS = int(os.environ.get("BENCH_ROUNDS", "3"))
 SETUPS = [
     ("Solid", "SOLID", None, False, False),
     ("Solid + Workbench shadow", "SOLID", None, True, False),
@@ -16,6 +25,37 @@ SETUPS = [
     ("Rendered: EEVEE", "RENDERED", "BLENDER_EEVEE_NEXT", False, False),
     ("Rendered: Workbench", "RENDERED", "BLENDER_WORKBENCH", False, False),
 ]
+
+
+def _timed(spans: dict, name: str, fn):
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spans.setdefault(name, []).append(1000.0 * (time.perf_counter() - start))
+
+    return wrapper
+
+
+def _instrument(d, spans: dict) -> None:
+    """Time the toolkit's draw and its parts (module attributes: the overlay looks them up at each call)."""
+    overlay = d.module("shadow_addon.blender.overlay")
+    renderer_mod = d.module("shadow_addon.render.renderer")
+    overlay.draw_view = _timed(spans, "draw_view", overlay.draw_view)
+    overlay.request.build = _timed(spans, "request.build", overlay.request.build)
+    overlay.blit = _timed(spans, "blit", overlay.blit)
+    renderer_mod.Renderer.render = _timed(spans, "render", renderer_mod.Renderer.render)
+
+
+def _median(values) -> float:
+    values = sorted(values)
+    return round(values[len(values) // 2], 1) if values else 0.0
+
+
+def _summary(gaps) -> dict:
+    gaps = sorted(gaps)
+    return {"median_ms": gaps[len(gaps) // 2], "min_ms": gaps[0], "max_ms": gaps[-1], "n": len(gaps)}
 
 
 def scenario(d):
@@ -30,25 +70,46 @@ def scenario(d):
     rv3d = space.region_3d
     rv3d.view_distance *= 0.8
     key = region.as_pointer()
+    spans: dict = {}
+    _instrument(d, spans)
+    gaps = {label: [] for label, *_ in SETUPS}
+    rounds = {label: [] for label, *_ in SETUPS}  # each round's median, for ratios within a round
+    toolkit = {label: {} for label, *_ in SETUPS}
+    frames = {label: {} for label, *_ in SETUPS}
+    step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
+    for r in range(ROUNDS):  # interleaved: a change of the machine's load falls on every setup alike
+        for label, shading, engine, wb_shadow, overlay in SETUPS:
+            if engine:
+                scene.render.engine = engine
+            space.shading.type = shading
+            space.shading.show_shadows = wb_shadow
+            settings.overlay = overlay
+            yield from d.stable(area, name=label)  # EEVEE compiles its shaders first
+            times = []
+            spans.clear()
+            stats0 = dict(d.state.stats)
+            for _ in range(STEPS):
+                n = len(d.draws.get(key, ()))
+                rv3d.view_rotation = step @ rv3d.view_rotation
+                area.tag_redraw()
+                while len(d.draws.get(key, ())) == n:
+                    yield 0.0
+                times.append(d.draws[key][-1])
+            g = [1000.0 * (b - a) for a, b in zip(times, times[1:])]
+            gaps[label] += g
+            rounds[label].append(_summary(g)["median_ms"])
+            for name, v in spans.items():
+                toolkit[label].setdefault(name, []).extend(v)
+            for k, v in d.state.stats.items():
+                if v - stats0.get(k, 0):
+                    frames[label][k] = frames[label].get(k, 0) + v - stats0.get(k, 0)
+            d.log(f"round {r + 1} {label}: median {rounds[label][-1]:.0f} ms")
     results = {}
-    for label, shading, engine, wb_shadow, overlay in SETUPS:
-        if engine:
-            scene.render.engine = engine
-        space.shading.type = shading
-        space.shading.show_shadows = wb_shadow
-        settings.overlay = overlay
-        yield from d.stable(area, name=label)  # EEVEE compiles its shaders first
-        step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
-        times = []
-        for _ in range(STEPS):
-            n = len(d.draws.get(key, ()))
-            rv3d.view_rotation = step @ rv3d.view_rotation
-            area.tag_redraw()
-            while len(d.draws.get(key, ())) == n:
-                yield 0.0
-            times.append(d.draws[key][-1])
-        gaps = sorted(1000.0 * (b - a) for a, b in zip(times, times[1:]))
-        results[label] = {"median_ms": gaps[len(gaps) // 2], "min_ms": gaps[0], "max_ms": gaps[-1], "n": len(gaps)}
-        d.log(f"{label}: median {results[label]['median_ms']:.0f} ms")
+    for label in gaps:
+        results[label] = {**_summary(gaps[label]), "round_medians_ms": rounds[label]}
+        if toolkit[label]:
+            results[label]["toolkit_ms"] = {name: _median(v) for name, v in toolkit[label].items()}
+            results[label]["frames"] = frames[label]
     d.record("orbit", results)
+    d.record("region", [region.width, region.height])
     d.record("overlay_stats", dict(d.state.stats))
