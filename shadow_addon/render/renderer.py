@@ -21,6 +21,7 @@ from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
 from ..passes import composite, gbuffer, transparent
 from ..passes.technique import TechniqueResult
+from . import merge
 from . import registry as technique_registry
 
 
@@ -192,6 +193,7 @@ class Renderer:
         light_ubo = gpu_util.light_block(scene.lights, scene.ambient)
 
         self.resources.begin_frame()
+        scene = merge.merge_scene(scene, self.resources)  # many small static objects -> a few buckets (merge.py)
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo)
         self.passes_run["gbuffer"] += 1

@@ -1,0 +1,363 @@
+"""Batched merges of static geometry: many small opaque objects become a few world-space meshes.
+
+Every pass loops over ``scene.objects`` in Python (one G-buffer draw per object and material, per-object
+support points, caps, face culling, chunk ranges and depth draws per shadow-map slot, per-object
+silhouettes): 2,000 ico spheres of 80 triangles cost seconds a frame in that Python, not on the GPU.
+:func:`merge_scene` turns such a scene into one whose small objects are baked into world space and
+concatenated into *buckets* of up to :data:`BUCKET_TRIANGLES` triangles, so each pass sees a handful of
+objects.  :meth:`~shadow_addon.render.renderer.Renderer.render` calls it once, before the G-buffer.
+
+What is merged, and with what (the *class* of an object, :func:`merge_class`): opaque objects whose every
+material is a plain colour (their albedo goes into per-corner colours, :attr:`TriMesh.corner_colors`,
+emission into one merged material per emitted radiance), holdouts only with holdouts, closed meshes only
+with closed ones and open only with open (:attr:`TriMesh.report`: shadow volumes and the shadow map's face
+culling depend on it), objects with image textures only with objects whose materials are the same.  Never
+merged (passed through untouched): floors (the shadow map fits its slots around them apart), checker
+objects (the checker is in the object's own coordinates), blended, clipped or see-through materials (the
+transparency pass sorts objects; cut-outs need their own depth draws), instanced objects (``instances``),
+objects over :data:`MAX_OBJECT_TRIANGLES` (already one cheap draw each), a class with a single member, and
+every object of a scene with fewer than :data:`MIN_OBJECTS` mergeable ones: ordinary scenes render exactly
+as before.
+
+Buckets are spatially coherent and stable: the centres of a class's objects are placed on an absolute
+power-of-two grid (the smallest aligned cube holding them all), sorted by Morton code, and an octree node
+over the budget is split into its children, consecutive small siblings packed together up to the budget.
+Moving an object inside its node changes only its own bucket; every other bucket keeps its key, so its
+G-buffer batches and the techniques' per-mesh caches (support points, caps, shadow-volume adjacency, all
+keyed by ``mesh.key``) are reused.  A bucket is cached in ``Resources`` (kind ``merge_bucket``, counted by
+``stats["merge_bucket_built"]``) under a hash of its members' ``mesh.key``, matrix bytes, material keys and
+flags, and the merged mesh's ``key`` *is* that hash: nothing rehashes the merged content.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+
+from ..core.mesh import ManifoldReport, TriMesh
+from ..core.scene import Material, SceneObject
+
+ENABLED = True
+"""Module switch: False renders every scene unmerged (tests compare both)."""
+MIN_OBJECTS = 64
+"""A scene with fewer mergeable objects than this is passed through unchanged."""
+MAX_OBJECT_TRIANGLES = 4096
+"""Objects with more triangles are drawn on their own (their per-object cost is small beside their own)."""
+BUCKET_TRIANGLES = 32768
+"""Triangle budget of one merged bucket (the shadow map's chunks of 1,024 still cull inside it)."""
+MORTON_LEVELS = 10
+"""Octree levels of the grid the bucketing sorts centres on (10: 1,024 cells per axis, 30-bit codes)."""
+
+
+# -- pure numpy: bucketing and baking ---------------------------------------------------------------
+
+
+def morton_codes(cells: np.ndarray, levels: int = MORTON_LEVELS) -> np.ndarray:
+    """Morton (Z-order) codes of integer cells ``(N, 3)`` in ``0 .. 2**levels - 1``: bit ``b`` of axis ``a``
+    goes to bit ``3 b + a``, so a code's top ``3 k`` bits name its octree node at level ``k``."""
+    cells = np.asarray(cells, np.int64)
+    code = np.zeros(len(cells), np.int64)
+    for bit in range(levels):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return code
+
+
+def root_cube(centres: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(origin, size)``: the smallest power-of-two cube on the absolute grid of its own size (or that grid
+    shifted by half a cube, which holds any set that straddles a boundary of the first) that holds every
+    centre.  Absolute, so it stays put while objects move inside it (bucket membership is stable)."""
+    lo, hi = centres.min(axis=0), centres.max(axis=0)
+    extent = max(float((hi - lo).max()), 1e-6)
+    size = float(2.0 ** np.ceil(np.log2(extent)))
+    while True:
+        for shift in (0.0, 0.5 * size):
+            origin = np.floor((lo - shift) / size) * size + shift
+            if np.all(hi < origin + size):
+                return origin, size
+        size *= 2.0
+
+
+def buckets(centres: np.ndarray, triangles: np.ndarray, budget: int | None = None) -> list[np.ndarray]:
+    """Group objects (their world centres ``(N, 3)`` and triangle counts ``(N,)``) into spatially coherent
+    buckets of at most ``budget`` triangles (an object over it alone): a list of index arrays, each in
+    Morton order, covering every object once.
+
+    An octree node (a run of equal code prefixes) within the budget is one bucket; one over it splits into
+    its children, consecutive children within the budget packed together; a cell at the last level still
+    over it is cut in Morton order.  ``budget`` defaults to :data:`BUCKET_TRIANGLES`."""
+    budget = BUCKET_TRIANGLES if budget is None else int(budget)
+    centres = np.asarray(centres, np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, np.int64).reshape(-1)
+    n = len(centres)
+    if n == 0:
+        return []
+    origin, size = root_cube(centres)
+    top = (1 << MORTON_LEVELS) - 1
+    cells = np.clip(((centres - origin) / size * (top + 1)).astype(np.int64), 0, top)
+    code = morton_codes(cells)
+    order = np.argsort(code, kind="stable")
+    code = code[order]
+    cum = np.concatenate([[0], np.cumsum(triangles[order])])
+    groups: list[tuple[int, int]] = []
+
+    def cut(a: int, b: int) -> None:  # one cell: runs in order, each within the budget
+        start = a
+        for i in range(a + 1, b):
+            if cum[i + 1] - cum[start] > budget:
+                groups.append((start, i))
+                start = i
+        groups.append((start, b))
+
+    def split(a: int, b: int, level: int) -> None:  # order[a:b] share the top 3 * level bits
+        if cum[b] - cum[a] <= budget:
+            groups.append((a, b))
+            return
+        if level == MORTON_LEVELS:
+            cut(a, b)
+            return
+        child = (code[a:b] >> (3 * (MORTON_LEVELS - level - 1))) & 7
+        edges = a + np.searchsorted(child, np.arange(9))
+        run = None
+        for k in range(8):
+            ca, cb = int(edges[k]), int(edges[k + 1])
+            if ca == cb:
+                continue
+            if cum[cb] - cum[ca] > budget:
+                if run is not None:
+                    groups.append(run)
+                    run = None
+                split(ca, cb, level + 1)
+            elif run is not None and cum[cb] - cum[run[0]] <= budget:
+                run = (run[0], cb)
+            else:
+                if run is not None:
+                    groups.append(run)
+                run = (ca, cb)
+        if run is not None:
+            groups.append(run)
+
+    split(0, n, 0)
+    return [order[a:b] for a, b in groups]
+
+
+def bake(parts: list[dict]) -> dict:
+    """Concatenate meshes placed by their matrices into one world-space triangle list.
+
+    Each part: ``positions (V, 3)``, ``triangles (T, 3)``, ``normals (T, 3, 3)`` (local corner normals),
+    ``matrix (4, 4)``, ``colors (T, 3, 3)``, ``material_index (T,)`` and optionally ``uvs (T, 3, 2)``.
+    Returns the same keys for the merged mesh: positions transformed, normals by the inverse transpose
+    (scaled as the G-buffer's vertex stage does, not normalised: the fragment stage normalises the
+    interpolated normal, so merged and unmerged shade alike), and the corners of a mirrored part (negative
+    determinant) swapped so its outside stays counter-clockwise."""
+    pos, tris, nors, cols, mats, uvs = [], [], [], [], [], []
+    offset = 0
+    any_uv = any(p.get("uvs") is not None for p in parts)
+    for p in parts:
+        m = np.asarray(p["matrix"], np.float64)
+        lin = m[:3, :3]
+        pos.append(np.asarray(p["positions"], np.float64) @ lin.T + m[:3, 3])
+        len0 = float(np.linalg.norm(lin[:, 0]))
+        k = 2.0 ** -np.floor(np.log2(len0)) if 0.0 < len0 < 3.0e38 else 1.0
+        try:
+            nmat = np.linalg.inv(lin * k).T
+        except np.linalg.LinAlgError:
+            nmat = np.zeros((3, 3))
+        t = np.asarray(p["triangles"], np.int64) + offset
+        n = np.asarray(p["normals"], np.float64) @ (nmat * k).T
+        c = np.asarray(p["colors"], np.float32)
+        uv = p.get("uvs")
+        if uv is None and any_uv:
+            uv = np.zeros((len(t), 3, 2), np.float32)
+        if np.linalg.det(lin) < 0.0:  # mirrored: swap corners 1 and 2 of every triangle
+            swap = [0, 2, 1]
+            t, n, c = t[:, swap], n[:, swap], c[:, swap]
+            uv = uv[:, swap] if uv is not None else None
+        offset += len(p["positions"])
+        tris.append(t)
+        nors.append(n.astype(np.float32))
+        cols.append(c)
+        mats.append(np.asarray(p["material_index"], np.int32))
+        if uv is not None:
+            uvs.append(np.asarray(uv, np.float32))
+    return {
+        "positions": np.concatenate(pos),
+        "triangles": np.concatenate(tris).astype(np.int32),
+        "normals": np.concatenate(nors),
+        "colors": np.concatenate(cols),
+        "material_index": np.concatenate(mats),
+        "uvs": np.concatenate(uvs) if any_uv else None,
+    }
+
+
+# -- objects: what merges with what ------------------------------------------------------------------
+
+
+def _f(a) -> bytes:
+    return np.asarray(a, np.float64).tobytes()
+
+
+def _plain(mat) -> bool:
+    """A material whose albedo is one colour (or the mesh's colours) and whose opacity is 1."""
+    return mat.blend == "opaque" and mat.image is None and mat.alpha_image is None
+
+
+def material_key(mat) -> bytes:
+    """What tells two materials apart for merging (their look in every pass)."""
+    if mat is None:
+        return b"none"
+    parts = [_f(mat.color), _f(mat.emission), bytes([mat.vertex_colors]), mat.blend.encode(), _f(mat.alpha)]
+    for img in (mat.image, mat.alpha_image):
+        parts.append(b"-" if img is None else f"{img.key}/{img.interpolation}".encode())
+    return b"|".join(parts)
+
+
+def mergeable(obj) -> bool:
+    """Whether ``obj`` may be merged at all (see the module docstring for why each kind is not)."""
+    if getattr(obj, "instances", None) is not None or obj.is_floor or obj.checker > 0:
+        return False
+    if len(obj.mesh.triangles) == 0 or len(obj.mesh.triangles) > MAX_OBJECT_TRIANGLES:
+        return False
+    if any(m is not None and m.blend != "opaque" for m in obj.materials):
+        return False
+    return bool(np.all(np.isfinite(obj.matrix))) and bool(np.all(np.isfinite(obj.mesh.positions)))
+
+
+def merge_class(obj, closed: bool) -> tuple:
+    """Objects merge only within one class: holdout or not, closed or open, and for objects with image
+    textures the exact materials (plain-colour objects all share one)."""
+    plain = all(m is None or _plain(m) for m in obj.materials)
+    materials = None if plain else tuple(material_key(m) for m in obj.materials)
+    return (bool(obj.holdout), bool(closed), materials)
+
+
+def _signature(obj) -> bytes:
+    """A member's part of its bucket's key: mesh content key, matrix bytes, colour, material keys, flags."""
+    return b"|".join(
+        [obj.mesh.key.encode(), obj.matrix.tobytes(), _f(obj.color), bytes([obj.holdout])]
+        + [material_key(m) for m in obj.materials]
+    )
+
+
+def _corner_colors(obj) -> np.ndarray:
+    """Each corner's albedo as the G-buffer composes it for a plain material (``gbuffer.bind_albedo``): the
+    mesh's own colours where it has them and there is no material (or one that reads them), else the
+    material's colour, else the object's."""
+    mesh = obj.mesh
+    t = len(mesh.triangles)
+    if mesh.corner_colors is not None:
+        own = mesh.corner_colors.astype(np.float32)
+    elif mesh.colors is not None:
+        own = mesh.colors[mesh.triangles].astype(np.float32)
+    else:
+        own = None
+    out = np.empty((t, 3, 3), np.float32)
+    for index, tris in mesh.material_groups:
+        mat = obj.material(index)
+        if own is not None and (mat is None or mat.vertex_colors):
+            out[tris] = own[tris]
+        else:
+            out[tris] = np.asarray(mat.color if mat is not None else obj.color, np.float32)
+    return out
+
+
+def _build_bucket(members: list, key: str) -> SceneObject:
+    """One merged object from ``members`` (one class, Morton order): a world-space TriMesh whose key is
+    ``key``, identity matrix, and a material list: one vertex-colour material per emitted radiance for
+    plain materials, the members' own materials (shared: the class says they are the same) otherwise."""
+    materials: list[Material] = []
+    slots: dict[bytes, int] = {}
+    parts = []
+    for obj in members:
+        mesh = obj.mesh
+        local = np.zeros(max(len(obj.materials), 1) + 1, np.int32)
+        for index in range(len(local)):
+            mat = obj.material(index)
+            if mat is None or _plain(mat):
+                emission = np.zeros(3) if mat is None else mat.emission
+                skey = b"plain" + _f(emission)
+                if skey not in slots:
+                    slots[skey] = len(materials)
+                    materials.append(Material("merged", np.ones(3), emission=emission.copy(), vertex_colors=True))
+            else:
+                skey = b"own" + material_key(mat)
+                if skey not in slots:
+                    slots[skey] = len(materials)
+                    materials.append(mat)
+            local[index] = slots[skey]
+        mi = mesh.material_index if mesh.material_index is not None else np.zeros(len(mesh.triangles), np.int32)
+        mi = np.where((mi >= 0) & (mi < len(obj.materials)), mi, len(local) - 1)  # no material: plain colour
+        if not obj.materials:
+            mi = np.zeros(len(mesh.triangles), np.int32)
+        parts.append(
+            {
+                "positions": mesh.positions,
+                "triangles": mesh.triangles,
+                "normals": mesh.corner_normals,
+                "matrix": obj.matrix,
+                "colors": _corner_colors(obj),
+                "material_index": local[mi],
+                "uvs": mesh.uvs,
+            }
+        )
+    baked = bake(parts)
+    names = [o.name for o in members]
+    shown = ", ".join(names[:3]) + (f", ... {names[-1]}" if len(names) > 3 else "")
+    name = f"{len(members)} merged objects ({shown})"
+    merged = TriMesh(
+        baked["positions"],
+        baked["triangles"],
+        name=name,
+        source={"type": "merged", "objects": names},
+        normals=baked["normals"],
+        uvs=baked["uvs"],
+        material_index=baked["material_index"],
+        corner_colors=baked["colors"],
+    )
+    merged.__dict__["key"] = key  # cached_property: the members' hash, never the content
+    reports = [o.mesh.report for o in members]
+    merged.__dict__["report"] = ManifoldReport(  # a disjoint union: the members' counts add up
+        *(sum(getattr(r, f.name) for r in reports) for f in dataclasses.fields(ManifoldReport))
+    )
+    return SceneObject(merged, np.eye(4), materials=materials, name=name, holdout=members[0].holdout)
+
+
+def merge_scene(scene, resources):
+    """``scene`` with its small static objects merged into cached buckets (see the module docstring), or
+    ``scene`` itself when nothing merges.  ``resources`` (:class:`~shadow_addon.core.resources.Resources`)
+    keeps each bucket between frames."""
+    if not ENABLED:
+        return scene
+    candidates = [i for i, o in enumerate(scene.objects) if mergeable(o)]
+    if len(candidates) < MIN_OBJECTS:
+        return scene
+    classes: dict[tuple, list[int]] = {}
+    for i in candidates:
+        obj = scene.objects[i]
+        closed = resources.cache("merge_closed", obj.mesh.key, lambda m=obj.mesh: bool(m.report.closed))
+        classes.setdefault(merge_class(obj, closed), []).append(i)
+    merged_ids: set[int] = set()
+    out = []
+    for members in classes.values():
+        if len(members) < 2:
+            continue
+        objs = [scene.objects[i] for i in members]
+        centres = np.array([o.matrix[:3, :3] @ ((o.mesh.bounds[0] + o.mesh.bounds[1]) / 2) for o in objs])
+        centres += np.array([o.matrix[:3, 3] for o in objs])
+        counts = np.array([len(o.mesh.triangles) for o in objs])
+        for group in buckets(centres, counts):
+            if len(group) < 2:
+                continue
+            bucket = [objs[g] for g in group]
+            h = hashlib.blake2b(digest_size=16)
+            for o in bucket:
+                h.update(_signature(o))
+            key = "merged-" + h.hexdigest()
+            out.append(resources.cache("merge_bucket", key, lambda b=bucket, k=key: _build_bucket(b, k)))
+            merged_ids.update(members[g] for g in group)
+    if not merged_ids:
+        return scene
+    kept = [o for i, o in enumerate(scene.objects) if i not in merged_ids]
+    return dataclasses.replace(scene, objects=kept + out)
