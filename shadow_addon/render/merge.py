@@ -143,52 +143,63 @@ def buckets(centres: np.ndarray, triangles: np.ndarray, budget: int | None = Non
     return [order[a:b] for a, b in groups]
 
 
+def inverse_transposes(lin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(inverse transposes (N, 3, 3), determinants (N,))`` of ``N`` 3x3 matrices, from cofactors (no
+    LAPACK call per matrix: under load its threads cost milliseconds each); a singular one gives zeros."""
+    c0, c1, c2 = lin[:, :, 0], lin[:, :, 1], lin[:, :, 2]
+    cof = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=2)  # columns
+    det = np.einsum("ij,ij->i", c0, cof[:, :, 0])
+    safe = np.where(det != 0.0, det, 1.0)
+    return np.where((det != 0.0)[:, None, None], cof / safe[:, None, None], 0.0), det
+
+
 def bake(parts: list[dict]) -> dict:
-    """Concatenate meshes placed by their matrices into one world-space triangle list.
+    """Concatenate meshes placed by their matrices into one world-space triangle list (vectorised over
+    every part's vertices and corners at once).
 
     Each part: ``positions (V, 3)``, ``triangles (T, 3)``, ``normals (T, 3, 3)`` (local corner normals),
     ``matrix (4, 4)``, ``colors (T, 3, 3)``, ``material_index (T,)`` and optionally ``uvs (T, 3, 2)``.
     Returns the same keys for the merged mesh: positions transformed, normals by the inverse transpose
-    (scaled as the G-buffer's vertex stage does, not normalised: the fragment stage normalises the
-    interpolated normal, so merged and unmerged shade alike), and the corners of a mirrored part (negative
-    determinant) swapped so its outside stays counter-clockwise."""
-    pos, tris, nors, cols, mats, uvs = [], [], [], [], [], []
-    offset = 0
-    any_uv = any(p.get("uvs") is not None for p in parts)
-    for p in parts:
-        m = np.asarray(p["matrix"], np.float64)
-        lin = m[:3, :3]
-        pos.append(np.asarray(p["positions"], np.float64) @ lin.T + m[:3, 3])
-        len0 = float(np.linalg.norm(lin[:, 0]))
-        k = 2.0 ** -np.floor(np.log2(len0)) if 0.0 < len0 < 3.0e38 else 1.0
-        try:
-            nmat = np.linalg.inv(lin * k).T
-        except np.linalg.LinAlgError:
-            nmat = np.zeros((3, 3))
-        t = np.asarray(p["triangles"], np.int64) + offset
-        n = np.asarray(p["normals"], np.float64) @ (nmat * k).T
-        c = np.asarray(p["colors"], np.float32)
-        uv = p.get("uvs")
-        if uv is None and any_uv:
-            uv = np.zeros((len(t), 3, 2), np.float32)
-        if np.linalg.det(lin) < 0.0:  # mirrored: swap corners 1 and 2 of every triangle
-            swap = [0, 2, 1]
-            t, n, c = t[:, swap], n[:, swap], c[:, swap]
-            uv = uv[:, swap] if uv is not None else None
-        offset += len(p["positions"])
-        tris.append(t)
-        nors.append(n.astype(np.float32))
-        cols.append(c)
-        mats.append(np.asarray(p["material_index"], np.int32))
-        if uv is not None:
-            uvs.append(np.asarray(uv, np.float32))
+    (as the G-buffer's vertex stage does, not normalised: the fragment stage normalises the interpolated
+    normal, so merged and unmerged shade alike), and the corners of a mirrored part (negative determinant)
+    swapped so its outside stays counter-clockwise."""
+    n_v = np.array([len(p["positions"]) for p in parts])
+    n_t = np.array([len(p["triangles"]) for p in parts])
+    m = np.stack([np.asarray(p["matrix"], np.float64) for p in parts])
+    lin = m[:, :3, :3]
+    inv_t, det = inverse_transposes(lin)
+    vi, ti = np.repeat(np.arange(len(parts)), n_v), np.repeat(np.arange(len(parts)), n_t)
+    local = np.concatenate([np.asarray(p["positions"], np.float64) for p in parts])
+    positions = np.einsum("vij,vj->vi", lin[vi], local) + m[vi, :3, 3]
+    offsets = np.concatenate([[0], np.cumsum(n_v)[:-1]])
+    triangles = np.concatenate([np.asarray(p["triangles"], np.int64) for p in parts]) + offsets[ti][:, None]
+    normals = np.concatenate([np.asarray(p["normals"], np.float64) for p in parts])
+    normals = np.einsum("tij,tkj->tki", inv_t[ti], normals)
+    colors = np.concatenate([np.asarray(p["colors"], np.float32) for p in parts])
+    material_index = np.concatenate([np.asarray(p["material_index"], np.int32) for p in parts])
+    uvs = None
+    if any(p.get("uvs") is not None for p in parts):
+        uvs = np.concatenate(
+            [
+                np.asarray(p["uvs"] if p.get("uvs") is not None else np.zeros((k, 3, 2)), np.float32)
+                for p, k in zip(parts, n_t)
+            ]
+        )
+    flip = det[ti] < 0.0  # mirrored: swap corners 1 and 2 of each of its triangles
+    if flip.any():
+        swap = [0, 2, 1]
+        triangles[flip] = triangles[flip][:, swap]
+        normals[flip] = normals[flip][:, swap]
+        colors[flip] = colors[flip][:, swap]
+        if uvs is not None:
+            uvs[flip] = uvs[flip][:, swap]
     return {
-        "positions": np.concatenate(pos),
-        "triangles": np.concatenate(tris).astype(np.int32),
-        "normals": np.concatenate(nors),
-        "colors": np.concatenate(cols),
-        "material_index": np.concatenate(mats),
-        "uvs": np.concatenate(uvs) if any_uv else None,
+        "positions": positions,
+        "triangles": triangles.astype(np.int32),
+        "normals": normals.astype(np.float32),
+        "colors": colors,
+        "material_index": material_index,
+        "uvs": uvs,
     }
 
 
@@ -215,14 +226,19 @@ def material_key(mat) -> bytes:
 
 
 def mergeable(obj) -> bool:
-    """Whether ``obj`` may be merged at all (see the module docstring for why each kind is not)."""
-    if getattr(obj, "instances", None) is not None or obj.is_floor or obj.checker > 0:
+    """Whether ``obj`` may be merged at all, as far as its kind says (see the module docstring for why each
+    kind is not); :func:`merge_scene` also leaves out non-finite matrices and meshes."""
+    if getattr(obj, "instances", None) is not None or obj.checker > 0 or obj.is_floor:
         return False
-    if len(obj.mesh.triangles) == 0 or len(obj.mesh.triangles) > MAX_OBJECT_TRIANGLES:
+    if not 0 < len(obj.mesh.triangles) <= MAX_OBJECT_TRIANGLES:
         return False
-    if any(m is not None and m.blend != "opaque" for m in obj.materials):
-        return False
-    return bool(np.all(np.isfinite(obj.matrix))) and bool(np.all(np.isfinite(obj.mesh.positions)))
+    return not any(m is not None and m.blend != "opaque" for m in obj.materials)
+
+
+def _mesh_info(mesh) -> tuple:
+    """``(closed, finite, local centre)`` of a mesh, cached by :func:`merge_scene` under its key."""
+    lo, hi = mesh.bounds
+    return bool(mesh.report.closed), bool(np.all(np.isfinite(mesh.positions))), (lo + hi) / 2.0
 
 
 def merge_class(obj, closed: bool) -> tuple:
@@ -333,31 +349,33 @@ def merge_scene(scene, resources):
     candidates = [i for i, o in enumerate(scene.objects) if mergeable(o)]
     if len(candidates) < MIN_OBJECTS:
         return scene
+    objs = [scene.objects[i] for i in candidates]
+    infos = [resources.cache("merge_mesh", o.mesh.key, lambda m=o.mesh: _mesh_info(m)) for o in objs]
+    mats = np.stack([o.matrix for o in objs])
+    finite = np.isfinite(mats).all(axis=(1, 2)) & np.array([info[1] for info in infos])
+    centres = np.einsum("nij,nj->ni", mats[:, :3, :3], np.array([info[2] for info in infos])) + mats[:, :3, 3]
     classes: dict[tuple, list[int]] = {}
-    for i in candidates:
-        obj = scene.objects[i]
-        closed = resources.cache("merge_closed", obj.mesh.key, lambda m=obj.mesh: bool(m.report.closed))
-        classes.setdefault(merge_class(obj, closed), []).append(i)
-    merged_ids: set[int] = set()
+    for k, obj in enumerate(objs):
+        if finite[k]:
+            classes.setdefault(merge_class(obj, infos[k][0]), []).append(k)
+    merged: set[int] = set()
     out = []
     for members in classes.values():
         if len(members) < 2:
             continue
-        objs = [scene.objects[i] for i in members]
-        centres = np.array([o.matrix[:3, :3] @ ((o.mesh.bounds[0] + o.mesh.bounds[1]) / 2) for o in objs])
-        centres += np.array([o.matrix[:3, 3] for o in objs])
-        counts = np.array([len(o.mesh.triangles) for o in objs])
-        for group in buckets(centres, counts):
+        members = np.array(members)
+        counts = np.array([len(objs[k].mesh.triangles) for k in members])
+        for group in buckets(centres[members], counts):
             if len(group) < 2:
                 continue
-            bucket = [objs[g] for g in group]
+            bucket = [objs[k] for k in members[group]]
             h = hashlib.blake2b(digest_size=16)
             for o in bucket:
                 h.update(_signature(o))
             key = "merged-" + h.hexdigest()
             out.append(resources.cache("merge_bucket", key, lambda b=bucket, k=key: _build_bucket(b, k)))
-            merged_ids.update(members[g] for g in group)
-    if not merged_ids:
+            merged.update(candidates[k] for k in members[group])
+    if not merged:
         return scene
-    kept = [o for i, o in enumerate(scene.objects) if i not in merged_ids]
+    kept = [o for i, o in enumerate(scene.objects) if i not in merged]
     return dataclasses.replace(scene, objects=kept + out)

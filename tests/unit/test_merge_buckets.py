@@ -100,6 +100,9 @@ def test_bake_transforms_and_keeps_mirrored_outside_counter_clockwise():
     p = baked["positions"][baked["triangles"][:n_t].reshape(-1)] - m[:3, 3]
     assert np.all(np.einsum("ij,ij->i", n, p) > 0)
     assert merged.report.closed
+    lin = np.random.default_rng(2).normal(size=(5, 3, 3))
+    inv_t, det = merge.inverse_transposes(lin)
+    assert np.allclose(inv_t, np.linalg.inv(lin).transpose(0, 2, 1)) and np.allclose(det, np.linalg.det(lin))
 
 
 def test_what_merges_with_what():
