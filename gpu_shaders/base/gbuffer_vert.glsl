@@ -7,15 +7,25 @@
  * so the inverse's determinant stays in float32's range for a mesh scaled by 1e-12 or 1e12
  * (where it over- or underflowed into NaN normals).  `local_pos` feeds the
  * checker pattern, which is defined in the object's own XY plane; `tex_uv` the material image.
+ *
+ * INSTANCED (an instanced object, one draw for all its instances): the model matrix of instance
+ * gl_InstanceID and its normal matrix (computed on the CPU) come from `instance_mats`
+ * (instance_lib.glsl); `model` is then the identity.
  */
 void main()
 {
+#ifdef INSTANCED
+  mat4 inst = instance_model(gl_InstanceID);
+  vec4 world = model * (inst * vec4(pos, 1.0));
+  world_nor = mat3(model) * (instance_normal(gl_InstanceID) * nor);
+#else
   vec4 world = model * vec4(pos, 1.0);
-  world_pos = world.xyz;
   mat3 m = mat3(model);
   float len0 = length(m[0]);
   float k = (len0 > 0.0 && len0 < 3.0e38) ? exp2(-floor(log2(len0))) : 1.0;
   world_nor = transpose(inverse(m * k)) * (nor * k);
+#endif
+  world_pos = world.xyz;
   local_pos = pos;
   tex_uv = uv;
   vertex_color = vcol;

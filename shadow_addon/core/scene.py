@@ -283,6 +283,13 @@ class SceneObject:
 
     ``materials`` (indexed by the mesh's ``material_index``) give the albedo per triangle;
     triangles whose index has no material, and objects without materials, use ``color``.
+
+    ``instances``: ``None`` for one placement (``matrix``), or an ``(N, 4, 4)`` array of object -> world
+    matrices, one per instance: the object is then drawn, casts and is culled once per row, and ``matrix`` is
+    only ``instances[0]`` (kept so code that needs one frame, e.g. the floor's plane, still has one; it
+    places nothing by itself).  Code that handles one placement only reads :meth:`placements` or calls
+    :meth:`instance` / :func:`~shadow_addon.render.instancing.expand_instances`; none may draw ``matrix``
+    alone.  :func:`~shadow_addon.render.instancing.group_instances` makes them inside the renderer.
     """
 
     mesh: TriMesh
@@ -293,8 +300,14 @@ class SceneObject:
     materials: list = field(default_factory=list)
     name: str = ""
     holdout: bool = False  # Blender's holdout: occludes and casts shadows, shows as alpha 0
+    instances: np.ndarray | None = None  # (N, 4, 4) object -> world per instance (see the class docstring)
 
     def __post_init__(self):
+        if self.instances is not None:
+            self.instances = np.ascontiguousarray(self.instances, dtype=np.float64).reshape(-1, 4, 4)
+            if len(self.instances) == 0:
+                raise ValueError(f"object {self.name or self.mesh.name!r}: instances is empty")
+            self.matrix = self.instances[0]
         self.matrix = np.asarray(self.matrix, dtype=np.float64).reshape(4, 4)
         self.color = np.asarray(self.color, dtype=np.float64).reshape(3)
         self.name = self.name or self.mesh.name
@@ -322,9 +335,30 @@ class SceneObject:
     def is_floor(self) -> bool:
         return self.mesh.source.get("type") == "floor"
 
+    @property
+    def count(self) -> int:
+        """How many placements it has: ``len(instances)``, else 1."""
+        return 1 if self.instances is None else len(self.instances)
+
+    def placements(self) -> np.ndarray:
+        """Every object -> world matrix it is drawn with, ``(count, 4, 4)``."""
+        return self.matrix[None] if self.instances is None else self.instances
+
+    def instance(self, i: int) -> SceneObject:
+        """Placement ``i`` as an object of its own (the same mesh, materials and flags; no ``instances``)."""
+        import dataclasses
+
+        if self.instances is None:
+            return self
+        return dataclasses.replace(self, matrix=self.instances[i].copy(), instances=None)
+
     def world_positions(self) -> np.ndarray:
+        """The mesh's vertices in the world, every instance's after the other (``count * V`` rows)."""
         p = self.mesh.positions
-        return p @ self.matrix[:3, :3].T + self.matrix[:3, 3]
+        if self.instances is None:
+            return p @ self.matrix[:3, :3].T + self.matrix[:3, 3]
+        m = self.instances
+        return (np.einsum("nij,vj->nvi", m[:, :3, :3], p) + m[:, None, :3, 3]).reshape(-1, 3)
 
     def to_dict(self) -> dict:
         return {
@@ -332,6 +366,7 @@ class SceneObject:
             "source": dict(self.mesh.source),
             "materials": [m.to_dict() if m is not None else None for m in self.materials],
             "matrix": self.matrix.tolist(),
+            **({"instances": len(self.instances)} if self.instances is not None else {}),
             "color": self.color.tolist(),
             "checker": float(self.checker),
             "report": self.mesh.report.as_dict() if not self.is_floor else None,

@@ -13,6 +13,7 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
+from ..core.instances import INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, matrix_texels, visible
 from ..core.scene import ALPHA_THRESHOLD
 from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
@@ -66,10 +67,21 @@ def interface():
     )
 
 
-def add_surface_stage(info) -> None:
+def add_instancing(info, slot: int) -> None:
+    """Declare the instanced variant of a vertex stage on ``info``: the ``INSTANCED`` define, the matrix
+    texture ``instance_mats`` at sampler ``slot`` and its layout's defines (``base/instance_lib.glsl``,
+    which the stage's source must be preceded by)."""
+    info.define("INSTANCED")
+    info.define("INSTANCES_PER_ROW", str(INSTANCES_PER_ROW))
+    info.define("TEXELS_PER_INSTANCE", str(TEXELS_PER_INSTANCE))
+    info.sampler(slot, "FLOAT_2D", "instance_mats")
+
+
+def add_surface_stage(info, instanced: bool = False) -> None:
     """Declare on ``info`` what every surface draw shares (the G-buffer's, the transparency pass's): the
     material samplers (albedo image, opacity texture), the mesh's position, normal, UV and colour in,
-    :func:`interface` out, and the vertex stage ``base/gbuffer_vert.glsl``."""
+    :func:`interface` out, and the vertex stage ``base/gbuffer_vert.glsl`` (``instanced``: its variant that
+    reads each instance's matrices, see :func:`add_instancing`)."""
     info.sampler(0, "FLOAT_2D", "albedo_image")
     info.sampler(1, "FLOAT_2D", "alpha_tex")
     info.vertex_in(0, "VEC3", "pos")
@@ -77,17 +89,32 @@ def add_surface_stage(info) -> None:
     info.vertex_in(2, "VEC2", "uv")
     info.vertex_in(3, "VEC3", "vcol")
     info.vertex_out(interface())
-    info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
+    if instanced:
+        add_instancing(info, 2)
+        info.vertex_source(gpu_util.shader_source("base/instance_lib.glsl", "base/gbuffer_vert.glsl"))
+    else:
+        info.vertex_source(gpu_util.shader_source("base/gbuffer_vert.glsl"))
 
 
-def shader() -> gpu.types.GPUShader:
+def instance_texture(matrices: np.ndarray) -> gpu.types.GPUTexture:
+    """The matrix texture of one instanced draw (RGBA32F, see :func:`~shadow_addon.core.instances.matrix_texels`);
+    freed with the last reference to it."""
+    texels = matrix_texels(matrices)
+    flat = texels.reshape(-1)
+    data = gpu.types.Buffer("FLOAT", flat.size, flat)
+    return gpu_util.new_texture((texels.shape[1], texels.shape[0]), "instance matrices", format="RGBA32F", data=data)
+
+
+def shader(instanced: bool = False) -> gpu.types.GPUShader:
+    """The G-buffer shader; ``instanced``: the variant that draws every instance of an object in one draw."""
+
     def build():
         info = gpu.types.GPUShaderCreateInfo()
         info.typedef_source(gpu_util.VIEW_BLOCK_GLSL)
         info.uniform_buf(0, "ViewBlock", "view_data")
         for pc in PUSH_CONSTANTS:
             info.push_constant(*pc)
-        add_surface_stage(info)
+        add_surface_stage(info, instanced)
         info.fragment_out(0, "VEC4", "out_albedo")
         info.fragment_out(1, "VEC4", "out_position")
         info.fragment_out(2, "VEC4", "out_normal")
@@ -96,7 +123,7 @@ def shader() -> gpu.types.GPUShader:
         )
         return info
 
-    return gpu_util.cached_shader("gbuffer", build)
+    return gpu_util.cached_shader("gbuffer_instanced" if instanced else "gbuffer", build)
 
 
 class GBuffer:
@@ -144,33 +171,67 @@ def dummy_image() -> gpu.types.GPUTexture:
     return _DUMMY_IMAGE[0]
 
 
-def draw_scene(sh, resources, scene) -> list:
+def draw_scene(sh, resources, scene, instanced=None, view_proj=None) -> list:
     """Draw every object with ``sh``, one draw per material: colour or image, the checker floor, or the
     mesh's vertex colours (an OBJ's ``v x y z r g b``, a Blender colour attribute) when it has no
     material or its material reads them (push constants ``model``, ``base_color``, ``checker_size``,
     ``checker_dark``, ``image_mode``, ``surface``).  Returns the emission table: the linear radiance
-    of each distinct emitting material, entry k - 1 for surface code k."""
+    of each distinct emitting material, entry k - 1 for surface code k.
+
+    An instanced object (``SceneObject.instances``) is drawn with the shader ``instanced`` (its variant of
+    ``sh``, bound with the same view block), one draw per material for all its instances that the clip
+    volume of ``view_proj`` (world -> clip; None: all) can hold; ``resources.stats`` counts the instances
+    drawn and culled (``gbuffer_instances_drawn`` / ``_culled``)."""
     emitters: dict[tuple, int] = {}
     try:
         for obj in scene.objects:
-            # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
-            # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
-            gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
-            sh.uniform_float("model", mathutils.Matrix(obj.matrix.tolist()))
-            sh.uniform_float("checker_dark", tuple(obj.checker_colors[1]))
-            sh.uniform_float("checker_size", float(obj.checker))
-            for index, batch in resources.gbuffer_batches(sh, obj.mesh):
-                mat = obj.material(index)
-                if mat is not None and mat.blend == "blend":
-                    _surface_code(obj, mat, emitters)  # its emission goes in the table the transparency pass reads
-                    continue  # drawn over the composite by the transparency pass
-                bind_alpha(sh, resources, mat)
-                bind_albedo(sh, resources, obj, mat)
-                sh.uniform_int("surface", _surface_code(obj, mat, emitters))
-                batch.draw(sh)
+            if obj.instances is not None:
+                _draw_instanced(sh, instanced, resources, obj, view_proj, emitters)
+                continue
+            _draw_object(sh, resources, obj, obj.matrix, emitters)
     finally:
         gpu.state.front_facing_set(False)
     return list(emitters)
+
+
+def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=None) -> None:
+    """One object's draws (one per material) with the model matrix ``model``; ``draw(batch)`` draws one
+    (default ``batch.draw(sh)``)."""
+    # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
+    # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
+    gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
+    sh.uniform_float("model", mathutils.Matrix(model.tolist()))
+    sh.uniform_float("checker_dark", tuple(obj.checker_colors[1]))
+    sh.uniform_float("checker_size", float(obj.checker))
+    for index, batch in resources.gbuffer_batches(sh, obj.mesh):
+        mat = obj.material(index)
+        if mat is not None and mat.blend == "blend":
+            _surface_code(obj, mat, emitters)  # its emission goes in the table the transparency pass reads
+            continue  # drawn over the composite by the transparency pass
+        bind_alpha(sh, resources, mat)
+        bind_albedo(sh, resources, obj, mat)
+        sh.uniform_int("surface", _surface_code(obj, mat, emitters))
+        if draw is None:
+            batch.draw(sh)
+        else:
+            draw(batch)
+
+
+def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict) -> None:
+    """Every visible instance of ``obj`` in one draw per material with the instanced shader ``ish`` (its
+    instances share one handedness: ``group_instances`` groups by the determinant's sign)."""
+    if ish is None:
+        raise ValueError(f"object {obj.name!r} is instanced: draw_scene needs the instanced shader")
+    keep = visible(obj, view_proj) if view_proj is not None else np.arange(obj.count)
+    resources.stats["gbuffer_instances_drawn"] += len(keep)
+    resources.stats["gbuffer_instances_culled"] += obj.count - len(keep)
+    if len(keep) == 0:
+        return
+    tex = instance_texture(obj.instances[keep])
+    ish.bind()
+    ish.uniform_sampler("instance_mats", tex)
+    _draw_object(ish, resources, obj, np.eye(4), emitters, lambda batch: batch.draw_instanced(ish, instance_start=0, instance_count=len(keep)))
+    sh.bind()
 
 
 def bind_albedo(sh, resources, obj, mat) -> None:
@@ -222,12 +283,20 @@ def _surface_code(obj, mat, emitters: dict) -> int:
     return emitters[rgb]
 
 
-def run(gbuf: GBuffer, resources, scene, view_ubo) -> None:
+def run(gbuf: GBuffer, resources, scene, view_ubo, view=None) -> None:
+    """Draw the G-buffer; instanced objects' instances are culled against ``view``'s frustum (None: none
+    culled)."""
     sh = shader()
+    ish = None
+    if any(o.instances is not None for o in scene.objects):
+        ish = shader(instanced=True)
+        ish.bind()
+        ish.uniform_block("view_data", view_ubo)
+    view_proj = None if view is None else np.asarray(view.proj_matrix, np.float64) @ view.view_matrix
     with gbuf.framebuffer.bind():
         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
         gbuf.framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         with gpu_util.draw_state(depth_test="LESS_EQUAL", depth_write=True):
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
-            gbuf.emitters = draw_scene(sh, resources, scene)
+            gbuf.emitters = draw_scene(sh, resources, scene, ish, view_proj)

@@ -35,10 +35,12 @@ class Oracle:
     def __init__(self, scene):
         start = time.perf_counter()
         verts, tris, offset = [], [], 0
-        for obj in scene.objects:
+        for obj in scene.objects:  # an instanced object: every instance's copy of the mesh
+            n_verts = len(obj.mesh.positions)
             verts.append(obj.world_positions())
-            tris.append(obj.mesh.triangles + offset)
-            offset += len(obj.mesh.positions)
+            copies = offset + n_verts * np.arange(obj.count)[:, None, None]
+            tris.append((obj.mesh.triangles[None] + copies).reshape(-1, 3))
+            offset += n_verts * obj.count
         v = np.concatenate(verts)
         t = np.concatenate(tris)
         self.scene = scene

@@ -21,6 +21,7 @@ from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
 from ..passes import composite, gbuffer, transparent
 from ..passes.technique import TechniqueResult
+from . import instancing
 from . import registry as technique_registry
 
 
@@ -184,6 +185,7 @@ class Renderer:
         label = technique_registry.technique_label(names)
         resolved = {n: technique_registry.REGISTRY[n].resolve((settings or {}).get(n)) for n in names}
         warnings = list(getattr(scene, "warnings", []))
+        scene = instancing.group_instances(scene)  # copies of one mesh: one instanced object (one draw per pass)
         if not scene.lights:
             warnings.append("the scene has no lights: rendering ambient light only")
         timer = gpu_util.Timer(enabled=timings)
@@ -193,7 +195,7 @@ class Renderer:
 
         self.resources.begin_frame()
         with timer.section("gbuffer", gbuf.framebuffer):
-            gbuffer.run(gbuf, self.resources, scene, view_ubo)
+            gbuffer.run(gbuf, self.resources, scene, view_ubo, view)
         self.passes_run["gbuffer"] += 1
         ctx = FrameContext(self, casters_of(scene), view, gbuf, view_ubo, light_ubo, timer, want_passes=passes)
         results: dict[str, TechniqueResult] = {}

@@ -1,0 +1,74 @@
+"""Instanced objects in plain numpy (``SceneObject.instances``): what every pass needs to honour them.
+
+Culling of instances against a frustum (:func:`visible`), the matrix texture the instanced vertex stages
+read by ``gl_InstanceID`` (:func:`matrix_texels`), and :func:`expand_instances` for code that works per
+placement.  The grouping itself is :mod:`shadow_addon.render.instancing`.  No Blender, no GPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+INSTANCES_PER_ROW = 512
+"""Instances per row of the matrix texture (:data:`TEXELS_PER_INSTANCE` texels each: 4096 texels wide)."""
+TEXELS_PER_INSTANCE = 8
+"""RGBA32F texels per instance: the model matrix's 4 columns, the normal matrix's 3 columns, one unused."""
+
+
+def expand_instances(scene):
+    """The scene with every instanced object replaced by one object per instance (the scene itself when it
+    has none): for code that works per placement."""
+    if all(o.instances is None for o in scene.objects):
+        return scene
+    out = []
+    for o in scene.objects:
+        out.extend([o] if o.instances is None else [o.instance(i) for i in range(o.count)])
+    return dataclasses.replace(scene, objects=out)
+
+
+def instance_boxes(obj) -> np.ndarray:
+    """The world corners ``(count, 8, 3)`` of the mesh's bounding box under each placement."""
+    lo, hi = obj.mesh.bounds
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    m = obj.placements()
+    return np.einsum("nij,kj->nki", m[:, :3, :3], corners) + m[:, None, :3, 3]
+
+
+def visible(obj, view_proj: np.ndarray) -> np.ndarray:
+    """Indices of the placements whose bounding box can touch the clip volume of ``view_proj`` (world ->
+    clip): a box is left out only when all its 8 corners are beyond one of the six clip planes."""
+    w = instance_boxes(obj)
+    clip = np.einsum("ij,nkj->nki", view_proj[:, :3], w) + view_proj[:, 3]
+    x, y, z, cw = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
+    out = np.zeros(len(w), bool)
+    for side in (x > cw, x < -cw, y > cw, y < -cw, z > cw, z < -cw):
+        out |= side.all(axis=1)
+    return np.flatnonzero(~out)
+
+
+def normal_matrices(m: np.ndarray) -> np.ndarray:
+    """Per matrix ``(N, 4, 4)``: a matrix ``(N, 3, 3)`` along the inverse-transpose of its 3x3 (the cofactor
+    matrix times the determinant's sign, scaled to a largest entry of 1; zero for a singular one): the
+    G-buffer normalises the normal, so only the direction counts."""
+    a = m[:, :3, :3]
+    cof = np.cross(a[:, :, [1, 2, 0]].transpose(0, 2, 1), a[:, :, [2, 0, 1]].transpose(0, 2, 1))
+    # cof[n, j] = column j of the cofactor matrix: a[:, :, j+1] x a[:, :, j+2] (columns of a)
+    det = np.einsum("nij,nij->n", cof, a.transpose(0, 2, 1))
+    cof = cof * np.sign(det)[:, None, None]
+    scale = np.abs(cof).reshape(len(m), -1).max(axis=1)
+    cof = cof / np.where(scale > 0.0, scale, 1.0)[:, None, None]
+    return cof  # [n, j, :] = column j
+
+
+def matrix_texels(m: np.ndarray) -> np.ndarray:
+    """The matrix texture's texels ``(rows, INSTANCES_PER_ROW * 8, 4)`` float32 for the matrices ``m`` (N, 4, 4):
+    instance i at row ``i // INSTANCES_PER_ROW``, texels ``8 * (i % INSTANCES_PER_ROW)`` on: the model
+    matrix's columns 0..3, then the normal matrix's (:func:`normal_matrices`) columns 0..2 (w 0)."""
+    n = len(m)
+    rows = max(1, -(-n // INSTANCES_PER_ROW))
+    out = np.zeros((rows * INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, 4), np.float32)
+    out[:n, :4] = m.transpose(0, 2, 1)
+    out[:n, 4:7, :3] = normal_matrices(m)
+    return out.reshape(rows, INSTANCES_PER_ROW * TEXELS_PER_INSTANCE, 4)

@@ -1,0 +1,80 @@
+"""GPU instancing in plain numpy: many objects of one mesh become one instanced object.
+
+Geometry-nodes instances (and any copies of one mesh) arrive as separate :class:`SceneObject` s that share
+one :class:`TriMesh`.  :func:`group_instances` turns each set of at least :data:`MIN_INSTANCES` objects with
+the same mesh content (``mesh.key``), the same materials, colour and flags and the same handedness (sign of
+the matrix's determinant: one front-face rule per draw) into one object whose ``instances`` hold every
+object -> world matrix; the G-buffer and the shadow-map depth pass then draw it once per pass with the
+matrices read by ``gl_InstanceID`` from a matrix texture, only the instances that the pass's frustum can
+hold (both in :mod:`shadow_addon.core.instances`).  Techniques that work per placement (shadow volumes'
+silhouettes) expand them again (:func:`~shadow_addon.core.instances.expand_instances`).
+
+Not grouped: the floor, blended materials (the transparency pass sorts objects back to front) and
+casters with cut-out shadows (their depth draw is per material): they stay one object each.
+Nothing here imports Blender or the GPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..core.instances import expand_instances, matrix_texels, visible  # noqa: F401  (the passes' side)
+
+MIN_INSTANCES = 8
+"""Fewest objects of one mesh (same materials and flags) that become one instanced object (fewer: drawn one
+by one, as before).  ``group_instances(scene, min_count=...)`` overrides it (tests draw both ways)."""
+
+
+def _group_key(o) -> tuple | None:
+    """What objects must share to be drawn as instances of one another (None: never grouped)."""
+    if o.instances is not None or o.is_floor or o.blended or o.shadow_cutout:
+        return None
+    return (
+        o.mesh.key,
+        tuple(id(m) for m in o.materials),
+        o.color.tobytes(),
+        float(o.checker),
+        tuple(map(tuple, o.checker_colors)),
+        bool(o.holdout),
+    )
+
+
+def group_instances(scene, min_count: int | None = None):
+    """The scene with every set of at least ``min_count`` (default :data:`MIN_INSTANCES`) interchangeable
+    objects (same mesh content, materials, colour, flags and handedness) replaced by one instanced object
+    at the place of the first of them; the scene itself when nothing groups.  ``min_count`` 0 groups
+    nothing."""
+    n_min = MIN_INSTANCES if min_count is None else int(min_count)
+    objs = scene.objects
+    if n_min <= 0 or len(objs) < n_min:
+        return scene
+    keys = [_group_key(o) for o in objs]
+    counts: dict = {}
+    for k in keys:
+        if k is not None:
+            counts[k] = counts.get(k, 0) + 1
+    if not any(c >= n_min for c in counts.values()):
+        return scene
+    cand = [i for i, k in enumerate(keys) if k is not None and counts[k] >= n_min]
+    mats = np.stack([objs[i].matrix for i in cand])
+    flip = np.linalg.det(mats[:, :3, :3]) < 0.0
+    groups: dict = {}
+    for j, i in enumerate(cand):
+        groups.setdefault((keys[i], bool(flip[j])), []).append(j)
+    first = {}  # object index -> the instanced object that takes its place
+    members = set()
+    for rows in groups.values():
+        idx = [cand[j] for j in rows]
+        if len(rows) < n_min:
+            continue
+        members.update(idx)
+        lead = objs[idx[0]]
+        first[idx[0]] = dataclasses.replace(
+            lead, matrix=mats[rows[0]], instances=mats[rows], name=f"{lead.name} (x{len(rows)})"
+        )
+    if not first:
+        return scene
+    out = [first[i] if i in first else o for i, o in enumerate(objs) if i in first or i not in members]
+    return dataclasses.replace(scene, objects=out)
