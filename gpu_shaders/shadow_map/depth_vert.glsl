@@ -8,9 +8,19 @@
  * matrix): the fragment stage stores that *linear* distance, so depth precision is uniform
  * from the near to the far plane whatever the projection (a perspective depth would lose
  * most of its float precision far from the light, where the receivers are).
+ *
+ * INSTANCED (every instance of an instanced caster in one draw): instance gl_InstanceID's model
+ * matrix comes from `instance_mats` (base/instance_lib.glsl); `mvp` and `axis` are then the
+ * slot's own (world -> clip, world distance), applied to the instance's world position.
  */
 void main()
 {
+#ifdef INSTANCED
+  vec4 world = instance_model(gl_InstanceID) * vec4(pos, 1.0);
+  lin_depth = dot(axis.xyz, world.xyz) + axis.w;
+  gl_Position = mvp * world;
+#else
   lin_depth = dot(axis.xyz, pos) + axis.w;
   gl_Position = mvp * vec4(pos, 1.0);
+#endif
 }

@@ -230,7 +230,14 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict) -> None:
     tex = instance_texture(obj.instances[keep])
     ish.bind()
     ish.uniform_sampler("instance_mats", tex)
-    _draw_object(ish, resources, obj, np.eye(4), emitters, lambda batch: batch.draw_instanced(ish, instance_start=0, instance_count=len(keep)))
+    _draw_object(
+        ish,
+        resources,
+        obj,
+        np.eye(4),
+        emitters,
+        lambda batch: batch.draw_instanced(ish, instance_start=0, instance_count=len(keep)),
+    )
     sh.bind()
 
 

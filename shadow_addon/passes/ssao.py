@@ -380,7 +380,9 @@ def camera_inside(scene, eye: np.ndarray) -> str | None:
     eye (in the object's own coordinates) crossing a closed surface an odd number of times starts
     inside it.  Only closed meshes (every edge on two faces) whose bounding box holds the eye are
     tested, so a camera outside every box, the usual case, costs one box test per object."""
-    for obj in scene.objects:
+    from ..core.instances import placed_around
+
+    for obj in [p for o in scene.objects for p in placed_around(o, eye)]:  # instanced: those around the eye
         mesh = obj.mesh
         if len(mesh.triangles) == 0:
             continue

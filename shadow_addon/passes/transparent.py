@@ -63,7 +63,7 @@ def shader() -> gpu.types.GPUShader:
 
 def blended_objects(scene, view) -> list:
     """The objects with blended materials, farthest first (by their world bounding boxes' centres)."""
-    objs = [o for o in scene.objects if o.blended]
+    objs = [o.instance(i) for o in scene.objects if o.blended for i in range(o.count)]  # each instance sorted
     eye = view.position
 
     def distance(o):

@@ -180,18 +180,19 @@ def outside_bounds(light, obj) -> bool:
     if light.type == "sun":
         return True
     lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
-    w = box_corners(lo, hi) @ obj.matrix[:3, :3].T + obj.matrix[:3, 3]
-    lo, hi = w.min(axis=0), w.max(axis=0)
-    pad = 1e-6 * max(float(np.max(hi - lo)), 1e-12)
-    return not (np.all(light.position > lo - pad) and np.all(light.position < hi + pad))
+    m = obj.placements()  # an instanced object: outside every instance's box
+    w = np.einsum("nij,kj->nki", m[:, :3, :3], box_corners(lo, hi)) + m[:, None, :3, 3]
+    lo, hi = w.min(axis=1), w.max(axis=1)
+    pad = 1e-6 * np.maximum(np.max(hi - lo, axis=1), 1e-12)[:, None]
+    return not np.any(np.all(light.position > lo - pad, axis=1) & np.all(light.position < hi + pad, axis=1))
 
 
 def caps_facing(light, obj, caps: np.ndarray) -> np.ndarray:
     """The caps of ``obj`` (world coordinates, ``(K, 3, 3)``) that face ``light``."""
-    m = obj.matrix
-    w = caps @ m[:3, :3].T + m[:3, 3]
+    m = obj.placements()  # an instanced object: every instance's caps (one handedness for all)
+    w = (np.einsum("nij,kcj->nkci", m[:, :3, :3], caps) + m[:, None, None, :3, 3]).reshape(-1, 3, 3)
     normal = np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0])
-    if np.linalg.det(m[:3, :3]) < 0.0:  # a mirroring matrix turns the winding, not the outside
+    if np.linalg.det(m[0, :3, :3]) < 0.0:  # a mirroring matrix turns the winding, not the outside
         normal = -normal
     to_light = -np.asarray(light.direction)[None, :] if light.type == "sun" else light.position - w[:, 0]
     return w[np.einsum("ij,ij->i", normal, to_light) >= 0.0]

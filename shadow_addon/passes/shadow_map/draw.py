@@ -2,7 +2,9 @@
 
 Both use the depth shader (:func:`.shaders.depth_shader`): the casters' linear distance along the
 slot axis, normalised over the slot's near..far range.  What to draw and how to cull is decided
-in numpy (:mod:`.slots`, :mod:`.caps`, :mod:`.chunks`).
+in numpy (:mod:`.slots`, :mod:`.caps`, :mod:`.chunks`).  An instanced caster (``SceneObject.instances``)
+is one draw per slot of the instances whose box the slot's frustum can hold, with the instanced variant
+of the depth shader (:func:`instanced_depth_shader`).
 """
 
 from __future__ import annotations
@@ -13,9 +15,52 @@ import mathutils
 import numpy as np
 
 from ...core import gpu_util
+from ...core.instances import visible
 from .caps import cap_texels
 from .chunks import CHUNK_TRIANGLES, chunk_ranges
 from .iface import DEPTH_PUSH_CONSTANTS
+
+
+def instanced_depth_shader() -> gpu.types.GPUShader:
+    """The depth shader's instanced variant: the same push constants (``mvp`` and ``axis`` then the slot's
+    own), instance ``gl_InstanceID``'s model matrix from the matrix texture ``instance_mats``."""
+    from ...core import compat
+    from ..gbuffer import add_instancing
+
+    def build():
+        info = gpu.types.GPUShaderCreateInfo()
+        for pc in DEPTH_PUSH_CONSTANTS:
+            info.push_constant(*pc)
+        add_instancing(info, 0)
+        info.vertex_in(0, "VEC3", "pos")
+        info.vertex_out(gpu_util.interface("sm_depth_iface", ("smooth", "FLOAT", "lin_depth")))
+        compat.depth_write(info, "ANY")
+        info.fragment_out(0, "VEC4", "out_unused")
+        info.vertex_source(gpu_util.shader_source("base/instance_lib.glsl", "shadow_map/depth_vert.glsl"))
+        info.fragment_source(gpu_util.shader_source("shadow_map/depth_frag.glsl"))
+        return info
+
+    return gpu_util.cached_shader("shadow_map_depth_instanced", build)
+
+
+def _draw_instances(dsh, s, o, batch, resources) -> None:
+    """Every instance of ``o`` that slot ``s``'s frustum can hold, in one draw (counted in
+    ``resources.stats``: ``depth_instances_drawn`` / ``_culled``)."""
+    from ..gbuffer import instance_texture
+
+    keep = visible(o, s.view_proj)
+    if resources is not None:
+        resources.stats["depth_instances_drawn"] += len(keep)
+        resources.stats["depth_instances_culled"] += o.count - len(keep)
+    if len(keep) == 0:
+        return
+    tex = instance_texture(o.instances[keep])
+    ish = instanced_depth_shader()
+    ish.bind()
+    _set_slot(ish, s, s.view_proj, s.axis)
+    ish.uniform_sampler("instance_mats", tex)
+    batch.draw_instanced(ish, instance_start=0, instance_count=len(keep))
+    dsh.bind()
 
 
 def _set_slot(dsh, s, mvp: np.ndarray, axis) -> None:
@@ -65,6 +110,9 @@ def draw_slot(dsh, s, objs, modes, batches, fb, size, chunks=True, resources=Non
                 gpu.state.front_facing_set(bool(flip))
                 a = axis[:3] @ m[:3, :3]
                 w = float(axis[:3] @ m[:3, 3] + axis[3])
+                if o.instances is not None:  # (group_instances never groups cut-out casters)
+                    _draw_instances(dsh, s, o, batches[id(o)][0], resources)
+                    continue
                 if resources is not None and o.shadow_cutout:
                     _draw_cutout(dsh, s, o, resources, vp @ m, (*a, w))
                     continue

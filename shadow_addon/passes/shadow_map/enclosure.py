@@ -74,11 +74,12 @@ def enclosing(scene, view) -> tuple[object | None, object | None]:
     """``(enclosure, suspect)``: the closed caster whose inside holds everything the camera sees (None
     if none), and a closed caster around the eye whose surface the near plane may cut (None if none:
     then what the camera sees is not decided here)."""
+    from ...core.instances import placed_around
+
     eye, reach = near_reach(view)
     suspect = None
-    for obj in scene.objects:
-        if obj.is_floor or not obj.mesh.report.closed:
-            continue
+    objs = [p for o in scene.objects if not o.is_floor and o.mesh.report.closed for p in placed_around(o, eye)]
+    for obj in objs:
         world = obj.world_positions()
         if not (np.all(eye > world.min(axis=0)) and np.all(eye < world.max(axis=0))):
             continue  # the eye is outside the object's box

@@ -231,9 +231,30 @@ def world_support(scene, support) -> dict:
     out = {}
     for obj in scene.objects:
         pts, centroid, count = support(obj.mesh)
+        if obj.instances is not None:  # every instance's points (its box corners when that is fewer)
+            out[id(obj)] = _instance_support(obj, pts, centroid, count)
+            continue
         m = np.asarray(obj.matrix, np.float64)
         out[id(obj)] = (pts @ m[:3, :3].T + m[:3, 3], centroid @ m[:3, :3].T + m[:3, 3], count)
     return out
+
+
+INSTANCE_POINTS = 200_000
+"""Most support points of an instanced object (count x hull vertices) kept exact; above, each instance's
+transformed mesh box stands for it (its hull holds the mesh: a looser window, never a missed caster)."""
+
+
+def _instance_support(obj, pts, centroid, count) -> tuple:
+    """:func:`world_support`'s entry of an instanced object: every instance's support points."""
+    from ...core.instances import instance_boxes
+
+    m = obj.instances
+    if len(pts) * len(m) > INSTANCE_POINTS and len(pts) > 8:
+        world = instance_boxes(obj).reshape(-1, 3)
+    else:
+        world = (np.einsum("nij,kj->nki", m[:, :3, :3], pts) + m[:, None, :3, 3]).reshape(-1, 3)
+    centres = m[:, :3, :3] @ centroid + m[:, :3, 3]
+    return world, centres.mean(axis=0), count * len(m)
 
 
 def _caster_points(objs: list, world: dict | None) -> list:

@@ -197,7 +197,7 @@ class ShadowMap(Targets, Technique):
             tuple(map(tuple, f.culling)),
             tuple(
                 (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
-                + tuple((o.mesh.key, o.matrix.tobytes(), _cutout_key(o)) for o in objs)
+                + tuple((o.mesh.key, o.placements().tobytes(), _cutout_key(o)) for o in objs)
                 for ls, objs in zip(f.slots, f.casters)
                 for s in ls
                 if s is not None

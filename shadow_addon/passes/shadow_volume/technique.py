@@ -170,7 +170,15 @@ class ShadowVolume(Technique):
 
     # -- the frame ----------------------------------------------------------------------------------
     def run(self, ctx, settings: dict) -> TechniqueResult:
-        """One frame: set up (:meth:`_begin`), each light's layer (:meth:`_shadow_light`), the result."""
+        """One frame: set up (:meth:`_begin`), each light's layer (:meth:`_shadow_light`), the result.
+
+        An instanced object's silhouettes depend on each instance's view of the light: it casts as one
+        object per instance (``expand_instances``)."""
+        import dataclasses
+
+        from ...core.instances import expand_instances
+
+        ctx = dataclasses.replace(ctx, scene=expand_instances(ctx.scene))
         f = self._begin(ctx, settings)
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             counting.begin()
