@@ -156,9 +156,12 @@ def test_instances_are_read_once_and_counted_against_the_limit(fresh, renderer):
     built = renderer.resources.stats["gbuffer_batch_built"]
     renderer.render(again, again.camera.view(64, 48), read_color=False)
     assert renderer.resources.stats["gbuffer_batch_built"] == built
-    tris = sum(len(o.mesh.triangles) for o in scene.objects)
+    # the triangle limit is about memory: each distinct mesh once, however many instances draw it
+    unique = sum(len(m.triangles) for m in {id(o.mesh): o.mesh for o in scene.objects}.values())
+    assert sum(len(o.mesh.triangles) for o in scene.objects) > unique
+    assert len(_read(fresh, max_triangles=unique).objects) == len(scene.objects)
     with pytest.raises(SceneTooLarge, match="mesh instances"):
-        _read(fresh, max_triangles=tris - 1)
+        _read(fresh, max_triangles=unique - 1)
 
 
 @pytest.mark.slow

@@ -483,17 +483,18 @@ def scene_from_blender(
 
 
 def _check_triangle_limit(depsgraph, names, visible, render: bool, max_triangles: int) -> None:
-    """:class:`SceneTooLarge` when the instances to read hold more than ``max_triangles`` (each mesh counted once,
-    times its instances; 0: what fits in GPU memory, :mod:`shadow_addon.core.budget`), before any mesh is read."""
+    """:class:`SceneTooLarge` when the meshes to read hold more than ``max_triangles`` (0: what fits in GPU
+    memory, :mod:`shadow_addon.core.budget`), before any mesh is read.  The limit is about memory: each distinct
+    mesh counts once however many instances draw it (the renderer draws them instanced from one copy)."""
     per_mesh: dict[int, int] = {}
-    total = instances = 0
+    instances = 0
     for obj, _m, _p in _instances(depsgraph, names, visible, render):
         if obj.type == "MESH" and obj.data is not None:
             ptr = obj.data.as_pointer()
             if ptr not in per_mesh:
                 per_mesh[ptr] = _mesh_triangles(obj.data)
-            total += per_mesh[ptr]
             instances += 1
+    total = sum(per_mesh.values())
     if max_triangles <= 0:  # automatic: what fits in GPU memory
         refusal = budget.too_large(total, instances)
         if refusal:

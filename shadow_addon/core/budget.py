@@ -2,7 +2,8 @@
 
 A scene is refused only when its meshes cannot fit in what the GPU can give them: the estimate is
 :data:`BYTES_PER_TRIANGLE` (every pass's vertex data of one triangle, with margin) times the
-triangles of every mesh instance, against :func:`gpu_memory_budget`.  Python's ``gpu`` module has no
+triangles of every distinct mesh (counted once however many instances draw it: they are drawn
+instanced from one copy), against :func:`gpu_memory_budget`.  Python's ``gpu`` module has no
 query for free video memory, so the budget is
 
 - ``SHADOW_TOOLKIT_GPU_MEMORY_MB`` when set (a studio's own figure);
@@ -68,7 +69,8 @@ def triangle_limit(renderer_name: str | None = None) -> tuple[int, str]:
 
 
 def too_large(triangles: int, instances: int, renderer_name: str | None = None) -> str | None:
-    """The one-line refusal of a scene of ``triangles`` (counted over ``instances``), or None when it fits."""
+    """The one-line refusal of a scene of ``triangles`` (its distinct meshes', drawn by ``instances`` mesh
+    instances), or None when it fits."""
     limit, source = triangle_limit(renderer_name)
     if triangles <= limit:
         return None
