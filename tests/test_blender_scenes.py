@@ -349,3 +349,51 @@ def Scene_with(scene, name):  # noqa: N802 - reads as a constructor
     from shadow_addon.core.scene import Scene
 
     return Scene(objects=[o for o in scene.objects if o.name == name], lights=[], camera=scene.camera)
+
+
+def test_geometry_nodes_instances_render_instanced(fresh, renderer, monkeypatch):
+    """A geometry-nodes scatter (Instance on Points on a grid) arrives as one object per instance sharing
+    one mesh; the renderer draws them as one instanced object, the same picture as drawn one by one."""
+    import bpy
+
+    from shadow_addon.render import instancing
+
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=8, radius=0.4, location=(0, 0, -50))
+    proto = bpy.context.object
+    proto.hide_render = True
+    bpy.ops.mesh.primitive_plane_add(size=6, location=(0, 0, 0.5))
+    host = bpy.context.object
+    ng = bpy.data.node_groups.new("scatter", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    out, grid = ng.nodes.new("NodeGroupOutput"), ng.nodes.new("GeometryNodeMeshGrid")
+    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 6.0
+    grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = 6
+    inst, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = proto
+    ng.links.new(grid.outputs["Mesh"], inst.inputs["Points"])
+    ng.links.new(info.outputs["Geometry"], inst.inputs["Instance"])
+    ng.links.new(inst.outputs["Instances"], out.inputs["Geometry"])
+    host.modifiers.new("scatter", "NODES").node_group = ng
+    bpy.ops.mesh.primitive_plane_add(size=12)
+    bpy.ops.object.light_add(type="SUN", location=(0, 0, 10), rotation=(0.5, 0.3, 0))
+    bpy.ops.object.camera_add(location=(0, -9, 7), rotation=(0.9, 0, 0))
+    fresh.camera = bpy.context.object
+
+    scene = _read(fresh)
+    balls = [o for o in scene.objects if o.name == host.name]
+    assert len(balls) == 36 and len({id(o.mesh) for o in balls}) == 1
+    view = scene.camera.view(W, H)
+    frames = {}
+    for min_count in (0, 8):
+        monkeypatch.setattr(instancing, "MIN_INSTANCES", min_count)
+        renderer.resources.stats.clear()
+        frames[min_count] = renderer.render(scene, view, "shadow-map", passes=True)
+        stats = renderer.resources.stats
+        drawn = stats["gbuffer_instances_drawn"] + stats["gbuffer_instances_culled"]
+        assert drawn == (36 if min_count else 0)
+    hits = np.isfinite(frames[8].passes["position"][..., 0])
+    assert hits.mean() > 0.3
+    diff = np.abs(frames[8].color[..., :3] - frames[0].color[..., :3])
+    assert float(diff.max()) < 0.02 and float(np.mean(diff.max(axis=-1) > 2e-3)) < 0.002
+    np.testing.assert_array_equal(frames[8].passes["visibility"] < 0.5, frames[0].passes["visibility"] < 0.5)
