@@ -74,13 +74,13 @@ def matrix_texels(m: np.ndarray) -> np.ndarray:
     return out.reshape(rows, INSTANCES_PER_ROW * TEXELS_PER_INSTANCE, 4)
 
 
-def placed_around(obj, point) -> list:
-    """``[obj]`` for an object with one placement; for an instanced one, each instance whose box holds
-    ``point`` as an object of its own (:meth:`SceneObject.instance`): what per-placement tests of a point
-    (the camera inside a closed mesh) need to look at."""
+def placed_around(obj, point, pad: float = 0.0) -> list:
+    """``[obj]`` for an object with one placement; for an instanced one, each instance whose box (grown by
+    ``pad`` on every side) holds ``point``, as an object of its own (:meth:`SceneObject.instance`): what
+    per-placement tests of a point (the camera inside a closed mesh) need to look at."""
     if obj.instances is None:
         return [obj]
     w = instance_boxes(obj)
     p = np.asarray(point, np.float64)
-    inside = np.all(p > w.min(axis=1), axis=1) & np.all(p < w.max(axis=1), axis=1)
+    inside = np.all(p > w.min(axis=1) - pad, axis=1) & np.all(p < w.max(axis=1) + pad, axis=1)
     return [obj.instance(int(i)) for i in np.flatnonzero(inside)]

@@ -13,7 +13,7 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
-from ..core.instances import INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, matrix_texels, visible
+from ..core.instances import INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, matrix_texels, placed_around, visible
 from ..core.scene import ALPHA_THRESHOLD
 from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
@@ -171,7 +171,7 @@ def dummy_image() -> gpu.types.GPUTexture:
     return _DUMMY_IMAGE[0]
 
 
-def draw_scene(sh, resources, scene, instanced=None, view_proj=None) -> list:
+def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None) -> list:
     """Draw every object with ``sh``, one draw per material: colour or image, the checker floor, or the
     mesh's vertex colours (an OBJ's ``v x y z r g b``, a Blender colour attribute) when it has no
     material or its material reads them (push constants ``model``, ``base_color``, ``checker_size``,
@@ -180,13 +180,14 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None) -> list:
 
     An instanced object (``SceneObject.instances``) is drawn with the shader ``instanced`` (its variant of
     ``sh``, bound with the same view block), one draw per material for all its instances that the clip
-    volume of ``view_proj`` (world -> clip; None: all) can hold; ``resources.stats`` counts the instances
-    drawn and culled (``gbuffer_instances_drawn`` / ``_culled``)."""
+    volume of ``view_proj`` (world -> clip; None: all) can hold, back faces culled when the mesh is closed
+    and ``eye`` (camera position, distance to its near plane's corners) is outside every instance's box;
+    ``resources.stats`` counts the instances drawn and culled (``gbuffer_instances_drawn`` / ``_culled``)."""
     emitters: dict[tuple, int] = {}
     try:
         for obj in scene.objects:
             if obj.instances is not None:
-                _draw_instanced(sh, instanced, resources, obj, view_proj, emitters)
+                _draw_instanced(sh, instanced, resources, obj, view_proj, emitters, eye)
                 continue
             _draw_object(sh, resources, obj, obj.matrix, emitters)
     finally:
@@ -194,16 +195,47 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None) -> list:
     return list(emitters)
 
 
-def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=None) -> None:
+def indexed_batches(sh, resources, mesh) -> list:
+    """:meth:`Resources.gbuffer_batches` as indexed batches: corners with the same position, normal, UV and
+    colour welded into one vertex (kind ``gbuffer_indexed_batch``).  The same triangles with the same corner
+    values, so the same pixels; a smooth mesh runs its vertex stage on about a sixth of the corners, which
+    is what an instanced draw of many copies spends its time on (llvmpipe: seconds at 10,000 copies)."""
+    out = []
+    for index, tris in mesh.material_groups:
+
+        def build(tris=tris):
+            from gpu_extras.batch import batch_for_shader
+
+            n = len(tris) * 3
+            corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3)
+            normals = mesh.corner_normals[tris].reshape(-1, 3)
+            uvs = mesh.uvs[tris].reshape(-1, 2) if mesh.uvs is not None else np.zeros((n, 2))
+            if mesh.corner_colors is not None:
+                vcol = mesh.corner_colors[tris].reshape(-1, 3)
+            elif mesh.colors is not None:
+                vcol = mesh.colors[mesh.triangles[tris]].reshape(-1, 3)
+            else:
+                vcol = np.ones((n, 3))
+            rows = np.concatenate([corners, normals, uvs, vcol], axis=1).astype(np.float32)
+            verts, inverse = np.unique(rows, axis=0, return_inverse=True)
+            attrs = {"pos": verts[:, 0:3], "nor": verts[:, 3:6], "uv": verts[:, 6:8], "vcol": verts[:, 8:11]}
+            attrs = {k: np.ascontiguousarray(v) for k, v in attrs.items()}
+            return batch_for_shader(sh, "TRIS", attrs, indices=inverse.reshape(-1, 3).astype(np.int32))
+
+        out.append((index, resources.cache("gbuffer_indexed_batch", f"{mesh.key}/{index}", build)))
+    return out
+
+
+def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=None, batches=None) -> None:
     """One object's draws (one per material) with the model matrix ``model``; ``draw(batch)`` draws one
-    (default ``batch.draw(sh)``)."""
+    (default ``batch.draw(sh)``), ``batches`` are its batches (default ``resources.gbuffer_batches``)."""
     # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
     # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
     gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
     sh.uniform_float("model", mathutils.Matrix(model.tolist()))
     sh.uniform_float("checker_dark", tuple(obj.checker_colors[1]))
     sh.uniform_float("checker_size", float(obj.checker))
-    for index, batch in resources.gbuffer_batches(sh, obj.mesh):
+    for index, batch in batches if batches is not None else resources.gbuffer_batches(sh, obj.mesh):
         mat = obj.material(index)
         if mat is not None and mat.blend == "blend":
             _surface_code(obj, mat, emitters)  # its emission goes in the table the transparency pass reads
@@ -217,7 +249,7 @@ def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=Non
             draw(batch)
 
 
-def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict) -> None:
+def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None) -> None:
     """Every visible instance of ``obj`` in one draw per material with the instanced shader ``ish`` (its
     instances share one handedness: ``group_instances`` groups by the determinant's sign)."""
     if ish is None:
@@ -230,14 +262,18 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict) -> None:
     tex = instance_texture(obj.instances[keep])
     ish.bind()
     ish.uniform_sampler("instance_mats", tex)
-    _draw_object(
-        ish,
-        resources,
-        obj,
-        np.eye(4),
-        emitters,
-        lambda batch: batch.draw_instanced(ish, instance_start=0, instance_count=len(keep)),
-    )
+    # a closed mesh seen from outside every instance (the near plane cutting none): its back faces are
+    # always behind its front faces, so they are not rasterised (the same pixels, about half the triangles)
+    cull = eye is not None and obj.mesh.report.closed and not placed_around(obj, eye[0], eye[1])
+
+    def draw(batch):
+        batch.draw_instanced(ish, instance_start=0, instance_count=len(keep))
+
+    try:
+        gpu.state.face_culling_set("BACK" if cull else "NONE")
+        _draw_object(ish, resources, obj, np.eye(4), emitters, draw, indexed_batches(ish, resources, obj.mesh))
+    finally:
+        gpu.state.face_culling_set("NONE")
     sh.bind()
 
 
@@ -293,6 +329,8 @@ def _surface_code(obj, mat, emitters: dict) -> int:
 def run(gbuf: GBuffer, resources, scene, view_ubo, view=None) -> None:
     """Draw the G-buffer; instanced objects' instances are culled against ``view``'s frustum (None: none
     culled)."""
+    from .shadow_map.enclosure import near_reach
+
     sh = shader()
     ish = None
     if any(o.instances is not None for o in scene.objects):
@@ -300,10 +338,11 @@ def run(gbuf: GBuffer, resources, scene, view_ubo, view=None) -> None:
         ish.bind()
         ish.uniform_block("view_data", view_ubo)
     view_proj = None if view is None else np.asarray(view.proj_matrix, np.float64) @ view.view_matrix
+    eye = None if view is None else near_reach(view)  # (camera position, reach of its near plane)
     with gbuf.framebuffer.bind():
         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
         gbuf.framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         with gpu_util.draw_state(depth_test="LESS_EQUAL", depth_write=True):
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
-            gbuf.emitters = draw_scene(sh, resources, scene, ish, view_proj)
+            gbuf.emitters = draw_scene(sh, resources, scene, ish, view_proj, eye)
