@@ -222,7 +222,8 @@ def indexed_batches(sh, resources, mesh) -> list:
             attrs = {k: np.ascontiguousarray(v) for k, v in attrs.items()}
             return batch_for_shader(sh, "TRIS", attrs, indices=inverse.reshape(-1, 3).astype(np.int32))
 
-        out.append((index, resources.cache("gbuffer_indexed_batch", f"{mesh.key}/{index}", build)))
+        nbytes = len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4  # at most: float32 attributes per corner, an index each
+        out.append((index, resources.cache("gbuffer_indexed_batch", f"{mesh.key}/{index}", build, nbytes)))
     return out
 
 
