@@ -209,7 +209,8 @@ def _step(session, label):
 def test_first_render_reads_everything(session):
     rec, _ = session
     assert rec["first"]["mesh_reads"] == 41  # the spheres are alike: their batches are shared by content
-    assert rec["first"]["gbuffer_batch_built"] >= 2
+    # the floor's batch, and the spheres' one (drawn instanced, render/instancing.py: an indexed batch)
+    assert rec["first"]["gbuffer_batch_built"] + rec["first"].get("gbuffer_indexed_batch_built", 0) >= 2
 
 
 def test_unchanged_second_f12_reads_no_mesh_and_builds_no_batch(session):
