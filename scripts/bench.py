@@ -1,6 +1,7 @@
 """Benchmark every technique against the bare render, Blender's engines and ground truth.
 
     .venv/bin/python scripts/bench.py [--quick] [--no-peers] [--quiet]
+    .venv/bin/python scripts/bench.py --scale [--quick]
 
 Writes ``bench/results.json`` (machine, renderer, Blender version, every figure) and
 ``docs/benchmarks.md`` (tables), and prints a short table last, with the targets that are
@@ -8,6 +9,10 @@ not met.  ``--quick`` is the CI smoke mode (a few minutes: small frame tables, t
 with fewer frames); it writes beside them, ``bench/results.quick.json`` and
 ``docs/benchmarks.quick.md``, so the committed full results stay.  The full run records its
 duration in both files.
+``--scale`` measures only the scale section (issue 23: F12 through the installed add-on on 100 to 10,000
+objects, 10,000 instances and 0.5M to 4M triangles, against Workbench and EEVEE in the same process; about
+an hour on 2 loaded cores with llvmpipe, a minute with ``--quick``) and merges it into the results file, the
+tables and the README's speed table; a full run measures it too unless ``--no-scale``.
 With tqdm installed and stdout a terminal, a progress bar counts the sections (``--quiet``: no bar and
 no per-row lines, only what was written and the short table).
 The work is in :mod:`shadow_addon.reference.bench`.
@@ -47,11 +52,20 @@ def main(argv=None) -> int:
     p.add_argument(
         "--sweep", action="store_true", help="only measure sweep throughput, merged into the results file and tables"
     )
+    p.add_argument(
+        "--scale",
+        action="store_true",
+        help="only measure the scale section (F12 on thousands of objects, instances, millions of triangles), "
+        "merged into the results file and tables",
+    )
+    p.add_argument("--no-scale", action="store_true", help="skip the scale section of a full run")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no per-row lines")
     args = p.parse_args(argv)
     args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
     if args.sweep:
         return sweep_only(args)
+    if args.scale:
+        return scale_only(args)
     if args.from_json:
         import json
 
@@ -74,6 +88,7 @@ def main(argv=None) -> int:
                 checkpoint=lambda r: files.write_json(partial, r),
                 sweep=None if args.no_sweep or args.quick else measure_sweep,
                 progress=bar,
+                scale=not args.no_scale,
             )
         if os.path.exists(partial):
             os.unlink(partial)
@@ -87,6 +102,37 @@ def main(argv=None) -> int:
         wrote += " and README.md's speed table"
     print(f"wrote {wrote} (benchmark took {results['duration_s']:.0f} s)")
     print(bench.short_table(results))
+    if results.get("scale"):
+        print(bench.scale_short(results["scale"]))
+    return 0
+
+
+def scale_only(args) -> int:
+    """``--scale``: measure the scale section alone and merge it into an earlier results file (a full run's:
+    its tables and, for the committed results, the README's speed table are rewritten), or write it on its own."""
+    import json
+
+    try:
+        with open(args.json, encoding="utf-8") as fh:
+            results = json.load(fh)
+    except (OSError, ValueError):
+        results = None
+    if not isinstance(results, dict) or "frames" not in results:  # not a full run's file: the section on its own
+        results = {"quick": args.quick}
+    section = bench.measure_scale(args.quick, log=print)
+    results["scale"] = section
+    results.setdefault("machine", section["machine"])
+    files.write_json(args.json, results)
+    with files.atomic_path(args.markdown) as tmp:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(bench.markdown(results))
+    wrote = f"{args.json} and {args.markdown}"
+    if "frames" in results and not results["quick"] and results.get("target_peers"):
+        if args.json == output_paths(False)[0]:
+            write_readme_table(results)
+            wrote += " and README.md's speed table"
+    print(f"wrote {wrote} (scale section, {section['duration_s']:.0f} s)")
+    print(bench.scale_short(section))
     return 0
 
 

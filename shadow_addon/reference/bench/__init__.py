@@ -33,7 +33,18 @@ from .plan import (
     script_renderer,
     technique_sets,
 )
-from .report import SPEED_BEGIN, SPEED_END, markdown, short_table, speed_table, sweep_markdown, with_speed_table
+from .report import (
+    SPEED_BEGIN,
+    SPEED_END,
+    markdown,
+    scale_markdown,
+    scale_short,
+    short_table,
+    speed_table,
+    sweep_markdown,
+    with_speed_table,
+)
+from .scale import measure_scale
 
 __all__ = [
     "ASSETS",
@@ -46,8 +57,11 @@ __all__ = [
     "interleaved_timings",
     "machine",
     "markdown",
+    "measure_scale",
     "mesh_for",
     "run",
+    "scale_markdown",
+    "scale_short",
     "script_parser",
     "script_renderer",
     "short_table",
@@ -57,17 +71,22 @@ __all__ = [
 ]
 
 
-def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None, progress=None) -> dict:
+def run(
+    quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None, progress=None, scale: bool = False
+) -> dict:
     """Measure everything; ``checkpoint(results)`` is called after each section (partial results survive).
 
     ``sweep`` is a callable ``sweep(log) -> dict`` (``shadow_addon.sweep.bench.measure``, one layer
-    up: the caller passes it) that adds the sweep throughput section; None leaves it out.  ``progress``
+    up: the caller passes it) that adds the sweep throughput section; None leaves it out.  ``scale`` adds the
+    scale section (:mod:`.scale`: F12 through the installed add-on on thousands of objects, instances and
+    millions of triangles, in child Blender processes; tiny counts when ``quick``).  ``progress``
     (an :class:`~shadow_addon.output.progress.Progress`) is told the number of sections and each one as it starts."""
     from ...render.renderer import Renderer
     from .. import peers as _peers  # noqa: F401  (import everything now: a long run must not mix code versions)
 
     checkpoint = checkpoint or (lambda results: None)
-    names = ["frames", "targets", "mesh prep", "memory"] + ["peers", "target peers"] * peers + ["sweep"] * bool(sweep)
+    names = ["frames", "targets", "mesh prep", "memory"] + ["peers", "target peers"] * peers
+    names += ["scale"] * scale + ["sweep"] * bool(sweep)
     if progress is not None:
         progress.set_total(len(names))
 
@@ -102,6 +121,10 @@ def run(quick: bool, log=print, peers: bool = True, checkpoint=None, sweep=None,
             checkpoint(results)
         results["targets"] = target_checks(results["target_frames"], results.get("target_peers"))
         results["scaling"] = scaling(results["frames"])
+    if scale:
+        section("scale", "scale: F12 through the engine against Workbench and EEVEE (issue 23)")
+        results["scale"] = measure_scale(quick, log=log)
+        checkpoint(results)
     if sweep is not None:
         section("sweep", "sweep throughput (items per second)")
         results["sweep"] = sweep(log)

@@ -1,0 +1,555 @@
+"""The scale section (issue 23): F12 through the installed add-on on the scenes users build, against Workbench and
+EEVEE in the same process.
+
+Scenes are built in Blender (``bpy``) as a user has them: N distinct small meshes of varied shapes and colours
+on a 40 m floor, geometry-nodes instances of a ~2k-triangle sphere, one big mesh, each lit by a sun and a spot
+and seen by one camera; and 49 meshes on a 60 m floor under a sun, whose shadow-map visibility is scored against
+the oracle's exact ray casts.  Each scene is timed in one child process (a fresh Blender, the add-on installed
+from the extension zip into a private user folder, as a user installs it): for every configuration (the
+toolkit's engine with each technique, Workbench with shadows, EEVEE at 1 sample) an untimed warm-up F12, then
+warm F12s, their median reported; on the 2,000 objects, each technique also times "move one object, F12 again"
+against its warm frame.  The parent works out the scaling table and issue 23's targets from the children's
+numbers (:func:`scale_targets`, :func:`scaling_rows`).
+
+    python -m shadow_addon.reference.bench.scale SPEC.json OUT.json   (a child; the parent starts it)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from .plan import ROOT
+
+TECHNIQUES = ("shadow-map", "shadow-volume", "ssao+shadow-map", "ssao+shadow-volume")
+"""The engine's technique identifiers timed (as the panel's menu names them)."""
+
+PEERS = ("workbench", "eevee")
+
+
+class ScalePlan:
+    """What the scale section measures; ``quick`` is the smoke variant (tiny counts, a small frame, seconds a scene)."""
+
+    def __init__(self, quick: bool):
+        self.quick = quick
+        self.size = (160, 90) if quick else (640, 360)
+        self.frames = 2 if quick else 3  # warm F12s per configuration, after one untimed warm-up
+        self.slow_s = 20.0  # a configuration whose warm-up F12 takes longer is timed once (recorded as n = 1)
+        self.objects = [20] if quick else [100, 1000, 2000, 10000]
+        self.target_objects = 20 if quick else 2000  # issue 23's 2,000-object lines (and the moved object)
+        self.instances = 49 if quick else 10000  # a square grid of points
+        self.big = [20_000] if quick else [500_000, 2_000_000, 4_000_000]
+        self.target_big = 20_000 if quick else 2_000_000
+        self.field = 49
+
+    def scenes(self) -> list[dict]:
+        """The scenes, in the order they are timed: one spec dict each."""
+        out = [
+            {"name": f"{n} objects", "kind": "objects", "count": n, "move": n == self.target_objects}
+            for n in self.objects
+        ]
+        out.append({"name": f"{self.instances} instances", "kind": "instances", "count": self.instances})
+        out += [{"name": f"{t / 1e6:g}M triangles", "kind": "big", "count": t} for t in self.big]
+        out.append({"name": f"{self.field} meshes, 60 m floor", "kind": "field", "count": self.field})
+        return out
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The parent: build the zip, run the children, work out the table and the targets
+
+
+def build_zip(out_dir: str) -> str:
+    """The extension zip of this tree (``scripts/build_extension.py``), as a user installs it."""
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "scripts", "build_extension.py"), out_dir],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"scripts/build_extension.py failed: {(proc.stderr or proc.stdout).strip()[-500:]}")
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def measure_scale(quick: bool, log=print, timeout_s: float = 3600.0, one_process: bool | None = None) -> dict:
+    """Run every scene of :class:`ScalePlan` (a child process each; all in one when ``one_process``, the quick
+    default) and return the section: the scenes' figures, the scaling rows and the targets."""
+    plan = ScalePlan(quick)
+    one_process = quick if one_process is None else one_process
+    start = time.perf_counter()
+    scenes = []
+    machine = None
+    with tempfile.TemporaryDirectory(prefix="stk-scale-") as tmp:
+        zip_path = build_zip(tmp)
+        specs = plan.scenes()
+        groups = [specs] if one_process else [[s] for s in specs]
+        for i, group in enumerate(groups):
+            spec = {
+                "zip": zip_path,
+                "scenes": group,
+                "size": plan.size,
+                "frames": plan.frames,
+                "slow_s": plan.slow_s,
+                "techniques": TECHNIQUES,
+            }
+            got = _run_child(spec, os.path.join(tmp, f"user{i}"), tmp, log, timeout_s)
+            machine = machine or got.get("machine")
+            scenes += got["scenes"]
+    section = {
+        "quick": quick,
+        "width": plan.size[0],
+        "height": plan.size[1],
+        "frames": plan.frames,
+        "slow_s": plan.slow_s,
+        "target_objects": plan.target_objects,
+        "target_instances": plan.instances,
+        "target_triangles": plan.target_big,
+        "techniques": list(TECHNIQUES),
+        "machine": machine,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "scenes": scenes,
+    }
+    section["scaling"] = scaling_rows(section)
+    section["targets"] = scale_targets(section)
+    section["duration_s"] = time.perf_counter() - start
+    return section
+
+
+def _run_child(spec: dict, user_dir: str, tmp: str, log, timeout_s: float) -> dict:
+    """One child Blender process for ``spec['scenes']``; a child that fails leaves an ``error`` on its scenes."""
+    os.makedirs(user_dir, exist_ok=True)
+    name = "+".join(s["name"] for s in spec["scenes"])
+    spec_path, out_path = os.path.join(user_dir, "spec.json"), os.path.join(user_dir, "out.json")
+    with open(spec_path, "w", encoding="utf-8") as fh:
+        json.dump(spec, fh)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=user_dir)
+    cmd = [sys.executable, "-m", "shadow_addon.reference.bench.scale", spec_path, out_path]
+    tail: list[str] = []
+    try:
+        proc = subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+        )
+        deadline = time.monotonic() + timeout_s
+        for line in proc.stdout:
+            line = line.rstrip("\n")
+            if line.startswith("scale: "):
+                log("  " + line[len("scale: ") :])
+            tail = (tail + [line])[-30:]
+            if time.monotonic() > deadline:
+                proc.kill()
+                tail.append(f"killed after {timeout_s:.0f} s")
+                break
+        rc = proc.wait()
+    except OSError as exc:
+        rc, tail = -1, [str(exc)]
+    got = {"scenes": []}
+    if os.path.exists(out_path):  # the child writes after each scene: what it finished is kept
+        with open(out_path, encoding="utf-8") as fh:
+            got = json.load(fh)
+    if rc == 0 and len(got["scenes"]) == len(spec["scenes"]):
+        return got
+    error = f"the child process for {name} failed (exit {rc}): " + " / ".join(t for t in tail[-6:] if t.strip())
+    log("  " + error)
+    got["scenes"] += [dict(s, error=error) for s in spec["scenes"][len(got["scenes"]) :]]
+    return got
+
+
+def _config(scene: dict, label: str) -> dict | None:
+    c = (scene.get("configs") or {}).get(label)
+    return c if c and c.get("median_ms") else None
+
+
+def scene_by_role(section: dict, kind: str, count: int) -> dict | None:
+    return next((s for s in section["scenes"] if s["kind"] == kind and s["count"] == count), None)
+
+
+def scale_targets(section: dict) -> list[dict]:
+    """Issue 23's done-when lines, each ``{"target", "measured", "limit", "higher_is_better", "met"}``; a figure
+    this section could not measure (a refused F12, a failed child, the viewport line) has ``measured`` None and
+    is not met."""
+    checks = []
+
+    def add(target, measured, limit, higher):
+        met = measured is not None and (measured >= limit if higher else measured <= limit)
+        checks.append({"target": target, "measured": measured, "limit": limit, "higher_is_better": higher, "met": met})
+
+    def ratio(scene, peer, tech):
+        if scene is None:
+            return None
+        p, ours = _config(scene, peer), _config(scene, tech)
+        return p["median_ms"] / ours["median_ms"] if p and ours else None
+
+    roles = [
+        (scene_by_role(section, "objects", section["target_objects"]), f"{section['target_objects']} objects", 3.0),
+        (
+            scene_by_role(section, "instances", section["target_instances"]),
+            f"{section['target_instances']} instances",
+            3.0,
+        ),
+        (
+            scene_by_role(section, "big", section["target_triangles"]),
+            f"{section['target_triangles'] / 1e6:g}M triangles",
+            2.0,
+        ),
+    ]
+    for scene, where, wb_limit in roles:
+        for tech in section["techniques"]:
+            add(f"{where}: workbench / {tech}", ratio(scene, "workbench", tech), wb_limit, True)
+            add(f"{where}: eevee / {tech}", ratio(scene, "eevee", tech), 10.0, True)
+    moved = roles[0][0]
+    for tech in section["techniques"]:
+        m = ((moved or {}).get("moved") or {}).get(tech) or {}
+        add(f"{roles[0][1]}: one moved, F12 / warm F12, {tech}", m.get("ratio_to_warm"), 1.3, False)
+    field = next((s for s in section["scenes"] if s["kind"] == "field"), None)
+    shadow = (field or {}).get("shadow") or {}
+    add("49 meshes, 60 m floor, sun: shadow-map mismatch", shadow.get("mismatch"), 0.002, False)
+    add("49 meshes, 60 m floor, sun: shadow-map interior mismatch", shadow.get("interior_mismatch"), 0.0001, False)
+    add("viewport camera-only redraw / bare render (scripts/bench_orbit.py; not measured here)", None, 1.2, False)
+    return checks
+
+
+def scaling_rows(section: dict) -> list[dict]:
+    """Per scene and configuration: the warm frame, per object (or instance) and per million triangles, and
+    Workbench's and EEVEE's frame over it; plus, per configuration, the slopes (ms per added object over the
+    object scenes, ms per added million triangles over the big meshes)."""
+    import numpy as np
+
+    rows = []
+    for s in section["scenes"]:
+        if s["kind"] == "field" or not s.get("configs"):
+            continue
+        wb, ee = _config(s, "workbench"), _config(s, "eevee")
+        for label, c in s["configs"].items():
+            if not c.get("median_ms"):
+                continue
+            ms = c["median_ms"]
+            rows.append(
+                {
+                    "scene": s["name"],
+                    "kind": s["kind"],
+                    "objects": s.get("objects"),
+                    "triangles": s.get("triangles"),
+                    "config": label,
+                    "frame_ms": ms,
+                    "ms_per_object": ms / s["objects"] if s.get("objects") else None,
+                    "ms_per_mtriangles": ms / (s["triangles"] / 1e6) if s.get("triangles") else None,
+                    "workbench_over": wb["median_ms"] / ms if wb else None,
+                    "eevee_over": ee["median_ms"] / ms if ee else None,
+                }
+            )
+    for r in rows:
+        r["slope"] = None
+    for kind, x_key, scale in (("objects", "objects", 1.0), ("big", "triangles", 1e6)):
+        for label in {r["config"] for r in rows if r["kind"] == kind}:
+            pts = [(r[x_key] / scale, r["frame_ms"]) for r in rows if r["kind"] == kind and r["config"] == label]
+            if len({x for x, _ in pts}) > 1:
+                slope = float(np.polyfit(*zip(*pts), 1)[0])
+                for r in rows:
+                    if r["kind"] == kind and r["config"] == label:
+                        r["slope"] = slope
+    return rows
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The child: a fresh Blender with the add-on installed; builds each scene and times F12
+
+
+PACKAGE = "bl_ext.user_default.shadow_toolkit"
+
+
+def _say(text: str) -> None:
+    print(f"scale: {text}", flush=True)
+
+
+def _clear(bpy) -> None:
+    """An empty file: no objects, meshes, materials, lights, cameras or node groups left from an earlier scene."""
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.materials, bpy.data.lights, bpy.data.cameras):
+        for item in list(coll):
+            coll.remove(item)
+    for ng in list(bpy.data.node_groups):
+        bpy.data.node_groups.remove(ng)
+
+
+def _triangles(me) -> int:
+    import numpy as np
+
+    counts = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_total", counts)
+    return int((counts - 2).sum())
+
+
+def _palette(bpy, n: int = 8) -> list:
+    import colorsys
+
+    mats = []
+    for i in range(n):
+        mat = bpy.data.materials.new(f"scale_colour_{i}")
+        mat.diffuse_color = (*colorsys.hsv_to_rgb(i / n, 0.6, 0.85), 1.0)
+        mats.append(mat)
+    return mats
+
+
+def _shapes(bpy) -> list:
+    """The small meshes objects are copied from: varied shapes of 12 to 80 triangles."""
+    ops = bpy.ops.mesh
+    makers = [
+        lambda: ops.primitive_ico_sphere_add(subdivisions=1, radius=0.3),
+        lambda: ops.primitive_cube_add(size=0.5),
+        lambda: ops.primitive_cone_add(vertices=12, radius1=0.3, depth=0.6),
+        lambda: ops.primitive_cylinder_add(vertices=12, radius=0.25, depth=0.5),
+        lambda: ops.primitive_torus_add(major_segments=12, minor_segments=4, major_radius=0.3, minor_radius=0.1),
+        lambda: ops.primitive_uv_sphere_add(segments=8, ring_count=5, radius=0.3),
+    ]
+    shapes = []
+    for make in makers:
+        make()
+        ob = bpy.context.object
+        shapes.append(ob.data)
+        bpy.data.objects.remove(ob)
+    return shapes
+
+
+def _build_objects(bpy, n: int) -> dict:
+    """``n`` distinct meshes (each its own data, vertices jittered) of varied shapes and colours on the floor."""
+    import numpy as np
+
+    rng = np.random.default_rng(1)
+    shapes, mats = _shapes(bpy), _palette(bpy)
+    cos = []
+    for me in shapes:
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", co)
+        cos.append(co.reshape(-1, 3))
+    col = bpy.context.scene.collection
+    tris = 0
+    for i in range(n):
+        k = i % len(shapes)
+        me = shapes[k].copy()
+        co = cos[k] * (rng.uniform(0.6, 1.3) * (1 + 0.15 * rng.random((len(cos[k]), 1))))
+        me.vertices.foreach_set("co", co.astype(np.float32).ravel())
+        me.update()
+        me.materials.append(mats[i % len(mats)])
+        ob = bpy.data.objects.new(f"o{i}", me)
+        ob.location = (rng.uniform(-18, 18), rng.uniform(-18, 18), 0.35)
+        ob.rotation_euler = (0.0, 0.0, rng.uniform(0, 6.283))
+        ob.color = (*rng.uniform(0.2, 1.0, 3), 1.0)
+        col.objects.link(ob)
+        tris += _triangles(me)
+    for me in shapes:
+        bpy.data.meshes.remove(me)
+    return {"objects": n, "triangles": tris}
+
+
+def _build_instances(bpy, n: int) -> dict:
+    """A plane whose geometry nodes put an instance of a 1,984-triangle UV sphere on each point of a grid."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=32, radius=0.15, location=(0, 0, -50))
+    proto = bpy.context.object
+    proto.hide_render = True
+    proto.data.materials.append(_palette(bpy, 1)[0])
+    bpy.ops.mesh.primitive_plane_add(size=36, location=(0, 0, 0.3))
+    host = bpy.context.object
+    ng = bpy.data.node_groups.new("scatter", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    out, grid = ng.nodes.new("NodeGroupOutput"), ng.nodes.new("GeometryNodeMeshGrid")
+    side = max(2, int(round(n**0.5)))
+    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 36
+    grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
+    inst, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = proto
+    ng.links.new(grid.outputs["Mesh"], inst.inputs["Points"])
+    ng.links.new(info.outputs["Geometry"], inst.inputs["Instance"])
+    ng.links.new(inst.outputs["Instances"], out.inputs["Geometry"])
+    host.modifiers.new("scatter", "NODES").node_group = ng
+    per = _triangles(proto.data)
+    return {"objects": side * side, "instances": side * side, "triangles": side * side * per, "mesh_triangles": per}
+
+
+def _build_big(bpy, n: int) -> dict:
+    """One UV sphere of about ``n`` triangles (segments = rings)."""
+    seg = max(8, int(round((n / 2) ** 0.5)))
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=seg, ring_count=seg, radius=3, location=(0, 0, 3))
+    ob = bpy.context.object
+    ob.data.materials.append(_palette(bpy, 1)[0])
+    return {"objects": 1, "triangles": _triangles(ob.data)}
+
+
+def _build_field(bpy, n: int) -> dict:
+    """``n`` meshes (a 7x7 grid of varied shapes, about 1.5 m, 8 m apart) on a 60 m floor."""
+    import numpy as np
+
+    rng = np.random.default_rng(2)
+    ops = bpy.ops.mesh
+    makers = [
+        lambda loc: ops.primitive_monkey_add(size=1.5, location=loc),
+        lambda loc: ops.primitive_torus_add(major_radius=0.7, minor_radius=0.25, location=loc),
+        lambda loc: ops.primitive_cone_add(radius1=0.7, depth=1.5, location=loc),
+        lambda loc: ops.primitive_cylinder_add(radius=0.5, depth=1.5, location=loc),
+        lambda loc: ops.primitive_ico_sphere_add(subdivisions=3, radius=0.75, location=loc),
+        lambda loc: ops.primitive_cube_add(size=1.2, location=loc),
+        lambda loc: ops.primitive_uv_sphere_add(radius=0.75, location=loc),
+    ]
+    side = int(round(n**0.5))
+    tris = 0
+    for i in range(side * side):
+        x, y = (i % side - (side - 1) / 2) * 8.0, (i // side - (side - 1) / 2) * 8.0
+        makers[i % len(makers)]((x, y, 1.0))
+        ob = bpy.context.object
+        ob.rotation_euler = tuple(rng.uniform(0, 6.283, 3))
+        ob.color = (*rng.uniform(0.3, 1.0, 3), 1.0)
+        tris += _triangles(ob.data)
+    bpy.ops.mesh.primitive_plane_add(size=60)
+    bpy.ops.object.light_add(type="SUN", location=(0, 0, 20), rotation=(0.6, 0.2, 0.4))
+    bpy.ops.object.camera_add(location=(0, -45, 30), rotation=(0.98, 0, 0))
+    bpy.context.scene.camera = bpy.context.object
+    return {"objects": side * side, "triangles": tris}
+
+
+def _rig(bpy) -> None:
+    """The 40 m floor, a sun and a spot (issue 23's rig), and the camera."""
+    bpy.ops.mesh.primitive_plane_add(size=40)
+    bpy.ops.object.light_add(type="SUN", location=(0, 0, 10), rotation=(0.5, 0.3, 0))
+    bpy.ops.object.light_add(type="SPOT", location=(5, -5, 8), rotation=(0.6, 0, 0.8))
+    bpy.context.object.data.spot_size = 1.2
+    bpy.ops.object.camera_add(location=(0, -30, 18), rotation=(1.05, 0, 0))
+    bpy.context.scene.camera = bpy.context.object
+
+
+def _eevee_id(bpy) -> str:
+    items = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
+    return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in items else "BLENDER_EEVEE"
+
+
+def _configure(bpy, label: str) -> None:
+    s = bpy.context.scene
+    if label == "workbench":
+        s.render.engine = "BLENDER_WORKBENCH"
+        s.display.shading.show_shadows = True
+    elif label == "eevee":
+        s.render.engine = _eevee_id(bpy)
+        s.eevee.taa_render_samples = 1
+    else:
+        s.render.engine = "SHADOW_TOOLKIT"
+        s.shadow_toolkit.technique = label
+
+
+def _f12(bpy) -> float:
+    t = time.perf_counter()
+    bpy.ops.render.render()
+    return time.perf_counter() - t
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _time_config(bpy, label: str, frames: int, slow_s: float, move=None) -> tuple[dict, dict | None]:
+    """One configuration: a warm-up F12, then ``frames`` warm F12s (one when the warm-up took over ``slow_s``);
+    with ``move`` (a callable moving one object), as many F12s after a move."""
+    _configure(bpy, label)
+    try:
+        cold = _f12(bpy)
+        n = 1 if cold > slow_s else frames
+        times = [_f12(bpy) for _ in range(n)]
+    except Exception as exc:  # a refused scene (the triangle limit) reports an error: record it
+        _say(f"{label:20s} error: {_first_line(exc)}")
+        return {"error": _first_line(exc)}, None
+    row = {"times_s": times, "n": len(times), "cold_ms": cold * 1000, "median_ms": statistics.median(times) * 1000}
+    moved = None
+    if move is not None:
+        mt = []
+        for k in range(len(times)):
+            move(k)
+            mt.append(_f12(bpy))
+        moved = {"times_s": mt, "median_ms": statistics.median(mt) * 1000}
+        moved["ratio_to_warm"] = moved["median_ms"] / row["median_ms"]
+    extra = f"  moved {moved['median_ms']:8.0f} ms x{moved['ratio_to_warm']:.2f}" if moved else ""
+    _say(f"{label:20s} {row['median_ms']:9.0f} ms (n {row['n']}, cold {row['cold_ms']:.0f}){extra}")
+    return row, moved
+
+
+def _field_fidelity(bpy, width: int, height: int) -> dict:
+    """Shadow-map visibility of the sun (the toolkit's defaults, what the engine renders) against the oracle,
+    on the scene read from Blender as the engine reads it."""
+    from ...bridge import sync
+    from ...core.scene import light_mask
+    from ...render.renderer import Renderer
+    from .. import metrics
+    from ..oracle import Oracle
+
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    scene = sync.scene_from_blender(bpy.context.scene, depsgraph, width, height, render=True)
+    view = scene.camera.view(width, height)
+    with Renderer() as renderer:
+        t = time.perf_counter()
+        frame = renderer.render(scene, view, "shadow-map", passes=True)
+        render_ms = (time.perf_counter() - t) * 1000
+        base = renderer.render(scene, view, "none", passes=True)
+        pos, nor = base.passes["position"], base.passes["normal"]
+        exact = Oracle(scene).shadow_visibility(pos, nor, scene.lights[0])
+        shadow = metrics.shadow_metrics(frame.passes["visibility"][0], exact, light_mask(scene.lights[0], pos, nor))
+    return {"shadow": shadow, "render_ms": render_ms, "lights": len(scene.lights)}
+
+
+def child(spec_path: str, out_path: str) -> int:
+    import importlib
+
+    import bpy
+
+    with open(spec_path, encoding="utf-8") as fh:
+        spec = json.load(fh)
+    assert bpy.ops.extensions.package_install_files(
+        filepath=spec["zip"], repo="user_default", enable_on_install=True
+    ) == {"FINISHED"}
+    importlib.import_module(PACKAGE)
+    from ...core.gpu_context import ensure_gpu
+    from .plan import machine
+
+    ensure_gpu()
+    w, h = spec["size"]
+    out = {"machine": machine(), "scenes": []}
+    for sc in spec["scenes"]:
+        _clear(bpy)
+        s = bpy.context.scene
+        s.render.resolution_x, s.render.resolution_y, s.render.resolution_percentage = w, h, 100
+        t0 = time.perf_counter()
+        kind = sc["kind"]
+        build = {"objects": _build_objects, "instances": _build_instances, "big": _build_big, "field": _build_field}
+        row = dict(sc, **build[kind](bpy, sc["count"]))
+        if kind != "field":
+            _rig(bpy)
+        bpy.context.view_layer.update()
+        row["build_s"] = time.perf_counter() - t0
+        _say(f"{sc['name']}: {row['objects']} objects, {row['triangles']} triangles, built in {row['build_s']:.1f} s")
+        if kind == "field":
+            row.update(_field_fidelity(bpy, w, h))
+            _say(
+                f"{'shadow-map':20s} mismatch {row['shadow']['mismatch']:.4f}, interior "
+                f"{row['shadow']['interior_mismatch']:.4f}"
+            )
+        else:
+            row["configs"], row["moved"] = {}, {}
+            names = [o.name for o in s.objects if o.type == "MESH" and o.name.startswith("o")]
+
+            def move(k, names=names):
+                ob = bpy.data.objects[names[(7 * k + 5) % len(names)]]
+                ob.location.x += 0.5 if k % 2 == 0 else -0.5
+
+            for label in list(spec["techniques"]) + list(PEERS):
+                mover = move if sc.get("move") and label not in PEERS and names else None
+                row["configs"][label], moved = _time_config(bpy, label, spec["frames"], spec["slow_s"], mover)
+                if moved:
+                    row["moved"][label] = moved
+        out["scenes"].append(row)
+        with open(out_path, "w", encoding="utf-8") as fh:  # what is done so far survives a later failure
+            json.dump(out, fh)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(child(sys.argv[1], sys.argv[2]))

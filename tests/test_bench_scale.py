@@ -1,0 +1,158 @@
+"""scripts/bench.py --scale (issue 23's bench): a real quick run's fields, and targets worked out from its numbers."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+
+from shadow_addon.reference.bench import report, scale
+
+
+def _section(wb_ms: float, ee_ms: float, ours_ms: float, moved_ms: float, mismatch: float) -> dict:
+    """A scale section as the children write it, with every scene of the full plan and the given figures."""
+    plan = scale.ScalePlan(False)
+    scenes = []
+    for spec in plan.scenes():
+        s = dict(spec, objects=max(1, spec["count"]), triangles=1000 * spec["count"], build_s=1.0)
+        if spec["kind"] == "field":
+            s["shadow"] = {"mismatch": mismatch, "interior_mismatch": 0.0, "pixels": 1000}
+        else:
+            ms = {"workbench": wb_ms, "eevee": ee_ms} | {t: ours_ms for t in scale.TECHNIQUES}
+            s["configs"] = {k: {"median_ms": v, "n": 3, "cold_ms": v, "times_s": [v / 1000] * 3} for k, v in ms.items()}
+            s["moved"] = (
+                {t: {"median_ms": moved_ms, "ratio_to_warm": moved_ms / ours_ms} for t in scale.TECHNIQUES}
+                if spec.get("move")
+                else {}
+            )
+        scenes.append(s)
+    return {
+        "quick": False,
+        "width": 640,
+        "height": 360,
+        "frames": 3,
+        "slow_s": 20.0,
+        "target_objects": plan.target_objects,
+        "target_instances": plan.instances,
+        "target_triangles": plan.target_big,
+        "techniques": list(scale.TECHNIQUES),
+        "machine": {"processor": "x86_64", "cpus": 2, "gpu_renderer": "llvmpipe", "blender_version": "5.0"},
+        "date": "today",
+        "duration_s": 3000.0,
+        "scenes": scenes,
+    }
+
+
+def test_targets_follow_the_numbers():
+    """Met or not is the ratio against the limit: one scene's figures moved across a limit flip its lines only."""
+    met = _section(wb_ms=3100, ee_ms=10100, ours_ms=1000, moved_ms=1290, mismatch=0.0019)
+    checks = {c["target"]: c for c in scale.scale_targets(met)}
+    assert len(checks) == 3 * 8 + 4 + 2 + 1
+    viewport = [c for c in checks.values() if "viewport" in c["target"]]
+    assert len(viewport) == 1 and viewport[0]["measured"] is None and not viewport[0]["met"]
+    assert all(c["met"] for c in checks.values() if c not in viewport)
+    assert checks["2000 objects: workbench / shadow-map"]["measured"] == pytest.approx(3.1)
+    assert checks["2M triangles: eevee / ssao+shadow-volume"]["measured"] == pytest.approx(10.1)
+    # the 2M mesh's Workbench limit is 2x, the others' 3x
+    slower = copy.deepcopy(met)
+    for s in slower["scenes"]:
+        if s["kind"] != "field":
+            s["configs"]["workbench"]["median_ms"] = 2500
+    checks = {c["target"]: c for c in scale.scale_targets(slower)}
+    assert checks["2M triangles: workbench / shadow-map"]["met"]
+    assert not checks["2000 objects: workbench / shadow-map"]["met"]
+    assert not checks["10000 instances: workbench / shadow-volume"]["met"]
+    assert checks["2000 objects: eevee / shadow-map"]["met"]
+    # a move costing 1.4x the warm frame, a 0.3 % mismatch, a refused F12: not met
+    worse = _section(wb_ms=3100, ee_ms=10100, ours_ms=1000, moved_ms=1400, mismatch=0.003)
+    big = scale.scene_by_role(worse, "big", worse["target_triangles"])
+    big["configs"]["shadow-volume"] = {"error": "above the triangle limit"}
+    checks = {c["target"]: c for c in scale.scale_targets(worse)}
+    assert not checks["2000 objects: one moved, F12 / warm F12, shadow-map"]["met"]
+    assert not checks["49 meshes, 60 m floor, sun: shadow-map mismatch"]["met"]
+    assert checks["49 meshes, 60 m floor, sun: shadow-map interior mismatch"]["met"]
+    refused = checks["2M triangles: workbench / shadow-volume"]
+    assert refused["measured"] is None and not refused["met"]
+    assert checks["2M triangles: workbench / shadow-map"]["met"]
+
+
+def test_scaling_rows_and_readme_rows():
+    sc = _section(wb_ms=3000, ee_ms=12000, ours_ms=1500, moved_ms=1500, mismatch=0.001)
+    for s in sc["scenes"]:  # frame time growing by 2 ms an object on the object scenes
+        if s["kind"] == "objects":
+            s["configs"]["shadow-map"]["median_ms"] = 100 + 2 * s["objects"]
+    rows = scale.scaling_rows(sc)
+    sm = [r for r in rows if r["kind"] == "objects" and r["config"] == "shadow-map"]
+    assert len(sm) == 4 and all(r["slope"] == pytest.approx(2.0) for r in sm)
+    r2000 = next(r for r in sm if r["objects"] == 2000)
+    assert r2000["ms_per_object"] == pytest.approx(4100 / 2000)
+    assert r2000["workbench_over"] == pytest.approx(3000 / 4100)
+    big = [r for r in rows if r["kind"] == "big" and r["config"] == "eevee"]
+    assert big and all(r["ms_per_mtriangles"] == pytest.approx(12000 / (r["triangles"] / 1e6)) for r in big)
+    sc["scaling"], sc["targets"] = rows, scale.scale_targets(sc)
+    lines = report.scale_speed_rows(sc)
+    assert "| `shadow-map` | 4100 | 0.7 | 2.9 |" in lines
+    assert "| `shadow-volume` | 1500 | 2.0 | 8.0 |" in lines
+    assert report.scale_speed_rows(dict(sc, quick=True)) == []  # a quick run never reaches the README
+    md = "\n".join(report.scale_markdown(sc))
+    assert "about 50 minutes" in md
+    assert "| 2000 objects | 2000 | 2000000 | 1.0 | shadow-map | 4100 |" in md
+
+
+@pytest.mark.slow
+def test_bench_scale_quick_run(tmp_path):
+    """A real ``--scale --quick`` run: every scene and configuration timed by F12, the targets from its numbers."""
+    out_json, out_md = tmp_path / "results.json", tmp_path / "benchmarks.md"
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "scripts", "bench.py"), "--scale", "--quick"]
+        + ["--json", str(out_json), "--markdown", str(out_md)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    sc = json.loads(out_json.read_text())["scale"]
+    assert sc["quick"] and (sc["width"], sc["height"]) == (160, 90)
+    assert {"gpu_renderer", "blender_version"} <= set(sc["machine"])
+    kinds = [s["kind"] for s in sc["scenes"]]
+    assert kinds == ["objects", "instances", "big", "field"]
+    labels = set(scale.TECHNIQUES) | set(scale.PEERS)
+    for s in sc["scenes"][:3]:
+        assert "error" not in s and set(s["configs"]) == labels, s
+        for label, c in s["configs"].items():
+            assert "error" not in c, (s["name"], label, c)
+            assert c["n"] == len(c["times_s"]) >= 1 and c["median_ms"] > 0 and c["cold_ms"] > 0
+            assert min(c["times_s"]) * 1000 <= c["median_ms"] <= max(c["times_s"]) * 1000
+    objects, instances, big = sc["scenes"][:3]
+    assert objects["objects"] == 20 and objects["triangles"] > 20 * 12
+    assert instances["instances"] == 49 and instances["triangles"] == 49 * instances["mesh_triangles"]
+    assert instances["mesh_triangles"] == 1984
+    assert 18_000 < big["triangles"] < 22_000
+    assert set(objects["moved"]) == set(scale.TECHNIQUES)
+    for t, m in objects["moved"].items():
+        assert m["ratio_to_warm"] == pytest.approx(m["median_ms"] / objects["configs"][t]["median_ms"])
+    field = sc["scenes"][3]
+    assert field["objects"] == 49 and 0 <= field["shadow"]["mismatch"] < 0.05
+    assert field["shadow"]["pixels"] > 1000  # the sun lights most of the floor
+    # the targets are worked out from the numbers: recomputing them gives the file's, each against its limit
+    assert sc["targets"] == scale.scale_targets(sc)
+    for c in sc["targets"]:
+        if c["measured"] is not None:
+            assert c["met"] == (c["measured"] >= c["limit"] if c["higher_is_better"] else c["measured"] <= c["limit"])
+    wb = {c["target"]: c["measured"] for c in sc["targets"]}["20 objects: workbench / shadow-map"]
+    assert wb == pytest.approx(
+        objects["configs"]["workbench"]["median_ms"] / objects["configs"]["shadow-map"]["median_ms"]
+    )
+    md = out_md.read_text()
+    assert "## Scale: F12 on the scenes users build" in md and "### Scaling table" in md
+    assert "### One object moved, F12 again" in md and "### A sun over a 60 m floor" in md
+    assert (
+        proc.stdout.strip()
+        .splitlines()[-len([c for c in sc["targets"] if not c["met"]]) - 1]
+        .startswith("scale targets:")
+    )
