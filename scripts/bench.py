@@ -12,7 +12,8 @@ duration in both files.
 ``--scale`` measures only the scale section (issue 23: F12 through the installed add-on on 100 to 10,000
 objects, 10,000 instances and 0.5M to 4M triangles, against Workbench and EEVEE in the same process; about
 an hour on 2 loaded cores with llvmpipe, a minute with ``--quick``) and merges it into the results file, the
-tables and the README's speed table; a full run measures it too unless ``--no-scale``.
+tables and the README's speed table; a full run measures it too unless ``--no-scale`` (a ``--quick`` run
+leaves it out: ``--scale --quick`` is its smoke variant).
 With tqdm installed and stdout a terminal, a progress bar counts the sections (``--quiet``: no bar and
 no per-row lines, only what was written and the short table).
 The work is in :mod:`shadow_addon.reference.bench`.
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
         help="only measure the scale section (F12 on thousands of objects, instances, millions of triangles), "
         "merged into the results file and tables",
     )
-    p.add_argument("--no-scale", action="store_true", help="skip the scale section of a full run")
+    p.add_argument("--no-scale", action="store_true", help="skip the scale section of a full run (not in --quick)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no per-row lines")
     args = p.parse_args(argv)
     args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
                 checkpoint=lambda r: files.write_json(partial, r),
                 sweep=None if args.no_sweep or args.quick else measure_sweep,
                 progress=bar,
-                scale=not args.no_scale,
+                scale=not (args.no_scale or args.quick),
             )
         if os.path.exists(partial):
             os.unlink(partial)
@@ -119,7 +120,12 @@ def scale_only(args) -> int:
         results = None
     if not isinstance(results, dict) or "frames" not in results:  # not a full run's file: the section on its own
         results = {"quick": args.quick}
-    section = bench.measure_scale(args.quick, log=print)
+    partial = args.json + ".partial"
+    section = bench.measure_scale(
+        args.quick, log=print, checkpoint=lambda sc: files.write_json(partial, dict(results, scale=sc))
+    )
+    if os.path.exists(partial):
+        os.unlink(partial)
     results["scale"] = section
     results.setdefault("machine", section["machine"])
     files.write_json(args.json, results)

@@ -58,6 +58,15 @@ def test_targets_follow_the_numbers():
     assert all(c["met"] for c in checks.values() if c not in viewport)
     assert checks["2000 objects: workbench / shadow-map"]["measured"] == pytest.approx(3.1)
     assert checks["2M triangles: eevee / ssao+shadow-volume"]["measured"] == pytest.approx(10.1)
+    assert checks["2000 objects: workbench / shadow-map"]["range"] == pytest.approx([3.1, 3.1])
+    assert not any(c.get("noise_decides") for c in checks.values())
+    # single frames on both sides of the limit: the median decides met, the range says noise could have
+    noisy = copy.deepcopy(met)
+    scene = scale.scene_by_role(noisy, "objects", noisy["target_objects"])
+    scene["configs"]["workbench"]["times_s"] = [2.5, 3.1, 3.6]
+    c = {c["target"]: c for c in scale.scale_targets(noisy)}["2000 objects: workbench / shadow-map"]
+    assert c["met"] and c["noise_decides"] and c["range"] == pytest.approx([2.5, 3.6])
+    assert "(noise could decide)" in "\n".join(report.scale_markdown(dict(noisy, targets=[c])))
     # the 2M mesh's Workbench limit is 2x, the others' 3x
     slower = copy.deepcopy(met)
     for s in slower["scenes"]:

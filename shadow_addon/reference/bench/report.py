@@ -139,19 +139,27 @@ def scale_markdown(sc: dict) -> list[str]:
         "million triangles (the big meshes), a line fitted over the scenes; × Workbench, × EEVEE: their warm "
         "frame over ours (how many times faster ours is).",
     )
+    if sc.get("scenes_planned", len(sc["scenes"])) > len(sc["scenes"]):
+        out += ["", f"**Cut short: {len(sc['scenes'])} of the {sc['scenes_planned']} scenes measured.**"]
     checks = sc.get("targets") or []
     met = sum(c["met"] for c in checks)
     out += [
         "",
         f"### Issue 23's targets: {met} of {len(checks)} met",
         "",
-        "| target | measured | limit | met |",
-        "| --- | ---: | ---: | --- |",
+        "Range: the lowest and highest value over single frames (one side's slowest against the other's fastest); "
+        "where the limit lies inside it, noise could decide (marked).",
+        "",
+        "| target | measured | range | limit | met |",
+        "| --- | ---: | --- | ---: | --- |",
     ]
     for c in checks:
         sign = ">=" if c["higher_is_better"] else "<="
         value = "not measured" if c["measured"] is None else f"{c['measured']:.4g}"
-        out.append(f"| {c['target']} | {value} | {sign} {c['limit']:g} | {'yes' if c['met'] else '**no**'} |")
+        spread = f"{c['range'][0]:.3g}-{c['range'][1]:.3g}" if c.get("range") else "-"
+        spread += " (noise could decide)" if c.get("noise_decides") else ""
+        met = "yes" if c["met"] else "**no**"
+        out.append(f"| {c['target']} | {value} | {spread} | {sign} {c['limit']:g} | {met} |")
     out += [
         "",
         "### Scaling table",
@@ -160,8 +168,10 @@ def scale_markdown(sc: dict) -> list[str]:
         "ms per M triangles | slope | × Workbench | × EEVEE |",
         "| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
+    from .scale import ScalePlan
+
     rows = {(r["scene"], r["config"]): r for r in sc.get("scaling") or []}
-    for s in sc["scenes"]:
+    for s in ScalePlan.report_order(sc["scenes"]):
         if s["kind"] == "field":
             continue
         if s.get("error") and not s.get("configs"):

@@ -48,7 +48,8 @@ class ScalePlan:
         self.field = 49
 
     def scenes(self) -> list[dict]:
-        """The scenes, in the order they are timed: one spec dict each."""
+        """The scenes, in the order they are timed (one spec dict each): those issue 23's targets name first, so
+        that a run cut short on a loaded machine has them; the report lists them by kind and size."""
         out = [
             {"name": f"{n} objects", "kind": "objects", "count": n, "move": n == self.target_objects}
             for n in self.objects
@@ -56,7 +57,14 @@ class ScalePlan:
         out.append({"name": f"{self.instances} instances", "kind": "instances", "count": self.instances})
         out += [{"name": f"{t / 1e6:g}M triangles", "kind": "big", "count": t} for t in self.big]
         out.append({"name": f"{self.field} meshes, 60 m floor", "kind": "field", "count": self.field})
-        return out
+        targets = {("objects", self.target_objects), ("instances", self.instances), ("big", self.target_big)}
+        return sorted(out, key=lambda s: (s["kind"], s["count"]) not in targets | {("field", self.field)})
+
+    @staticmethod
+    def report_order(scenes: list[dict]) -> list[dict]:
+        """Scenes by kind (objects, instances, big meshes, the field) and size."""
+        kinds = ("objects", "instances", "big", "field")
+        return sorted(scenes, key=lambda s: (kinds.index(s["kind"]) if s["kind"] in kinds else 9, s["count"]))
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -76,9 +84,12 @@ def build_zip(out_dir: str) -> str:
     return proc.stdout.strip().splitlines()[-1]
 
 
-def measure_scale(quick: bool, log=print, timeout_s: float = 3600.0, one_process: bool | None = None) -> dict:
+def measure_scale(
+    quick: bool, log=print, timeout_s: float = 3600.0, one_process: bool | None = None, checkpoint=None
+) -> dict:
     """Run every scene of :class:`ScalePlan` (a child process each; all in one when ``one_process``, the quick
-    default) and return the section: the scenes' figures, the scaling rows and the targets."""
+    default) and return the section: the scenes' figures, the scaling rows and the targets.  ``checkpoint(section)``
+    is called after each child with the section so far (a long run cut short keeps what it measured)."""
     plan = ScalePlan(quick)
     one_process = quick if one_process is None else one_process
     start = time.perf_counter()
@@ -100,8 +111,14 @@ def measure_scale(quick: bool, log=print, timeout_s: float = 3600.0, one_process
             got = _run_child(spec, os.path.join(tmp, f"user{i}"), tmp, log, timeout_s)
             machine = machine or got.get("machine")
             scenes += got["scenes"]
+            if checkpoint is not None and i + 1 < len(groups):
+                checkpoint(_section(plan, machine, scenes, time.perf_counter() - start))
+    return _section(plan, machine, scenes, time.perf_counter() - start)
+
+
+def _section(plan: ScalePlan, machine: dict | None, scenes: list[dict], duration_s: float) -> dict:
     section = {
-        "quick": quick,
+        "quick": plan.quick,
         "width": plan.size[0],
         "height": plan.size[1],
         "frames": plan.frames,
@@ -112,11 +129,12 @@ def measure_scale(quick: bool, log=print, timeout_s: float = 3600.0, one_process
         "techniques": list(TECHNIQUES),
         "machine": machine,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-        "scenes": scenes,
+        "scenes": list(scenes),
     }
     section["scaling"] = scaling_rows(section)
     section["targets"] = scale_targets(section)
-    section["duration_s"] = time.perf_counter() - start
+    section["duration_s"] = duration_s
+    section["scenes_planned"] = len(plan.scenes())
     return section
 
 
@@ -171,18 +189,30 @@ def scene_by_role(section: dict, kind: str, count: int) -> dict | None:
 def scale_targets(section: dict) -> list[dict]:
     """Issue 23's done-when lines, each ``{"target", "measured", "limit", "higher_is_better", "met"}``; a figure
     this section could not measure (a refused F12, a failed child, the viewport line) has ``measured`` None and
-    is not met."""
+    is not met.  A timed ratio also has ``range``: its lowest and highest value over the single frames (the
+    slowest of one side against the fastest of the other), and ``noise_decides``: the limit lies in that range,
+    so another run on this machine could say the other thing."""
     checks = []
 
-    def add(target, measured, limit, higher):
+    def add(target, measured, limit, higher, spread=None):
         met = measured is not None and (measured >= limit if higher else measured <= limit)
-        checks.append({"target": target, "measured": measured, "limit": limit, "higher_is_better": higher, "met": met})
+        row = {"target": target, "measured": measured, "limit": limit, "higher_is_better": higher, "met": met}
+        if measured is not None and spread:
+            row["range"] = [min(spread), max(spread)]
+            row["noise_decides"] = bool(min(spread) < limit < max(spread))
+        checks.append(row)
+
+    def times(c):
+        return c.get("times_s") or [c["median_ms"] / 1000]
 
     def ratio(scene, peer, tech):
         if scene is None:
-            return None
+            return None, None
         p, ours = _config(scene, peer), _config(scene, tech)
-        return p["median_ms"] / ours["median_ms"] if p and ours else None
+        if not (p and ours):
+            return None, None
+        a, b = times(p), times(ours)
+        return p["median_ms"] / ours["median_ms"], (min(a) / max(b), max(a) / min(b))
 
     roles = [
         (scene_by_role(section, "objects", section["target_objects"]), f"{section['target_objects']} objects", 3.0),
@@ -199,12 +229,17 @@ def scale_targets(section: dict) -> list[dict]:
     ]
     for scene, where, wb_limit in roles:
         for tech in section["techniques"]:
-            add(f"{where}: workbench / {tech}", ratio(scene, "workbench", tech), wb_limit, True)
-            add(f"{where}: eevee / {tech}", ratio(scene, "eevee", tech), 10.0, True)
+            for peer, limit in (("workbench", wb_limit), ("eevee", 10.0)):
+                measured, spread = ratio(scene, peer, tech)
+                add(f"{where}: {peer} / {tech}", measured, limit, True, spread)
     moved = roles[0][0]
     for tech in section["techniques"]:
         m = ((moved or {}).get("moved") or {}).get(tech) or {}
-        add(f"{roles[0][1]}: one moved, F12 / warm F12, {tech}", m.get("ratio_to_warm"), 1.3, False)
+        warm = _config(moved, tech) if moved else None
+        spread = None
+        if m.get("times_s") and warm:
+            spread = (min(m["times_s"]) / max(times(warm)), max(m["times_s"]) / min(times(warm)))
+        add(f"{roles[0][1]}: one moved, F12 / warm F12, {tech}", m.get("ratio_to_warm"), 1.3, False, spread)
     field = next((s for s in section["scenes"] if s["kind"] == "field"), None)
     shadow = (field or {}).get("shadow") or {}
     add("49 meshes, 60 m floor, sun: shadow-map mismatch", shadow.get("mismatch"), 0.002, False)
