@@ -59,13 +59,20 @@ def main(argv=None) -> int:
         help="only measure the scale section (F12 on thousands of objects, instances, millions of triangles), "
         "merged into the results file and tables",
     )
+    p.add_argument(
+        "--scale-scene",
+        action="append",
+        metavar="NAME",
+        help="with --scale: only this scene (repeatable, e.g. '10000 instances'), put into the results file's "
+        "scale section in place of its earlier figures",
+    )
     p.add_argument("--no-scale", action="store_true", help="skip the scale section of a full run (not in --quick)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no per-row lines")
     args = p.parse_args(argv)
     args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
     if args.sweep:
         return sweep_only(args)
-    if args.scale:
+    if args.scale or args.scale_scene:
         return scale_only(args)
     if args.from_json:
         import json
@@ -120,13 +127,22 @@ def scale_only(args) -> int:
         results = None
     if not isinstance(results, dict) or "frames" not in results:  # not a full run's file: the section on its own
         results = {"quick": args.quick}
+    from shadow_addon.reference.bench import scale
+
     partial = args.json + ".partial"
-    section = bench.measure_scale(
-        args.quick, log=print, checkpoint=lambda sc: files.write_json(partial, dict(results, scale=sc))
-    )
+    old = results.get("scale") if args.scale_scene else None
+
+    def keep(sc):
+        files.write_json(partial, dict(results, scale=scale.merged(old, sc) if old else sc))
+
+    try:
+        section = bench.measure_scale(args.quick, log=print, checkpoint=keep, only=args.scale_scene)
+    except ValueError as exc:  # an unknown --scale-scene
+        print(f"bench.py: error: --scale-scene: {exc}", file=sys.stderr)
+        return 2
     if os.path.exists(partial):
         os.unlink(partial)
-    results["scale"] = section
+    results["scale"] = section = scale.merged(old, section) if old else section
     results.setdefault("machine", section["machine"])
     files.write_json(args.json, results)
     with files.atomic_path(args.markdown) as tmp:

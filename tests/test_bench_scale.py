@@ -113,6 +113,23 @@ def test_scaling_rows_and_readme_rows():
     assert "| 2000 objects | 2000 | 2000000 | 1.0 | shadow-map | 4100 |" in md
 
 
+def test_one_scene_rerun_replaces_its_figures():
+    old = _section(wb_ms=3100, ee_ms=10100, ours_ms=1000, moved_ms=1000, mismatch=0.001)
+    new = copy.deepcopy(old)
+    new["scenes"] = [copy.deepcopy(scale.scene_by_role(old, "instances", old["target_instances"]))]
+    new["scenes"][0]["configs"]["shadow-map"]["median_ms"] = 2000
+    new["scenes"][0]["configs"]["shadow-map"]["times_s"] = [2.0]
+    new["duration_s"] = 100.0
+    both = scale.merged(old, new)
+    assert [s["name"] for s in both["scenes"]].count("10000 instances") == 1
+    assert len(both["scenes"]) == len(old["scenes"]) and both["duration_s"] == 3100.0
+    checks = {c["target"]: c for c in both["targets"]}
+    assert checks["10000 instances: workbench / shadow-map"]["measured"] == pytest.approx(1.55)
+    assert checks["2000 objects: workbench / shadow-map"]["measured"] == pytest.approx(3.1)
+    with pytest.raises(ValueError, match="no scale scene named '7 instances'"):
+        scale.measure_scale(False, only=["7 instances"])
+
+
 @pytest.mark.slow
 def test_bench_scale_quick_run(tmp_path):
     """A real ``--scale --quick`` run: every scene and configuration timed by F12, the targets from its numbers."""

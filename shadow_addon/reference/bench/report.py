@@ -137,7 +137,9 @@ def scale_markdown(sc: dict) -> list[str]:
         f"{sc['slow_s']:.0f} s: `n` says). Per object and per M triangles: the warm frame divided by the scene's "
         "objects (instances) and million triangles; slope: ms per added object (object scenes) or per added "
         "million triangles (the big meshes), a line fitted over the scenes; × Workbench, × EEVEE: their warm "
-        "frame over ours (how many times faster ours is).",
+        "frame over ours (how many times faster ours is). The instances scene renders with the Triangle Limit "
+        "raised to 50M (the automatic limit is half the free memory on llvmpipe and moved with the machine's load); "
+        "every other scene with the default settings.",
     )
     if sc.get("scenes_planned", len(sc["scenes"])) > len(sc["scenes"]):
         out += ["", f"**Cut short: {len(sc['scenes'])} of the {sc['scenes_planned']} scenes measured.**"]

@@ -31,6 +31,11 @@ TECHNIQUES = ("shadow-map", "shadow-volume", "ssao+shadow-map", "ssao+shadow-vol
 
 PEERS = ("workbench", "eevee")
 
+INSTANCE_LIMIT = 50_000_000
+"""The Triangle Limit the instances scene renders with (its 19.8M triangles; every other scene keeps the default,
+automatic limit): the automatic one is half the free memory on llvmpipe, so on a machine shared with other work it
+refused some of the techniques and not others within one run."""
+
 
 class ScalePlan:
     """What the scale section measures; ``quick`` is the smoke variant (tiny counts, a small frame, seconds a scene)."""
@@ -54,7 +59,14 @@ class ScalePlan:
             {"name": f"{n} objects", "kind": "objects", "count": n, "move": n == self.target_objects}
             for n in self.objects
         ]
-        out.append({"name": f"{self.instances} instances", "kind": "instances", "count": self.instances})
+        out.append(
+            {
+                "name": f"{self.instances} instances",
+                "kind": "instances",
+                "count": self.instances,
+                "max_triangles": INSTANCE_LIMIT,
+            }
+        )
         out += [{"name": f"{t / 1e6:g}M triangles", "kind": "big", "count": t} for t in self.big]
         out.append({"name": f"{self.field} meshes, 60 m floor", "kind": "field", "count": self.field})
         targets = {("objects", self.target_objects), ("instances", self.instances), ("big", self.target_big)}
@@ -85,19 +97,33 @@ def build_zip(out_dir: str) -> str:
 
 
 def measure_scale(
-    quick: bool, log=print, timeout_s: float = 3600.0, one_process: bool | None = None, checkpoint=None
+    quick: bool,
+    log=print,
+    timeout_s: float = 3600.0,
+    one_process: bool | None = None,
+    checkpoint=None,
+    only: list[str] | None = None,
 ) -> dict:
     """Run every scene of :class:`ScalePlan` (a child process each; all in one when ``one_process``, the quick
     default) and return the section: the scenes' figures, the scaling rows and the targets.  ``checkpoint(section)``
-    is called after each child with the section so far (a long run cut short keeps what it measured)."""
+    is called after each child with the section so far (a long run cut short keeps what it measured).  ``only``:
+    just the scenes of those names (:func:`merged` puts them into an earlier section)."""
     plan = ScalePlan(quick)
+    specs = plan.scenes()
+    if only:
+        unknown = sorted(set(only) - {s["name"] for s in specs})
+        if unknown:
+            raise ValueError(
+                f"no scale scene named {', '.join(map(repr, unknown))} (the scenes: "
+                f"{', '.join(s['name'] for s in specs)})"
+            )
+        specs = [s for s in specs if s["name"] in only]
     one_process = quick if one_process is None else one_process
     start = time.perf_counter()
     scenes = []
     machine = None
     with tempfile.TemporaryDirectory(prefix="stk-scale-") as tmp:
         zip_path = build_zip(tmp)
-        specs = plan.scenes()
         groups = [specs] if one_process else [[s] for s in specs]
         for i, group in enumerate(groups):
             spec = {
@@ -135,6 +161,20 @@ def _section(plan: ScalePlan, machine: dict | None, scenes: list[dict], duration
     section["targets"] = scale_targets(section)
     section["duration_s"] = duration_s
     section["scenes_planned"] = len(plan.scenes())
+    return section
+
+
+def merged(old: dict, new: dict) -> dict:
+    """``new`` (a run of some scenes) put into ``old`` (an earlier section of the same plan): its scenes replace
+    those of the same name, the others stay; the scaling rows and targets are worked out again."""
+    if old.get("quick") != new.get("quick") or (old.get("width"), old.get("height")) != (new["width"], new["height"]):
+        return new
+    names = {s["name"] for s in new["scenes"]}
+    section = dict(old, date=new["date"], machine=new.get("machine") or old.get("machine"))
+    section["scenes"] = [s for s in old["scenes"] if s["name"] not in names] + new["scenes"]
+    section["duration_s"] = old.get("duration_s", 0.0) + new["duration_s"]
+    section["scaling"] = scaling_rows(section)
+    section["targets"] = scale_targets(section)
     return section
 
 
@@ -460,7 +500,7 @@ def _eevee_id(bpy) -> str:
     return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in items else "BLENDER_EEVEE"
 
 
-def _configure(bpy, label: str) -> None:
+def _configure(bpy, label: str, limit: int = 0) -> None:
     s = bpy.context.scene
     if label == "workbench":
         s.render.engine = "BLENDER_WORKBENCH"
@@ -471,6 +511,7 @@ def _configure(bpy, label: str) -> None:
     else:
         s.render.engine = "SHADOW_TOOLKIT"
         s.shadow_toolkit.technique = label
+        s.shadow_toolkit.max_triangles = limit
 
 
 def _f12(bpy) -> float:
@@ -483,10 +524,11 @@ def _first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
-def _time_config(bpy, label: str, frames: int, slow_s: float, move=None) -> tuple[dict, dict | None]:
+def _time_config(bpy, label: str, frames: int, slow_s: float, move=None, limit: int = 0) -> tuple[dict, dict | None]:
     """One configuration: a warm-up F12, then ``frames`` warm F12s (one when the warm-up took over ``slow_s``);
-    with ``move`` (a callable moving one object), as many F12s after a move."""
-    _configure(bpy, label)
+    with ``move`` (a callable moving one object), as many F12s after a move; ``limit``: the Triangle Limit (0: the
+    default, automatic)."""
+    _configure(bpy, label, limit)
     try:
         cold = _f12(bpy)
         n = 1 if cold > slow_s else frames
@@ -577,7 +619,9 @@ def child(spec_path: str, out_path: str) -> int:
 
             for label in list(spec["techniques"]) + list(PEERS):
                 mover = move if sc.get("move") and label not in PEERS and names else None
-                row["configs"][label], moved = _time_config(bpy, label, spec["frames"], spec["slow_s"], mover)
+                row["configs"][label], moved = _time_config(
+                    bpy, label, spec["frames"], spec["slow_s"], mover, sc.get("max_triangles", 0)
+                )
                 if moved:
                     row["moved"][label] = moved
         out["scenes"].append(row)
