@@ -211,7 +211,8 @@ def _run_child(spec: dict, user_dir: str, tmp: str, log, timeout_s: float) -> di
             got = json.load(fh)
     if rc == 0 and len(got["scenes"]) == len(spec["scenes"]):
         return got
-    error = f"the child process for {name} failed (exit {rc}): " + " / ".join(t for t in tail[-6:] if t.strip())
+    last = [t for t in tail if t.strip() and not t.startswith("scale: ")][-2:]
+    error = f"the child process for {name} failed (exit {rc}): " + " / ".join(last)[-300:]
     log("  " + error)
     got["scenes"] += [dict(s, error=error) for s in spec["scenes"][len(got["scenes"]) :]]
     return got
