@@ -53,8 +53,9 @@ class ScalePlan:
         self.field = 49
 
     def scenes(self) -> list[dict]:
-        """The scenes, in the order they are timed (one spec dict each): those issue 23's targets name first, so
-        that a run cut short on a loaded machine has them; the report lists them by kind and size."""
+        """The scenes, in the order they are timed (one spec dict each): those issue 23's targets name first
+        (quickest first), so that a run cut short on a loaded machine has them; the report lists them by kind and
+        size."""
         out = [
             {"name": f"{n} objects", "kind": "objects", "count": n, "move": n == self.target_objects}
             for n in self.objects
@@ -69,8 +70,14 @@ class ScalePlan:
         )
         out += [{"name": f"{t / 1e6:g}M triangles", "kind": "big", "count": t} for t in self.big]
         out.append({"name": f"{self.field} meshes, 60 m floor", "kind": "field", "count": self.field})
-        targets = {("objects", self.target_objects), ("instances", self.instances), ("big", self.target_big)}
-        return sorted(out, key=lambda s: (s["kind"], s["count"]) not in targets | {("field", self.field)})
+        first = [("field", self.field), ("objects", self.target_objects), ("big", self.target_big)]
+        first.append(("instances", self.instances))  # the slowest (Workbench takes minutes an F12) last
+
+        def order(s):
+            key = (s["kind"], s["count"])
+            return first.index(key) if key in first else len(first)
+
+        return sorted(out, key=order)
 
     @staticmethod
     def report_order(scenes: list[dict]) -> list[dict]:
@@ -447,12 +454,17 @@ def _build_instances(bpy, n: int) -> dict:
 
 
 def _build_big(bpy, n: int) -> dict:
-    """One UV sphere of about ``n`` triangles (segments = rings)."""
-    seg = max(8, int(round((n / 2) ** 0.5)))
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=seg, ring_count=seg, radius=3, location=(0, 0, 3))
-    ob = bpy.context.object
-    ob.data.materials.append(_palette(bpy, 1)[0])
-    return {"objects": 1, "triangles": _triangles(ob.data)}
+    """One sphere of about ``n`` triangles (``core.synthetic.sphere_for``, 3 m across, on the floor), made with
+    ``foreach_set``: Blender's own UV sphere operator takes minutes above a million triangles."""
+    from ...bridge.scene_build import mesh_data
+    from ...core.synthetic import sphere_for
+
+    mesh = sphere_for(n)
+    pos = mesh.positions / max(float(abs(mesh.positions).max()), 1e-9) * 3.0 + (0.0, 0.0, 3.0)
+    me = mesh_data("big", pos, mesh.triangles)
+    me.materials.append(_palette(bpy, 1)[0])
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("big", me))
+    return {"objects": 1, "triangles": _triangles(me)}
 
 
 def _build_field(bpy, n: int) -> dict:
