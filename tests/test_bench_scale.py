@@ -145,16 +145,19 @@ def test_bench_scale_quick_run(tmp_path):
     sc = json.loads(out_json.read_text())["scale"]
     assert sc["quick"] and (sc["width"], sc["height"]) == (160, 90)
     assert {"gpu_renderer", "blender_version"} <= set(sc["machine"])
-    kinds = [s["kind"] for s in sc["scenes"]]
-    assert kinds == ["objects", "instances", "big", "field"]
+    by_kind = {s["kind"]: s for s in sc["scenes"]}
+    assert len(sc["scenes"]) == 4 and set(by_kind) == {"objects", "instances", "big", "field"}
+    assert sc["scenes"][0]["kind"] == "field"  # the quickest target scene first
     labels = set(scale.TECHNIQUES) | set(scale.PEERS)
-    for s in sc["scenes"][:3]:
+    timed = [by_kind[k] for k in ("objects", "instances", "big")]
+    for s in timed:
         assert "error" not in s and set(s["configs"]) == labels, s
         for label, c in s["configs"].items():
             assert "error" not in c, (s["name"], label, c)
             assert c["n"] == len(c["times_s"]) >= 1 and c["median_ms"] > 0 and c["cold_ms"] > 0
             assert min(c["times_s"]) * 1000 <= c["median_ms"] <= max(c["times_s"]) * 1000
-    objects, instances, big = sc["scenes"][:3]
+    objects, instances, big = timed
+    assert instances["max_triangles"] == scale.INSTANCE_LIMIT
     assert objects["objects"] == 20 and objects["triangles"] > 20 * 12
     assert instances["instances"] == 49 and instances["triangles"] == 49 * instances["mesh_triangles"]
     assert instances["mesh_triangles"] == 1984
@@ -162,7 +165,7 @@ def test_bench_scale_quick_run(tmp_path):
     assert set(objects["moved"]) == set(scale.TECHNIQUES)
     for t, m in objects["moved"].items():
         assert m["ratio_to_warm"] == pytest.approx(m["median_ms"] / objects["configs"][t]["median_ms"])
-    field = sc["scenes"][3]
+    field = by_kind["field"]
     assert field["objects"] == 49 and 0 <= field["shadow"]["mismatch"] < 0.05
     assert field["shadow"]["pixels"] > 1000  # the sun lights most of the floor
     # the targets are worked out from the numbers: recomputing them gives the file's, each against its limit
