@@ -143,9 +143,14 @@ def scale_markdown(sc: dict) -> list[str]:
     )
     if sc.get("scenes_planned", len(sc["scenes"])) > len(sc["scenes"]):
         out += ["", f"**Cut short: {len(sc['scenes'])} of the {sc['scenes_planned']} scenes measured.**"]
+    return out + _scale_targets(sc) + _scale_table(sc) + _scale_moved(sc) + _scale_field(sc)
+
+
+def _scale_targets(sc: dict) -> list[str]:
+    """The scale section's targets table: each of issue 23's lines, measured, its single-frame range, met."""
     checks = sc.get("targets") or []
     met = sum(c["met"] for c in checks)
-    out += [
+    out = [
         "",
         f"### Issue 23's targets: {met} of {len(checks)} met",
         "",
@@ -162,7 +167,12 @@ def scale_markdown(sc: dict) -> list[str]:
         spread += " (noise could decide)" if c.get("noise_decides") else ""
         met = "yes" if c["met"] else "**no**"
         out.append(f"| {c['target']} | {value} | {spread} | {sign} {c['limit']:g} | {met} |")
-    out += [
+    return out
+
+
+def _scale_table(sc: dict) -> list[str]:
+    """The scaling table: every scene's configurations, per object, per M triangles, slopes, ratios to the peers."""
+    out = [
         "",
         "### Scaling table",
         "",
@@ -193,6 +203,12 @@ def scale_markdown(sc: dict) -> list[str]:
                 else f"| {s['name']} | {s['objects']} | {s['triangles']} | {s['build_s']:.1f} | {label} | "
                 f"{_ms(c)} | | | | | | | |"
             )
+    return out
+
+
+def _scale_moved(sc: dict) -> list[str]:
+    """The moved-object table: each technique's F12 after moving one object, against its warm frame."""
+    out: list[str] = []
     moved = [(s, t, m) for s in sc["scenes"] for t, m in (s.get("moved") or {}).items()]
     if moved:
         out += [
@@ -210,6 +226,13 @@ def scale_markdown(sc: dict) -> list[str]:
                 f"| {s['name']} | {t} | {s['configs'][t]['median_ms']:.0f} | {m['median_ms']:.0f} | "
                 f"{m['ratio_to_warm']:.2f} |"
             )
+    return out
+
+
+def _scale_field(sc: dict) -> list[str]:
+    """The sun over the 60 m floor: the shadow map's mismatch against the oracle."""
+    w, h = sc["width"], sc["height"]
+    out: list[str] = []
     field = next((s for s in sc["scenes"] if s["kind"] == "field"), None)
     if field:
         out += ["", "### A sun over a 60 m floor", ""]
