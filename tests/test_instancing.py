@@ -52,9 +52,10 @@ def scene():
 
 
 def _render(renderer, scene, technique, min_count, monkeypatch):
-    from shadow_addon.render import instancing
+    from shadow_addon.render import instancing, merge
 
     monkeypatch.setattr(instancing, "MIN_INSTANCES", min_count)
+    monkeypatch.setattr(merge, "ENABLED", False)  # one by one means one by one (merging has its own test_merge.py)
     renderer.resources.stats.clear()
     frame = renderer.render(scene, scene.camera.view(W, H), technique, passes=True)
     return frame, {k: v for k, v in renderer.resources.stats.items() if "instances" in k}
