@@ -45,8 +45,11 @@ MIN_OBJECTS = 64
 """A scene with fewer mergeable objects than this is passed through unchanged."""
 MAX_OBJECT_TRIANGLES = 4096
 """Objects with more triangles are drawn on their own (their per-object cost is small beside their own)."""
-BUCKET_TRIANGLES = 32768
-"""Triangle budget of one merged bucket (the shadow map's chunks of 1,024 still cull inside it)."""
+BUCKET_TRIANGLES = 8192
+"""Triangle budget of one merged bucket (the shadow map's chunks of 1,024 still cull inside it).  Small, so moving
+one object rebuilds little: on 2,000 objects, F12 after a move took 1.27-1.29x the warm F12 with 32,768 and
+0.91-1.07x with 8,192 (the hull, caps and silhouettes of a bucket are rebuilt with it); a dozen more draws cost
+nothing beside that."""
 MORTON_LEVELS = 10
 """Octree levels of the grid the bucketing sorts centres on (10: 1,024 cells per axis, 30-bit codes)."""
 
