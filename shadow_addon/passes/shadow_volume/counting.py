@@ -17,11 +17,16 @@ from __future__ import annotations
 
 import bpy  # noqa: F401  (Blender first: gpu exists only once it is loaded)
 import gpu
+import numpy as np
 
 from ...core import gpu_util
 from . import interface as iface
 from .frame import VolumeFrame
+from .instanced import InstancedVolumes, instance_texels
 from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, light_params
+
+KEPT_INSTANCED_SETS = 4
+"""Vertex buffers of an instanced caster's instance sets (z-pass / z-fail selections) kept per light sample."""
 
 
 def begin() -> None:
@@ -59,6 +64,9 @@ def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolum
     """The planned volume triangles of every caster, one draw per weight magnitude."""
     sh, pcs = f.shader, iface.SILHOUETTE_PUSH_CONSTANTS
     for v in volumes:
+        if isinstance(v, InstancedVolumes):
+            draw_instanced(f, light_index, v, fog)
+            continue
         if not v.groups:
             continue
         mode = iface.COUNT_FOG if fog else (iface.COUNT_ZPASS if v.zpass else iface.COUNT_ZFAIL)
@@ -91,6 +99,72 @@ def group_batches(f: VolumeFrame, v: CasterVolumes) -> dict:
     if ls is not None:
         ls.batches[caps] = batches
     return batches
+
+
+# -- instanced ---------------------------------------------------------------------------------------
+
+
+def _instance_texture(f: VolumeFrame, v: InstancedVolumes):
+    """The instances' mvp, depth row, light and clip planes (mesh coordinates) as an RGBA32F texture."""
+    c = v.caster
+    texels = instance_texels(
+        f.vp, f.view.view_matrix, c.matrices, v.light_space.lights.light_obj, f.clip, iface.INSTANCE_TEXELS,
+        iface.DATA_WIDTH,
+    )  # fmt: skip
+    buf = gpu.types.Buffer("FLOAT", texels.size, texels.reshape(-1))
+    return gpu_util.new_texture(texels.shape[1::-1], "shadow-volume instances", format="RGBA32F", data=buf)
+
+
+def instanced_batch(f: VolumeFrame, v: InstancedVolumes, caps: bool):
+    """The vertex buffer of the z-pass (``caps`` False) or z-fail instance set of ``v`` (one int code per
+    volume vertex), kept on the light-space volumes for the last few sets: a camera-only redraw that keeps
+    the sets uploads nothing."""
+    ls = v.light_space
+    sel = v.zfail if caps else v.zpass
+    key = (caps, sel.tobytes())
+    batch = ls.batches.get(key)
+    if batch is None:
+        codes = ls.quads(sel)
+        if caps:
+            codes = np.concatenate([codes, ls.caps(sel)])
+        fmt = gpu.types.GPUVertFormat()
+        fmt.attr_add(id="code", comp_type="I32", len=1, fetch_mode="INT")
+        vbo = gpu.types.GPUVertBuf(fmt, codes.size)
+        vbo.attr_fill("code", codes.reshape(-1))
+        batch = ls.batches[key] = gpu.types.GPUBatch(type="TRIS", buf=vbo) if codes.size else None
+        while len(ls.batches) > KEPT_INSTANCED_SETS:
+            ls.batches.pop(next(iter(ls.batches)))
+        f.batches_built += 1
+    return batch
+
+
+def draw_instanced(f: VolumeFrame, light_index: int, v: InstancedVolumes, fog: bool) -> None:
+    """One instanced caster's volumes: one draw for its z-pass instances (clipped), one for its z-fail ones."""
+    sh = f.instanced
+    tex = None
+    for caps, sel in ((False, v.zpass), (True, v.zfail)):
+        if not len(sel):
+            continue
+        batch = instanced_batch(f, v, caps)
+        if batch is None:
+            continue
+        if tex is None:
+            tex = _instance_texture(f, v)
+        mode = iface.COUNT_FOG if fog else (iface.COUNT_ZFAIL if caps else iface.COUNT_ZPASS)
+        if f.can_clip:
+            gpu.state.clip_distances_set(CLIP_PLANES if mode == iface.COUNT_ZPASS and f.clip is not None else 0)
+        data = iface.volume_block(
+            mvp=np.eye(4), depth_obj=np.zeros(4), depth_world=f.depth_world, light=np.zeros(4), plane_tolerance=0.0,
+            orientation=1.0, depth_bias=f.bias, count_mode=mode, edge_records=0, front_only=False,
+        )  # fmt: skip
+        sh.bind()
+        sh.uniform_block("vol", f.ubo((v.caster.index, light_index, mode), data))
+        for name, t in zip(iface.INSTANCED_SAMPLERS, (f.gbuf.position, v.caster.mesh.vertex_texture(), tex)):
+            sh.uniform_sampler(name, t)
+        pcs = iface.INSTANCED_PUSH_CONSTANTS
+        gpu_util.set_push_constants(sh, pcs, pcs.values(n_vertices=v.caster.mesh.n_vertices))
+        batch.draw(sh)
+        f.figures.draws[light_index] += not fog
 
 
 # -- all-edges -------------------------------------------------------------------------------------

@@ -78,6 +78,8 @@ class VolumeFrame:
     ubo: Callable
     """``(key, bytes) -> GPUUniformBuf``: the technique's uniform blocks, kept between frames."""
     figures: LightFigures
+    instanced: object = None
+    """silhouette: the instanced objects' volume shader (:func:`.shaders.instanced_shader`)."""
     cache: object = None
     """The technique's :class:`.planning.VolumeCache` (camera-free volumes kept between frames), or None."""
     batches_built: int = 0

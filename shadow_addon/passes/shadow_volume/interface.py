@@ -101,6 +101,12 @@ VOLUME_PUSH_CONSTANTS = PushConstants(
 SILHOUETTE_PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "group_weight", "|weight| of this draw's volume triangles (the sign is in their winding)")
 )
+INSTANCED_PUSH_CONSTANTS = PushConstants(
+    Uniform("INT", "n_vertices", "the mesh's vertices V: a code is instance * 4V + 2 * vertex + (weight - 1)")
+)
+INSTANCE_TEXELS = 16
+"""RGBA32F texels per instance in the instanced silhouette draw's instance texture (DATA_WIDTH wide): the mvp's
+4 columns, the depth row, the light in mesh coordinates, the 6 clip planes (mesh coordinates), 4 unused."""
 RESOLVE_PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "weight", "share of the light this sample stands for where samples are not weighed"),
     Uniform("INT", "sample_index", "soft shadows: this pass's entry of sample_data, weighed per pixel; -1: weight"),
@@ -135,6 +141,8 @@ VOLUME_SAMPLERS = ("vertices", "signs", "triangles", "records", "g_position")
 """all-edges volume shader (FLOAT_2D, slots in this order): mesh data textures, face signs, G-buffer."""
 SIGN_SAMPLERS = ("planes",)
 SILHOUETTE_SAMPLERS = ("g_position",)
+INSTANCED_SAMPLERS = ("g_position", "vertices", "instance_data")
+"""The instanced silhouette shader: G-buffer, the mesh's vertices (a data texture), per-instance data."""
 RESOLVE_SAMPLERS = ("counts", "g_position", "g_normal")
 
 VOLUME_VARYINGS = (("smooth", "VEC2", "depth_h"), ("flat", "FLOAT", "weight"))

@@ -177,12 +177,13 @@ def mesh_bounds(mesh) -> tuple[np.ndarray, np.ndarray] | None:
     return (finite.min(axis=0), finite.max(axis=0)) if len(finite) else None
 
 
-def receiver_box_planes(boxes, near_quad: np.ndarray, radius: float) -> np.ndarray | None:
+def receiver_box_planes(boxes, near_quad: np.ndarray, radius: float, extra=()) -> np.ndarray | None:
     """World clip planes (6, 4) of the box around every object (the floor and non-casters too: all
     that the G-buffer can show) and the near-plane rectangle, grown by ZPASS_MARGIN radii; None when
     a bound is not finite.  ``boxes``: ``(lo, hi, matrix)`` per object (``lo``-``hi`` from
-    :func:`mesh_bounds`; objects without finite vertices left out)."""
-    points = [near_quad] + [box_corners(lo, hi, matrix) for lo, hi, matrix in boxes]
+    :func:`mesh_bounds`; objects without finite vertices left out); ``extra``: more world points (M, 3)
+    (the box corners of instanced objects)."""
+    points = [near_quad] + [box_corners(lo, hi, matrix) for lo, hi, matrix in boxes] + list(extra)
     points = np.vstack(points)
     if not np.all(np.isfinite(points)):
         return None
@@ -371,6 +372,16 @@ class CasterVolumes:
     """The camera-free half it was made from (kept between frames by the technique; it also holds the
     GPU batches of ``groups``, see :attr:`LightSpaceVolumes.batches`)."""
 
+    @property
+    def countings(self) -> set:
+        """The countings it uses ("z-pass" or "z-fail"; an instanced caster's may hold both)."""
+        return {"z-pass" if self.zpass else "z-fail"}
+
+    @property
+    def modes(self) -> set:
+        """The caster modes it uses ("front" or "both")."""
+        return {"front" if self.params.front else "both"}
+
 
 class LightSpaceVolumes:
     """One caster's volumes for one light (sample) without the camera: signs, silhouette, triangles.
@@ -472,13 +483,13 @@ class VolumeCache:
             if ls is None:
                 return None
             self._used[key] = ls
-        self.counters["volumes_reused"] += 1
+        self.counters["volumes_reused"] += getattr(ls, "count", 1)  # an instanced caster counts its instances
         return ls
 
     def put(self, key, ls) -> None:
-        self.counters["volumes_planned"] += 1
+        self.counters["volumes_planned"] += getattr(ls, "count", 1)
         if self._bytes + ls.nbytes > self.budget:
-            self.counters["volumes_uncached"] += 1
+            self.counters["volumes_uncached"] += getattr(ls, "count", 1)
             return
         self._used[key] = self._items[key] = ls
         self._bytes += ls.nbytes

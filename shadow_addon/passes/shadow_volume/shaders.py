@@ -112,6 +112,32 @@ def silhouette_shader() -> tuple[gpu.types.GPUShader, bool]:
     return gpu_util.cached_shader("shadow_volume_silhouette_noclip", lambda: _silhouette_info(False)), False
 
 
+def _instanced_info(clip: bool):
+    info = gpu.types.GPUShaderCreateInfo()
+    _define_all(info, iface.COUNTING_DEFINES, iface.DATA_DEFINES, {"INSTANCE_TEXELS": iface.INSTANCE_TEXELS})
+    if clip:
+        info.define("USE_CLIP_DISTANCES")
+    info.typedef_source(iface.VOLUME_BLOCK.glsl())
+    info.uniform_buf(0, iface.VOLUME_BLOCK.name, "vol")
+    for pc in iface.INSTANCED_PUSH_CONSTANTS:
+        info.push_constant(*pc)
+    for slot, name in enumerate(iface.INSTANCED_SAMPLERS):
+        info.sampler(slot, "FLOAT_2D", name)
+    info.vertex_in(0, "INT", "code")
+    info.vertex_out(gpu_util.interface("shadow_silhouette_instanced_iface", *iface.VOLUME_VARYINGS))
+    info.fragment_out(0, "VEC4", "out_count")
+    info.vertex_source(gpu_util.shader_source("shadow_volume/silhouette_instanced_vert.glsl"))
+    info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
+    return info
+
+
+def instanced_shader(clip: bool) -> gpu.types.GPUShader:
+    """The instanced silhouette shader (``silhouette_instanced_vert.glsl``): one int code per volume vertex;
+    ``clip`` as :func:`silhouette_shader` found the backend (gl_ClipDistance writes)."""
+    key = "shadow_volume_silhouette_instanced" + ("" if clip else "_noclip")
+    return gpu_util.cached_shader(key, lambda: _instanced_info(clip))
+
+
 def resolve_shader() -> gpu.types.GPUShader:
     return gpu_util.fullscreen_shader(
         "shadow_volume_resolve",
@@ -196,8 +222,17 @@ class SilhouetteMesh(SilhouettePlan):
         adj = build_adjacency(mesh) if adj is None else adj
         super().__init__(mesh, adj)
         self._positions = np.nan_to_num(mesh.positions, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
-        self._vbo = None
+        self._vbo = self._vertex_tex = None
         self.bytes = 0
+
+    def vertex_texture(self) -> gpu.types.GPUTexture:
+        """The vertices as a data texture (instanced objects' volume vertices fetch them by index)."""
+        if self._vertex_tex is None:
+            verts = np.zeros((self.n_vertices, 4), np.float32)
+            verts[:, :3] = self._positions
+            self._vertex_tex = data_texture(verts)
+            self.bytes += gpu_util.texture_bytes(self._vertex_tex)
+        return self._vertex_tex
 
     def vertex_buffer(self) -> gpu.types.GPUVertBuf:
         if self._vbo is None:
@@ -209,6 +244,5 @@ class SilhouetteMesh(SilhouettePlan):
             fmt.attr_add(id="pos", comp_type="F32", len=4, fetch_mode="FLOAT")
             self._vbo = gpu.types.GPUVertBuf(fmt, 2 * v)
             self._vbo.attr_fill("pos", pos)
-            self.bytes = pos.nbytes
-            self._positions = None
+            self.bytes += pos.nbytes
         return self._vbo

@@ -34,7 +34,7 @@ from ...core import compat, gpu_util
 from ...core.lightshape import has_size, sample_lights
 from ...core.settings import Setting
 from ..technique import Technique, TechniqueResult
-from . import counting, planning
+from . import counting, instanced, planning
 from .adjacency import build_adjacency
 from .frame import LightFigures, VolumeFrame
 from .planning import (
@@ -50,12 +50,39 @@ from .planning import (
     near_rectangle,
     receiver_box_planes,
 )
-from .shaders import SilhouetteMesh, VolumeMesh, resolve_shader, sign_shader, silhouette_shader, template_batches
+from .shaders import (
+    SilhouetteMesh,
+    VolumeMesh,
+    instanced_shader,
+    resolve_shader,
+    sign_shader,
+    silhouette_shader,
+    template_batches,
+)
 from .shaders import volume_shader as all_edges_shader
 
 VOLUME_CACHE_BYTES = 256 * 1024 * 1024
 """Most host bytes of light-space volumes kept between frames (signs, records, triangles; the GPU index
 buffers made from the triangles about as much again); past it a frame plans the rest anew."""
+
+
+def _frame_scene(scene, silhouette: bool):
+    """The scene a frame casts from: all-edges expands every instanced object (one caster per instance);
+    silhouette keeps them, except one whose instances overflow the int32 codes (:func:`.instanced.fits`)."""
+    import dataclasses
+
+    from ...core.instances import expand_instances
+
+    objs = scene.objects
+    if not silhouette:
+        return expand_instances(scene)
+    if all(o.instances is None or instanced.fits(len(o.mesh.positions), o.count) for o in objs):
+        return scene
+    out = []
+    for o in objs:
+        keep = o.instances is None or instanced.fits(len(o.mesh.positions), o.count)
+        out.extend([o] if keep else [o.instance(i) for i in range(o.count)])
+    return dataclasses.replace(scene, objects=out)
 
 
 class ShadowVolume(Technique):
@@ -186,13 +213,12 @@ class ShadowVolume(Technique):
     def run(self, ctx, settings: dict) -> TechniqueResult:
         """One frame: set up (:meth:`_begin`), each light's layer (:meth:`_shadow_light`), the result.
 
-        An instanced object's silhouettes depend on each instance's view of the light: it casts as one
+        silhouette: an instanced object's instances are planned together and drawn instanced
+        (:mod:`.instanced`); all-edges (and an object too large for the int32 codes) casts as one
         object per instance (``expand_instances``)."""
         import dataclasses
 
-        from ...core.instances import expand_instances
-
-        ctx = dataclasses.replace(ctx, scene=expand_instances(ctx.scene))
+        ctx = dataclasses.replace(ctx, scene=_frame_scene(ctx.scene, settings["method"] == "silhouette"))
         f = self._begin(ctx, settings)
         start = dict(self.counters)
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
@@ -220,22 +246,39 @@ class ShadowVolume(Technique):
 
     def _casters(self, resources, scene, silhouette: bool) -> tuple[list[Caster], list[str]]:
         """The mesh objects that cast, with their per-mesh data, and the names of flattened ones."""
-        flat = [obj.mesh.name for obj in scene.objects if not obj.is_floor and not invertible(obj.matrix)]
-        casters = [
-            Caster(index, obj, self._mesh_data(resources, obj.mesh, silhouette))
-            for index, obj in enumerate(scene.objects)
-            if not obj.is_floor and invertible(obj.matrix)
-        ]
+        flat, casters = [], []
+        for index, obj in enumerate(scene.objects):
+            if obj.is_floor:
+                continue
+            if obj.instances is None:
+                if invertible(obj.matrix):
+                    casters.append(Caster(index, obj, self._mesh_data(resources, obj.mesh, silhouette)))
+                else:
+                    flat.append(obj.mesh.name)
+                continue
+            rows = instanced.invertible_rows(obj.instances)
+            flat.extend([obj.mesh.name] * int(len(rows) - rows.sum()))
+            if rows.any():
+                vm = self._mesh_data(resources, obj.mesh, silhouette)
+                casters.append(instanced.InstancedCaster(index, obj, vm, np.ascontiguousarray(obj.instances[rows])))
         return casters, flat
 
     def _clip_planes(self, resources, scene, near_quad):
         """World clip planes of the receivers' box (every object's bounds, cached per mesh)."""
-        boxes = []
+        boxes, extra = [], []
         for obj in scene.objects:
             b = resources.cache("sv_bounds", obj.mesh.key, lambda m=obj.mesh: mesh_bounds(m))
-            if b is not None:
+            if b is None:
+                continue
+            if obj.instances is None:
                 boxes.append((b[0], b[1], obj.matrix))
-        return receiver_box_planes(boxes, near_quad, scene.radius)
+            else:
+                c = np.array(
+                    [[x, y, z] for x in (b[0][0], b[1][0]) for y in (b[0][1], b[1][1]) for z in (b[0][2], b[1][2])]
+                )
+                m = obj.instances
+                extra.append((np.einsum("nij,kj->nki", m[:, :3, :3], c) + m[:, None, :3, 3]).reshape(-1, 3))
+        return receiver_box_planes(boxes, near_quad, scene.radius, extra)
 
     def _begin(self, ctx, settings: dict) -> VolumeFrame:
         """Step 1: casters, targets, shaders, the volume projection, the z-pass start and clip planes."""
@@ -267,15 +310,19 @@ class ShadowVolume(Technique):
             ubo=self._ubo,
             figures=LightFigures.for_lights(len(scene.lights)),
             cache=self._volumes if silhouette else None,
+            instanced=instanced_shader(can_clip) if silhouette else None,
         )
 
     def _plan(self, f: VolumeFrame, light) -> list[planning.CasterVolumes]:
         """silhouette: every caster's volume triangles for one light (sample), found with numpy."""
         start = time.perf_counter()
-        volumes = planning.plan_silhouettes(
-            f.casters, light, f.near_quad, f.scene.radius, f.settings["casters"], cache=f.cache
-        )
-        f.figures.modes.update("front" if v.params.front else "both" for v in volumes)
+        plain = [c for c in f.casters if isinstance(c, Caster)]
+        many = [c for c in f.casters if not isinstance(c, Caster)]
+        mode = f.settings["casters"]
+        volumes = planning.plan_silhouettes(plain, light, f.near_quad, f.scene.radius, mode, cache=f.cache)
+        volumes += instanced.plan_instanced_casters(many, light, f.near_quad, f.vp, f.scene.radius, mode, f.cache)
+        for v in volumes:
+            f.figures.modes.update(v.modes)
         f.figures.cpu_seconds += time.perf_counter() - start
         return volumes
 
@@ -294,7 +341,7 @@ class ShadowVolume(Technique):
                 for v in volumes:
                     f.figures.quads[i] += v.quads
                     f.figures.caps[i] += v.caps
-                    f.figures.counting[i].add("z-pass" if v.zpass else "z-fail")
+                    f.figures.counting[i].update(v.countings)
             counting.count_pass(f, self._count_fb, i, sample, False, volumes)
             counting.resolve(f, self._counts, self._layer_fbs[i], 1.0 / len(points), soft, samples, k)
         if f.settings["debug"]:
