@@ -116,25 +116,27 @@ def _instance_texture(f: VolumeFrame, v: InstancedVolumes):
 
 
 def instanced_batch(f: VolumeFrame, v: InstancedVolumes, caps: bool):
-    """The vertex buffer of the z-pass (``caps`` False) or z-fail instance set of ``v`` (one int code per
-    volume vertex), kept on the light-space volumes for the last few sets: a camera-only redraw that keeps
-    the sets uploads nothing."""
+    """The indexed batch of every instance's silhouette quads (``caps`` False: z-pass draws ranges of it) or
+    of the z-fail instance set with its caps, kept on the light-space volumes (the z-fail one for the last
+    few sets): a camera-only redraw that keeps the z-fail set uploads nothing."""
     ls = v.light_space
-    sel = v.zfail if caps else v.zpass
-    key = (caps, sel.tobytes())
-    batch = ls.batches.get(key)
-    if batch is None:
-        codes = ls.quads(sel)
-        if caps:
-            codes = np.concatenate([codes, ls.caps(sel)])
+    key = (True, v.zfail.tobytes()) if caps else (False,)
+    if key in ls.batches:
+        return ls.batches[key]
+    codes = np.concatenate([ls.quads(v.zfail), ls.caps(v.zfail)]) if caps else ls.codes.reshape(-1, 3)
+    batch = None
+    if codes.size:  # indexed: a vertex shared by neighbouring quads (and caps) is shaded once
+        unique, corners = np.unique(codes.reshape(-1), return_inverse=True)
         fmt = gpu.types.GPUVertFormat()
         fmt.attr_add(id="code", comp_type="I32", len=1, fetch_mode="INT")
-        vbo = gpu.types.GPUVertBuf(fmt, codes.size)
-        vbo.attr_fill("code", codes.reshape(-1))
-        batch = ls.batches[key] = gpu.types.GPUBatch(type="TRIS", buf=vbo) if codes.size else None
-        while len(ls.batches) > KEPT_INSTANCED_SETS:
-            ls.batches.pop(next(iter(ls.batches)))
-        f.batches_built += 1
+        vbo = gpu.types.GPUVertBuf(fmt, len(unique))
+        vbo.attr_fill("code", unique.astype(np.int32))
+        elem = gpu.types.GPUIndexBuf(type="TRIS", seq=corners.reshape(-1, 3).astype(np.int32))
+        batch = gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=elem)
+    ls.batches[key] = batch
+    while len(ls.batches) > KEPT_INSTANCED_SETS:
+        ls.batches.pop(next(k for k in ls.batches if k[0]))
+    f.batches_built += 1
     return batch
 
 
@@ -142,7 +144,7 @@ def draw_instanced(f: VolumeFrame, light_index: int, v: InstancedVolumes, fog: b
     """One instanced caster's volumes: one draw for its z-pass instances (clipped), one for its z-fail ones."""
     sh = f.instanced
     tex = None
-    for caps, sel in ((False, v.zpass), (True, v.zfail)):
+    for caps, sel in ((False, v.runs), (True, v.zfail)):
         if not len(sel):
             continue
         batch = instanced_batch(f, v, caps)
@@ -163,8 +165,13 @@ def draw_instanced(f: VolumeFrame, light_index: int, v: InstancedVolumes, fog: b
             sh.uniform_sampler(name, t)
         pcs = iface.INSTANCED_PUSH_CONSTANTS
         gpu_util.set_push_constants(sh, pcs, pcs.values(n_vertices=v.caster.mesh.n_vertices))
-        batch.draw(sh)
-        f.figures.draws[light_index] += not fog
+        if caps:
+            batch.draw(sh)
+            f.figures.draws[light_index] += not fog
+            continue
+        for a, b in v.runs:  # 2 triangles (6 indices) per quad
+            batch.draw_range(sh, elem_start=6 * int(a), elem_count=6 * int(b - a))
+        f.figures.draws[light_index] += 0 if fog else len(v.runs)
 
 
 # -- all-edges -------------------------------------------------------------------------------------

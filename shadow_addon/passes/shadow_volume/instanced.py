@@ -29,6 +29,8 @@ from .planning import PLANE_TOLERANCE, ZPASS_MARGIN, zpass_hull
 
 CODE_LIMIT = 1 << 31
 """Codes are int32: an object whose ``count * 4 * V`` reaches it casts one object per instance instead."""
+MAX_GAP = 16
+"""Culled instances a z-pass draw range may run across (drawing them costs vertex work, no fragment)."""
 CHUNK = 1024
 """Instances per numpy block of the sign and multiplicity work (bounds the float64 scratch to F x CHUNK)."""
 
@@ -98,32 +100,35 @@ def instance_lights(shape, matrices: np.ndarray, light, casters: str) -> Instanc
 
 
 def instance_signs(plan, lights: InstanceLights) -> np.ndarray:
-    """s(t) of every face for every instance, ``(F + 1, N)`` int8 with a trailing zero row (the empty
-    record slot): :meth:`.planning.SilhouettePlan.signs` per column."""
+    """s(t) of every face for every instance, ``(N, F + 1)`` int8 with a trailing zero column (the empty
+    record slot): :meth:`.planning.SilhouettePlan.signs` per row.  The winding's sign is folded into the
+    light (a negation is exact) and the plane offset into one matmul with the face planes ``(n, -d)``."""
     n = len(lights.light_obj)
-    s = np.zeros((plan.n_faces + 1, n), np.int8)
+    s = np.zeros((n, plan.n_faces + 1), np.int8)
+    planes = np.ascontiguousarray(np.concatenate([plan.normals, -plan.offsets[:, None]], axis=1).T)  # (4, F)
     for a in range(0, n, CHUNK):
         b = min(a + CHUNK, n)
-        lo = lights.light_obj[a:b]
-        side = plan.normals @ lo[:, :3].T
-        side -= plan.offsets[:, None] * lo[:, 3][None, :]
-        side *= lights.orientation[a:b][None, :]
-        tol = lights.tolerance[a:b][None, :]
+        side = (lights.light_obj[a:b] * lights.orientation[a:b, None]) @ planes  # (n, F)
+        tol = lights.tolerance[a:b, None]
         lit = side > tol
-        both = lit.view(np.int8) - (side < -tol).view(np.int8)
-        s[:-1, a:b] = np.where(lights.front[a:b][None, :], lit.view(np.int8), both)
+        unlit = side < -tol
+        unlit &= ~lights.front[a:b, None]
+        np.subtract(lit.view(np.int8), unlit.view(np.int8), out=s[a:b, :-1])
     return s
 
 
 def silhouettes(plan, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(instance, record, m) of every record with ``m != 0``, instance-major: m = d0 s(f0) + d1 s(f1)."""
-    n = s.shape[1]
+    n = len(s)
     inst, rec, mult = [], [], []
     d0, d1 = plan.d0[None, :], plan.d1[None, :]
     for a in range(0, n, CHUNK):
         b = min(a + CHUNK, n)
-        st = np.ascontiguousarray(s[:, a:b].T)  # (n, F + 1)
-        m = np.take(st, plan.f0, axis=1) * d0 + np.take(st, plan.f1, axis=1) * d1
+        m = np.take(s[a:b], plan.f0, axis=1)
+        m *= d0
+        other = np.take(s[a:b], plan.f1, axis=1)
+        other *= d1
+        m += other
         i, r = np.nonzero(m)
         inst.append(i.astype(np.int32) + a)
         rec.append(r.astype(np.int32))
@@ -153,7 +158,7 @@ def cap_codes(plan, s: np.ndarray, selected: np.ndarray) -> np.ndarray:
     """(2K, 3) codes of the near and far caps of the instances ``selected`` (indices): each face with
     s != 0, reversed for s = -1, weight 1."""
     v = plan.n_vertices
-    sc = s[plan.cap_faces][:, selected].T  # (n_sel, C)
+    sc = s[selected][:, plan.cap_faces]  # (n_sel, C)
     i, c = np.nonzero(sc)
     near = plan.cap_tris[c].astype(np.int64)
     flip = sc[i, c] < 0
@@ -166,6 +171,8 @@ def cap_codes(plan, s: np.ndarray, selected: np.ndarray) -> np.ndarray:
 
 class InstancedLightSpace:
     """Every instance's volumes for one light (sample) without the camera (cf. :class:`.planning.LightSpaceVolumes`).
+
+    ``signs``: ``(N, F + 1)`` int8.
 
     ``codes``: the silhouette quads of all instances, instance-major, ``(K, 2, 3)``, with ``starts``
     (N + 1) the first quad of each instance; caps of a subset are made on demand (:meth:`caps`).
@@ -241,6 +248,23 @@ def reaches_view(corners: np.ndarray, vp: np.ndarray, light, radius: float) -> n
     return ~np.any(out, axis=1)
 
 
+def quad_runs(selected: np.ndarray, other: np.ndarray, starts: np.ndarray, max_gap: int = MAX_GAP) -> np.ndarray:
+    """(k, 2) ranges ``[a, b)`` of quads (of the instance-major set, instance ``i`` at ``starts[i]`` on) that
+    draw every instance of ``selected`` and none of ``other`` (sorted indices); an instance in neither is
+    culled and may be drawn (its volume adds nothing to the view), which joins runs across it unless more
+    than ``max_gap`` of them lie between."""
+    if not len(selected):
+        return np.zeros((0, 2), np.int64)
+    mark = np.zeros(len(starts) - 1, np.int64)
+    mark[other] = 1
+    blocked = np.cumsum(mark)[selected]
+    cut = np.flatnonzero((np.diff(blocked) != 0) | (np.diff(selected) > max_gap + 1))
+    first = selected[np.concatenate([[0], cut + 1])]
+    last = selected[np.concatenate([cut, [len(selected) - 1]])]
+    runs = np.stack([starts[first], starts[last + 1]], axis=1)
+    return runs[runs[:, 1] > runs[:, 0]]
+
+
 @dataclass
 class InstancedVolumes:
     """What the silhouette method draws of one instanced caster for one light (sample)."""
@@ -254,6 +278,8 @@ class InstancedVolumes:
     culled: int
     quads: int
     caps: int
+    runs: np.ndarray
+    """(k, 2) quad ranges of the full silhouette set that draw the z-pass instances (:func:`quad_runs`)."""
 
     @property
     def countings(self) -> set:
@@ -274,7 +300,8 @@ def plan_instanced(caster, ls: InstancedLightSpace, light, near_quad, vp, radius
     counts = ls.starts[1:] - ls.starts[:-1]
     quads = int(counts[zpass].sum() + counts[zfail].sum())
     caps = len(ls.caps(zfail)) if len(zfail) else 0
-    return InstancedVolumes(caster, ls, zpass, zfail, int(len(corners) - seen.sum()), quads, caps)
+    runs = quad_runs(zpass, zfail, ls.starts)
+    return InstancedVolumes(caster, ls, zpass, zfail, int(len(corners) - seen.sum()), quads, caps, runs)
 
 
 def instance_texels(vp, view_matrix, matrices, light_obj, clip, texels: int, width: int) -> np.ndarray:
