@@ -6,8 +6,9 @@ the same mesh content (``mesh.key``), the same materials, colour and flags and t
 the matrix's determinant: one front-face rule per draw) into one object whose ``instances`` hold every
 object -> world matrix; the G-buffer and the shadow-map depth pass then draw it once per pass with the
 matrices read by ``gl_InstanceID`` from a matrix texture, only the instances that the pass's frustum can
-hold (both in :mod:`shadow_addon.core.instances`).  Techniques that work per placement (shadow volumes'
-silhouettes) expand them again (:func:`~shadow_addon.core.instances.expand_instances`).
+hold (both in :mod:`shadow_addon.core.instances`); shadow volumes plan all instances at once
+(:mod:`shadow_addon.passes.shadow_volume.instanced`).  Code that works per placement (the transparency pass,
+all-edges shadow volumes) expands them again (:func:`~shadow_addon.core.instances.expand_instances`).
 
 Not grouped: the floor, blended materials (the transparency pass sorts objects back to front) and
 casters with cut-out shadows (their depth draw is per material): they stay one object each.

@@ -19,7 +19,8 @@ silhouette records, volume triangles and their GPU index batches, keyed by the m
 object's matrix, the light sample and ``casters``).  A redraw where only the camera moved plans
 nothing: per caster and light it only tests the near plane against the light (z-pass without caps
 or z-fail with them, each set made once) and uploads the frame's view matrices
-(``counters['volumes_reused']``, ``batches_built`` unchanged).
+(``counters['volumes_reused']``, ``batches_built`` unchanged).  An instanced object is one caster
+(:class:`.instanced.InstancedCaster`) planned for all its instances at once (:mod:`.instanced`).
 """
 
 from __future__ import annotations
