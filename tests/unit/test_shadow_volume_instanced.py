@@ -88,6 +88,14 @@ def test_a_subset_of_instances_takes_only_their_quads():
         assert np.count_nonzero(inst == n) == np.count_nonzero(full == n) > 0
 
 
+def test_closed_form_inverse_and_determinant():
+    mats = _matrices(20)
+    np.testing.assert_allclose(instanced.inverse_rows(mats), np.linalg.inv(mats), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(instanced.det3(mats[:, :3, :3]), np.linalg.det(mats[:, :3, :3]), rtol=1e-12)
+    mats[4, 3] = (0.1, 0.0, 0.0, 1.0)  # not affine: LAPACK's inverse
+    np.testing.assert_allclose(instanced.inverse_rows(mats), np.linalg.inv(mats), rtol=0, atol=1e-12)
+
+
 def test_invertible_rows_and_code_limit():
     mats = _matrices(4)
     mats[1, :3, :3] = 0.0

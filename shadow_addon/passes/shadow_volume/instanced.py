@@ -51,13 +51,32 @@ class InstancedCaster:
     matrices: np.ndarray
 
 
+def det3(a: np.ndarray) -> np.ndarray:
+    """Determinants of ``(N, 3, 3)`` matrices in closed form (``np.linalg.det`` runs LAPACK once per matrix:
+    seconds for 10,000 on a loaded machine)."""
+    return np.einsum("ni,ni->n", a[:, 0], np.cross(a[:, 1], a[:, 2]))
+
+
 def invertible_rows(m: np.ndarray) -> np.ndarray:
     """Per matrix ``(N, 4, 4)``: :func:`.planning.invertible`, vectorised."""
     finite = np.all(np.isfinite(m.reshape(len(m), -1)), axis=1)
     a = np.where(finite[:, None, None], m[:, :3, :3], 0.0)
     scale = np.abs(a).reshape(len(m), -1).max(axis=1)
-    det = np.abs(np.linalg.det(a))
-    return finite & (scale > 0.0) & (det > 1e-12 * scale**3)
+    return finite & (scale > 0.0) & (np.abs(det3(a)) > 1e-12 * scale**3)
+
+
+def inverse_rows(m: np.ndarray) -> np.ndarray:
+    """Inverses of ``(N, 4, 4)`` matrices: affine ones (last row 0 0 0 1) in closed form (the 3x3 part's
+    adjugate over its determinant), any other through ``np.linalg.inv``."""
+    if not np.all(m[:, 3] == (0.0, 0.0, 0.0, 1.0)):
+        return np.linalg.inv(m)
+    a = m[:, :3, :3]
+    adj = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])], axis=2)
+    out = np.zeros_like(m)
+    out[:, :3, :3] = adj / det3(a)[:, None, None]
+    out[:, :3, 3] = -np.einsum("nij,nj->ni", out[:, :3, :3], m[:, :3, 3])
+    out[:, 3, 3] = 1.0
+    return out
 
 
 @dataclass(frozen=True)
@@ -77,7 +96,7 @@ class InstanceLights:
 def instance_lights(shape, matrices: np.ndarray, light, casters: str) -> InstanceLights:
     """The light in every instance's coordinates and its per-instance parameters (the rules of
     :func:`.planning.light_in_object` and :func:`.planning.light_params`)."""
-    inv = np.linalg.inv(matrices)
+    inv = inverse_rows(matrices)
     n = len(matrices)
     out = np.zeros((n, 4))
     if light.type == "sun":
@@ -95,7 +114,7 @@ def instance_lights(shape, matrices: np.ndarray, light, casters: str) -> Instanc
         tol = np.full(n, PLANE_TOLERANCE)
     else:
         tol = PLANE_TOLERANCE * (np.linalg.norm(out[:, :3], axis=1) + shape.size)
-    orient = np.where(np.linalg.det(matrices[:, :3, :3]) >= 0, 1.0, -1.0)
+    orient = np.where(det3(matrices[:, :3, :3]) >= 0, 1.0, -1.0)
     return InstanceLights(out, front, tol, orient)
 
 
