@@ -101,3 +101,13 @@ def test_camera_only_redraw_of_instances_plans_and_uploads_nothing(gpu_ready, mo
         assert info["volumes_planned"] > 0  # a moved instance plans its object again
     finally:
         r.free()
+
+
+def test_debug_counts_and_fog_of_instances(gpu_ready, monkeypatch):
+    """``debug``: the counts and the volumes' fog of an instanced object are the per-object path's."""
+    scene = _scene(("spot",), "low")
+    single = _render(scene, 8, monkeypatch, one_by_one=True, debug=True)
+    inst = _render(scene, 8, monkeypatch, debug=True)
+    np.testing.assert_array_equal(inst.passes["sv_count"], single.passes["sv_count"])
+    np.testing.assert_array_equal(inst.images["volumes"], single.images["volumes"])
+    assert np.any(inst.passes["sv_count"] != 0)
