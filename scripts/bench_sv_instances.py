@@ -6,7 +6,8 @@ instanced one (all instances planned at once), interleaved in one process, media
 N instances of ``core.synthetic.sphere_for(2000)`` on a 36 m grid over a 40 m floor, a sun and a spot,
 640x360, ``Renderer.render`` with shadow-volume.  Per repetition and variant (each its own warm renderer):
 ``light-moved`` (the lights turned a little: every volume planned anew), then ``camera-only`` (the camera
-turned: light-space volumes reused).  The first repetition is a warm-up.
+turned: light-space volumes reused); the whole render and the shadow-volume pass alone (its timer section,
+synced).  The first repetition is a warm-up.
 """
 
 from __future__ import annotations
@@ -56,10 +57,11 @@ def camera(turn: float):
     return camera_from_placement(CENTER, RADIUS, elev=35, azim=-60 + turn)
 
 
-def timed(r, scene) -> tuple[float, dict]:
+def timed(r, scene) -> tuple[float, dict, float]:
+    """Seconds of the whole render, the technique's sidecar figures, seconds of the shadow-volume pass."""
     start = time.perf_counter()
     frame = r.render(scene, scene.camera.view(W, H), T)
-    return time.perf_counter() - start, frame.info[T]
+    return time.perf_counter() - start, frame.info[T], frame.timings["shadow_volume"] / 1000.0
 
 
 def main(n: int, reps: int) -> None:
@@ -67,7 +69,8 @@ def main(n: int, reps: int) -> None:
     instanced = svt._frame_scene
     variants = {"per-instance": lambda s, silhouette: expand_instances(s), "instanced": instanced}
     renderers = {k: Renderer() for k in variants}
-    times = {(k, mode): [] for k in variants for mode in ("light-moved", "camera-only")}
+    modes = ("light-moved", "camera-only", "pass light-moved", "pass camera-only")
+    times = {(k, mode): [] for k in variants for mode in modes}
     step = 0
     try:
         for rep in range(reps + 1):
@@ -75,18 +78,21 @@ def main(n: int, reps: int) -> None:
                 svt._frame_scene = frame_scene
                 step += 1
                 scene.lights, scene.camera = lights(0.5 * step), camera(0.0)
-                a, info = timed(renderers[k], scene)
+                a, info, pa = timed(renderers[k], scene)
                 scene.camera = camera(3.0)
-                b, _ = timed(renderers[k], scene)
-                print(f"{rep} {k}: light-moved {a:.2f} s, camera-only {b:.2f} s, silhouette_ms {info['silhouette_ms']}")
+                b, _, pb = timed(renderers[k], scene)
+                print(
+                    f"{rep} {k}: light-moved {a:.2f} s (pass {pa:.2f} s), camera-only {b:.2f} s (pass {pb:.2f} s), "
+                    f"silhouette_ms {info['silhouette_ms']}"
+                )
                 if rep:
-                    times[(k, "light-moved")].append(a)
-                    times[(k, "camera-only")].append(b)
+                    for mode, t in zip(modes, (a, b, pa, pb)):
+                        times[(k, mode)].append(t)
     finally:
         svt._frame_scene = instanced
         for r in renderers.values():
             r.free()
-    for mode in ("light-moved", "camera-only"):
+    for mode in modes:
         old, new = (statistics.median(times[(k, mode)]) for k in variants)
         print(f"{n} instances, {mode}: per-instance {old:.2f} s, instanced {new:.2f} s: {old / new:.2f}x")
 
