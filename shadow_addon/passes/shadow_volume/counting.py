@@ -17,11 +17,16 @@ from __future__ import annotations
 
 import bpy  # noqa: F401  (Blender first: gpu exists only once it is loaded)
 import gpu
+import numpy as np
 
 from ...core import gpu_util
 from . import interface as iface
 from .frame import VolumeFrame
+from .instanced import InstancedVolumes, instance_texels
 from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, light_params
+
+KEPT_INSTANCED_SETS = 4
+"""Vertex buffers of an instanced caster's instance sets (z-pass / z-fail selections) kept per light sample."""
 
 
 def begin() -> None:
@@ -59,6 +64,9 @@ def draw_silhouettes(f: VolumeFrame, light_index: int, volumes: list[CasterVolum
     """The planned volume triangles of every caster, one draw per weight magnitude."""
     sh, pcs = f.shader, iface.SILHOUETTE_PUSH_CONSTANTS
     for v in volumes:
+        if isinstance(v, InstancedVolumes):
+            draw_instanced(f, light_index, v, fog)
+            continue
         if not v.groups:
             continue
         mode = iface.COUNT_FOG if fog else (iface.COUNT_ZPASS if v.zpass else iface.COUNT_ZFAIL)
@@ -91,6 +99,79 @@ def group_batches(f: VolumeFrame, v: CasterVolumes) -> dict:
     if ls is not None:
         ls.batches[caps] = batches
     return batches
+
+
+# -- instanced ---------------------------------------------------------------------------------------
+
+
+def _instance_texture(f: VolumeFrame, v: InstancedVolumes):
+    """The instances' mvp, depth row, light and clip planes (mesh coordinates) as an RGBA32F texture."""
+    c = v.caster
+    texels = instance_texels(
+        f.vp, f.view.view_matrix, c.matrices, v.light_space.lights.light_obj, f.clip, iface.INSTANCE_TEXELS,
+        iface.DATA_WIDTH,
+    )  # fmt: skip
+    buf = gpu.types.Buffer("FLOAT", texels.size, texels.reshape(-1))
+    return gpu_util.new_texture(texels.shape[1::-1], "shadow-volume instances", format="RGBA32F", data=buf)
+
+
+def instanced_batch(f: VolumeFrame, v: InstancedVolumes, caps: bool):
+    """The indexed batch of every instance's silhouette quads (``caps`` False: z-pass draws ranges of it) or
+    of the z-fail instance set with its caps, kept on the light-space volumes (the z-fail one for the last
+    few sets): a camera-only redraw that keeps the z-fail set uploads nothing."""
+    ls = v.light_space
+    key = (True, v.zfail.tobytes()) if caps else (False,)
+    if key in ls.batches:
+        return ls.batches[key]
+    codes = np.concatenate([ls.quads(v.zfail), ls.caps(v.zfail)]) if caps else ls.codes.reshape(-1, 3)
+    batch = None
+    if codes.size:  # indexed: a vertex shared by neighbouring quads (and caps) is shaded once
+        unique, corners = np.unique(codes.reshape(-1), return_inverse=True)
+        fmt = gpu.types.GPUVertFormat()
+        fmt.attr_add(id="code", comp_type="I32", len=1, fetch_mode="INT")
+        vbo = gpu.types.GPUVertBuf(fmt, len(unique))
+        vbo.attr_fill("code", unique.astype(np.int32))
+        elem = gpu.types.GPUIndexBuf(type="TRIS", seq=corners.reshape(-1, 3).astype(np.int32))
+        batch = gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=elem)
+    ls.batches[key] = batch
+    while len(ls.batches) > KEPT_INSTANCED_SETS:
+        ls.batches.pop(next(k for k in ls.batches if k[0]))
+    f.batches_built += 1
+    return batch
+
+
+def draw_instanced(f: VolumeFrame, light_index: int, v: InstancedVolumes, fog: bool) -> None:
+    """One instanced caster's volumes: one draw for its z-pass instances (clipped), one for its z-fail ones."""
+    sh = f.instanced
+    tex = None
+    for caps, sel in ((False, v.runs), (True, v.zfail)):
+        if not len(sel):
+            continue
+        batch = instanced_batch(f, v, caps)
+        if batch is None:
+            continue
+        if tex is None:
+            tex = _instance_texture(f, v)
+        mode = iface.COUNT_FOG if fog else (iface.COUNT_ZFAIL if caps else iface.COUNT_ZPASS)
+        if f.can_clip:
+            gpu.state.clip_distances_set(CLIP_PLANES if mode == iface.COUNT_ZPASS and f.clip is not None else 0)
+        data = iface.volume_block(
+            mvp=np.eye(4), depth_obj=np.zeros(4), depth_world=f.depth_world, light=np.zeros(4), plane_tolerance=0.0,
+            orientation=1.0, depth_bias=f.bias, count_mode=mode, edge_records=0, front_only=False,
+        )  # fmt: skip
+        sh.bind()
+        sh.uniform_block("vol", f.ubo((v.caster.index, light_index, mode), data))
+        for name, t in zip(iface.INSTANCED_SAMPLERS, (f.gbuf.position, v.caster.mesh.vertex_texture(), tex)):
+            sh.uniform_sampler(name, t)
+        pcs = iface.INSTANCED_PUSH_CONSTANTS
+        gpu_util.set_push_constants(sh, pcs, pcs.values(n_vertices=v.caster.mesh.n_vertices))
+        if caps:
+            batch.draw(sh)
+            f.figures.draws[light_index] += not fog
+            continue
+        for a, b in v.runs:  # 2 triangles (6 indices) per quad
+            batch.draw_range(sh, elem_start=6 * int(a), elem_count=6 * int(b - a))
+        f.figures.draws[light_index] += 0 if fog else len(v.runs)
 
 
 # -- all-edges -------------------------------------------------------------------------------------
