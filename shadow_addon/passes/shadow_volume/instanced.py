@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planning import PLANE_TOLERANCE, ZPASS_MARGIN, zpass_hull
+from .planning import PLANE_TOLERANCE, ZPASS_MARGIN, quad_triangles, zpass_hull
 
 CODE_LIMIT = 1 << 31
 """Codes are int32: an object whose ``count * 4 * V`` reaches it casts one object per instance instead."""
@@ -161,15 +161,7 @@ def record_codes(plan, inst, rec, m) -> np.ndarray:
     v = plan.n_vertices
     base = inst.astype(np.int64) * (4 * v) + (np.abs(m) - 1)
     u, w = 2 * plan.rec_u[rec].astype(np.int64), 2 * plan.rec_v[rec].astype(np.int64)
-    ui, wi = u + 2 * v, w + 2 * v
-    pos = m > 0
-    t = np.empty((len(rec), 2, 3), np.int64)
-    t[:, 0, 0] = w
-    t[:, 0, 1] = np.where(pos, u, ui)
-    t[:, 0, 2] = np.where(pos, ui, u)
-    t[:, 1, 0] = w
-    t[:, 1, 1] = np.where(pos, ui, wi)
-    t[:, 1, 2] = np.where(pos, wi, ui)
+    t = quad_triangles(u, w, u + 2 * v, w + 2 * v, m > 0, np.int64)
     return (t + base[:, None, None]).astype(np.int32)
 
 

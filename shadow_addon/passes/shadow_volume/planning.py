@@ -255,6 +255,20 @@ def light_params(shape: MeshShape, matrix: np.ndarray, light, casters: str) -> L
     return LightParams(light_obj, front, tolerance, orientation)
 
 
+def quad_triangles(u, w, u_inf, w_inf, positive, dtype) -> np.ndarray:
+    """(K, 2, 3) triangles of the quads ``(w, u, u_inf, w_inf)`` of silhouette records: wound that way where
+    ``positive`` (the record's weight m > 0), reversed elsewhere.  The per-object plan indexes vertices, the
+    instanced one (:mod:`.instanced`) codes them; both wind their quads here."""
+    t = np.empty((len(u), 2, 3), dtype)
+    t[:, 0, 0] = w
+    t[:, 0, 1] = np.where(positive, u, u_inf)
+    t[:, 0, 2] = np.where(positive, u_inf, u)
+    t[:, 1, 0] = w
+    t[:, 1, 1] = np.where(positive, u_inf, w_inf)
+    t[:, 1, 2] = np.where(positive, w_inf, u_inf)
+    return t
+
+
 class SilhouettePlan(MeshShape):
     """``silhouette``: one mesh's adjacency laid out for the per-light numpy work.
 
@@ -320,15 +334,7 @@ class SilhouettePlan(MeshShape):
         """
         v = self.n_vertices
         u, w = self.rec_u[records], self.rec_v[records]
-        ui, wi = u + v, w + v
-        pos = m > 0
-        t = np.empty((len(records), 2, 3), np.int32)
-        t[:, 0, 0] = w
-        t[:, 0, 1] = np.where(pos, u, ui)
-        t[:, 0, 2] = np.where(pos, ui, u)
-        t[:, 1, 0] = w
-        t[:, 1, 1] = np.where(pos, ui, wi)
-        t[:, 1, 2] = np.where(pos, wi, ui)
+        t = quad_triangles(u, w, u + v, w + v, m > 0, np.int32)
         size = np.abs(m)
         groups = {int(k): t[size == k].reshape(-1, 3) for k in np.unique(size)}
         if caps:

@@ -77,23 +77,37 @@ _CLIP_SUPPORT: list = []
 """[bool] once known: whether the silhouette shader compiled with gl_ClipDistance writes."""
 
 
-def _silhouette_info(clip: bool):
+def _counting_info(clip: bool, defines, push_constants, samplers, vertex_in, iface_name, vertex_file):
+    """A silhouette-volume shader's create-info: the counting defines (and ``defines``), the volume block,
+    gl_ClipDistance writes when ``clip``, one vertex input, the volume fragment stage's count output."""
     info = gpu.types.GPUShaderCreateInfo()
-    _define_all(info, iface.COUNTING_DEFINES)
+    _define_all(info, iface.COUNTING_DEFINES, *defines)
     if clip:
         info.define("USE_CLIP_DISTANCES")
     info.typedef_source(iface.VOLUME_BLOCK.glsl())
     info.uniform_buf(0, iface.VOLUME_BLOCK.name, "vol")
-    for pc in iface.SILHOUETTE_PUSH_CONSTANTS:
+    for pc in push_constants:
         info.push_constant(*pc)
-    for slot, name in enumerate(iface.SILHOUETTE_SAMPLERS):
+    for slot, name in enumerate(samplers):
         info.sampler(slot, "FLOAT_2D", name)
-    info.vertex_in(0, "VEC4", "pos")
-    info.vertex_out(gpu_util.interface("shadow_silhouette_iface", *iface.VOLUME_VARYINGS))
+    info.vertex_in(0, *vertex_in)
+    info.vertex_out(gpu_util.interface(iface_name, *iface.VOLUME_VARYINGS))
     info.fragment_out(0, "VEC4", "out_count")
-    info.vertex_source(gpu_util.shader_source("shadow_volume/silhouette_vert.glsl"))
+    info.vertex_source(gpu_util.shader_source(vertex_file))
     info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
     return info
+
+
+def _silhouette_info(clip: bool):
+    return _counting_info(
+        clip,
+        (),
+        iface.SILHOUETTE_PUSH_CONSTANTS,
+        iface.SILHOUETTE_SAMPLERS,
+        ("VEC4", "pos"),
+        "shadow_silhouette_iface",
+        "shadow_volume/silhouette_vert.glsl",
+    )
 
 
 def silhouette_shader() -> tuple[gpu.types.GPUShader, bool]:
@@ -113,22 +127,15 @@ def silhouette_shader() -> tuple[gpu.types.GPUShader, bool]:
 
 
 def _instanced_info(clip: bool):
-    info = gpu.types.GPUShaderCreateInfo()
-    _define_all(info, iface.COUNTING_DEFINES, iface.DATA_DEFINES, {"INSTANCE_TEXELS": iface.INSTANCE_TEXELS})
-    if clip:
-        info.define("USE_CLIP_DISTANCES")
-    info.typedef_source(iface.VOLUME_BLOCK.glsl())
-    info.uniform_buf(0, iface.VOLUME_BLOCK.name, "vol")
-    for pc in iface.INSTANCED_PUSH_CONSTANTS:
-        info.push_constant(*pc)
-    for slot, name in enumerate(iface.INSTANCED_SAMPLERS):
-        info.sampler(slot, "FLOAT_2D", name)
-    info.vertex_in(0, "INT", "code")
-    info.vertex_out(gpu_util.interface("shadow_silhouette_instanced_iface", *iface.VOLUME_VARYINGS))
-    info.fragment_out(0, "VEC4", "out_count")
-    info.vertex_source(gpu_util.shader_source("shadow_volume/silhouette_instanced_vert.glsl"))
-    info.fragment_source(gpu_util.shader_source("shadow_volume/volume_frag.glsl"))
-    return info
+    return _counting_info(
+        clip,
+        (iface.DATA_DEFINES, {"INSTANCE_TEXELS": iface.INSTANCE_TEXELS}),
+        iface.INSTANCED_PUSH_CONSTANTS,
+        iface.INSTANCED_SAMPLERS,
+        ("INT", "code"),
+        "shadow_silhouette_instanced_iface",
+        "shadow_volume/silhouette_instanced_vert.glsl",
+    )
 
 
 def instanced_shader(clip: bool) -> gpu.types.GPUShader:
