@@ -1,7 +1,7 @@
 """Shadow volumes of one instanced object: the per-instance path (every instance one caster) against the
 instanced one (all instances planned at once), interleaved in one process, medians.
 
-    PYTHONPATH=. .venv/bin/python scripts/bench_sv_instances.py N [REPS]
+    .venv/bin/python scripts/bench_sv_instances.py N [REPS]
 
 N instances of ``core.synthetic.sphere_for(2000)`` on a 36 m grid over a 40 m floor, a sun and a spot,
 640x360, ``Renderer.render`` with shadow-volume.  Per repetition and variant (each its own warm renderer):
@@ -12,18 +12,30 @@ synced).  The first repetition is a warm-up.
 
 from __future__ import annotations
 
+import argparse
+import os
 import statistics
 import sys
 import time
 
-import bpy  # noqa: F401  (Blender first)
-import numpy as np
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
 
-from shadow_addon.core import synthetic
-from shadow_addon.core.instances import expand_instances
-from shadow_addon.core.scene import Scene, SceneObject, camera_from_placement, floor_mesh, light_from_placement
-from shadow_addon.passes.shadow_volume import technique as svt
-from shadow_addon.render.renderer import Renderer
+import bpy  # noqa: E402, F401  (Blender first)
+import numpy as np  # noqa: E402
+
+from shadow_addon.core import synthetic  # noqa: E402
+from shadow_addon.core.instances import expand_instances  # noqa: E402
+from shadow_addon.core.scene import (  # noqa: E402
+    Scene,
+    SceneObject,
+    camera_from_placement,
+    floor_mesh,
+    light_from_placement,
+)
+from shadow_addon.passes.shadow_volume import technique as svt  # noqa: E402
+from shadow_addon.render.renderer import Renderer  # noqa: E402
 
 W, H, T = 640, 360, "shadow-volume"
 CENTER, RADIUS = np.zeros(3), 20.0
@@ -98,4 +110,10 @@ def main(n: int, reps: int) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else 3)
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument("n", type=int, help="instances of the sphere (e.g. 2000 or 10000)")
+    parser.add_argument("reps", type=int, nargs="?", default=3, help="repetitions, the first a warm-up (default 3)")
+    args = parser.parse_args()
+    main(args.n, args.reps)
