@@ -356,6 +356,7 @@ def test_geometry_nodes_instances_render_instanced(fresh, renderer, monkeypatch)
     one mesh; the renderer draws them as one instanced object, the same picture as drawn one by one."""
     import bpy
 
+    from shadow_addon.bridge.scene_build import scatter_instances
     from shadow_addon.render import instancing
 
     bpy.ops.mesh.primitive_uv_sphere_add(segments=12, ring_count=8, radius=0.4, location=(0, 0, -50))
@@ -363,18 +364,7 @@ def test_geometry_nodes_instances_render_instanced(fresh, renderer, monkeypatch)
     proto.hide_render = True
     bpy.ops.mesh.primitive_plane_add(size=6, location=(0, 0, 0.5))
     host = bpy.context.object
-    ng = bpy.data.node_groups.new("scatter", "GeometryNodeTree")
-    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    out, grid = ng.nodes.new("NodeGroupOutput"), ng.nodes.new("GeometryNodeMeshGrid")
-    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 6.0
-    grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = 6
-    inst, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
-    info.inputs["Object"].default_value = proto
-    ng.links.new(grid.outputs["Mesh"], inst.inputs["Points"])
-    ng.links.new(info.outputs["Geometry"], inst.inputs["Instance"])
-    ng.links.new(inst.outputs["Instances"], out.inputs["Geometry"])
-    host.modifiers.new("scatter", "NODES").node_group = ng
+    scatter_instances(host, proto, 6.0, 6)
     bpy.ops.mesh.primitive_plane_add(size=12)
     bpy.ops.object.light_add(type="SUN", location=(0, 0, 10), rotation=(0.5, 0.3, 0))
     bpy.ops.object.camera_add(location=(0, -9, 7), rotation=(0.9, 0, 0))

@@ -121,6 +121,24 @@ def camera_object(camera, width: int, height: int, name: str) -> bpy.types.Objec
     return ob
 
 
+def scatter_instances(host, proto, size: float, side: int) -> None:
+    """Give ``host`` a geometry-nodes modifier that puts an instance of ``proto`` on each point of a
+    ``side`` x ``side`` grid ``size`` across (Instance on Points): the scatter users build, whose instances the
+    depsgraph hands over as one object per instance sharing one mesh."""
+    ng = bpy.data.node_groups.new("scatter", "GeometryNodeTree")
+    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    out, grid = ng.nodes.new("NodeGroupOutput"), ng.nodes.new("GeometryNodeMeshGrid")
+    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = size
+    grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
+    inst, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = proto
+    ng.links.new(grid.outputs["Mesh"], inst.inputs["Points"])
+    ng.links.new(info.outputs["Geometry"], inst.inputs["Instance"])
+    ng.links.new(inst.outputs["Instances"], out.inputs["Geometry"])
+    host.modifiers.new("scatter", "NODES").node_group = ng
+
+
 def build(scene, bl_scene: bpy.types.Scene, width: int, height: int, prefix: str = "stk_") -> dict:
     """Create the objects of ``scene`` in ``bl_scene``; return ``{'objects', 'lights', 'camera'}``."""
     made = {"objects": [], "lights": [], "camera": None}

@@ -110,19 +110,10 @@ def _build_instances(bpy, n: int) -> dict:
     proto.data.materials.append(_palette(bpy, 1)[0])
     bpy.ops.mesh.primitive_plane_add(size=36, location=(0, 0, 0.3))
     host = bpy.context.object
-    ng = bpy.data.node_groups.new("scatter", "GeometryNodeTree")
-    ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    out, grid = ng.nodes.new("NodeGroupOutput"), ng.nodes.new("GeometryNodeMeshGrid")
+    from ...bridge.scene_build import scatter_instances
+
     side = max(2, int(round(n**0.5)))
-    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 36
-    grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
-    inst, info = ng.nodes.new("GeometryNodeInstanceOnPoints"), ng.nodes.new("GeometryNodeObjectInfo")
-    info.inputs["Object"].default_value = proto
-    ng.links.new(grid.outputs["Mesh"], inst.inputs["Points"])
-    ng.links.new(info.outputs["Geometry"], inst.inputs["Instance"])
-    ng.links.new(inst.outputs["Instances"], out.inputs["Geometry"])
-    host.modifiers.new("scatter", "NODES").node_group = ng
+    scatter_instances(host, proto, 36.0, side)
     per = _triangles(proto.data)
     return {"objects": side * side, "instances": side * side, "triangles": side * side * per, "mesh_triangles": per}
 
