@@ -67,6 +67,12 @@ def main(argv=None) -> int:
         "scale section in place of its earlier figures",
     )
     p.add_argument("--no-scale", action="store_true", help="skip the scale section of a full run (not in --quick)")
+    p.add_argument(
+        "--no-persistent-data",
+        action="store_true",
+        help="scale section: F12 with Blender's Persistent Data off (on by default: Blender then keeps the "
+        "toolkit's engine and render depsgraph between renders; Workbench and EEVEE are refused it either way)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no per-row lines")
     args = p.parse_args(argv)
     args.json, args.markdown = output_paths(args.quick, args.json, args.markdown)
@@ -136,7 +142,13 @@ def scale_only(args) -> int:
         files.write_json(partial, dict(results, scale=scale.merged(old, sc) if old else sc))
 
     try:
-        section = bench.measure_scale(args.quick, log=print, checkpoint=keep, only=args.scale_scene)
+        section = bench.measure_scale(
+            args.quick,
+            log=print,
+            checkpoint=keep,
+            only=args.scale_scene,
+            persistent_data=not args.no_persistent_data,
+        )
     except ValueError as exc:  # an unknown --scale-scene
         print(f"bench.py: error: --scale-scene: {exc}", file=sys.stderr)
         return 2

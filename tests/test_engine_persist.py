@@ -11,6 +11,11 @@ reads; one mesh edited (data API, or in Edit Mode) -> exactly 1 read; an object 
 hidden; a material colour, the world colour and a light's power changed -> the next picture shows it;
 undo -> verified by fingerprints; file load -> everything freed.  In every case the picture equals
 the fresh render's.
+
+The whole session runs twice: as Blender renders by default (a new engine and render depsgraph
+each F12) and with Render > Performance > Persistent Data on, where Blender keeps the engine and
+its depsgraph between renders (in background mode the engine asks for no GPU context of its own,
+which is what lets Blender keep them) and updates that depsgraph itself.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ PKG = "bl_ext.user_default.shadow_toolkit"
 W, H = 96, 72
 
 
-def _child(zip_path: str, out_dir: str) -> None:
+def _child(zip_path: str, out_dir: str, persistent: str = "0") -> None:
     import importlib
 
     import bpy
@@ -75,6 +80,7 @@ def _child(zip_path: str, out_dir: str) -> None:
         s = bpy.context.scene
         s.render.resolution_x, s.render.resolution_y, s.render.resolution_percentage = W, H, 100
         s.render.engine = "SHADOW_TOOLKIT"
+        s.render.use_persistent_data = persistent == "1"
         s.render.image_settings.file_format = "OPEN_EXR"
         s.shadow_toolkit.technique = "shadow-map"
         rng = np.random.default_rng(3)
@@ -188,13 +194,25 @@ def _child(zip_path: str, out_dir: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory):
+def sessions(tmp_path_factory):
+    """Both child sessions: {False: new depsgraph each F12, True: Persistent Data} -> (record, out folder)."""
     from conftest import run_installed_child
 
-    proc, out, rec = run_installed_child(__file__, "engine_persist", tmp_path_factory)
-    assert proc.returncode == 0 and rec is not None, proc.stdout[-4000:] + proc.stderr[-4000:]
-    no_error(rec, "scene")
-    return rec, str(out)
+    out = {}
+    for persistent in (False, True):
+        proc, folder, rec = run_installed_child(
+            __file__, "engine_persist", tmp_path_factory, "1" if persistent else "0"
+        )
+        assert proc.returncode == 0 and rec is not None, proc.stdout[-4000:] + proc.stderr[-4000:]
+        no_error(rec, "scene")
+        rec["persistent"] = persistent
+        out[persistent] = (rec, str(folder))
+    return out
+
+
+@pytest.fixture(params=[False, True], ids=["new-depsgraph", "persistent-data"])
+def session(request, sessions):
+    return sessions[request.param]
 
 
 def _step(session, label):
@@ -219,6 +237,29 @@ def test_unchanged_second_f12_reads_no_mesh_and_builds_no_batch(session):
     assert job.get("mesh_reads", 0) == 0 and job.get("fingerprints", 0) == 0
     assert not any(k.endswith("_built") for k in job), job
     assert job.get("renderers_made", 0) == 0 and job["frames"] == 1
+
+
+def test_persistent_data_keeps_the_engine(session):
+    """With Persistent Data Blender renders again on the engine it kept (and its depsgraph); without, on a new one."""
+    rec, _ = session
+    job = _step(session, "unchanged")[0]["job"]
+    moved = _step(session, "moved")[0]["job"]
+    if rec["persistent"]:
+        assert job.get("engines_kept") == 1 and "engines_new" not in job, job
+        assert moved.get("engines_kept") == 1, moved
+    else:
+        assert job.get("engines_new") == 1 and "engines_kept" not in job, job
+
+
+STEPS = ("unchanged", "moved", "edited", "edit_mode", "deleted", "added", "hidden", "material", "world_light", "undo")
+
+
+def test_persistent_data_renders_what_a_new_depsgraph_renders(sessions):
+    """Every step's picture with Blender's kept depsgraph equals the one from a depsgraph built afresh
+    (Edit Mode included: the kept depsgraph's meshes came back with short UV maps, read whole instead)."""
+    for label in STEPS:
+        new, kept = (np.load(os.path.join(sessions[p][1], f"{label}.npy")) for p in (False, True))
+        assert np.abs(new - kept).max() <= 1e-6, label
 
 
 def test_moving_one_object_costs_a_matrix(session):
@@ -266,5 +307,5 @@ def test_file_load_frees_everything(session):
     assert rec["after_load"]["mesh_reads"] >= 40 and rec["after_load"]["renderers_made"] == 1
 
 
-if __name__ == "__main__" and len(sys.argv) == 4 and sys.argv[1] == "--child":
-    _child(*sys.argv[2:4])
+if __name__ == "__main__" and len(sys.argv) in (4, 5) and sys.argv[1] == "--child":
+    _child(*sys.argv[2:])

@@ -2,10 +2,18 @@
 and the 3D view's Rendered shading.
 
 Blender calls :meth:`SHADOWTK_RenderEngine.render` once per frame with the frame's
-evaluated depsgraph and, because ``bl_use_gpu_context`` is set, a GPU context current (in
-background mode too).  The frame is rendered with the scene's technique and settings at
-the scene's resolution and written into the ``Combined`` pass as scene-linear RGBA, so
-Blender's colour management and file output apply as for any engine.
+evaluated depsgraph and a GPU context current: in a window the render job's own (F12 runs in a
+job thread, so ``bl_use_gpu_context`` is set there); in background mode (``blender -b``, the
+``bpy`` module) the process's one context, on the main thread where background renders run, so
+the flag is left off and Blender's **Persistent Data** works (Render > Performance > Final
+Render; ``scene.render.use_persistent_data``): with it, Blender keeps this engine and the render
+depsgraph from F12 to F12 instead of building and evaluating a copy of the whole scene each
+time (0.24 s of every F12 on 2,000 objects, before the engine is even called; Blender refuses
+Persistent Data to an engine that asks for a GPU context of its own).
+
+The frame is rendered with the scene's technique and settings at the scene's resolution and
+written into the ``Combined`` pass as scene-linear RGBA, so Blender's colour
+management and file output apply as for any engine.
 
 Rendered shading: :meth:`view_update` and :meth:`view_draw` (as Blender's Python render
 engine template has them) hand over to the overlay's tested code: ``view_update`` notes the
@@ -83,11 +91,13 @@ def combined_pixels(color: np.ndarray, transparent: bool, region: tuple | None =
 class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
     bl_idname = "SHADOW_TOOLKIT"
     bl_label = "Shadow Toolkit"
-    bl_use_gpu_context = True
+    bl_use_gpu_context = not bpy.app.background  # background: the main thread's context, Persistent Data allowed
     bl_use_preview = False
     bl_use_postprocess = True
 
     def render(self, depsgraph):
+        # frames this engine rendered before: more than 0 when Blender kept it (Persistent Data)
+        self.frames_before = getattr(self, "frames_before", -1) + 1
         bl_scene = depsgraph.scene
         width, height = request.render_size(bl_scene)
         result = self.begin_result(0, 0, width, height)
@@ -117,6 +127,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
                 (bl_scene.frame_current, float(bl_scene.frame_subframe)),
                 animation=bool(self.is_animation),
             )
+            state.RENDER_JOB.note_engine(kept=self.frames_before > 0)
             req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")

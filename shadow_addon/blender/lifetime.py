@@ -31,7 +31,7 @@ import atexit
 
 from bpy.app.handlers import persistent
 
-from ..core import gpu_util
+from ..core import gpu_context, gpu_util
 from .state import RENDER_JOB, STATE, add_app_handlers, remove_app_handlers
 
 
@@ -57,14 +57,17 @@ def on_load_pre(*_args) -> None:
 
 @persistent
 def on_render_init(*_args) -> None:
-    """A render job starts: its counts and once-per-job warnings start empty (the caches stay)."""
-    RENDER_JOB.begin_job()
+    """A render job starts: its counts and once-per-job warnings start empty (the caches stay); the
+    Workbench frame that makes a GPU context (inside the engine's first render) is not a job."""
+    if not gpu_context.making_context():
+        RENDER_JOB.begin_job()
 
 
 @persistent
 def on_render_end(*_args) -> None:
     """A render job ended or was cancelled: its counts go to ``RENDER_JOB.last`` (the caches stay)."""
-    RENDER_JOB.end_job()
+    if not gpu_context.making_context():
+        RENDER_JOB.end_job()
 
 
 @persistent

@@ -176,6 +176,9 @@ class SHADOWTK_PT_render_engine(bpy.types.Panel):
         settings = context.scene.shadow_toolkit
         self.layout.prop(settings, "technique")
         self.layout.prop(settings, "max_triangles")
+        # Blender keeps the engine and its render depsgraph between background renders (blender -b, bpy); in a
+        # window each F12 renders in a GPU context of its own, which Blender does not let persist
+        self.layout.prop(context.scene.render, "use_persistent_data", text="Persistent Data (background renders)")
         self.layout.label(text="Technique settings: 3D View > Sidebar > Shadows", icon="INFO")
 
 

@@ -372,6 +372,11 @@ class RenderJob:
             cache.mark_all()
         self._material_update = True
 
+    def note_engine(self, kept: bool) -> None:
+        """A frame starts on an engine Blender kept from an earlier render (Persistent Data) or on a new one:
+        counted as ``engines_kept`` / ``engines_new`` in the job's counts."""
+        self.stats["engines_kept" if kept else "engines_new"] += 1
+
     # -- jobs -----------------------------------------------------------------------------------
     def begin_job(self) -> None:
         """A render job starts: its counts and its reported warnings start empty."""

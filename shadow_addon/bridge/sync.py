@@ -130,11 +130,23 @@ def _is_floor_mesh(mesh: TriMesh) -> float:
     return float(side[0])
 
 
+class IncompleteMesh(RuntimeError):
+    """An evaluated mesh whose corner layers are shorter than its corners (seen in a render depsgraph that
+    Persistent Data kept after Edit Mode: the UV map read 0 corners of 60); ``to_mesh()`` reads it whole."""
+
+
+def _corner_layer(values, count: int, what: str, name: str):
+    if len(values) != count:
+        raise IncompleteMesh(f"{name}: {what} has {len(values)} of {count} corners")
+    return values
+
+
 def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | None:
     """A welded :class:`TriMesh` of a Blender Mesh datablock (evaluated: modifiers applied), None if empty.
 
     Per corner it keeps Blender's shading normals (``corner_normals``) and the active UV map,
-    per triangle the material index: what Blender itself shades with."""
+    per triangle the material index: what Blender itself shades with.  Raises :class:`IncompleteMesh`
+    when a corner layer does not cover every corner."""
     nt = len(me.loop_triangles)
     if nt == 0:
         return None
@@ -150,13 +162,13 @@ def mesh_from_blender(me, name: str, source: dict | None = None) -> TriMesh | No
     normals = None
     if hasattr(me, "corner_normals") and nl:  # Blender 4.1+: flat, smooth, sharp edges, custom normals
         cn = np.empty(nl * 3, dtype=np.float32)
-        me.corner_normals.foreach_get("vector", cn)
+        _corner_layer(me.corner_normals, nl, "corner_normals", name).foreach_get("vector", cn)
         normals = cn.reshape(-1, 3)[loops].reshape(nt, 3, 3)
     uvs = None
     layer = me.uv_layers.active
     if layer is not None and nl:
         uv = np.empty(nl * 2, dtype=np.float32)
-        layer.uv.foreach_get("vector", uv)
+        _corner_layer(layer.uv, nl, f"UV map {layer.name!r}", name).foreach_get("vector", uv)
         uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2)
     colors = _corner_colors(me, tri.reshape(-1, 3), loops.reshape(-1, 3))
     positions, triangles = weld(co.reshape(-1, 3).astype(np.float64), tri.reshape(-1, 3))
@@ -182,6 +194,7 @@ def _corner_colors(me, tri: np.ndarray, loops: np.ndarray) -> np.ndarray | None:
     attr = attrs.get(name) if name else None
     if attr is None or attr.domain not in ("POINT", "CORNER"):
         return None
+    _corner_layer(attr.data, len(me.vertices) if attr.domain == "POINT" else len(me.loops), f"colour {name!r}", me.name)
     values = np.empty(len(attr.data) * 4, np.float32)
     attr.data.foreach_get("color", values)  # linear for byte and float colours alike
     rgb = values.reshape(-1, 4)[:, :3]
@@ -190,7 +203,7 @@ def _corner_colors(me, tri: np.ndarray, loops: np.ndarray) -> np.ndarray | None:
 
 def from_blender_object(obj, depsgraph) -> TriMesh | None:
     """Welded mesh of a Blender object as evaluated (modifiers applied), in object space (None: no geometry)."""
-    evaluated = obj.evaluated_get(depsgraph)
+    evaluated = obj if obj.is_evaluated else obj.evaluated_get(depsgraph)
     try:
         me = evaluated.to_mesh()
     except RuntimeError:
@@ -208,7 +221,10 @@ def read_mesh(obj, depsgraph=None, me=None) -> TriMesh | None:
     marked as the floor (``is_floor``)."""
     original = obj.original
     if me is not None:
-        mesh = mesh_from_blender(me, original.name, {"type": "blender", "object": original.name})
+        try:
+            mesh = mesh_from_blender(me, original.name, {"type": "blender", "object": original.name})
+        except IncompleteMesh:  # read it whole through to_mesh()
+            mesh = from_blender_object(obj, depsgraph)
     else:
         mesh = from_blender_object(obj, depsgraph)
     if mesh is not None and getattr(original, "shadow_toolkit_checker", 0.0) > 0.0:

@@ -20,6 +20,14 @@ import gpu
 
 _READY = False
 _CTX_SCENE = "__shadow_toolkit_ctx"
+_MAKING = False  # True while the tiny Workbench frame renders (see making_context)
+
+
+def making_context() -> bool:
+    """True while :func:`ensure_gpu` renders its tiny Workbench frame.  That render can happen inside
+    another one (the engine's first F12 in background mode, where it asks for no GPU context of its
+    own): render handlers use this to leave the outer render job's bookkeeping alone."""
+    return _MAKING
 
 
 class GPUContextError(RuntimeError):
@@ -117,6 +125,7 @@ def _quiet_egl_probe():
 
 def _render_tiny_frame() -> None:
     """Render 8x8 pixels with Workbench in a throw-away scene (leaves the user's scenes alone)."""
+    global _MAKING
     scene = bpy.data.scenes.new(_CTX_SCENE)
     cam_data = bpy.data.cameras.new(_CTX_SCENE)
     cam = bpy.data.objects.new(_CTX_SCENE, cam_data)
@@ -126,11 +135,13 @@ def _render_tiny_frame() -> None:
         scene.render.engine = "BLENDER_WORKBENCH"
         scene.render.resolution_x = scene.render.resolution_y = 8
         scene.render.resolution_percentage = 100
+        _MAKING = True
         try:
             bpy.ops.render.render(scene=scene.name)
         except RuntimeError as exc:
             raise GPUContextError(f"no GPU context: the Workbench render failed ({exc})") from exc
     finally:
+        _MAKING = False
         bpy.data.objects.remove(cam)
         bpy.data.cameras.remove(cam_data)
         bpy.data.scenes.remove(scene)

@@ -7,7 +7,11 @@ and seen by one camera; and 49 meshes on a 60 m floor under a sun, whose shadow-
 the oracle's exact ray casts.  Each scene is timed in one child process (a fresh Blender, the add-on installed
 from the extension zip into a private user folder, as a user installs it): for every configuration (the
 toolkit's engine with each technique, Workbench with shadows, EEVEE at 1 sample) an untimed warm-up F12, then
-warm F12s, their median reported; on the 2,000 objects, each technique also times "move one object, F12 again"
+warm F12s, their median reported.  Every configuration renders with Blender's Persistent Data on (Render >
+Performance > Final Render, ``render.use_persistent_data``; off with ``persistent_data=False``): Blender then keeps
+the toolkit's engine and its render depsgraph between F12s, while Workbench and EEVEE, which render in a GPU
+context of their own, are refused it by Blender and build the depsgraph each time, as without it (measured:
+no change in their times); on the 2,000 objects, each technique also times "move one object, F12 again"
 against its warm frame.  The parent works out the scaling table and issue 23's targets from the children's
 numbers (:func:`scale_targets`, :func:`scaling_rows`).
 
@@ -41,6 +45,7 @@ class ScalePlan:
 
     def __init__(self, quick: bool):
         self.quick = quick
+        self.persistent_data = True  # Blender's Persistent Data in every configuration (see the module's text)
         self.size = (160, 90) if quick else (640, 360)
         self.frames = 2 if quick else 3  # warm F12s per configuration, after one untimed warm-up
         self.slow_s = 20.0  # a configuration whose warm-up F12 takes longer is timed once (recorded as n = 1)
@@ -109,12 +114,15 @@ def measure_scale(
     one_process: bool | None = None,
     checkpoint=None,
     only: list[str] | None = None,
+    persistent_data: bool = True,
 ) -> dict:
     """Run every scene of :class:`ScalePlan` (a child process each; all in one when ``one_process``, the quick
     default) and return the section: the scenes' figures, the scaling rows and the targets.  ``checkpoint(section)``
     is called after each child with the section so far (a long run cut short keeps what it measured).  ``only``:
-    just the scenes of those names (:func:`merged` puts them into an earlier section)."""
+    just the scenes of those names (:func:`merged` puts them into an earlier section); ``persistent_data``: Blender's
+    Persistent Data setting in every configuration."""
     plan = ScalePlan(quick)
+    plan.persistent_data = persistent_data
     specs = plan.scenes()
     if only:
         unknown = sorted(set(only) - {s["name"] for s in specs})
@@ -139,6 +147,7 @@ def measure_scale(
                 "frames": plan.frames,
                 "slow_s": plan.slow_s,
                 "techniques": TECHNIQUES,
+                "persistent_data": persistent_data,
             }
             got = _run_child(spec, os.path.join(tmp, f"user{i}"), tmp, log, timeout_s)
             machine = machine or got.get("machine")
@@ -159,6 +168,7 @@ def _section(plan: ScalePlan, machine: dict | None, scenes: list[dict], duration
         "target_instances": plan.instances,
         "target_triangles": plan.target_big,
         "techniques": list(TECHNIQUES),
+        "persistent_data": plan.persistent_data,
         "machine": machine,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
         "scenes": list(scenes),

@@ -272,10 +272,12 @@ def child(spec_path: str, out_path: str) -> int:
         _clear(bpy)
         s = bpy.context.scene
         s.render.resolution_x, s.render.resolution_y, s.render.resolution_percentage = w, h, 100
+        s.render.use_persistent_data = bool(spec.get("persistent_data", True))
         t0 = time.perf_counter()
         kind = sc["kind"]
         build = {"objects": _build_objects, "instances": _build_instances, "big": _build_big, "field": _build_field}
         row = dict(sc, **build[kind](bpy, sc["count"]))
+        row["persistent_data"] = bool(s.render.use_persistent_data)
         if kind != "field":
             _rig(bpy)
         bpy.context.view_layer.update()
