@@ -258,6 +258,45 @@ def test_identical_frame_rebuilds_nothing(renderer):
     assert "sm_depth" not in frame.timings and "sm_visibility" in frame.timings
 
 
+def test_unchanged_frame_reuses_the_plan_and_a_change_plans_afresh(renderer):
+    """Map sizes, slots and footprints are kept while nothing they depend on changes (passes/shadow_map/memo.py):
+    the frame is the same as the first; a moved object, light or view plans again and renders what a fresh
+    renderer renders."""
+    from shadow_addon.render.renderer import Renderer
+
+    scene = scene_with("suzanne", [("sun", 40.0, 30.0, 4.0), ("spot", 50.0, 150.0, 4.0)])
+    first = render(renderer, scene, {"resolution": "screen"}, width=96, height=72)
+    tech = renderer.technique("shadow-map")
+    c0 = dict(tech.counters)
+    again = render(renderer, scene, {"resolution": "screen"}, width=96, height=72)
+    assert tech.counters["plans_reused"] == c0["plans_reused"] + 1
+    assert tech.counters["plans_made"] == c0["plans_made"]
+    np.testing.assert_array_equal(first.passes["visibility"], again.passes["visibility"])
+    for k in ("light_sizes", "texel_world", "footprints", "layouts"):
+        assert first.info["shadow-map"][k] == again.info["shadow-map"][k], k
+
+    def changed(edit):
+        edit()
+        made = tech.counters["plans_made"]
+        kept = render(renderer, scene, {"resolution": "screen"}, width=96, height=72)
+        assert tech.counters["plans_made"] == made + 1
+        fresh_renderer = Renderer()
+        try:
+            fresh = render(fresh_renderer, scene, {"resolution": "screen"}, width=96, height=72)
+        finally:
+            fresh_renderer.free()
+        np.testing.assert_array_equal(kept.passes["visibility"], fresh.passes["visibility"])
+        return kept
+
+    obj = next(o for o in scene.objects if not o.is_floor)
+    moved_matrix = obj.matrix.copy()
+    moved_matrix[0, 3] += 0.4
+    moved = changed(lambda: setattr(obj, "matrix", moved_matrix))
+    assert not np.array_equal(moved.passes["visibility"], again.passes["visibility"])
+    scene.lights[1].position[1] += 0.5  # edited in place: the key holds the last frame's bytes
+    changed(lambda: None)
+
+
 def test_views_of_several_sizes_keep_their_arrays(renderer):
     """Two viewports of different sizes drawing in turn rebuild nothing after their first frames."""
     scene = scene_with("suzanne", [("sun", 40.0, 30.0, 4.0)])

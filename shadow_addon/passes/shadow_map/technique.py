@@ -24,6 +24,7 @@ from .caps import caps_facing, face_culling, hole_caps
 from .draw import caps_show, draw_slot
 from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
+from .memo import PlanMemo, caster_indices, casters_of, plan_key
 from .settings import SETTINGS, margin_texels
 from .shaders import copy_shader, depth_shader, fused_visibility_shader, visibility_shader
 from .slots import (
@@ -81,6 +82,8 @@ class MapFrame:
     scratch_bytes: int = 0
     enclosure: object = None  # the closed caster the camera sees from inside (see .enclosure)
     dark: list = field(default_factory=list)  # lights that light nothing the camera sees
+    plan: dict = field(default_factory=dict)  # the plan kept for the next frame (see .memo), being filled
+    plan_hit: bool = False  # the plan is the last frame's: nothing it depends on changed
 
     @property
     def scene(self):
@@ -110,7 +113,10 @@ class ShadowMap(Targets, Technique):
             "depth_passes": 0,
             "depth_reused": 0,
             "depth_redrawn": 0,
+            "plans_made": 0,
+            "plans_reused": 0,
         }
+        self._memo = PlanMemo()  # the last frame's map sizes, slots, casters and footprints (.memo)
         self._cap_target = None  # (size, R8 texture, {layer: framebuffer}) of the hole check
         self._depth_culling = None  # the face culling the maps were drawn with
 
@@ -154,8 +160,18 @@ class ShadowMap(Targets, Technique):
         return TechniqueResult(visibility=f.vis_tex, info=f.info)
 
     def _size_maps(self, f: MapFrame) -> None:
-        """Each light's map size (screen-matched where asked, clamped to the GPU's limit) and the array's."""
+        """Each light's map size (screen-matched where asked, clamped to the GPU's limit) and the array's;
+        the last frame's when nothing the plan depends on changed (:mod:`.memo`)."""
         scene, warnings = f.scene, f.info["warnings"]
+        key = plan_key(scene, f.settings, f.ctx.view)
+        saved = self._memo.lookup(key)
+        if saved is not None and "layouts" in saved:  # a complete plan of the same inputs
+            f.settings, f.size, f.plan, f.plan_hit = saved["settings"], saved["size"], saved, True
+            warnings.extend(saved["warnings"])
+            self.counters["plans_reused"] += 1
+            return
+        f.plan = self._memo.start(key)
+        self.counters["plans_made"] += 1
         gpu_max = int(gpu.capabilities.max_texture_size_get())
         if len(f.settings.get("light_sizes") or []) > len(scene.lights):
             warnings.append("shadow-map: more light_sizes than lights; the extra ones are ignored")
@@ -175,10 +191,16 @@ class ShadowMap(Targets, Technique):
             warnings.append(f"shadow-map size {wanted} exceeds the GPU limit: clamped to {gpu_max}")
             f.settings = dict(f.settings, size_limit=gpu_max)
         f.size = min(wanted, gpu_max)
+        f.plan.update(settings=f.settings, size=f.size, warnings=list(warnings))
 
     def _plan_layers(self, f: MapFrame) -> None:
         """The slots, the depth array that holds them, the caster batches and the face culling."""
-        f.layouts, f.slots, f.casters = self.plan(f.scene, f.settings, f.world, f.ctx.view)
+        if f.plan_hit:
+            f.layouts, f.slots = f.plan["layouts"], f.plan["slots"]
+            f.casters = casters_of(f.scene, f.plan["casters"])
+        else:
+            f.layouts, f.slots, f.casters = self.plan(f.scene, f.settings, f.world, f.ctx.view)
+            f.plan.update(layouts=f.layouts, slots=f.slots, casters=caster_indices(f.scene, f.casters))
         f.n_layers = sum(s is not None for ls in f.slots for s in ls)
         max_layers = int(gpu.capabilities.max_texture_layers_get())
         if f.n_layers > min(MAX_SLOTS, max_layers):
@@ -305,15 +327,20 @@ class ShadowMap(Targets, Technique):
             gpu_util.draw_fullscreen(vsh, fb, (width, height))
 
     def _footprints(self, f: MapFrame) -> list:
-        """Per light its shadow footprint on screen (:func:`.slots.shadow_footprint`), None without scissor."""
+        """Per light its shadow footprint on screen (:func:`.slots.shadow_footprint`), None without scissor;
+        ``(0, 0, 0, 0)`` for a light that lights nothing the camera sees (written 0 after the draw)."""
         if not f.settings["scissor"]:
             return [None] * len(f.scene.lights)
+        if "rects" not in f.plan:
+            f.plan["rects"] = self._light_footprints(f)
+        return [(0, 0, 0, 0) if li in f.dark else rect for li, rect in enumerate(f.plan["rects"])]
+
+    def _light_footprints(self, f: MapFrame) -> list:
         reach = margin_texels(f.settings["filter"]) + f.settings["normal_offset"] + 2.0
+        if f.world is None:
+            f.world = world_support(f.scene, self.support)
         out = []
         for li, light in enumerate(f.scene.lights):
-            if li in f.dark:  # written 0 after the draw (see _find_enclosure): nothing to look up
-                out.append((0, 0, 0, 0))
-                continue
             if f.layouts[li] != "samples":
                 out.append(shadow_footprint(light, f.casters[li], f.slots[li], f.scene, f.ctx.view, reach, f.world))
                 continue
