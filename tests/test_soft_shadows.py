@@ -127,6 +127,22 @@ def test_soft_shadow_volumes_match_ray_traced_penumbrae(renderer, mesh, light):
     assert overall["mae"] <= 0.03, overall
 
 
+@pytest.mark.parametrize("radius, hard", [(0.001, True), (0.004, False)])
+def test_sub_pixel_penumbrae_are_drawn_hard_and_score_as_well(renderer, radius, hard):
+    """``hard_below`` (0.5 pixels by default): a sun whose penumbra is thinner than that on screen casts a hard
+    shadow in one pass (lightshape.soft_sample_count), as close to the ray-traced picture as 16 samples (its
+    few fractional pixels read 0 or 1: measured overall MAE 0.0004 against 16 samples' 0.0028); a wider one (a
+    1.7-pixel bound) keeps its samples."""
+    scene = _scene("spot.obj", f"sun:elev=50:azim=20:radius={radius}")
+    every = _score(renderer, scene, "shadow-volume", {"shadow-volume": {"samples": 16, "hard_below": 0.0}})
+    auto = _score(renderer, scene, "shadow-volume", {"shadow-volume": {"samples": 16}})
+    assert every[2].info["shadow-volume"]["light_samples"] == [16]
+    assert auto[2].info["shadow-volume"]["light_samples"] == [1 if hard else 16]
+    assert auto[0]["mae"] <= every[0]["mae"] + 0.002, (auto[0], every[0])
+    if hard:  # truly sub-pixel: a handful of the reference's pixels are fractional at all
+        assert auto[1]["penumbra_pixels"] <= 12, auto[1]
+
+
 def test_one_sample_is_todays_exact_hard_shadow(renderer):
     scene = _scene("spot.obj", "spot:elev=55:azim=20:radius=0.15")
     view = scene.camera.view(W, H)

@@ -27,6 +27,8 @@ class LightFigures:
     """The countings used ("z-pass", "z-fail")."""
     draws: list[int]
     """Draw calls of the counting passes."""
+    samples: list[int] = field(default_factory=list)
+    """Points each light was sampled with (1: hard; see lightshape.soft_sample_count)."""
     modes: set = field(default_factory=set)
     """Caster modes used over all lights ("front", "both")."""
     cpu_seconds: float = 0.0
@@ -34,7 +36,7 @@ class LightFigures:
 
     @classmethod
     def for_lights(cls, n: int) -> LightFigures:
-        return cls([0] * n, [0] * n, [set() for _ in range(n)], [0] * n)
+        return cls([0] * n, [0] * n, [set() for _ in range(n)], [0] * n, [1] * n)
 
     def counting_labels(self) -> list[str]:
         """Per light: "z-pass", "z-fail", "mixed" (some objects each) or "none"."""

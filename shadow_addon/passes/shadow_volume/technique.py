@@ -32,7 +32,7 @@ import gpu
 import numpy as np
 
 from ...core import compat, gpu_util
-from ...core.lightshape import has_size, sample_lights
+from ...core.lightshape import sample_lights, soft_sample_count
 from ...core.settings import Setting
 from ..technique import Technique, TechniqueResult
 from . import counting, instanced, planning
@@ -143,6 +143,18 @@ class ShadowVolume(Technique):
             flag="--sv-counting",
             trades="auto draws no caps and clips the volumes where it can (same shadows up to pixels exactly on "
             "a volume edge); z-fail draws the caps everywhere, bit for bit as all-edges",
+        ),
+        Setting(
+            "hard_below",
+            0.5,
+            "soft shadows: a light whose penumbra is under this many pixels wide on screen casts a hard shadow "
+            "(one pass, not samples); the width is a bound from its size, the scene's box and the pixel size at "
+            "the nearest point of it (0: every light with a size takes samples)",
+            min=0.0,
+            max=8.0,
+            unit="pixels",
+            flag="--sv-hard-below",
+            trades="Larger: more lights drawn hard in one pass, their thin penumbrae lost",
         ),
         Setting(
             "debug",
@@ -329,7 +341,10 @@ class ShadowVolume(Technique):
 
     def _shadow_light(self, f: VolumeFrame, i: int, light) -> None:
         """Step 2: one light's visibility layer; soft shadows add one volume pass per point of its shape."""
-        points = sample_lights(light, f.settings["samples"], f.scene.center) if has_size(light) else [light]
+        lo, hi = f.scene.world_bounds(include_floor=True)
+        n = soft_sample_count(light, f.settings["samples"], lo, hi, f.view, f.settings["hard_below"])
+        f.figures.samples[i] = n
+        points = sample_lights(light, n, f.scene.center) if n > 1 else [light]
         soft = len(points) > 1
         if soft:
             with self._layer_fbs[i].bind():
@@ -375,7 +390,7 @@ class ShadowVolume(Technique):
             # silhouette: caster x light-sample volumes planned anew / taken from the last frame (a
             # camera-only redraw plans none), GPU index batches uploaded
             **f.reuse,
-            "light_samples": [f.settings["samples"] if has_size(light) else 1 for light in f.lights],
+            "light_samples": list(fig.samples),
             "gpu_bytes": int(
                 sum(vm.bytes for vm in meshes)
                 + gpu_util.texture_bytes(self._counts)
