@@ -297,6 +297,40 @@ def test_unchanged_frame_reuses_the_plan_and_a_change_plans_afresh(renderer):
     changed(lambda: None)
 
 
+def test_a_moved_caster_redraws_only_the_maps_that_hold_it(renderer):
+    """A point light between two casters (a cube face for each): moving one redraws the faces whose frustum
+    holds it (before or after), the other keeps its map; the frame is what a fresh renderer draws."""
+    import dataclasses
+
+    from shadow_addon.render.renderer import Renderer
+
+    scene = scene_with("suzanne", [("point", 60.0, 30.0, 3.0)])
+    obj = next(o for o in scene.objects if not o.is_floor)
+    light = scene.lights[0]
+    light.position = obj.matrix[:3, 3] + np.array([1.5, 0.0, 1.0]) * scene.radius
+    twin = obj.matrix.copy()
+    twin[0, 3] += 3.0 * scene.radius  # as far beyond the light on the other side
+    scene.objects.append(dataclasses.replace(obj, matrix=twin, name="twin"))
+    first = render(renderer, scene, width=96, height=72)
+    layers = first.info["shadow-map"]["layers"]
+    tech = renderer.technique("shadow-map")
+    c0 = dict(tech.counters)
+    m = obj.matrix.copy()
+    m[1, 3] += 0.1 * scene.radius
+    obj.matrix = m
+    moved = render(renderer, scene, width=96, height=72)
+    reused = tech.counters["depth_slots_reused"] - c0["depth_slots_reused"]
+    assert layers >= 2 and 0 < reused < layers, (layers, reused)
+    assert tech.counters["depth_passes"] == c0["depth_passes"] + 1
+    fresh_renderer = Renderer()
+    try:
+        fresh = render(fresh_renderer, scene, width=96, height=72)
+    finally:
+        fresh_renderer.free()
+    np.testing.assert_array_equal(moved.passes["visibility"], fresh.passes["visibility"])
+    assert not np.array_equal(moved.passes["visibility"], first.passes["visibility"])
+
+
 def test_views_of_several_sizes_keep_their_arrays(renderer):
     """Two viewports of different sizes drawing in turn rebuild nothing after their first frames."""
     scene = scene_with("suzanne", [("sun", 40.0, 30.0, 4.0)])

@@ -43,6 +43,32 @@ def instanced_depth_shader() -> gpu.types.GPUShader:
     return gpu_util.cached_shader("shadow_map_depth_instanced", build)
 
 
+def in_frustum(objs: list, view_proj: np.ndarray) -> np.ndarray:
+    """Per caster of ``objs``, whether the frustum of ``view_proj`` (world -> clip) can hold any of it: a
+    single placement's transformed mesh box (all at once, in numpy), an instanced caster's instance boxes
+    (:func:`~shadow_addon.core.instances.visible`).  What the depth map of a slot depends on: a caster it
+    cannot hold leaves no depth in it."""
+    out = np.zeros(len(objs), bool)
+    single = [k for k, o in enumerate(objs) if o.instances is None]
+    if single:
+        lo = np.array([objs[k].mesh.bounds[0] for k in single])
+        hi = np.array([objs[k].mesh.bounds[1] for k in single])
+        pick = np.array([[(i >> 2) & 1, (i >> 1) & 1, i & 1] for i in range(8)], bool)
+        corners = np.where(pick[None], hi[:, None], lo[:, None])  # (N, 8, 3)
+        m = np.array([objs[k].matrix for k in single])
+        world = np.einsum("nij,nkj->nki", m[:, :3, :3], corners) + m[:, None, :3, 3]
+        clip = np.einsum("ij,nkj->nki", view_proj[:, :3], world) + view_proj[:, 3]
+        x, y, z, w = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
+        outside = np.zeros(len(single), bool)
+        for side in (x > w, x < -w, y > w, y < -w, z > w, z < -w):
+            outside |= side.all(axis=1)
+        out[single] = ~outside
+    for k, o in enumerate(objs):
+        if o.instances is not None:
+            out[k] = len(visible(o, view_proj)) > 0
+    return out
+
+
 def _draw_instances(dsh, s, o, batch, resources) -> None:
     """Every instance of ``o`` that slot ``s``'s frustum can hold, in one draw (counted in
     ``resources.stats``: ``depth_instances_drawn`` / ``_culled``)."""

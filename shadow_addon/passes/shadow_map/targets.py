@@ -30,7 +30,7 @@ class Targets:
             tex = gpu_util.new_texture((size, size), "shadow maps", layers=layers, format="DEPTH_COMPONENT32F")
             fbs = [gpu.types.GPUFrameBuffer(depth_slot=compat.layer_attachment(tex, i)) for i in range(layers)]
             self._depth = (size, layers, tex, fbs)
-            self._depth_key = self._cap_target = None
+            self._drawn, self._cap_target = {}, None
             self.counters["depth_arrays_built"] += 1
         return self._depth[2], self._depth[3]
 
@@ -104,4 +104,4 @@ class Targets:
         self._slot_frame_ubo.free()
         self._vis.clear()
         self._fused.clear()
-        self._depth_key = None
+        self._drawn = {}

@@ -21,7 +21,7 @@ import numpy as np
 from ...core import gpu_util
 from ..technique import Technique, TechniqueResult
 from .caps import caps_facing, face_culling, hole_caps
-from .draw import caps_show, draw_slot
+from .draw import caps_show, draw_slot, in_frustum
 from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
 from .memo import PlanMemo, caster_indices, casters_of, plan_key
@@ -106,19 +106,19 @@ class ShadowMap(Targets, Technique):
         self._fused = {}  # (width, height, layers) -> [(first, count, framebuffer, [scratch textures])]
         self._slot_ubo = gpu_util.KeptUniformBuf()  # the slots' block
         self._slot_frame_ubo = gpu_util.KeptUniformBuf()  # the slot frames of the fused visibility pass
-        self._depth_key = None
+        self._drawn = {}  # layer -> (what its map depends on, drawn with every face), see _slot_keys
         self.counters = {
             "depth_arrays_built": 0,
             "visibility_arrays_built": 0,
             "depth_passes": 0,
             "depth_reused": 0,
             "depth_redrawn": 0,
+            "depth_slots_reused": 0,
             "plans_made": 0,
             "plans_reused": 0,
         }
         self._memo = PlanMemo()  # the last frame's map sizes, slots, casters and footprints (.memo)
         self._cap_target = None  # (size, R8 texture, {layer: framebuffer}) of the hole check
-        self._depth_culling = None  # the face culling the maps were drawn with
 
     # -- per-mesh caches ----------------------------------------------------------------------------
     def support(self, mesh):
@@ -216,68 +216,73 @@ class ShadowMap(Targets, Technique):
             if layout == "samples":
                 f.culling[li] = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
 
+    def _slot_keys(self, f: MapFrame) -> dict:
+        """Per layer, what its map depends on: the slot, the array, its light's face culling and the casters
+        its frustum can hold (:func:`.draw.in_frustum`: mesh content, placements, cut-out materials)."""
+        keys = {}
+        for li, (ls, objs) in enumerate(zip(f.slots, f.casters)):
+            entries = [(o.mesh.key, o.placements().tobytes(), _cutout_key(o)) for o in objs]
+            for s in ls:
+                if s is None:
+                    continue
+                held = in_frustum(objs, s.view_proj) if objs else np.zeros(0, bool)
+                keys[s.layer] = (
+                    (id(f.depth_tex), f.size, s.resolution, s.view_proj.tobytes(), s.near, s.far),
+                    tuple(f.culling[li]),
+                    tuple(e for e, h in zip(entries, held) if h),
+                )
+        return keys
+
     def _draw_depth(self, f: MapFrame) -> None:
-        """The depth passes, skipped when the maps would come out the same as the last ones."""
-        key = (
-            f.size,
-            tuple(map(tuple, f.culling)),
-            tuple(
-                (s.layer, s.resolution, s.view_proj.tobytes(), s.near, s.far)
-                + tuple((o.mesh.key, o.placements().tobytes(), _cutout_key(o)) for o in objs)
-                for ls, objs in zip(f.slots, f.casters)
-                for s in ls
-                if s is not None
-            ),
-        )
-        f.reused = f.settings["reuse_depth"] and key == self._depth_key
+        """The depth passes: only the slots whose map would come out different from the one it holds (a moved
+        caster redraws the slots that held it or hold it now; an unchanged frame draws none)."""
+        keys = self._slot_keys(f)
+        old = self._drawn if f.settings["reuse_depth"] else {}
+        stale = {layer for layer, key in keys.items() if old.get(layer, (None,))[0] != key}
+        self.counters["depth_slots_reused"] += len(keys) - len(stale)
+        f.reused = not stale
         if f.reused:
             self.counters["depth_reused"] += 1
-            f.culling = self._depth_culling
-            return
-        with f.ctx.timer.section("sm_depth", f.depth_fbs[0], depth=True):
-            f.culling = self._depth_pass(f)
-        self._depth_culling = f.culling
-        self._depth_key = key
-        self.counters["depth_passes"] += 1
+        else:
+            with f.ctx.timer.section("sm_depth", f.depth_fbs[0], depth=True):
+                drawn = self._depth_pass(f, stale)
+            self.counters["depth_passes"] += 1
+            old = {layer: v for layer, v in old.items() if layer in keys and layer not in stale}
+            self._drawn = {**old, **{layer: (keys[layer], drawn[layer]) for layer in stale}}
+        # per light the culling its maps were drawn with: every face where any of its maps needed them
+        for li, ls in enumerate(f.slots):
+            if any(s is not None and self._drawn[s.layer][1] for s in ls):
+                f.culling[li] = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
 
-    def _depth_pass(self, f: MapFrame) -> list:
-        """Draw every slot's map; returns the face culling each light's maps were drawn with.
+    def _depth_pass(self, f: MapFrame, layers: set) -> dict:
+        """Draw the maps of the slots in ``layers``; returns, per layer, whether it was drawn with every face.
 
         A map drawn with some caster's back faces culled is checked when that caster has caps
         facing the light (see :func:`.caps.hole_caps`): the caps are drawn against the map, and when
         any of them is nearer than what the map stored, the map is drawn again with every face."""
         dsh, chunks = depth_shader(), f.settings["depth_culling"]
         dsh.bind()
-        checks = []
+        checks, every_face = [], {}
         for li, (ls, objs, modes) in enumerate(zip(f.slots, f.casters, f.culling)):
             for s in ls:
-                if s is None:
+                if s is None or s.layer not in layers:
                     continue
                 draw_slot(dsh, s, objs, modes, f.batches, f.depth_fbs[s.layer], f.size, chunks, self.renderer.resources)
+                every_face[s.layer] = False
                 light = f.scene.lights[li]
                 caps = [caps_facing(light, o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"]
                 caps = [c for c in caps if len(c)]
                 if caps:
                     checks.append((li, s, np.concatenate(caps)))
-        used = [list(modes) for modes in f.culling]
         for li, s, caps in checks:
             if caps_show(dsh, s, caps, f.size, self._cap_framebuffer(f.size, s.layer)):
                 none = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
                 dsh.bind()
-                draw_slot(
-                    dsh,
-                    s,
-                    f.casters[li],
-                    none,
-                    f.batches,
-                    f.depth_fbs[s.layer],
-                    f.size,
-                    chunks,
-                    self.renderer.resources,
-                )
-                used[li] = none
+                fb = f.depth_fbs[s.layer]
+                draw_slot(dsh, s, f.casters[li], none, f.batches, fb, f.size, chunks, self.renderer.resources)
+                every_face[s.layer] = True
                 self.counters["depth_redrawn"] += 1
-        return used
+        return every_face
 
     def _upload_slots(self, f: MapFrame) -> None:
         """The slot uniform block (ShadowBlock) and the slots' frames for the one-pass shader."""
