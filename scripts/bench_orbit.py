@@ -6,7 +6,9 @@ setup after a warm-up (EEVEE compiles its shaders), the setups taking turns for 
 ``POST_PIXEL`` draw handler records ``perf_counter`` at each redraw.  Prints the median interval of each setup (all
 its redraws), where the toolkit's share of a redraw goes (scene sync, renderer, blit) and the ratios issue 24 sets
 targets for, over all redraws and within each round:
-the overlay <= 1.15x Solid; the toolkit's Rendered shading >= 3x faster than EEVEE's and no slower than Solid.
+the overlay <= 1.15x Solid; the toolkit's Rendered shading >= 3x faster than EEVEE's and no slower than Solid;
+and issue 23's: Rendered with shadow maps, the camera moving only, <= 1.2x the bare render of the same views
+(technique None: Lambert and ambient, no shadow pass).
 Not a test: on llvmpipe the figures move with the machine's load.
 """
 
@@ -59,6 +61,8 @@ def main(argv=None) -> int:
         "ours": "Rendered: Shadow Toolkit",
         "eevee": "Rendered: EEVEE",
         "solid": "Solid",
+        "sm": "Rendered: Shadow Toolkit, shadow maps",
+        "bare": "Rendered: Shadow Toolkit, bare (no shadows)",
     }
     m = {k: orbit[v]["median_ms"] for k, v in names.items()}
     per_round = {k: orbit[v].get("round_medians_ms", [m[k]]) for k, v in names.items()}
@@ -71,6 +75,7 @@ def main(argv=None) -> int:
     print(f"overlay / Solid: {ratio('overlay', 'solid')} (target <= 1.15)")
     print(f"EEVEE Rendered / toolkit Rendered: {ratio('eevee', 'ours')} (target >= 3)")
     print(f"toolkit Rendered / Solid: {ratio('ours', 'solid')} (target <= 1)")
+    print(f"toolkit Rendered, shadow maps / bare: {ratio('sm', 'bare')} (camera-only redraws, target <= 1.2)")
     if args.json:
         print(json.dumps(orbit))
     return 0

@@ -17,13 +17,15 @@ from mathutils import Quaternion
 
 STEPS = int(os.environ.get("BENCH_STEPS", "16"))
 ROUNDS = int(os.environ.get("BENCH_ROUNDS", "3"))
-SETUPS = [
-    ("Solid", "SOLID", None, False, False),
-    ("Solid + Workbench shadow", "SOLID", None, True, False),
-    ("Shadows over Blender (overlay)", "SOLID", None, False, True),
-    ("Rendered: Shadow Toolkit", "RENDERED", "SHADOW_TOOLKIT", False, False),
-    ("Rendered: EEVEE", "RENDERED", "BLENDER_EEVEE_NEXT", False, False),
-    ("Rendered: Workbench", "RENDERED", "BLENDER_WORKBENCH", False, False),
+SETUPS = [  # label, shading, engine, Workbench's shadow, the overlay, the toolkit's technique (None: the demo's)
+    ("Solid", "SOLID", None, False, False, None),
+    ("Solid + Workbench shadow", "SOLID", None, True, False, None),
+    ("Shadows over Blender (overlay)", "SOLID", None, False, True, None),
+    ("Rendered: Shadow Toolkit", "RENDERED", "SHADOW_TOOLKIT", False, False, None),
+    ("Rendered: Shadow Toolkit, shadow maps", "RENDERED", "SHADOW_TOOLKIT", False, False, "shadow-map"),
+    ("Rendered: Shadow Toolkit, bare (no shadows)", "RENDERED", "SHADOW_TOOLKIT", False, False, "none"),
+    ("Rendered: EEVEE", "RENDERED", "BLENDER_EEVEE_NEXT", False, False, None),
+    ("Rendered: Workbench", "RENDERED", "BLENDER_WORKBENCH", False, False, None),
 ]
 
 
@@ -70,6 +72,7 @@ def scenario(d):
     rv3d = space.region_3d
     rv3d.view_distance *= 0.8
     key = region.as_pointer()
+    demo_technique = settings.technique
     spans: dict = {}
     _instrument(d, spans)
     gaps = {label: [] for label, *_ in SETUPS}
@@ -78,7 +81,8 @@ def scenario(d):
     frames = {label: {} for label, *_ in SETUPS}
     step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
     for r in range(ROUNDS):  # interleaved: a change of the machine's load falls on every setup alike
-        for label, shading, engine, wb_shadow, overlay in SETUPS:
+        for label, shading, engine, wb_shadow, overlay, technique in SETUPS:
+            settings.technique = technique or demo_technique
             if engine:
                 scene.render.engine = engine
             space.shading.type = shading
