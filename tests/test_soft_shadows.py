@@ -143,6 +143,21 @@ def test_sub_pixel_penumbrae_are_drawn_hard_and_score_as_well(renderer, radius, 
         assert auto[1]["penumbra_pixels"] <= 12, auto[1]
 
 
+@pytest.mark.parametrize("radius, pcf", [(0.001, True), (0.05, False)])
+def test_pcss_filters_sub_pixel_penumbrae_with_pcf(renderer, radius, pcf):
+    """``pcf_below`` (0.5 pixels): PCSS leaves out the blocker search for a light whose penumbra is thinner than
+    that on screen and filters it with PCF (its kernel is wider than the penumbra already), as close to the
+    ray-traced picture as the blocker search; a wider penumbra keeps PCSS, the same picture as without it."""
+    scene = _scene("spot.obj", f"sun:elev=50:azim=20:radius={radius}")
+    search = _score(renderer, scene, "shadow-map", {"shadow-map": {"filter": "pcss", "pcf_below": 0.0}})
+    auto = _score(renderer, scene, "shadow-map", {"shadow-map": {"filter": "pcss"}})
+    assert search[2].info["shadow-map"]["pcf_lights"] == []
+    assert auto[2].info["shadow-map"]["pcf_lights"] == ([0] if pcf else [])
+    assert auto[0]["mae"] <= search[0]["mae"] + 0.002, (auto[0], search[0])
+    if not pcf:
+        np.testing.assert_array_equal(auto[2].passes["visibility"], search[2].passes["visibility"])
+
+
 def test_one_sample_is_todays_exact_hard_shadow(renderer):
     scene = _scene("spot.obj", "spot:elev=55:azim=20:radius=0.15")
     view = scene.camera.view(W, H)

@@ -62,8 +62,9 @@ void main()
   float v = filter_pcf(R, kernel, map_size, run_filter);
 #elif FILTER == FILTER_POISSON
   float v = filter_poisson(R, 0.5 * float(kernel), map_size, run_filter);
-#else
-  float v = filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, run_filter);
+#else /* PCF for a light of pcf_lights (bit 0: this one), its penumbra under pcf_below pixels */
+  float v = ((pcf_lights & 1) != 0) ? filter_pcf(R, kernel, map_size, run_filter) :
+                                      filter_pcss(R, L.radius, sun, 0.5 * float(kernel), map_size, run_filter);
 #endif
   v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
   if (!surface || slot < 0 || !on_map) {

@@ -21,36 +21,11 @@
 
 /* SlotFrame, SlotFrameBlock (slot_frames): generated from SLOT_FRAME_BLOCK in passes/shadow_map/iface.py */
 
-#if FILTER == FILTER_PCF
+#if FILTER == FILTER_PCF || FILTER == FILTER_PCSS /* PCSS: for the lights of pcf_lights */
 /* tent weight of texel i of an (n+1)-texel footprint row; 0 past its end (a gather's spare column) */
 float pcf_weight(int i, int n, float f)
 {
   return (i == 0) ? 1.0 - f : ((i == n) ? f : ((i > n) ? 0.0 : 1.0));
-}
-
-/* lit (1) or shadowed (0), per texel, for the 2 x 2 block whose lower-left texel is b + (i, j):
- * textureGather's order is (i, j+1), (i+1, j+1), (i+1, j), (i, j).  The test is tap()'s,
- * stored < min((z - near) inv_range - bias, 1), with z the receiver plane's distance at the texel;
- * for a perspective slot (z = 1 / h) it is taken as h (near + (stored + bias) range) < 1 (with
- * stored < 1), the same inequality times h, which needs no division per texel. */
-vec4 gather_lit(Receiver R, ivec2 b, int i, int j, float inv_size)
-{
-  vec2 t0 = vec2(b + ivec2(i, j));
-  vec4 stored = textureGather(shadow_depth, vec3((t0 + 1.0) * inv_size, float(R.layer)));
-  vec4 dx = vec4(t0.x, t0.x + 1.0, t0.x + 1.0, t0.x) - R.c.x;
-  vec4 dy = vec4(t0.y + 1.0, t0.y + 1.0, t0.y, t0.y) - R.c.y;
-  vec4 h = R.h + (R.grad.x * dx + R.grad.y * dy);
-  vec4 lit;
-  if (R.persp) {
-    h = max(h, vec4(0.1 * R.h));
-    float range = 1.0 / R.inv_range;
-    vec4 zs = stored * range + (R.near + R.bias * range); /* the stored distance, plus the bias */
-    lit = max(step(1.0, h * zs), step(1.0, stored));
-  }
-  else {
-    lit = step(min((h - R.near) * R.inv_range - R.bias, vec4(1.0)), stored); /* stored < ref: 0 */
-  }
-  return lit;
 }
 
 float gather_block(Receiver R, ivec2 b, int i, int j, int n, vec2 f, float inv_size)
@@ -123,8 +98,9 @@ Receiver receiver(int slot, vec3 p, vec3 n, vec3 light_pos, float tan_t, float f
 }
 
 /* visibility of one slot at p (1 = lit), the slot drawn from `eye` (a sun's: unused): the receiver
- * set-up and the filter (PCSS with a light of `radius`) */
-float slot_visibility(int slot, vec3 p, vec3 n, vec3 eye, bool sun, float tan_t, float radius)
+ * set-up and the filter (PCSS with a light of `radius`; PCF where `pcf`: its penumbra is under pcf_below
+ * pixels, see ShadowMap._pcf_lights) */
+float slot_visibility(int slot, vec3 p, vec3 n, vec3 eye, bool sun, float tan_t, float radius, bool pcf)
 {
   float fsize = float(map_size);
   Receiver R = receiver(slot, p, n, eye, tan_t, fsize);
@@ -139,7 +115,13 @@ float slot_visibility(int slot, vec3 p, vec3 n, vec3 eye, bool sun, float tan_t,
 #elif FILTER == FILTER_POISSON
     v = filter_poisson(R, 0.5 * float(kernel), map_size, true);
 #else
-    v = filter_pcss(R, radius, sun, 0.5 * float(kernel), map_size, true);
+    /* pcf is the same for every pixel of the draw: llvmpipe runs one side only */
+    if (pcf) {
+      v = filter_pcf_gather(R, kernel, map_size);
+    }
+    else {
+      v = filter_pcss(R, radius, sun, 0.5 * float(kernel), map_size, true);
+    }
 #endif
     v = (isnan(v) || isinf(v)) ? 1.0 : clamp(v, 0.0, 1.0);
   }
@@ -184,7 +166,7 @@ float sampled_visibility(LightSlots ls, vec3 p, vec3 n, LightData L)
           int slot = first + bitCount(mask & ((1 << face) - 1));
           float cos_t = max(cos_r, 1e-4);
           float tan_t = min(sqrt(max(1.0 - cos_t * cos_t, 0.0)) / cos_t, MAX_TAN);
-          v = slot_visibility(slot, p, n, origin, false, tan_t, radius);
+          v = slot_visibility(slot, p, n, origin, false, tan_t, radius, false);
         }
         sum += g * v;
         total += g;
@@ -194,8 +176,9 @@ float sampled_visibility(LightSlots ls, vec3 p, vec3 n, LightData L)
   return (total > 0.0) ? sum / total : 1.0;
 }
 
-/* visibility of light `li` at a surface point p with unit normal n (1 = lit) */
-float light_visibility(int li, vec3 p, vec3 n)
+/* visibility of light `li` at a surface point p with unit normal n (1 = lit); `pcf`: a constant per output
+ * (PCF_MASK), so only one filter is compiled into each light's code */
+float light_visibility(int li, vec3 p, vec3 n, bool pcf)
 {
   LightData L = light_data.lights[li];
   bool sun = (L.position.w == LIGHT_SUN);
@@ -209,19 +192,22 @@ float light_visibility(int li, vec3 p, vec3 n)
   float v = (ndotl <= 0.0) ? 0.0 : 1.0;
   if (ndotl > 0.0 && !unlit) {
     int slot = slot_of_light(li, p, L.position.xyz);
+#if SAMPLED_LIGHTS /* some light of the draw has maps from points of its shape (a define: else not compiled) */
     if (shadow_data.lights[li].slot_layout == LAYOUT_SAMPLES) {
       v = sampled_visibility(shadow_data.lights[li], p, n, L);
     }
-    else if (slot >= 0) {
+    else
+#endif
+    if (slot >= 0) {
       float cos_t = max(ndotl, 1e-4);
       float sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
       float tan_t = min(sin_t / cos_t, MAX_TAN);
-      v = slot_visibility(slot, p, n, L.position.xyz, sun, tan_t, L.radius);
+      v = slot_visibility(slot, p, n, L.position.xyz, sun, tan_t, L.radius, pcf);
       /* a sun's cascades: in the band before a cascade's end, mixed with the next one */
       int next;
       float w = cascade_blend(li, p, next);
       if (w > 0.0) {
-        v = mix(v, slot_visibility(next, p, n, L.position.xyz, sun, tan_t, L.radius), w);
+        v = mix(v, slot_visibility(next, p, n, L.position.xyz, sun, tan_t, L.radius, pcf), w);
       }
     }
   }
@@ -244,7 +230,7 @@ void main()
    * screen, shadow_footprint() in passes/shadow_map/slots.py) nothing can shadow: lit, no lookup */
 #define LIGHT_VISIBILITY(i) \
   ((p.w != 0.0 && inside(slot_frames.footprint[light_first + i], px)) ? \
-       light_visibility(light_first + i, p.xyz, n) : \
+       light_visibility(light_first + i, p.xyz, n, ((PCF_MASK >> i) & 1) != 0) : \
        1.0)
   out_vis0 = LIGHT_VISIBILITY(0);
 #if PASS_LIGHTS > 1

@@ -163,13 +163,14 @@ float h_to_depth(Receiver R, float h)
   return (z - R.near) * R.inv_range;
 }
 
-/* 1 = lit, 0 = shadowed, for one texel against the receiver plane */
-float tap(Receiver R, ivec2 texel, int size)
+/* 1 = lit, 0 = shadowed, for one texel against the receiver plane; `stored`: the texel's depth (1 off the map) */
+float tap_depth(Receiver R, ivec2 texel, int size, out float stored)
 {
   if (any(lessThan(texel, ivec2(0))) || any(greaterThanEqual(texel, ivec2(size)))) {
+    stored = 1.0;
     return 1.0;
   }
-  float stored = texelFetch(shadow_depth, ivec3(texel, R.layer), 0).r;
+  stored = texelFetch(shadow_depth, ivec3(texel, R.layer), 0).r;
   vec2 delta = vec2(texel) - R.c;
   float h = R.h + dot(R.grad, delta);
   if (R.persp) {
@@ -179,12 +180,49 @@ float tap(Receiver R, ivec2 texel, int size)
   return (stored < ref) ? 0.0 : 1.0;
 }
 
-/* bilinear percentage-closer tap at a fractional texel position */
+/* 1 = lit, 0 = shadowed, for one texel against the receiver plane */
+float tap(Receiver R, ivec2 texel, int size)
+{
+  float stored;
+  return tap_depth(R, texel, size, stored);
+}
+
+/* lit (1) or shadowed (0), per texel, for the 2 x 2 block whose lower-left texel is b + (i, j):
+ * textureGather's order is (i, j+1), (i+1, j+1), (i+1, j), (i, j).  The test is tap()'s,
+ * stored < min((z - near) inv_range - bias, 1), with z the receiver plane's distance at the texel;
+ * for a perspective slot (z = 1 / h) it is taken as h (near + (stored + bias) range) < 1 (with
+ * stored < 1), the same inequality times h, which needs no division per texel. */
+vec4 gather_lit(Receiver R, ivec2 b, int i, int j, float inv_size)
+{
+  vec2 t0 = vec2(b + ivec2(i, j));
+  vec4 stored = textureGather(shadow_depth, vec3((t0 + 1.0) * inv_size, float(R.layer)));
+  vec4 dx = vec4(t0.x, t0.x + 1.0, t0.x + 1.0, t0.x) - R.c.x;
+  vec4 dy = vec4(t0.y + 1.0, t0.y + 1.0, t0.y, t0.y) - R.c.y;
+  vec4 h = R.h + (R.grad.x * dx + R.grad.y * dy);
+  vec4 lit;
+  if (R.persp) {
+    h = max(h, vec4(0.1 * R.h));
+    float range = 1.0 / R.inv_range;
+    vec4 zs = stored * range + (R.near + R.bias * range); /* the stored distance, plus the bias */
+    lit = max(step(1.0, h * zs), step(1.0, stored));
+  }
+  else {
+    lit = step(min((h - R.near) * R.inv_range - R.bias, vec4(1.0)), stored); /* stored < ref: 0 */
+  }
+  return lit;
+}
+
+/* bilinear percentage-closer tap at a fractional texel position: one textureGather of the 2 x 2 texels
+ * (gather_lit: the same comparisons as tap's) where they are on the map, else four taps (off-map texels lit) */
 float tap_bilinear(Receiver R, vec2 c, int size)
 {
   vec2 base = floor(c);
   vec2 f = c - base;
   ivec2 b = ivec2(base);
+  if (all(greaterThanEqual(b, ivec2(0))) && all(lessThan(b + 1, ivec2(size)))) {
+    vec4 lit = gather_lit(R, b, 0, 0, 1.0 / float(size)); /* (0, 1), (1, 1), (1, 0), (0, 0) */
+    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+  }
   float t00 = tap(R, b, size);
   float t10 = tap(R, b + ivec2(1, 0), size);
   float t01 = tap(R, b + ivec2(0, 1), size);
@@ -254,8 +292,8 @@ float filter_pcss(Receiver R, float light_radius, bool sun, float min_radius, in
   int taps = run_filter ? POISSON_TAPS : 0;
   for (int k = 0; k < taps; k++) {
     ivec2 t = ivec2(floor(R.c + rot * POISSON[k] * search + 0.5));
-    if (tap(R, t, size) < 0.5) {
-      float stored = texelFetch(shadow_depth, ivec3(t, R.layer), 0).r;
+    float stored;
+    if (tap_depth(R, t, size, stored) < 0.5) { /* one fetch: the comparison's depth is the blocker's */
       blocker_sum += R.near + stored / R.inv_range;
       blockers += 1.0;
     }

@@ -48,14 +48,23 @@ VISIBILITY_PUSH_CONSTANTS = PushConstants(
     _SETTING["bias_constant"],
     _SETTING["bias_slope"],
     _SETTING["normal_offset"],
+    Uniform(
+        "INT",
+        "pcf_lights",
+        "pcss, the per-light shader: 1 when this light's penumbra is under pcf_below pixels: filtered with PCF, no "
+        "blocker search (the one-pass shader takes the define PCF_MASK instead)",
+    ),
 )
-"""The visibility pass's settings, one push constant each (24 bytes).  The one-pass shader
+"""The visibility pass's settings, one push constant each (28 bytes).  The one-pass shader
 names its first one ``light_first``: the first of the lights its draw evaluates."""
 
 
 def visibility_push_constants(filter_name: str, one_pass: bool = False) -> PushConstants:
-    """The push constants one filter's shader declares: ``hard`` takes one tap and has no ``kernel``."""
+    """The push constants one filter's shader declares: ``hard`` takes one tap and has no ``kernel``; only
+    ``pcss`` has ``pcf_lights``."""
     pcs = VISIBILITY_PUSH_CONSTANTS.without("kernel") if filter_name == "hard" else VISIBILITY_PUSH_CONSTANTS
+    if filter_name != "pcss" or one_pass:
+        pcs = pcs.without("pcf_lights")
     if one_pass:
         pcs = pcs.renamed("light_index", "light_first", "the first of the lights this draw evaluates")
     return pcs

@@ -54,6 +54,19 @@ SETTINGS = (
         blender_default="pcss",  # Blender scenes: penumbrae from each light's size, as EEVEE and Cycles
     ),
     Setting(
+        "pcf_below",
+        0.5,
+        "pcss: a light whose penumbra is under this many pixels wide on screen (a bound from its size, the "
+        "scene's box and the pixel size at its nearest point: lightshape.penumbra_pixels) is filtered with PCF "
+        "kernel x kernel, no blocker search (0: every light PCSS)",
+        min=0.0,
+        max=8.0,
+        unit="pixels",
+        flag="--sm-pcf-below",
+        trades="Larger: more lights take PCF (a sixth of PCSS's time on llvmpipe), their thin penumbrae drawn "
+        "at the kernel's width",
+    ),
+    Setting(
         "kernel",
         5,
         "filter width in texels: PCF N x N, Poisson disc diameter",

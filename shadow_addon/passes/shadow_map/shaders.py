@@ -72,11 +72,20 @@ def visibility_shader(filter_name: str) -> gpu.types.GPUShader:
     )
 
 
-def fused_visibility_shader(filter_name: str, lights: int) -> gpu.types.GPUShader:
-    """The one-pass visibility shader of one filter for ``lights`` lights (1..PASS_LIGHTS outputs)."""
-    defines = visibility_defines(filter_name) | {"PASS_LIGHTS": lights}
+def fused_visibility_shader(
+    filter_name: str, lights: int, pcf_mask: int = 0, sampled: bool = True
+) -> gpu.types.GPUShader:
+    """The one-pass visibility shader of one filter for ``lights`` lights (1..PASS_LIGHTS outputs); pcss:
+    ``pcf_mask`` bit i filters the draw's light i with PCF instead (a define, so each light's filter is
+    compiled in alone: a run-time choice made llvmpipe pay for PCSS on every light); ``sampled`` False: no
+    light of the draw has maps from points of its shape, and that code is left out too."""
+    defines = visibility_defines(filter_name) | {
+        "PASS_LIGHTS": lights,
+        "PCF_MASK": int(pcf_mask),
+        "SAMPLED_LIGHTS": int(bool(sampled)),
+    }
     return gpu_util.fullscreen_shader(
-        f"shadow_map_visibility_fused_{filter_name}_{lights}",
+        f"shadow_map_visibility_fused_{filter_name}_{lights}_{int(pcf_mask)}_{int(bool(sampled))}",
         ("shadow_map/visibility_lib.glsl", "shadow_map/visibility_fused_frag.glsl"),
         defines=defines,
         typedefs=[gpu_util.LIGHT_BLOCK_GLSL, SHADOW_BLOCK_GLSL, SLOT_FRAME_GLSL],

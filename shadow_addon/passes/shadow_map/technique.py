@@ -19,6 +19,7 @@ import gpu
 import numpy as np
 
 from ...core import gpu_util
+from ...core.lightshape import penumbra_pixels
 from ..technique import Technique, TechniqueResult
 from .caps import caps_facing, face_culling, hole_caps
 from .draw import caps_show, draw_slot, in_frustum
@@ -84,6 +85,7 @@ class MapFrame:
     dark: list = field(default_factory=list)  # lights that light nothing the camera sees
     plan: dict = field(default_factory=dict)  # the plan kept for the next frame (see .memo), being filled
     plan_hit: bool = False  # the plan is the last frame's: nothing it depends on changed
+    pcf: set = field(default_factory=set)  # pcss: lights filtered with PCF, their penumbra under pcf_below pixels
 
     @property
     def scene(self):
@@ -303,6 +305,7 @@ class ShadowMap(Targets, Technique):
     def _draw_visibility(self, f: MapFrame) -> None:
         """The visibility pass: every light in one draw (6 per draw), or one draw per light."""
         width, height = f.ctx.view.width, f.ctx.view.height
+        f.pcf = self._pcf_lights(f)
         f.vis_tex, f.vis_fbs = self._visibility_array(width, height, len(f.scene.lights))
         with f.ctx.timer.section("sm_visibility", f.vis_fbs[-1]):
             if f.settings["one_pass"]:
@@ -312,6 +315,22 @@ class ShadowMap(Targets, Technique):
             for li in f.dark:  # lit by nothing the camera sees
                 with f.vis_fbs[li].bind():
                     f.vis_fbs[li].clear(color=(0.0, 0.0, 0.0, 0.0))
+
+    @staticmethod
+    def _pcf_lights(f: MapFrame) -> set:
+        """pcss: the lights whose penumbra is under ``pcf_below`` pixels on screen (a bound:
+        :func:`~shadow_addon.core.lightshape.penumbra_pixels`), filtered with PCF instead: the blocker search and
+        penumbra estimate would widen nothing the kernel does not cover already (on llvmpipe PCF takes a sixth of
+        PCSS's time: 18 against 115 ms for a sun over 2,000 objects at 640x360)."""
+        below = f.settings.get("pcf_below", 0.0)
+        if f.settings["filter"] != "pcss" or below <= 0.0:
+            return set()
+        lo, hi = f.scene.world_bounds(include_floor=True)
+        return {
+            li
+            for li, light in enumerate(f.scene.lights)
+            if f.layouts[li] != "samples" and penumbra_pixels(light, lo, hi, f.ctx.view) < below
+        }
 
     def _bind_visibility(self, f: MapFrame, vsh) -> None:
         vsh.bind()
@@ -328,7 +347,8 @@ class ShadowMap(Targets, Technique):
         self._bind_visibility(f, vsh)
         pcs = visibility_push_constants(f.settings["filter"])
         for li, fb in enumerate(f.vis_fbs):
-            gpu_util.set_push_constants(vsh, pcs, pcs.values(f.settings, light_index=li, map_size=f.size))
+            values = pcs.values(f.settings, light_index=li, map_size=f.size, pcf_lights=int(li in f.pcf))
+            gpu_util.set_push_constants(vsh, pcs, values)
             gpu_util.draw_fullscreen(vsh, fb, (width, height))
 
     def _footprints(self, f: MapFrame) -> list:
@@ -373,7 +393,9 @@ class ShadowMap(Targets, Technique):
                         with f.vis_fbs[first + 1 + k].bind():
                             f.vis_fbs[first + 1 + k].clear(color=(1.0, 1.0, 1.0, 1.0))
                     continue
-            vsh = fused_visibility_shader(f.settings["filter"], count)
+            mask = sum(1 << (li - first) for li in f.pcf if first <= li < first + count)
+            sampled = any(layout == "samples" for layout in f.layouts[first : first + count])
+            vsh = fused_visibility_shader(f.settings["filter"], count, mask, sampled)
             self._bind_visibility(f, vsh)
             vsh.uniform_block("slot_frames", frame_ubo)
             gpu_util.set_push_constants(vsh, pcs, pcs.values(f.settings, light_first=first, map_size=f.size))
@@ -410,6 +432,7 @@ class ShadowMap(Targets, Technique):
             texel_world=[[None if s is None else round(s.texel_at_casters, 6) for s in ls] for ls in f.slots],
             camera_inside=None if f.enclosure is None else f.enclosure.name,
             dark_lights=f.dark,
+            pcf_lights=sorted(f.pcf),
         )
 
 
