@@ -222,6 +222,67 @@ def test_shadow_factor_is_the_shadowed_over_the_lit_frame(renderer):
     assert np.all(read_texture(renderer.factor_texture) == 1.0)
 
 
+@pytest.mark.parametrize("technique", ["shadow-map", "ssao+shadow-volume", "none"])
+def test_factor_alone_in_one_pass_is_the_factor_of_the_two_composites(renderer, technique):
+    """``color=False`` (the overlay's frames while the view moves): the factor from one pass equals the one divided
+    from the two composites (up to their fp16 colours), and no composite runs; blended objects take the two."""
+    import dataclasses
+
+    from shadow_addon.core.scene import Material
+
+    scene = load_scene("dodecahedron.obj")
+    view = scene.camera.view(160, 120)
+    both = renderer.render(scene, view, technique, factor=True, passes=True).passes["factor"]
+    before = dict(renderer.passes_run)
+    one = renderer.render(scene, view, technique, factor=True, color=False, passes=True, read_color=False)
+    ran = {k: v - before.get(k, 0) for k, v in renderer.passes_run.items() if v != before.get(k, 0)}
+    assert "composite" not in ran and ran["factor"] == 1, ran
+    np.testing.assert_allclose(one.passes["factor"], both, atol=2e-3)
+    if technique != "none":
+        assert np.mean(both < 0.8) > 0.02  # there is something to darken
+    glass = Material("glass", color=np.array([0.8, 0.8, 0.9]), alpha=0.4, blend="blend")
+    scene.objects[0] = dataclasses.replace(scene.objects[0], materials=[glass])
+    before = dict(renderer.passes_run)
+    renderer.render(scene, view, technique, factor=True, color=False)
+    assert renderer.passes_run["composite"] == before["composite"] + 1
+
+
+def test_big_closed_meshes_are_drawn_without_back_faces_and_the_same(renderer, monkeypatch):
+    """A single mesh of CULL_TRIANGLES or more, closed and facing out, seen from outside its box: the G-buffer
+    culls its back faces (passes/gbuffer.py) and every pass is the same as with every face drawn; from inside
+    its box, or turned inside out, nothing is culled."""
+    import dataclasses
+
+    from shadow_addon.core.mesh import TriMesh
+    from shadow_addon.core.scene import camera_from_placement, scene_from_mesh
+    from shadow_addon.core.synthetic import sphere_for
+    from shadow_addon.passes import gbuffer
+
+    ball = sphere_for(gbuffer.CULL_TRIANGLES)
+    scene = scene_from_mesh(ball, np.eye(4), n_lights=2)
+    view = scene.camera.view(96, 72)
+
+    def passes(limit):
+        monkeypatch.setattr(gbuffer, "CULL_TRIANGLES", limit)
+        before = renderer.resources.stats["gbuffer_back_culled"]
+        frame = renderer.render(scene, view, "shadow-map", passes=True)
+        return frame, renderer.resources.stats["gbuffer_back_culled"] - before
+
+    culled, n = passes(gbuffer.CULL_TRIANGLES)
+    every, m = passes(10**12)
+    assert (n, m) == (1, 0)
+    for name in ("position", "normal", "albedo", "visibility"):
+        np.testing.assert_array_equal(culled.passes[name], every.passes[name], err_msg=name)
+    np.testing.assert_array_equal(culled.color, every.color)
+    scene.camera = camera_from_placement(scene.center, scene.radius, elev=20.0, azim=30.0, dist=0.3)
+    view = scene.camera.view(96, 72)
+    assert passes(gbuffer.CULL_TRIANGLES)[1] == 0  # the camera in the box
+    scene.objects[0] = dataclasses.replace(scene.objects[0], mesh=TriMesh(ball.positions, ball.triangles[:, ::-1]))
+    scene.camera = camera_from_placement(scene.center, scene.radius, elev=20.0, azim=30.0, dist=3.0)
+    view = scene.camera.view(96, 72)
+    assert passes(gbuffer.CULL_TRIANGLES)[1] == 0  # inside out
+
+
 def test_vertex_colours_are_the_albedo(renderer, tmp_path):
     """An OBJ whose every vertex has a colour (``v x y z r g b``, sRGB) renders with those colours, linear."""
     from shadow_addon.core.mesh import load_obj

@@ -200,6 +200,7 @@ def render_view(
     factor: bool = False,
     visible=None,
     reuse=None,
+    color: bool = True,
 ):
     """Render the scene for one view into the key's renderer; returns ``(renderer, frame)``.
 
@@ -208,11 +209,11 @@ def render_view(
     makes the renderer's shadow factor; ``visible(original object)`` is what the viewport shows
     (:func:`viewport_visibility`).  Raises ValueError with a one-line message for a scene the
     overlay refuses.  ``reuse``: ``(view key, scene key)`` lets a redraw where only the view moved take
-    the view's last request (:func:`_request`).
+    the view's last request (:func:`_request`).  ``color`` False (with ``factor``): the factor alone, in one pass.
     """
     req, reused = _request(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, visible, reuse)
     renderer = STATE.renderer(key)
-    frame = req.render(renderer, read_color=False, timings=False, factor=factor)
+    frame = req.render(renderer, read_color=False, timings=False, factor=factor, color=color)
     if not reused:  # a reused request saw no update since its build, which stored the signature
         STATE.scene_signature = _scene_signature(bl_scene, depsgraph)
     STATE.frames += 1
@@ -227,13 +228,17 @@ def render_view(
     return renderer, frame
 
 
-def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=True, visible=None):
+def _frame_for(
+    bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=True, visible=None, color=True
+):
     """The renderer holding this view's frame: the cached one when nothing changed, else a new render.
 
     While the view moves (its matrices or size differ from the region's last draw) the frame is
     rendered at ``navigate_scale`` into a second renderer of the region, and the next draw of an
     unchanged view refines it to full size.  ``factor``: the frame needs the shadow factor too (the
-    overlay makes it in both modes, so switching the mode is a blit; Rendered shading does not).
+    overlay makes it in both modes, so switching the mode is a blit; Rendered shading does not).  ``color``
+    False (Shadows over Blender): a reduced frame while the view moves is the factor alone, in one pass (the
+    full-size frame that refines it has the picture too).
     """
     view_key = (_flat(view_matrix), _flat(proj_matrix), int(width), int(height))
     entry = STATE.views.get(key)
@@ -266,6 +271,7 @@ def _frame_for(bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key
         factor=factor,
         visible=visible,
         reuse=(key, scene_key(full_key)),
+        color=color or not moving,
     )
     STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale)
     return renderer
@@ -303,7 +309,16 @@ def draw_view(
     saved = (gpu.state.viewport_get(), gpu.state.depth_test_get(), gpu.state.depth_mask_get(), gpu.state.blend_get())
     try:
         renderer = _frame_for(
-            bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=mode != "ENGINE", visible=visible
+            bl_scene,
+            depsgraph,
+            width,
+            height,
+            view_matrix,
+            proj_matrix,
+            key,
+            factor=mode != "ENGINE",
+            visible=visible,
+            color=mode != "SHADOWS",
         )
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")

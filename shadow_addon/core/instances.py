@@ -84,3 +84,47 @@ def placed_around(obj, point, pad: float = 0.0) -> list:
     p = np.asarray(point, np.float64)
     inside = np.all(p > w.min(axis=1) - pad, axis=1) & np.all(p < w.max(axis=1) + pad, axis=1)
     return [obj.instance(int(i)) for i in np.flatnonzero(inside)]
+
+
+def outward_closed(mesh) -> bool:
+    """Whether the mesh is closed, every edge's two triangles wind it in opposite directions (consistently
+    oriented) and its signed volume is positive (the windings face out): then, seen from outside, its back faces
+    are hidden behind its front faces and need not be drawn.  A closed mesh with a flipped triangle, or turned
+    inside out, is not (culling its back faces would open holes or show its inside)."""
+    if not mesh.report.closed or len(mesh.triangles) == 0:
+        return False
+    t = np.asarray(mesh.triangles, np.int64)
+    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    n = int(t.max()) + 1
+    codes = np.sort(directed[:, 0] * n + directed[:, 1])
+    if np.any(codes[1:] == codes[:-1]):  # an edge run twice the same way: two triangles disagree
+        return False
+    p = np.asarray(mesh.positions, np.float64)[t]
+    volume = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()
+    return bool(volume > 0.0)
+
+
+WORLD_BOXES = 16384
+"""World boxes kept per mesh (:func:`world_box`): one per placement of it, so 10,000 objects sharing a mesh are
+bounded once, not each frame."""
+
+
+def world_box(obj, exact: bool = True):
+    """``(lo, hi)`` of ``obj.world_positions()`` (None without vertices), kept on the mesh per placements (a mesh is
+    read once and placed again each frame; 2M vertices: 0.08 s of reductions).  ``exact`` False: the bounds of
+    the mesh's box under each placement (:func:`instance_boxes`): never smaller, no vertex touched."""
+    if len(obj.mesh.positions) == 0:
+        return None
+    if not exact:
+        w = instance_boxes(obj)
+        return w.min(axis=(0, 1)), w.max(axis=(0, 1))
+    key = obj.placements().tobytes()
+    memo = obj.mesh.__dict__.setdefault("_world_boxes", {})
+    box = memo.get(key)
+    if box is None:
+        p = obj.world_positions()
+        box = (p.min(axis=0), p.max(axis=0))
+        if len(memo) >= WORLD_BOXES:
+            memo.pop(next(iter(memo)))
+        memo[key] = box
+    return box

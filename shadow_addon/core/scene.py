@@ -360,18 +360,12 @@ class SceneObject:
         m = self.instances
         return (np.einsum("nij,vj->nvi", m[:, :3, :3], p) + m[:, None, :3, 3]).reshape(-1, 3)
 
-    def world_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` of :meth:`world_positions`, kept on the mesh per placements (2M vertices: 0.08 s a frame)."""
-        key = self.placements().tobytes()
-        memo = self.mesh.__dict__.setdefault("_world_boxes", {})
-        box = memo.get(key)
-        if box is None:
-            p = self.world_positions()
-            box = (p.min(axis=0), p.max(axis=0)) if len(p) else None
-            if len(memo) >= 2:  # the last two placements are kept
-                memo.pop(next(iter(memo)))
-            memo[key] = box
-        return box
+    def world_box(self, exact: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(lo, hi)`` of :meth:`world_positions` (kept per placements; ``exact`` False: of the mesh's box under
+        each placement, never smaller): :func:`.instances.world_box`."""
+        from .instances import world_box
+
+        return world_box(self, exact)
 
     def to_dict(self) -> dict:
         return {
@@ -419,9 +413,10 @@ class Scene:
     radius: float = 1.0  # placement frame unit (bounding-sphere radius)
     warnings: list = field(default_factory=list)  # what the scene's source could not read (one line each)
 
-    def world_bounds(self, include_floor: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """The world bounds of every object's vertices (``include_floor`` False: the floor's left out)."""
-        boxes = [o.world_box() for o in self.objects if include_floor or not o.is_floor]
+    def world_bounds(self, include_floor: bool = True, exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The world bounds of every object's vertices (``include_floor`` False: the floor's left out; ``exact``
+        False: of their mesh boxes, see :meth:`SceneObject.world_box`)."""
+        boxes = [o.world_box(exact) for o in self.objects if include_floor or not o.is_floor]
         boxes = [b for b in boxes if b is not None]
         if not boxes:
             return self.center - self.radius, self.center + self.radius

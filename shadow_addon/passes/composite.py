@@ -25,13 +25,19 @@ PUSH_CONSTANTS = PushConstants(
 """The composite's settings, one push constant each."""
 
 
-def shader() -> gpu.types.GPUShader:
+def _push_constants(factor: bool) -> PushConstants:
+    """The factor variant writes no background (1 off surfaces)."""
+    return PUSH_CONSTANTS.without("background") if factor else PUSH_CONSTANTS
+
+
+def shader(factor: bool = False) -> gpu.types.GPUShader:
+    """The composite; ``factor``: its one-pass shadow factor variant (composite/factor_composite_frag.glsl)."""
     return gpu_util.fullscreen_shader(
-        "composite",
-        ("composite/lighting_lib.glsl", "composite/composite_frag.glsl"),
+        "composite_factor_fused" if factor else "composite",
+        ("composite/lighting_lib.glsl", f"composite/{'factor_composite' if factor else 'composite'}_frag.glsl"),
         typedefs=[gpu_util.LIGHT_BLOCK_GLSL, gbuffer.EMISSION_BLOCK.glsl()],
         uniform_bufs=[("LightBlock", "light_data"), ("EmissionBlock", "emission_data")],
-        push_constants=PUSH_CONSTANTS,
+        push_constants=_push_constants(factor),
         samplers=[
             ("FLOAT_2D", "g_albedo"),
             ("FLOAT_2D", "g_position"),
@@ -39,6 +45,7 @@ def shader() -> gpu.types.GPUShader:
             ("FLOAT_2D_ARRAY", "visibility"),
             ("FLOAT_2D", "ao_tex"),
         ],
+        **({"outputs": [("VEC4", "out_factor")]} if factor else {}),
     )
 
 
@@ -63,21 +70,23 @@ class Target:
         self.framebuffer = gpu.types.GPUFrameBuffer(color_slots=(self.color,))
 
 
-def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None) -> None:
-    sh = shader()
+def run(target: Target, gbuf, light_ubo, background, visibility=None, ao=None, factor_fb=None) -> None:
+    """The composite into ``target``; with ``factor_fb`` (a :class:`FactorTarget`'s framebuffer) the shadow factor
+    alone, in one pass, into it instead (what :func:`run_factor` makes from two composites)."""
+    sh = shader(factor=factor_fb is not None)
     sh.bind()
     sh.uniform_block("light_data", light_ubo)
     sh.uniform_block("emission_data", gbuf.emission_block())
-    values = PUSH_CONSTANTS.values(
-        use_visibility=visibility is not None, use_ao=ao is not None, background=tuple(background)
-    )
-    gpu_util.set_push_constants(sh, PUSH_CONSTANTS, values)
+    pcs = _push_constants(factor_fb is not None)
+    values = pcs.values(use_visibility=visibility is not None, use_ao=ao is not None, background=tuple(background))
+    gpu_util.set_push_constants(sh, pcs, values)
     sh.uniform_sampler("g_albedo", gbuf.albedo)
     sh.uniform_sampler("g_position", gbuf.position)
     sh.uniform_sampler("g_normal", gbuf.normal)
     sh.uniform_sampler("visibility", visibility if visibility is not None else _dummy("array"))
     sh.uniform_sampler("ao_tex", ao if ao is not None else _dummy("2d"))
-    gpu_util.draw_fullscreen(sh, target.framebuffer, (target.width, target.height))
+    fb = factor_fb if factor_fb is not None else target.framebuffer
+    gpu_util.draw_fullscreen(sh, fb, (target.width, target.height))
 
 
 # -- the shadow factor (the viewport's "Shadows over Blender's shading") ------------------------------

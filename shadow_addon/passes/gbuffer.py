@@ -13,7 +13,14 @@ import mathutils
 import numpy as np
 
 from ..core import gpu_util
-from ..core.instances import INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, matrix_texels, placed_around, visible
+from ..core.instances import (
+    INSTANCES_PER_ROW,
+    TEXELS_PER_INSTANCE,
+    matrix_texels,
+    outward_closed,
+    placed_around,
+    visible,
+)
 from ..core.scene import ALPHA_THRESHOLD
 from ..core.shader_iface import Field, PushConstants, Struct, Uniform
 
@@ -189,10 +196,37 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None) -
             if obj.instances is not None:
                 _draw_instanced(sh, instanced, resources, obj, view_proj, emitters, eye)
                 continue
+            cull = _cullable(resources, obj, eye)
+            resources.stats["gbuffer_back_culled"] += int(cull)
+            gpu.state.face_culling_set("BACK" if cull else "NONE")
             _draw_object(sh, resources, obj, obj.matrix, emitters)
     finally:
         gpu.state.front_facing_set(False)
+        gpu.state.face_culling_set("NONE")
     return list(emitters)
+
+
+CULL_TRIANGLES = 65536
+"""A single-placement mesh with at least this many triangles is drawn with its back faces culled where that
+changes no pixel (see :func:`_cullable`); below, the check would cost more than the triangles it saves."""
+
+
+def _outward(resources, mesh) -> bool:
+    """:func:`~shadow_addon.core.instances.outward_closed`, once per mesh content."""
+    return resources.cache("gbuffer_outward", mesh.key, lambda: [outward_closed(mesh)])[0]
+
+
+def _cullable(resources, obj, eye) -> bool:
+    """Whether a single-placement object's back faces can be left out: a big mesh (:data:`CULL_TRIANGLES`),
+    closed and facing out, with the camera (and its near plane's reach) outside its world box, so every back
+    face is behind a front face of it (2M triangles: about half the rasterising)."""
+    if eye is None or len(obj.mesh.triangles) < CULL_TRIANGLES or not _outward(resources, obj.mesh):
+        return False
+    box = obj.world_box()
+    if box is None:
+        return False
+    p, pad = np.asarray(eye[0], np.float64), float(eye[1])
+    return not bool(np.all(p > box[0] - pad) and np.all(p < box[1] + pad))
 
 
 def indexed_batches(sh, resources, mesh) -> list:
@@ -265,7 +299,7 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None
     ish.uniform_sampler("instance_mats", tex)
     # a closed mesh seen from outside every instance (the near plane cutting none): its back faces are
     # always behind its front faces, so they are not rasterised (the same pixels, about half the triangles)
-    cull = eye is not None and obj.mesh.report.closed and not placed_around(obj, eye[0], eye[1])
+    cull = eye is not None and _outward(resources, obj.mesh) and not placed_around(obj, eye[0], eye[1])
 
     def draw(batch):
         batch.draw_instanced(ish, instance_start=0, instance_count=len(keep))

@@ -171,6 +171,7 @@ class Renderer:
         read_color: bool = True,
         timings: bool = True,
         factor: bool = False,
+        color: bool = True,
     ) -> Frame:
         """Render one frame.
 
@@ -179,7 +180,9 @@ class Renderer:
         With ``passes`` the frame carries ``position``/``normal`` (world, NaN off-surface)
         and each technique's ``visibility``/``ao`` arrays.  With ``factor`` the renderer also
         makes :attr:`factor_texture` (see :func:`composite.run_factor`; ``passes`` then adds
-        ``factor`` to the frame's passes).
+        ``factor`` to the frame's passes); ``color`` False with ``factor``: the factor alone, in one pass
+        (``composite/factor_composite_frag.glsl``), and no picture (:attr:`color_texture` keeps the last one;
+        with blended objects the picture is made anyway, their layer being part of the factor).
         """
         names = technique_registry.parse_technique(technique) if isinstance(technique, str) else tuple(technique)
         label = technique_registry.technique_label(names)
@@ -208,20 +211,25 @@ class Renderer:
         ao = next((r.ao for r in results.values() if r.ao is not None), None)
         if visibility is not None and not scene.lights:
             visibility = None
-        with timer.section("composite", target.framebuffer):
-            composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
-        self.passes_run["composite"] += 1
-        if any(o.blended for o in scene.objects):
-            with timer.section("transparent", target.framebuffer):
-                transparent.run(target, gbuf, self.resources, scene, view, view_ubo, light_ubo)
-            self.passes_run["transparent"] += 1
-        if factor:
-            self._render_factor(view, timer, target, gbuf, light_ubo, scene, visibility is not None or ao is not None)
+        blended = any(o.blended for o in scene.objects)
+        if factor and not color and not blended:  # the factor alone, in one pass (no picture)
+            self._render_factor(view, timer, target, gbuf, light_ubo, scene, fused=(visibility, ao))
+        else:
+            with timer.section("composite", target.framebuffer):
+                composite.run(target, gbuf, light_ubo, scene.background, visibility=visibility, ao=ao)
+            self.passes_run["composite"] += 1
+            if blended:
+                with timer.section("transparent", target.framebuffer):
+                    transparent.run(target, gbuf, self.resources, scene, view, view_ubo, light_ubo)
+                self.passes_run["transparent"] += 1
+            if factor:
+                shadowed = visibility is not None or ao is not None
+                self._render_factor(view, timer, target, gbuf, light_ubo, scene, shadowed)
         self.resources.prune()
 
-        color = gpu_util.read_texture(target.color) if read_color else None
+        picture = gpu_util.read_texture(target.color) if read_color and not (factor and not color) else None
         frame = Frame(
-            color=color,
+            color=picture,
             technique=label,
             settings=resolved,
             timings=dict(timer.times),
@@ -234,12 +242,19 @@ class Renderer:
         frame.timings["total"] = float(sum(v for k, v in frame.timings.items()))
         return frame
 
-    def _render_factor(self, view, timer, target, gbuf, light_ubo, scene, shadowed: bool) -> None:
-        """The viewport's shadow/AO factor (``render(factor=True)``) into :attr:`factor_texture`."""
+    def _render_factor(self, view, timer, target, gbuf, light_ubo, scene, shadowed=True, fused=None) -> None:
+        """The viewport's shadow/AO factor (``render(factor=True)``) into :attr:`factor_texture`: from the
+        composite in ``target`` and a lit-only one, or with ``fused`` (visibility, AO) in one pass."""
         if self._factor is None or (self._factor.width, self._factor.height) != (view.width, view.height):
             self._factor = composite.FactorTarget(view.width, view.height)
         with timer.section("factor", self._factor.framebuffer):
-            composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
+            if fused is None:
+                composite.run_factor(self._factor, target, gbuf, light_ubo, scene.background, shadowed)
+            elif fused[0] is None and fused[1] is None:  # no technique darkens anything
+                self._factor.factor.clear(format="FLOAT", value=(1.0,))
+            else:
+                vis, ao = fused
+                composite.run(target, gbuf, light_ubo, scene.background, vis, ao, factor_fb=self._factor.framebuffer)
         self.passes_run["factor"] += 1
 
     def _read_passes(self, gbuf, results: dict, n_lights: int, factor: bool) -> dict:

@@ -9,6 +9,7 @@ from shadow_addon.core.instances import (
     expand_instances,
     matrix_texels,
     normal_matrices,
+    outward_closed,
     placed_around,
     visible,
 )
@@ -88,3 +89,18 @@ def test_the_matrix_texture_holds_model_and_normal_matrices():
     np.testing.assert_allclose(got[4:7, :3].T, inv_t / np.abs(inv_t).max(), rtol=1e-5, atol=1e-6)
     n = normal_matrices(m[:1] * np.array([1.0, 1.0, 0.0, 1.0])[:, None])  # singular: no direction, no NaN
     assert np.all(np.isfinite(n))
+
+
+def test_outward_closed_needs_a_closed_consistent_outward_winding():
+    """What lets the G-buffer cull back faces: a closed mesh wound consistently, facing out."""
+    from shadow_addon.core.mesh import TriMesh
+
+    ball = sphere(8)
+    assert outward_closed(ball)
+    inside_out = TriMesh(ball.positions, ball.triangles[:, ::-1])
+    assert inside_out.report.closed and not outward_closed(inside_out)
+    flipped = ball.triangles.copy()
+    flipped[5] = flipped[5, ::-1]  # one triangle turned: still closed, no longer consistent
+    one_flipped = TriMesh(ball.positions, flipped)
+    assert one_flipped.report.closed and not outward_closed(one_flipped)
+    assert not outward_closed(TriMesh(ball.positions, ball.triangles[1:]))  # open

@@ -325,7 +325,7 @@ class ShadowMap(Targets, Technique):
         below = f.settings.get("pcf_below", 0.0)
         if f.settings["filter"] != "pcss" or below <= 0.0:
             return set()
-        lo, hi = f.scene.world_bounds(include_floor=True)
+        lo, hi = f.scene.world_bounds(include_floor=True, exact=False)  # a bound: the boxes are enough
         return {
             li
             for li, light in enumerate(f.scene.lights)

@@ -341,7 +341,7 @@ class ShadowVolume(Technique):
 
     def _shadow_light(self, f: VolumeFrame, i: int, light) -> None:
         """Step 2: one light's visibility layer; soft shadows add one volume pass per point of its shape."""
-        lo, hi = f.scene.world_bounds(include_floor=True)
+        lo, hi = f.scene.world_bounds(include_floor=True, exact=False)  # a bound: the boxes are enough
         n = soft_sample_count(light, f.settings["samples"], lo, hi, f.view, f.settings["hard_below"])
         f.figures.samples[i] = n
         points = sample_lights(light, n, f.scene.center) if n > 1 else [light]
