@@ -105,8 +105,17 @@ def outward_closed(mesh) -> bool:
 
 
 WORLD_BOXES = 16384
-"""World boxes kept per mesh (:func:`world_box`): one per placement of it, so 10,000 objects sharing a mesh are
+"""Most world boxes kept per mesh (:func:`world_box`): one per placement of it, so 10,000 objects sharing a mesh are
 bounded once, not each frame."""
+KEEP_ROUNDS = 4
+"""A kept box not asked for in this many rounds (:func:`next_round`: each ``Scene.world_bounds``) is dropped when its
+mesh's memo grows by another 64: a moving object's old placements do not pile up over a long session."""
+_ROUND = [0]
+
+
+def next_round() -> None:
+    """A new round of bounds (``Scene.world_bounds`` calls it): boxes asked for from now on count as recent."""
+    _ROUND[0] += 1
 
 
 def world_box(obj, exact: bool = True):
@@ -120,11 +129,14 @@ def world_box(obj, exact: bool = True):
         return w.min(axis=(0, 1)), w.max(axis=(0, 1))
     key = obj.placements().tobytes()
     memo = obj.mesh.__dict__.setdefault("_world_boxes", {})
-    box = memo.get(key)
-    if box is None:
+    entry = memo.get(key)
+    if entry is None:
         p = obj.world_positions()
-        box = (p.min(axis=0), p.max(axis=0))
-        if len(memo) >= WORLD_BOXES:
-            memo.pop(next(iter(memo)))
-        memo[key] = box
-    return box
+        entry = memo[key] = [(p.min(axis=0), p.max(axis=0)), _ROUND[0]]
+        if len(memo) % 64 == 0 or len(memo) > WORLD_BOXES:
+            for k in [k for k, e in memo.items() if e[1] < _ROUND[0] - KEEP_ROUNDS]:
+                del memo[k]
+            while len(memo) > WORLD_BOXES:
+                del memo[next(iter(memo))]
+    entry[1] = _ROUND[0]
+    return entry[0]

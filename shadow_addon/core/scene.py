@@ -416,6 +416,9 @@ class Scene:
     def world_bounds(self, include_floor: bool = True, exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The world bounds of every object's vertices (``include_floor`` False: the floor's left out; ``exact``
         False: of their mesh boxes, see :meth:`SceneObject.world_box`)."""
+        from .instances import next_round
+
+        next_round()
         boxes = [o.world_box(exact) for o in self.objects if include_floor or not o.is_floor]
         boxes = [b for b in boxes if b is not None]
         if not boxes:
