@@ -28,24 +28,38 @@ def expand_instances(scene):
     return dataclasses.replace(scene, objects=out)
 
 
+_CORNER_PICK = np.array([[(i >> 2) & 1, (i >> 1) & 1, i & 1] for i in range(8)], bool)
+
+
+def box_corners(lo, hi) -> np.ndarray:
+    """The 8 corners ``(..., 8, 3)`` of axis-aligned boxes from ``lo`` to ``hi`` (``(..., 3)`` each; one box:
+    ``(8, 3)``), x slowest and z fastest: ``lo``, then ``(lo.x, lo.y, hi.z)``, ... ``hi``."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    return np.where(_CORNER_PICK, hi[..., None, :], lo[..., None, :])
+
+
 def instance_boxes(obj) -> np.ndarray:
     """The world corners ``(count, 8, 3)`` of the mesh's bounding box under each placement."""
-    lo, hi = obj.mesh.bounds
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = box_corners(*obj.mesh.bounds)
     m = obj.placements()
     return np.einsum("nij,kj->nki", m[:, :3, :3], corners) + m[:, None, :3, 3]
+
+
+def outside(corners: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
+    """Per box of ``corners`` ``(N, 8, 3)`` (world), whether the clip volume of ``view_proj`` (world -> clip) cannot
+    hold it: all its 8 corners are beyond one of the six clip planes."""
+    clip = np.einsum("ij,nkj->nki", view_proj[:, :3], corners) + view_proj[:, 3]
+    x, y, z, cw = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
+    out = np.zeros(len(corners), bool)
+    for side in (x > cw, x < -cw, y > cw, y < -cw, z > cw, z < -cw):
+        out |= side.all(axis=1)
+    return out
 
 
 def visible(obj, view_proj: np.ndarray) -> np.ndarray:
     """Indices of the placements whose bounding box can touch the clip volume of ``view_proj`` (world ->
     clip): a box is left out only when all its 8 corners are beyond one of the six clip planes."""
-    w = instance_boxes(obj)
-    clip = np.einsum("ij,nkj->nki", view_proj[:, :3], w) + view_proj[:, 3]
-    x, y, z, cw = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
-    out = np.zeros(len(w), bool)
-    for side in (x > cw, x < -cw, y > cw, y < -cw, z > cw, z < -cw):
-        out |= side.all(axis=1)
-    return np.flatnonzero(~out)
+    return np.flatnonzero(~outside(instance_boxes(obj), view_proj))
 
 
 def normal_matrices(m: np.ndarray) -> np.ndarray:

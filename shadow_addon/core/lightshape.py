@@ -27,6 +27,8 @@ import dataclasses
 
 import numpy as np
 
+from .instances import box_corners
+
 _PHI2 = 1.32471795724474602596  # the plastic number: R2 sequence constant
 R2_STEP = np.array([1.0 / _PHI2, 1.0 / (_PHI2 * _PHI2)])
 
@@ -166,8 +168,7 @@ def penumbra_pixels(light, lo, hi, view) -> float:
         near = _box_distance(pos, lo, hi)
         if near <= 0.0:
             return float("inf")
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        far = float(np.max(np.linalg.norm(corners - pos, axis=1)))
+        far = float(np.max(np.linalg.norm(box_corners(lo, hi) - pos, axis=1)))
         share = np.maximum(np.maximum(lo - pos, pos - hi), 0.0) / far  # least |direction| per axis of any ray
         diameter = float(np.hypot(*light.size)) if light.type == "area" else 2.0 * light.radius
     ray = float(np.linalg.norm(extent))

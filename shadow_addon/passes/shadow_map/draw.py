@@ -15,7 +15,7 @@ import mathutils
 import numpy as np
 
 from ...core import gpu_util
-from ...core.instances import visible
+from ...core.instances import box_corners, outside, visible
 from .caps import cap_texels
 from .chunks import CHUNK_TRIANGLES, chunk_ranges
 from .iface import DEPTH_PUSH_CONSTANTS
@@ -53,16 +53,9 @@ def in_frustum(objs: list, view_proj: np.ndarray) -> np.ndarray:
     if single:
         lo = np.array([objs[k].mesh.bounds[0] for k in single])
         hi = np.array([objs[k].mesh.bounds[1] for k in single])
-        pick = np.array([[(i >> 2) & 1, (i >> 1) & 1, i & 1] for i in range(8)], bool)
-        corners = np.where(pick[None], hi[:, None], lo[:, None])  # (N, 8, 3)
         m = np.array([objs[k].matrix for k in single])
-        world = np.einsum("nij,nkj->nki", m[:, :3, :3], corners) + m[:, None, :3, 3]
-        clip = np.einsum("ij,nkj->nki", view_proj[:, :3], world) + view_proj[:, 3]
-        x, y, z, w = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
-        outside = np.zeros(len(single), bool)
-        for side in (x > w, x < -w, y > w, y < -w, z > w, z < -w):
-            outside |= side.all(axis=1)
-        out[single] = ~outside
+        world = np.einsum("nij,nkj->nki", m[:, :3, :3], box_corners(lo, hi)) + m[:, None, :3, 3]
+        out[single] = ~outside(world, view_proj)
     for k, o in enumerate(objs):
         if o.instances is not None:
             out[k] = len(visible(o, view_proj)) > 0

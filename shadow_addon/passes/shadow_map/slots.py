@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core import lightshape
+from ...core.instances import box_corners
 from ...core.view import look_at, orthographic
 from .cascades import cascade_windows
 from .settings import MIN_SIZE, margin_texels
@@ -336,11 +337,6 @@ def _instance_support(obj, pts, centroid, count) -> tuple:
 
 def _caster_points(objs: list, world: dict | None) -> list:
     return [world[id(o)][0] for o in objs] if world is not None else [o.world_positions() for o in objs]
-
-
-def box_corners(lo, hi) -> np.ndarray:
-    """The 8 corners (8, 3) of the axis-aligned box from ``lo`` to ``hi``."""
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], np.float64)
 
 
 def scene_box(scene, world: dict | None) -> tuple[np.ndarray, np.ndarray]:

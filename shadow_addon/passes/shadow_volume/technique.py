@@ -236,8 +236,9 @@ class ShadowVolume(Technique):
         start = dict(self.counters)
         with ctx.timer.section("shadow_volume", self._layer_fbs[0]):
             counting.begin()
+            box = f.scene.world_bounds(include_floor=True, exact=False)  # the penumbra bounds' box: a bound will do
             for i, light in enumerate(f.lights):
-                self._shadow_light(f, i, light)
+                self._shadow_light(f, i, light, box)
             if not f.lights:
                 with self._layer_fbs[0].bind():
                     self._layer_fbs[0].clear(color=(1.0, 1.0, 1.0, 1.0))
@@ -339,10 +340,10 @@ class ShadowVolume(Technique):
         f.figures.cpu_seconds += time.perf_counter() - start
         return volumes
 
-    def _shadow_light(self, f: VolumeFrame, i: int, light) -> None:
-        """Step 2: one light's visibility layer; soft shadows add one volume pass per point of its shape."""
-        lo, hi = f.scene.world_bounds(include_floor=True, exact=False)  # a bound: the boxes are enough
-        n = soft_sample_count(light, f.settings["samples"], lo, hi, f.view, f.settings["hard_below"])
+    def _shadow_light(self, f: VolumeFrame, i: int, light, box) -> None:
+        """Step 2: one light's visibility layer; soft shadows add one volume pass per point of its shape (one
+        hard pass where its penumbra is under ``hard_below`` pixels on screen, bounded in the world ``box``)."""
+        n = soft_sample_count(light, f.settings["samples"], *box, f.view, f.settings["hard_below"])
         f.figures.samples[i] = n
         points = sample_lights(light, n, f.scene.center) if n > 1 else [light]
         soft = len(points) > 1
