@@ -187,3 +187,41 @@ def test_ordinary_scenes_are_not_merged(renderer, merge_on):
 
     demo = load_scene("teapot.obj")
     assert merge_scene(demo, renderer.resources) is demo
+
+
+def test_a_moved_member_redraws_only_its_rectangle_of_each_map(merge_on):
+    """Moving one merged object, then removing one, redraws only the rectangle of each shadow map where the changed
+    member was or is (passes/shadow_map/draw.py: ``changed_rects``, ``dirty_rect``), not the whole bucket's or the
+    whole map: the frames are bit for bit what a fresh renderer draws, and they differ from the frame before."""
+    from shadow_addon.render.renderer import Renderer
+
+    scene = many_objects(seed=5)
+    with Renderer() as kept:
+        first = render(kept, scene, "shadow-map", True)
+        tech = kept.technique("shadow-map")
+
+        def changed(edit):
+            edit()
+            before = dict(tech.counters)
+            frame = render(kept, scene, "shadow-map", True)
+            assert tech.counters["depth_slots_partial"] > before["depth_slots_partial"], tech.counters
+            assert tech.counters["depth_passes"] == before["depth_passes"] + 1
+            with Renderer() as fresh:
+                np.testing.assert_array_equal(
+                    frame.passes["visibility"], render(fresh, scene, "shadow-map", True).passes["visibility"]
+                )
+            return frame
+
+        inner = sorted(
+            (o for o in scene.objects if o.name.startswith("ball")), key=lambda o: np.linalg.norm(o.matrix[:2, 3])
+        )
+        moved, gone = inner[:2]  # (inside every slot's window: the slots stay)
+
+        def move():
+            moved.matrix = moved.matrix.copy()
+            moved.matrix[:3, 3] += (0.25, -0.15, 0.0)
+
+        after_move = changed(move)
+        assert not np.array_equal(after_move.passes["visibility"], first.passes["visibility"])
+        after_removal = changed(lambda: scene.objects.remove(gone))
+        assert not np.array_equal(after_removal.passes["visibility"], after_move.passes["visibility"])

@@ -282,6 +282,19 @@ def _corner_colors(obj) -> np.ndarray:
     return out
 
 
+def member_parts(members: list) -> tuple:
+    """``(signatures, corners)`` of a bucket's members: each one's :func:`_signature` digest and the world corners
+    ``(M, 8, 3)`` of its mesh box under its matrix.  A pass that keeps work per region (the shadow map's partial
+    redraw) tells from these which members of a rebuilt bucket changed and where they were or are."""
+    from ..core.instances import box_corners
+
+    sigs = tuple(hashlib.blake2b(_signature(o), digest_size=16).digest() for o in members)
+    lo = np.array([o.mesh.bounds[0] for o in members])
+    hi = np.array([o.mesh.bounds[1] for o in members])
+    m = np.array([o.matrix for o in members])
+    return sigs, np.einsum("nij,nkj->nki", m[:, :3, :3], box_corners(lo, hi)) + m[:, None, :3, 3]
+
+
 def _build_bucket(members: list, key: str) -> SceneObject:
     """One merged object from ``members`` (one class, Morton order): a world-space TriMesh whose key is
     ``key``, identity matrix, and a material list: one vertex-colour material per emitted radiance for
@@ -336,6 +349,7 @@ def _build_bucket(members: list, key: str) -> SceneObject:
         corner_colors=baked["colors"],
     )
     merged.__dict__["key"] = key  # cached_property: the members' hash, never the content
+    merged.__dict__["member_parts"] = member_parts(members)
     reports = [o.mesh.report for o in members]
     merged.__dict__["report"] = ManifoldReport(  # a disjoint union: the members' counts add up
         *(sum(getattr(r, f.name) for r in reports) for f in dataclasses.fields(ManifoldReport))

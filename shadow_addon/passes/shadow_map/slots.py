@@ -158,21 +158,20 @@ def _perspective_slot(eye, forward, up, points, far, limit, margin, size, radius
     return Slot(view, proj, near, far, True, 0.0, per_dist, face=face, resolution=size, texel_at_casters=at)
 
 
-def light_slots(
-    light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float, centre=None
-) -> tuple:
+def light_slots(light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float) -> tuple:
     """The slots of one light: ``(layout, [Slot | None, ...])``.
 
     ``casters`` are world points whose hull holds every shadow caster (mesh vertices),
     ``receivers`` the corners of the whole scene's bounds (they only extend the far plane).
     ``layout`` is ``"single"`` (one slot) or ``"cube"`` (six faces, ``None`` where empty).
-    ``centre`` is the casters' centroid (the sun's view origin; default: the mean of ``casters``).
+    A sun's view origin is the centre of the casters' box: it moves only when the box does, so a caster
+    moved inside it keeps the slot (and every other caster's depths, see the technique's partial redraw).
     """
     if len(casters) == 0:
         return ("single", [None])
     if light.type == "sun":
         d = light.direction
-        centre = casters.mean(axis=0) if centre is None else np.asarray(centre, np.float64)
+        centre = (casters.min(axis=0) + casters.max(axis=0)) / 2.0
         view = look_at(centre, centre + d)
         v = casters @ view[:3, :3].T + view[:3, 3]
         r = receivers @ view[:3, :3].T + view[:3, 3]
@@ -281,7 +280,7 @@ def support_points(mesh, convex_hull: Callable[[np.ndarray], np.ndarray]) -> tup
     Every figure the slots and footprints take from the casters is an extreme of an affine or
     linear-fractional function of the points (windows, near and far, boxes), and those extremes lie on
     hull vertices, so the hull gives the same slots as every vertex for a fraction of the work (the
-    bunny: 1,475 of 34,834); the centroid keeps the sun's view origin where it was.
+    bunny: 1,475 of 34,834).
 
     ``convex_hull(points)`` returns the indices of the hull's vertices (the technique passes
     ``bmesh``'s; it may raise ``RuntimeError``/``ValueError``, then every vertex is kept).  A degenerate
@@ -304,16 +303,16 @@ def support_points(mesh, convex_hull: Callable[[np.ndarray], np.ndarray]) -> tup
 
 
 def world_support(scene, support) -> dict:
-    """Per object (``id(obj)``): its support points in world space, their source's world centroid and
-    vertex count; ``support(mesh)`` gives :func:`support_points` (cached)."""
+    """Per object (``id(obj)``): its support points in world space; ``support(mesh)`` gives
+    :func:`support_points` (cached)."""
     out = {}
     for obj in scene.objects:
-        pts, centroid, count = support(obj.mesh)
+        pts = support(obj.mesh)[0]
         if obj.instances is not None:  # every instance's points (its box corners when that is fewer)
-            out[id(obj)] = _instance_support(obj, pts, centroid, count)
+            out[id(obj)] = _instance_support(obj, pts)
             continue
         m = np.asarray(obj.matrix, np.float64)
-        out[id(obj)] = (pts @ m[:3, :3].T + m[:3, 3], centroid @ m[:3, :3].T + m[:3, 3], count)
+        out[id(obj)] = pts @ m[:3, :3].T + m[:3, 3]
     return out
 
 
@@ -322,7 +321,7 @@ INSTANCE_POINTS = 200_000
 transformed mesh box stands for it (its hull holds the mesh: a looser window, never a missed caster)."""
 
 
-def _instance_support(obj, pts, centroid, count) -> tuple:
+def _instance_support(obj, pts) -> np.ndarray:
     """:func:`world_support`'s entry of an instanced object: every instance's support points."""
     from ...core.instances import instance_boxes
 
@@ -331,19 +330,18 @@ def _instance_support(obj, pts, centroid, count) -> tuple:
         world = instance_boxes(obj).reshape(-1, 3)
     else:
         world = (np.einsum("nij,kj->nki", m[:, :3, :3], pts) + m[:, None, :3, 3]).reshape(-1, 3)
-    centres = m[:, :3, :3] @ centroid + m[:, :3, 3]
-    return world, centres.mean(axis=0), count * len(m)
+    return world
 
 
 def _caster_points(objs: list, world: dict | None) -> list:
-    return [world[id(o)][0] for o in objs] if world is not None else [o.world_positions() for o in objs]
+    return [world[id(o)] for o in objs] if world is not None else [o.world_positions() for o in objs]
 
 
 def scene_box(scene, world: dict | None) -> tuple[np.ndarray, np.ndarray]:
     """The scene's world bounds (floor included), from the support points when ``world`` has them (the
     hull keeps every box, so the bounds are the same)."""
     if world:
-        every = np.concatenate([w[0] for w in world.values()])
+        every = np.concatenate(list(world.values()))
         return every.min(axis=0), every.max(axis=0)
     return scene.world_bounds(include_floor=True)
 
@@ -474,16 +472,14 @@ def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, lis
     for its distance gets maps from points of its shape (:func:`sample_slots`, layout ``"samples"``)."""
     margin = margin_texels(settings["filter"])
     receivers = box_corners(*scene_box(scene, world))
-    points = {k: w[0] for k, w in world.items()}
+    points = world
     layouts, slots, casters = [], [], []
     layer = 0
     for li, light in enumerate(scene.lights):
         size = light_size(settings, li)
         objs = light_casters(scene, light) if light.cast_shadow else []  # no slot: the composite ignores it
         pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
-        count = sum(world[id(o)][2] for o in objs)
-        centre = sum(world[id(o)][1] * world[id(o)][2] for o in objs) / count if count else None
-        layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius, centre)
+        layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
         sampled, held = None, objs
         if _large_for_its_distance(light, pts, settings.get("light_samples", 1)):
             held = [o for o in objs if not _plane_faces(points[id(o)], light)]  # a floor shadows only behind it

@@ -11,7 +11,7 @@ locals or closures.
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 
 import bpy  # noqa: F401  (Blender first: gpu and bmesh exist only once it is loaded)
@@ -22,7 +22,7 @@ from ...core import gpu_util
 from ...core.lightshape import penumbra_pixels
 from ..technique import Technique, TechniqueResult
 from .caps import caps_facing, face_culling, hole_caps
-from .draw import caps_show, draw_slot, in_frustum
+from .draw import caps_show, changed_rects, dirty_rect, draw_slot, in_frustum
 from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
 from .memo import PlanMemo, caster_indices, casters_of, plan_key
@@ -40,6 +40,9 @@ from .slots import (
     world_support,
 )
 from .targets import Targets
+
+PARTIAL_SHARE = 0.5
+"""A slot whose changed casters span at most this share of its map redraws only their rectangle, else all of it."""
 
 
 def bmesh_convex_hull(pts: np.ndarray) -> np.ndarray:
@@ -85,6 +88,7 @@ class MapFrame:
     dark: list = field(default_factory=list)  # lights that light nothing the camera sees
     plan: dict = field(default_factory=dict)  # the plan kept for the next frame (see .memo), being filled
     plan_hit: bool = False  # the plan is the last frame's: nothing it depends on changed
+    layer_slots: dict = field(default_factory=dict)  # layer -> its Slot (for the depth pass)
     pcf: set = field(default_factory=set)  # pcss: lights filtered with PCF, their penumbra under pcf_below pixels
 
     @property
@@ -116,6 +120,7 @@ class ShadowMap(Targets, Technique):
             "depth_reused": 0,
             "depth_redrawn": 0,
             "depth_slots_reused": 0,
+            "depth_slots_partial": 0,
             "plans_made": 0,
             "plans_reused": 0,
         }
@@ -219,45 +224,71 @@ class ShadowMap(Targets, Technique):
                 f.culling[li] = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
 
     def _slot_keys(self, f: MapFrame) -> dict:
-        """Per layer, what its map depends on: the slot, the array, its light's face culling and the casters
-        its frustum can hold (:func:`.draw.in_frustum`: mesh content, placements, cut-out materials)."""
+        """Per layer, what its map depends on: the slot, the array and the casters its frustum can hold
+        (:func:`.draw.in_frustum`: mesh content, placements, cut-out materials, face culling), with those
+        casters by their entry (for :meth:`_partial_rects`)."""
         keys = {}
         for li, (ls, objs) in enumerate(zip(f.slots, f.casters)):
-            entries = [(o.mesh.key, o.placements().tobytes(), _cutout_key(o)) for o in objs]
+            entries = [(o.mesh.key, o.placements().tobytes(), _cutout_key(o), m) for o, m in zip(objs, f.culling[li])]
             for s in ls:
                 if s is None:
                     continue
                 held = in_frustum(objs, s.view_proj) if objs else np.zeros(0, bool)
-                keys[s.layer] = (
+                key = (
                     (id(f.depth_tex), f.size, s.resolution, s.view_proj.tobytes(), s.near, s.far),
-                    tuple(f.culling[li]),
                     tuple(e for e, h in zip(entries, held) if h),
                 )
+                keys[s.layer] = (key, {e: o for e, o, h in zip(entries, objs, held) if h})
         return keys
+
+    def _partial_rects(self, f: MapFrame, keys: dict, old: dict, stale: set) -> dict:
+        """Per stale layer whose slot is unchanged (only casters moved, came, went or changed culling), the pixel
+        rectangle that holds where the parts that changed were and are (:func:`.draw.changed_rects`: a merged
+        bucket's members, not the whole bucket), when it covers at most ``PARTIAL_SHARE`` of the slot: only
+        that rectangle is redrawn."""
+        out = {}
+        for layer in stale:
+            if layer not in old or old[layer][0][0] != keys[layer][0][0]:
+                continue
+            (_, was), held_was = old[layer][0], old[layer][2]
+            (_, now), held_now = keys[layer]
+            gone, came = Counter(was) - Counter(now), Counter(now) - Counter(was)
+            s = f.layer_slots[layer]
+            rects = changed_rects([(held_was[e], e) for e in gone], [(held_now[e], e) for e in came], s.view_proj)
+            rect = dirty_rect(rects, s, f.size)
+            if rect is not None and rect[2] * rect[3] <= PARTIAL_SHARE * s.resolution**2:
+                out[layer] = rect
+        return out
 
     def _draw_depth(self, f: MapFrame) -> None:
         """The depth passes: only the slots whose map would come out different from the one it holds (a moved
-        caster redraws the slots that held it or hold it now; an unchanged frame draws none)."""
+        caster redraws the slots that held it or hold it now, in those only the rectangle it was or is in;
+        an unchanged frame draws none)."""
         keys = self._slot_keys(f)
         old = self._drawn if f.settings["reuse_depth"] else {}
-        stale = {layer for layer, key in keys.items() if old.get(layer, (None,))[0] != key}
+        stale = {layer for layer, (key, _) in keys.items() if old.get(layer, (None,))[0] != key}
         self.counters["depth_slots_reused"] += len(keys) - len(stale)
         f.reused = not stale
         if f.reused:
             self.counters["depth_reused"] += 1
         else:
+            f.layer_slots = {s.layer: s for ls in f.slots for s in ls if s is not None}
+            partial = self._partial_rects(f, keys, old, stale)
+            self.counters["depth_slots_partial"] += len(partial)
             with f.ctx.timer.section("sm_depth", f.depth_fbs[0], depth=True):
-                drawn = self._depth_pass(f, stale)
+                drawn = self._depth_pass(f, stale, partial, {k: v[1] for k, v in old.items()})
             self.counters["depth_passes"] += 1
             old = {layer: v for layer, v in old.items() if layer in keys and layer not in stale}
-            self._drawn = {**old, **{layer: (keys[layer], drawn[layer]) for layer in stale}}
+            self._drawn = {**old, **{layer: (keys[layer][0], drawn[layer], keys[layer][1]) for layer in stale}}
         # per light the culling its maps were drawn with: every face where any of its maps needed them
         for li, ls in enumerate(f.slots):
             if any(s is not None and self._drawn[s.layer][1] for s in ls):
                 f.culling[li] = ["NONE" if mode == "BACK" else mode for mode in f.culling[li]]
 
-    def _depth_pass(self, f: MapFrame, layers: set) -> dict:
-        """Draw the maps of the slots in ``layers``; returns, per layer, whether it was drawn with every face.
+    def _depth_pass(self, f: MapFrame, layers: set, partial: dict, every_face_was: dict) -> dict:
+        """Draw the maps of the slots in ``layers`` (those in ``partial`` only in its pixel rectangle, with the
+        culling the rest of their map was drawn with: ``every_face_was``); returns, per layer, whether it
+        was drawn with every face.
 
         A map drawn with some caster's back faces culled is checked when that caster has caps
         facing the light (see :func:`.caps.hole_caps`): the caps are drawn against the map, and when
@@ -266,11 +297,16 @@ class ShadowMap(Targets, Technique):
         dsh.bind()
         checks, every_face = [], {}
         for li, (ls, objs, modes) in enumerate(zip(f.slots, f.casters, f.culling)):
+            none = ["NONE" if mode == "BACK" else mode for mode in modes]
             for s in ls:
                 if s is None or s.layer not in layers:
                     continue
-                draw_slot(dsh, s, objs, modes, f.batches, f.depth_fbs[s.layer], f.size, chunks, self.renderer.resources)
-                every_face[s.layer] = False
+                every_face[s.layer] = all_faces = bool(s.layer in partial and every_face_was.get(s.layer))
+                fb, res = f.depth_fbs[s.layer], self.renderer.resources
+                draw_slot(dsh, s, objs, none if all_faces else modes, f.batches, fb, f.size, chunks, res,
+                          partial.get(s.layer))  # fmt: skip
+                if all_faces:
+                    continue
                 light = f.scene.lights[li]
                 caps = [caps_facing(light, o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"]
                 caps = [c for c in caps if len(c)]
