@@ -256,31 +256,46 @@ def test_big_closed_meshes_are_drawn_without_back_faces_and_the_same(renderer, m
     from shadow_addon.core.mesh import TriMesh
     from shadow_addon.core.scene import camera_from_placement, scene_from_mesh
     from shadow_addon.core.synthetic import sphere_for
+    from shadow_addon.core.view import View, orthographic
     from shadow_addon.passes import gbuffer
 
-    ball = sphere_for(gbuffer.CULL_TRIANGLES)
+    limit = gbuffer.CULL_TRIANGLES
+    ball = sphere_for(limit)
     scene = scene_from_mesh(ball, np.eye(4), n_lights=2)
     view = scene.camera.view(96, 72)
 
-    def passes(limit):
-        monkeypatch.setattr(gbuffer, "CULL_TRIANGLES", limit)
+    def passes(at):
+        monkeypatch.setattr(gbuffer, "CULL_TRIANGLES", at)
         before = renderer.resources.stats["gbuffer_back_culled"]
         frame = renderer.render(scene, view, "shadow-map", passes=True)
         return frame, renderer.resources.stats["gbuffer_back_culled"] - before
 
-    culled, n = passes(gbuffer.CULL_TRIANGLES)
-    every, m = passes(10**12)
-    assert (n, m) == (1, 0)
-    for name in ("position", "normal", "albedo", "visibility"):
-        np.testing.assert_array_equal(culled.passes[name], every.passes[name], err_msg=name)
-    np.testing.assert_array_equal(culled.color, every.color)
+    def same(view):
+        chunks = renderer.resources.stats["gbuffer_chunks_culled"]
+        culled, n = passes(limit)
+        assert renderer.resources.stats["gbuffer_chunks_culled"] > chunks  # (core/spatial.py: whole chunks left out)
+        every, m = passes(10**12)
+        assert (n, m) == (1, 0)
+        for name in ("position", "normal", "albedo", "visibility"):
+            np.testing.assert_array_equal(culled.passes[name], every.passes[name], err_msg=name)
+        np.testing.assert_array_equal(culled.color, every.color)
+
+    same(view)
+    # mirrored and squashed (facing is tested in mesh coordinates), then seen through an orthographic camera
+    squashed = scene.objects[0].matrix.copy()
+    squashed[:3, :3] = squashed[:3, :3] @ np.diag([-1.3, 0.8, 1.0])
+    scene.objects[0] = dataclasses.replace(scene.objects[0], matrix=squashed)
+    same(view)
+    half = 1.5 * scene.radius
+    view = View(96, 72, view.view_matrix, orthographic(-half * 4 / 3, half * 4 / 3, -half, half, 0.05, 100.0))
+    same(view)
     scene.camera = camera_from_placement(scene.center, scene.radius, elev=20.0, azim=30.0, dist=0.3)
     view = scene.camera.view(96, 72)
-    assert passes(gbuffer.CULL_TRIANGLES)[1] == 0  # the camera in the box
+    assert passes(limit)[1] == 0  # the camera in the box
     scene.objects[0] = dataclasses.replace(scene.objects[0], mesh=TriMesh(ball.positions, ball.triangles[:, ::-1]))
     scene.camera = camera_from_placement(scene.center, scene.radius, elev=20.0, azim=30.0, dist=3.0)
     view = scene.camera.view(96, 72)
-    assert passes(gbuffer.CULL_TRIANGLES)[1] == 0  # inside out
+    assert passes(limit)[1] == 0  # inside out
 
 
 def test_vertex_colours_are_the_albedo(renderer, tmp_path):

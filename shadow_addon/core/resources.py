@@ -87,8 +87,10 @@ class Resources:
         out = []
         for index, tris in mesh.material_groups:
 
-            def build(tris=tris):
+            def build(index=index, tris=tris):
                 from gpu_extras.batch import batch_for_shader
+
+                tris = self.triangle_order(mesh, index, tris)
 
                 corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3).astype(np.float32)
                 normals = mesh.corner_normals[tris].reshape(-1, 3).astype(np.float32)
@@ -108,6 +110,21 @@ class Resources:
             nbytes = len(tris) * 3 * (3 + 3 + 2 + 3) * 4  # float32 pos, nor, uv, vcol per corner
             out.append((index, self.cache("gbuffer_batch", f"{mesh.key}/{index}", build, nbytes)))
         return out
+
+    def triangle_order(self, mesh, index: int, tris: np.ndarray) -> np.ndarray:
+        """The triangles ``tris`` of material group ``index`` in the order :meth:`gbuffer_batches` holds them: as
+        they are, or for a group of :data:`~shadow_addon.core.spatial.CONE_MIN_TRIANGLES` or more in Morton order
+        of their centroids (kind ``gbuffer_order``), so that the G-buffer can leave out chunks of them that face
+        away (:func:`~shadow_addon.core.spatial.back_facing`)."""
+        from .spatial import CONE_MIN_TRIANGLES, morton_order
+
+        if len(tris) < CONE_MIN_TRIANGLES:
+            return tris
+        return self.cache(
+            "gbuffer_order",
+            f"{mesh.key}/{index}",
+            lambda: tris[morton_order(mesh.positions[mesh.triangles[tris]].mean(axis=1))],
+        )
 
     def cutout_batches(self, shader, mesh) -> list[tuple[int, gpu.types.GPUBatch]]:
         """Positions and UVs per corner, one batch per material: the shadow maps' cut-out depth pass

@@ -12,7 +12,7 @@ import gpu
 import mathutils
 import numpy as np
 
-from ..core import gpu_util
+from ..core import gpu_util, spatial
 from ..core.instances import (
     INSTANCES_PER_ROW,
     TEXELS_PER_INSTANCE,
@@ -178,7 +178,7 @@ def dummy_image() -> gpu.types.GPUTexture:
     return _DUMMY_IMAGE[0]
 
 
-def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None) -> list:
+def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None, facing=None) -> list:
     """Draw every object with ``sh``, one draw per material: colour or image, the checker floor, or the
     mesh's vertex colours (an OBJ's ``v x y z r g b``, a Blender colour attribute) when it has no
     material or its material reads them (push constants ``model``, ``base_color``, ``checker_size``,
@@ -189,7 +189,10 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None) -
     ``sh``, bound with the same view block), one draw per material for all its instances that the clip
     volume of ``view_proj`` (world -> clip; None: all) can hold, back faces culled when the mesh is closed
     and ``eye`` (camera position, distance to its near plane's corners) is outside every instance's box;
-    ``resources.stats`` counts the instances drawn and culled (``gbuffer_instances_drawn`` / ``_culled``)."""
+    ``resources.stats`` counts the instances drawn and culled (``gbuffer_instances_drawn`` / ``_culled``).
+
+    ``facing`` ``(eye point, None)`` (perspective) or ``(None, view direction)`` (orthographic), world: a big mesh
+    whose back faces are culled is drawn without its chunks that face wholly away (:func:`_facing_ranges`)."""
     emitters: dict[tuple, int] = {}
     try:
         for obj in scene.objects:
@@ -199,7 +202,8 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None) -
             cull = _cullable(resources, obj, eye)
             resources.stats["gbuffer_back_culled"] += int(cull)
             gpu.state.face_culling_set("BACK" if cull else "NONE")
-            _draw_object(sh, resources, obj, obj.matrix, emitters)
+            ranges = _facing_ranges(resources, obj, facing) if cull and facing is not None else None
+            _draw_object(sh, resources, obj, obj.matrix, emitters, ranges=ranges)
     finally:
         gpu.state.front_facing_set(False)
         gpu.state.face_culling_set("NONE")
@@ -227,6 +231,32 @@ def _cullable(resources, obj, eye) -> bool:
         return False
     p, pad = np.asarray(eye[0], np.float64), float(eye[1])
     return not bool(np.all(p > box[0] - pad) and np.all(p < box[1] + pad))
+
+
+def _facing_ranges(resources, obj, facing) -> dict:
+    """Per material group of a big mesh (:data:`~shadow_addon.core.spatial.CONE_MIN_TRIANGLES`), the triangle
+    ranges of its batch (Morton order, ``Resources.triangle_order``) whose chunks do not face wholly away from the
+    eye (:func:`~shadow_addon.core.spatial.back_facing`, in mesh coordinates: facing is invariant under the model
+    matrix, a mirroring one included); groups absent draw whole.  Only where back faces are culled: every triangle
+    left out is one the GPU would have dropped (``stats["gbuffer_chunks_culled"]`` counts them by chunk)."""
+    out = {}
+    inv = np.linalg.inv(obj.matrix)
+    point, direction = facing
+    eye = None if point is None else inv[:3, :3] @ np.asarray(point, np.float64) + inv[:3, 3]
+    direction = None if direction is None else inv[:3, :3] @ np.asarray(direction, np.float64)
+    for index, tris in obj.mesh.material_groups:
+        if len(tris) < spatial.CONE_MIN_TRIANGLES:
+            continue
+
+        def build(index=index, tris=tris):
+            ordered = resources.triangle_order(obj.mesh, index, tris)
+            return spatial.chunk_cones(obj.mesh.positions[obj.mesh.triangles[ordered]])
+
+        cones = resources.cache("gbuffer_cones", f"{obj.mesh.key}/{index}", build)
+        away = spatial.back_facing(cones, eye, direction)
+        resources.stats["gbuffer_chunks_culled"] += int(away.sum())
+        out[index] = spatial.chunk_ranges(~away, len(tris))
+    return out
 
 
 def indexed_batches(sh, resources, mesh) -> list:
@@ -261,9 +291,10 @@ def indexed_batches(sh, resources, mesh) -> list:
     return out
 
 
-def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=None, batches=None) -> None:
+def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=None, batches=None, ranges=None) -> None:
     """One object's draws (one per material) with the model matrix ``model``; ``draw(batch)`` draws one
-    (default ``batch.draw(sh)``), ``batches`` are its batches (default ``resources.gbuffer_batches``)."""
+    (default ``batch.draw(sh)``), ``batches`` are its batches (default ``resources.gbuffer_batches``);
+    ``ranges`` (material index -> ``[[first triangle, triangles], ...]``): draw only those of a group."""
     # a mirroring matrix (negative determinant) turns the outside's winding clockwise on
     # screen: swap which winding is "front" so gl_FrontFacing still means "outside"
     gpu.state.front_facing_set(bool(np.linalg.det(obj.matrix[:3, :3]) < 0))
@@ -278,7 +309,10 @@ def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=Non
         bind_alpha(sh, resources, mat)
         bind_albedo(sh, resources, obj, mat)
         sh.uniform_int("surface", _surface_code(obj, mat, emitters))
-        if draw is None:
+        if ranges is not None and index in ranges:
+            for first, count in ranges[index]:  # (a non-indexed batch: 3 vertices per triangle)
+                batch.draw_range(sh, elem_start=3 * first, elem_count=3 * count)
+        elif draw is None:
             batch.draw(sh)
         else:
             draw(batch)
@@ -374,10 +408,13 @@ def run(gbuf: GBuffer, resources, scene, view_ubo, view=None) -> None:
         ish.uniform_block("view_data", view_ubo)
     view_proj = None if view is None else np.asarray(view.proj_matrix, np.float64) @ view.view_matrix
     eye = None if view is None else near_reach(view)  # (camera position, reach of its near plane)
+    facing = None
+    if view is not None:
+        facing = (view.position, None) if view.is_perspective else (None, -np.asarray(view.view_matrix)[2, :3])
     with gbuf.framebuffer.bind():
         gpu.state.viewport_set(0, 0, gbuf.width, gbuf.height)
         gbuf.framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         with gpu_util.draw_state(depth_test="LESS_EQUAL", depth_write=True):
             sh.bind()
             sh.uniform_block("view_data", view_ubo)
-            gbuf.emitters = draw_scene(sh, resources, scene, ish, view_proj, eye)
+            gbuf.emitters = draw_scene(sh, resources, scene, ish, view_proj, eye, facing)

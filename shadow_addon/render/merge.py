@@ -36,6 +36,7 @@ import hashlib
 
 import numpy as np
 
+from ..core import spatial
 from ..core.mesh import ManifoldReport, TriMesh
 from ..core.scene import Material, SceneObject
 
@@ -58,14 +59,8 @@ MORTON_LEVELS = 10
 
 
 def morton_codes(cells: np.ndarray, levels: int = MORTON_LEVELS) -> np.ndarray:
-    """Morton (Z-order) codes of integer cells ``(N, 3)`` in ``0 .. 2**levels - 1``: bit ``b`` of axis ``a``
-    goes to bit ``3 b + a``, so a code's top ``3 k`` bits name its octree node at level ``k``."""
-    cells = np.asarray(cells, np.int64)
-    code = np.zeros(len(cells), np.int64)
-    for bit in range(levels):
-        for axis in range(3):
-            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
-    return code
+    """:func:`~shadow_addon.core.spatial.morton_codes` on the bucketing grid (:data:`MORTON_LEVELS`)."""
+    return spatial.morton_codes(cells, levels)
 
 
 def root_cube(centres: np.ndarray) -> tuple[np.ndarray, float]:

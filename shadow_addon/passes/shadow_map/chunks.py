@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...core.spatial import morton_codes
+
 CHUNK_TRIANGLES = 1024
 """Triangles per chunk of a caster batch: a slot draws the chunks whose bounds its frustum can hold."""
 CHUNK_GRID = 32
@@ -53,10 +55,7 @@ def morton_chunks(mesh) -> tuple[np.ndarray, np.ndarray]:
         0,
         CHUNK_GRID - 1,
     )
-    code = np.zeros(len(tris), np.int64)  # Morton order: nearby cells, nearby chunks
-    for bit in range(int(CHUNK_GRID).bit_length() - 1):
-        for axis in range(3):
-            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    code = morton_codes(cells, int(CHUNK_GRID).bit_length() - 1)  # Morton order: nearby cells, nearby chunks
     order = np.argsort(code, kind="stable")
     tris, corners = tris[order], corners[order]
     starts = np.arange(0, len(tris), CHUNK_TRIANGLES)
