@@ -309,3 +309,23 @@ def test_file_load_frees_everything(session):
 
 if __name__ == "__main__" and len(sys.argv) in (4, 5) and sys.argv[1] == "--child":
     _child(*sys.argv[2:])
+
+
+def test_a_kept_depsgraph_keeps_the_scene_and_places_moved_objects_anew(session):
+    """With Persistent Data the render depsgraph's updates say what changed (bridge/incremental.py): an unchanged
+    F12 takes the last core scene as it is and a move patches its matrix, without walking the objects; every
+    other step reads the scene afresh, and without Persistent Data every F12 does."""
+    rec, _ = session
+    jobs = {label: _step(session, label)[0]["job"] for label in STEPS}
+    if rec["persistent"]:
+        assert jobs["unchanged"].get("scenes_kept") == 1 and "scenes_read" not in jobs["unchanged"], jobs["unchanged"]
+        assert jobs["moved"].get("scenes_patched") == 1 and "scenes_read" not in jobs["moved"], jobs["moved"]
+        rest = STEPS[2:]
+    else:
+        rest = STEPS
+    for label in rest:
+        job = jobs[label]
+        assert job.get("scenes_read") == 1 and not job.get("scenes_kept") and not job.get("scenes_patched"), (
+            label,
+            job,
+        )

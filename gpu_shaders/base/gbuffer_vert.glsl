@@ -9,15 +9,15 @@
  * checker pattern, which is defined in the object's own XY plane; `tex_uv` the material image.
  *
  * INSTANCED (an instanced object, one draw for all its instances): the model matrix of instance
- * gl_InstanceID and its normal matrix (computed on the CPU) come from `instance_mats`
- * (instance_lib.glsl); `model` is then the identity.
+ * gl_InstanceID comes from `instance_mats`, its normal matrix from that (instance_lib.glsl); `model` is
+ * then the identity.
  */
 void main()
 {
 #ifdef INSTANCED
   mat4 inst = instance_model(gl_InstanceID);
   vec4 world = model * (inst * vec4(pos, 1.0));
-  world_nor = mat3(model) * (instance_normal(gl_InstanceID) * nor);
+  world_nor = mat3(model) * (instance_normal(inst) * nor);
 #else
   vec4 world = model * vec4(pos, 1.0);
   mat3 m = mat3(model);

@@ -128,7 +128,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
                 animation=bool(self.is_animation),
             )
             state.RENDER_JOB.note_engine(kept=self.frames_before > 0)
-            req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache)
+            req = request.build(bl_scene, depsgraph, size=(width, height), cache=cache, kept=cache.kept)
             self.update_progress(0.2)
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
             frame = req.render(renderer)

@@ -53,6 +53,7 @@ def build(
     require_objects: bool = False,
     render: bool = True,
     visible=None,
+    kept=None,
 ) -> RenderRequest:
     """The request for the scene camera (default) or a viewport's ``(view_matrix, window_matrix)``.
 
@@ -61,7 +62,9 @@ def build(
     ``hide_render`` objects, no holdouts); the overlay passes ``render=False`` and a ``visible``
     test of what its viewport shows.  Raises :class:`RequestError` with one line for a
     missing camera, an unknown technique or bad settings, a scene above the triangle limit and,
-    with ``require_objects``, a scene with nothing to draw.
+    with ``require_objects``, a scene with nothing to draw.  ``kept`` (a
+    :class:`~shadow_addon.bridge.incremental.KeptScene`, F12 on a kept depsgraph): the last scene again,
+    its moved objects placed anew, when ``depsgraph.updates`` says only that changed.
     """
     settings = bl_scene.shadow_toolkit
     try:
@@ -74,21 +77,29 @@ def build(
     if view_matrices is None and bl_scene.camera is None:
         raise RequestError("no active camera: add one (or the demo scene) and make it the scene camera")
     width, height = size or render_size(bl_scene, scale)
-    try:
-        scene = sync.scene_from_blender(
-            bl_scene,
-            depsgraph,
-            width,
-            height,
-            cache=cache,
-            max_triangles=settings.max_triangles,
-            render=render,
-            visible=visible,
-        )
-    except sync.SceneTooLarge as exc:
-        raise RequestError(
-            f"{exc}: raise the Triangle Limit in the panel" if settings.max_triangles else str(exc)
-        ) from None
+    key = (bl_scene.name, depsgraph.view_layer.name, bl_scene.frame_current, float(bl_scene.frame_subframe))
+    key += (width, height, render, int(settings.max_triangles), view_matrices is None)
+    scene = kept.take(key, depsgraph.updates) if kept is not None else None
+    if scene is None:
+        origins = [] if kept is not None else None
+        try:
+            scene = sync.scene_from_blender(
+                bl_scene,
+                depsgraph,
+                width,
+                height,
+                cache=cache,
+                max_triangles=settings.max_triangles,
+                render=render,
+                visible=visible,
+                origins=origins,
+            )
+        except sync.SceneTooLarge as exc:
+            raise RequestError(
+                f"{exc}: raise the Triangle Limit in the panel" if settings.max_triangles else str(exc)
+            ) from None
+        if kept is not None:
+            kept.keep(key, scene, origins)
     if require_objects and not scene.objects:
         raise RequestError("nothing to render: the scene has no visible mesh objects")
     if view_matrices is None:

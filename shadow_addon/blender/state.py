@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from ..bridge import sync
+from ..bridge.incremental import KeptScene
 
 MAX_RENDERERS = 8
 """Renderers kept for regions; the least recently drawn ones are freed beyond this."""
@@ -228,6 +229,7 @@ class GeometrySync(sync.SceneSync):
         self.last_frame: tuple | None = None  # (frame, subframe) of the last render
         self.trusted = False
         self.fingerprint = False
+        self.kept = KeptScene()  # the last core scene, for F12 on a kept depsgraph (bridge/incremental.py)
 
     # -- what the handler says --------------------------------------------------------------------
     def mark_uids(self, uids) -> None:
@@ -242,6 +244,7 @@ class GeometrySync(sync.SceneSync):
     def mark_all(self) -> None:
         """Undo or redo: verify every mesh by its fingerprint on the next render (unprinted: read again)."""
         self._verify_next = True
+        self.kept.clear()
 
     # -- one frame -------------------------------------------------------------------------------
     def begin(self, frame: tuple, animation: bool) -> set[int]:
@@ -291,6 +294,7 @@ class GeometrySync(sync.SceneSync):
         self._prints.clear()
         self._dirty_uids.clear()
         self.last_frame = None
+        self.kept.clear()
 
 
 def read_mesh_counted(cache, obj, depsgraph, me):
@@ -385,6 +389,7 @@ class RenderJob:
         self.reported = set()
         for cache in self.syncs.values():
             cache.stats = Counter()
+            cache.kept.stats = Counter()
         self._base = Counter(self.renderer.resources.stats) if self.renderer is not None else Counter()
 
     def end_job(self) -> None:
@@ -395,6 +400,8 @@ class RenderJob:
         last = dict(self.stats)
         for name in ("mesh_reads", "fingerprints", "material_reads"):
             last[name] = sum(c.stats[name] for c in self.syncs.values())
+        for name in ("scenes_kept", "scenes_patched", "scenes_read"):
+            last[name] = sum(c.kept.stats[name] for c in self.syncs.values())
         if self.renderer is not None:
             stats = self.renderer.resources.stats
             last.update({k: v - self._base.get(k, 0) for k, v in stats.items()})

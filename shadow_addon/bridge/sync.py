@@ -436,6 +436,7 @@ def scene_from_blender(
     max_triangles: int | None = None,
     visible=None,
     render: bool = False,
+    origins: list | None = None,
 ) -> Scene:
     """A core Scene of what ``bl_scene`` shows: mesh instances, lights, the active camera and the world.
 
@@ -448,6 +449,7 @@ def scene_from_blender(
     ``max_triangles`` (0: automatic, what fits in GPU memory: :mod:`shadow_addon.core.budget`), a
     scene above it (instances counted) raises :class:`SceneTooLarge` before any mesh is read.  The
     placement frame (center, radius) is the bounding box of the meshes, for the techniques' defaults.
+    ``origins`` (a list) gets per object ``(original name, from an instancer)`` (:mod:`.incremental`).
     """
     if not (width and height):
         width, height = render_size(bl_scene)
@@ -487,17 +489,10 @@ def scene_from_blender(
             if mkey not in materials_by_pointer:
                 materials_by_pointer[mkey] = _object_materials(obj, me, cache, warnings)
             mats = materials_by_pointer[mkey]
-        scene_objects_.append(
-            SceneObject(
-                mesh,
-                matrix,
-                color=_object_color(orig),
-                checker=checker,
-                materials=mats,
-                name=orig.name,
-                holdout=is_holdout(orig, parent),
-            )
-        )
+        kw = {"checker": checker, "materials": mats, "name": orig.name, "holdout": is_holdout(orig, parent)}
+        scene_objects_.append(SceneObject(mesh, matrix, color=_object_color(orig), **kw))
+        if origins is not None:
+            origins.append((orig.name, parent is not None))
     if cache is not None and objects is None:
         cache.prune(seen)
     camera = None
@@ -538,6 +533,11 @@ def _world_and_frame(scene: Scene, bl_scene) -> None:
     scene.warnings.extend(world_warnings)
     scene.ambient = world if world is not None else np.zeros(3)
     scene.background = scene.ambient.copy()
+    frame_scene(scene)
+
+
+def frame_scene(scene: Scene) -> None:
+    """The placement frame (center, radius): the meshes' bounding box (the floor's alone when there is nothing else)."""
     if scene.objects:
         lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene.objects))
         scene.center = (lo + hi) / 2.0

@@ -12,9 +12,11 @@ import dataclasses
 import numpy as np
 
 INSTANCES_PER_ROW = 512
-"""Instances per row of the matrix texture (:data:`TEXELS_PER_INSTANCE` texels each: 4096 texels wide)."""
-TEXELS_PER_INSTANCE = 8
-"""RGBA32F texels per instance: the model matrix's 4 columns, the normal matrix's 3 columns, one unused."""
+"""Instances per row of the matrix texture (:data:`TEXELS_PER_INSTANCE` texels each: 1536 texels wide)."""
+TEXELS_PER_INSTANCE = 3
+"""RGBA32F texels per instance: the model matrix's first three rows (an instance's matrix is affine: the last row
+is 0 0 0 1).  The vertex stage derives the normal matrix from them: on llvmpipe every texel fetched per vertex
+counts (7 fetches to 3 halved an instanced G-buffer's time: 10,000 spheres, 4.6 s to 2.4-2.9 s)."""
 
 
 def expand_instances(scene):
@@ -62,30 +64,20 @@ def visible(obj, view_proj: np.ndarray) -> np.ndarray:
     return np.flatnonzero(~outside(instance_boxes(obj), view_proj))
 
 
-def normal_matrices(m: np.ndarray) -> np.ndarray:
-    """Per matrix ``(N, 4, 4)``: a matrix ``(N, 3, 3)`` along the inverse-transpose of its 3x3 (the cofactor
-    matrix times the determinant's sign, scaled to a largest entry of 1; zero for a singular one): the
-    G-buffer normalises the normal, so only the direction counts."""
-    a = m[:, :3, :3]
-    cof = np.cross(a[:, :, [1, 2, 0]].transpose(0, 2, 1), a[:, :, [2, 0, 1]].transpose(0, 2, 1))
-    # cof[n, j] = column j of the cofactor matrix: a[:, :, j+1] x a[:, :, j+2] (columns of a)
-    det = np.einsum("nij,nij->n", cof, a.transpose(0, 2, 1))
-    cof = cof * np.sign(det)[:, None, None]
-    scale = np.abs(cof).reshape(len(m), -1).max(axis=1)
-    cof = cof / np.where(scale > 0.0, scale, 1.0)[:, None, None]
-    return cof  # [n, j, :] = column j
-
-
 def matrix_texels(m: np.ndarray) -> np.ndarray:
-    """The matrix texture's texels ``(rows, INSTANCES_PER_ROW * 8, 4)`` float32 for the matrices ``m`` (N, 4, 4):
-    instance i at row ``i // INSTANCES_PER_ROW``, texels ``8 * (i % INSTANCES_PER_ROW)`` on: the model
-    matrix's columns 0..3, then the normal matrix's (:func:`normal_matrices`) columns 0..2 (w 0)."""
+    """The matrix texture's texels ``(rows, INSTANCES_PER_ROW * 3, 4)`` float32 for the affine matrices ``m``
+    (N, 4, 4): instance i at row ``i // INSTANCES_PER_ROW``, texels ``3 * (i % INSTANCES_PER_ROW)`` on: the model
+    matrix's rows 0..2."""
     n = len(m)
     rows = max(1, -(-n // INSTANCES_PER_ROW))
     out = np.zeros((rows * INSTANCES_PER_ROW, TEXELS_PER_INSTANCE, 4), np.float32)
-    out[:n, :4] = m.transpose(0, 2, 1)
-    out[:n, 4:7, :3] = normal_matrices(m)
+    out[:n] = m[:, :3, :]
     return out.reshape(rows, INSTANCES_PER_ROW * TEXELS_PER_INSTANCE, 4)
+
+
+def affine(m: np.ndarray) -> np.ndarray:
+    """Per matrix of ``m`` (N, 4, 4), whether its last row is 0 0 0 1 (what the matrix texture can hold)."""
+    return np.all(m[:, 3] == (0.0, 0.0, 0.0, 1.0), axis=1)
 
 
 def placed_around(obj, point, pad: float = 0.0) -> list:

@@ -21,7 +21,7 @@ import dataclasses
 
 import numpy as np
 
-from ..core.instances import expand_instances, matrix_texels, visible  # noqa: F401  (the passes' side)
+from ..core.instances import affine, expand_instances, matrix_texels, visible  # noqa: F401  (the passes' side)
 
 MIN_INSTANCES = 8
 """Fewest objects of one mesh (same materials and flags) that become one instanced object (fewer: drawn one
@@ -44,9 +44,9 @@ def _group_key(o) -> tuple | None:
 
 def group_instances(scene, min_count: int | None = None):
     """The scene with every set of at least ``min_count`` (default :data:`MIN_INSTANCES`) interchangeable
-    objects (same mesh content, materials, colour, flags and handedness) replaced by one instanced object
-    at the place of the first of them; the scene itself when nothing groups.  ``min_count`` 0 groups
-    nothing."""
+    objects (same mesh content, materials, colour, flags and handedness; affine matrices) replaced by one
+    instanced object at the place of the first of them; the scene itself when nothing groups.  ``min_count``
+    0 groups nothing."""
     n_min = MIN_INSTANCES if min_count is None else int(min_count)
     objs = scene.objects
     if n_min <= 0 or len(objs) < n_min:
@@ -60,6 +60,10 @@ def group_instances(scene, min_count: int | None = None):
         return scene
     cand = [i for i, k in enumerate(keys) if k is not None and counts[k] >= n_min]
     mats = np.stack([objs[i].matrix for i in cand])
+    keep = affine(mats)  # (the matrix texture holds affine matrices; Blender's always are)
+    cand, mats = [i for i, k in zip(cand, keep) if k], mats[keep]
+    if not cand:
+        return scene
     flip = np.linalg.det(mats[:, :3, :3]) < 0.0
     groups: dict = {}
     for j, i in enumerate(cand):

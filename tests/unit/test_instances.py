@@ -6,9 +6,9 @@ import numpy as np
 
 from shadow_addon.core.instances import (
     INSTANCES_PER_ROW,
+    affine,
     expand_instances,
     matrix_texels,
-    normal_matrices,
     outward_closed,
     placed_around,
     visible,
@@ -76,19 +76,15 @@ def test_culling_keeps_the_instances_a_frustum_can_hold():
     assert [o.matrix[0, 3] for o in placed_around(plain, (-0.5, 0.0, 0.5))] == [0.0]
 
 
-def test_the_matrix_texture_holds_model_and_normal_matrices():
+def test_the_matrix_texture_holds_each_model_matrix_s_first_three_rows():
     rng = np.random.default_rng(3)
     m = np.tile(np.eye(4), (INSTANCES_PER_ROW + 3, 1, 1))
     m[:, :3, :4] = rng.normal(size=(len(m), 3, 4))
     texels = matrix_texels(m)
-    assert texels.shape == (2, INSTANCES_PER_ROW * 8, 4) and texels.dtype == np.float32
+    assert texels.shape == (2, INSTANCES_PER_ROW * 3, 4) and texels.dtype == np.float32
     i = INSTANCES_PER_ROW + 1  # the second row's second instance
-    got = texels[1, 8:16]
-    np.testing.assert_allclose(got[:4].T, m[i], rtol=1e-6)  # the model matrix's columns
-    inv_t = np.linalg.inv(m[i, :3, :3]).T
-    np.testing.assert_allclose(got[4:7, :3].T, inv_t / np.abs(inv_t).max(), rtol=1e-5, atol=1e-6)
-    n = normal_matrices(m[:1] * np.array([1.0, 1.0, 0.0, 1.0])[:, None])  # singular: no direction, no NaN
-    assert np.all(np.isfinite(n))
+    np.testing.assert_allclose(texels[1, 3:6], m[i, :3], rtol=1e-6)
+    assert affine(m).all() and not affine(m * 2.0).any()
 
 
 def test_outward_closed_needs_a_closed_consistent_outward_winding():

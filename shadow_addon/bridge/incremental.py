@@ -1,0 +1,81 @@
+"""F12 after F12 on a kept render depsgraph (Persistent Data): the last frame's core scene again, with only the
+objects Blender says moved placed anew.
+
+With Persistent Data Blender keeps the engine and its render depsgraph between renders, and ``depsgraph.updates``
+then lists exactly what changed since the last render (nothing at all for an unchanged scene; ``Object`` with
+``is_updated_transform`` alone for a moved object).  :func:`~shadow_addon.bridge.sync.scene_from_blender` walks
+every object instance each time (2,000 objects: a fifth of a warm shadow-map F12 in Python); :class:`KeptScene`
+skips that walk when the updates are only moves of mesh objects the last scene holds once, from no instancer,
+and patches their matrices.  Anything else (a geometry, material, light, camera, world or scene edit, an
+instancer moved, a frame, size or view layer of its own) reads the scene afresh, as does the frame after a
+failed one: the kept scene is taken (and dropped) before each frame and kept again only once a frame was read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+
+import bpy
+
+from . import sync
+
+
+def moved_objects(updates) -> dict | None:
+    """``{original name: evaluated object}`` of the mesh objects whose placement alone changed, or None when an
+    update is of anything else (an empty dict: nothing changed)."""
+    out = {}
+    for update in updates:
+        ident = update.id
+        if not isinstance(ident, bpy.types.Object) or ident.type != "MESH" or ident.is_instancer:
+            return None
+        if update.is_updated_geometry or update.is_updated_shading or not update.is_updated_transform:
+            return None
+        out[ident.original.name] = ident
+    return out
+
+
+class KeptScene:
+    """The last core scene read for one scene / view layer, under the key of what it was read for
+    (``stats``: ``scenes_kept`` / ``scenes_patched`` / ``scenes_read``)."""
+
+    def __init__(self):
+        self.scene = None
+        self.key = None
+        self.single: dict[str, int] = {}  # original name -> index in scene.objects, where it is there once
+        self.stats: Counter = Counter()
+
+    def clear(self) -> None:
+        self.scene, self.key, self.single = None, None, {}
+
+    def take(self, key, updates):
+        """The scene for ``key`` after ``updates`` (``depsgraph.updates``), or None: read it afresh (and
+        :meth:`keep` it).  The kept scene is dropped either way until :meth:`keep`."""
+        scene, kept_key, single = self.scene, self.key, self.single
+        self.clear()
+        if scene is None or kept_key != key:
+            return None
+        moved = moved_objects(updates)
+        if moved is None or any(name not in single for name in moved):
+            return None
+        if not moved:
+            self.stats["scenes_kept"] += 1
+            return dataclasses.replace(scene, objects=list(scene.objects), warnings=list(scene.warnings))
+        objects = list(scene.objects)
+        for name, ev in moved.items():
+            k = single[name]
+            objects[k] = dataclasses.replace(objects[k], matrix=sync.matrix_np(ev.matrix_world))
+        patched = dataclasses.replace(scene, objects=objects, warnings=list(scene.warnings))
+        sync.frame_scene(patched)
+        self.stats["scenes_patched"] += 1
+        return patched
+
+    def keep(self, key, scene, origins: list) -> None:
+        """Keep ``scene`` (read for ``key``); ``origins``: per object of it ``(original name, from an instancer)``,
+        as :func:`~shadow_addon.bridge.sync.scene_from_blender` records them."""
+        counts: dict[str, int] = {}
+        for name, _ in origins:
+            counts[name] = counts.get(name, 0) + 1
+        self.scene, self.key = scene, key
+        self.single = {name: k for k, (name, inst) in enumerate(origins) if counts[name] == 1 and not inst}
+        self.stats["scenes_read"] += 1
