@@ -164,3 +164,29 @@ def test_one_sample_is_todays_exact_hard_shadow(renderer):
     a = renderer.render(scene, view, "shadow-volume", passes=True).passes["visibility"]
     b = renderer.render(scene, view, "shadow-volume", {"shadow-volume": {"samples": 1}}, passes=True)
     assert np.array_equal(a, b.passes["visibility"]) and set(np.unique(a)) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize("method", ["silhouette", "all-edges"])
+def test_packed_sample_counts_resolve_as_one_pass_per_sample(renderer, method):
+    """Soft shadow volumes count four light samples into the channels of one target and resolve them together
+    (counting.PACK); 7 samples (a full pack and a partial one) give the picture of one pass per sample, and the
+    debug counts are the last sample's."""
+    from shadow_addon.passes.shadow_volume import counting
+
+    scene = _scene("spot.obj", "spot:elev=55:azim=20:radius=0.6")
+    view = scene.camera.view(W, H)
+    settings = {"shadow-volume": {"samples": 7, "hard_below": 0.0, "method": method, "debug": True}}
+    packed = renderer.render(scene, view, "shadow-volume", settings, passes=True)
+    assert packed.info["shadow-volume"]["light_samples"] == [7]
+    pack = counting.PACK
+    try:
+        counting.PACK = 1
+        single = renderer.render(scene, view, "shadow-volume", settings, passes=True)
+    finally:
+        counting.PACK = pack
+    a, b = packed.passes["visibility"][0], single.passes["visibility"][0]
+    penumbra = (a > 0.01) & (a < 0.99)
+    assert penumbra.sum() > 200  # the light's size shows
+    np.testing.assert_allclose(a, b, atol=2e-3)  # float16 layers: sums in another order
+    assert np.abs(packed.passes["sv_count"]).max() > 0.5  # volumes counted
+    np.testing.assert_array_equal(packed.passes["sv_count"], single.passes["sv_count"])

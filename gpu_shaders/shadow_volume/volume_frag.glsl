@@ -1,6 +1,8 @@
 /* Shadow volumes, fragment stage: counting without a stencil buffer.
  *
- * Each volume face adds its weight into an R32F target under additive blending.  "Behind"
+ * Each volume face adds its weight into an R32F target under additive blending (soft shadows: one
+ * channel of an RGBA32F target, four light samples at once; the colour mask picks it, so the weight
+ * goes to every channel here).  "Behind"
  * is decided here against the G-buffer world position, not the depth buffer, because the
  * volume pass uses an infinite far plane: depth_h = (view depth, w) interpolated, compared
  * as depth_h.x > (surface depth - bias) * depth_h.y so points at infinity (w = 0) are
@@ -24,18 +26,18 @@ void main()
     if (!behind) {
       discard;
     }
-    out_count = vec4(gl_FrontFacing ? -weight : weight, 0.0, 0.0, 1.0);
+    out_count = vec4(gl_FrontFacing ? -weight : weight);
   }
   else if (vol.count_mode == COUNT_ZPASS) {
     if (!surface || behind) {
       discard;
     }
-    out_count = vec4(gl_FrontFacing ? weight : -weight, 0.0, 0.0, 1.0);
+    out_count = vec4(gl_FrontFacing ? weight : -weight);
   }
   else {
     if (behind) {
       discard;
     }
-    out_count = vec4(abs(weight), 0.0, 0.0, 1.0);
+    out_count = vec4(abs(weight));
   }
 }

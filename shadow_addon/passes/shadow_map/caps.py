@@ -179,7 +179,7 @@ def outside_bounds(light, obj) -> bool:
     """Whether a light lies outside the world box around an object's mesh box (then outside the mesh)."""
     if light.type == "sun":
         return True
-    lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
+    lo, hi = obj.mesh.bounds  # kept on the mesh: 2M triangles, 0.05 s of reductions each frame
     m = obj.placements()  # an instanced object: outside every instance's box
     w = np.einsum("nij,kj->nki", m[:, :3, :3], box_corners(lo, hi)) + m[:, None, :3, 3]
     lo, hi = w.min(axis=1), w.max(axis=1)

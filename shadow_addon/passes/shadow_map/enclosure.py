@@ -80,10 +80,10 @@ def enclosing(scene, view) -> tuple[object | None, object | None]:
     suspect = None
     objs = [p for o in scene.objects if not o.is_floor and o.mesh.report.closed for p in placed_around(o, eye)]
     for obj in objs:
-        world = obj.world_positions()
-        if not (np.all(eye > world.min(axis=0)) and np.all(eye < world.max(axis=0))):
+        box = obj.world_box()  # kept on the mesh per placement: no vertex touched on a warm frame
+        if box is None or not (np.all(eye > box[0]) and np.all(eye < box[1])):
             continue  # the eye is outside the object's box
-        corners = world[np.asarray(obj.mesh.triangles)]
+        corners = obj.world_positions()[np.asarray(obj.mesh.triangles)]
         if abs(abs(winding_number(eye, corners)) - 1.0) > WINDING_TOLERANCE:
             continue
         if float(point_triangle_distance(eye, corners).min()) > reach:

@@ -25,6 +25,12 @@ from .frame import VolumeFrame
 from .instanced import InstancedVolumes, instance_texels
 from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, light_params
 
+PACK = 4
+"""Light samples counted into one soft-shadow count target (RGBA32F, a channel each, chosen by the colour
+mask) and resolved together: the resolve's per-pixel total of the samples' weights, and the full-screen pass
+itself, come once for four samples (2M triangles, a sun and a spot of 8 samples each: the resolves of an F12
+239 -> 66 ms)."""
+
 KEPT_INSTANCED_SETS = 4
 """Vertex buffers of an instanced caster's instance sets (z-pass / z-fail selections) kept per light sample."""
 
@@ -184,6 +190,7 @@ def face_signs(f: VolumeFrame, caster: Caster, light_index: int, params: LightPa
     duplicates) share the texture, and each needs its own signs."""
     vm = caster.mesh
     gpu.state.blend_set("NONE")
+    gpu.state.color_mask_set(True, True, True, True)
     with vm.sign_fb.bind():
         gpu.state.viewport_set(0, 0, vm.signs.width, vm.signs.height)
         f.signer.bind()
@@ -192,8 +199,9 @@ def face_signs(f: VolumeFrame, caster: Caster, light_index: int, params: LightPa
         vm.sign_points(f.signer).draw(f.signer)
 
 
-def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool) -> None:
-    """Every edge record and caster triangle of every caster, instanced; signs from a GPU pass."""
+def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool, mask=(True,) * 4) -> None:
+    """Every edge record and caster triangle of every caster, instanced; signs from a GPU pass; ``mask``: the
+    count target's channels written."""
     sh, (quad, caps) = f.shader, f.template
     pcs = iface.VOLUME_PUSH_CONSTANTS
     for c in f.casters:
@@ -205,6 +213,7 @@ def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool) -> None:
         face_signs(f, c, light_index, params)
         gpu.state.viewport_set(0, 0, *f.size)
         gpu.state.blend_set("ADDITIVE_PREMULT")
+        gpu.state.color_mask_set(*mask)
         sh.bind()
         sh.uniform_block("vol", volume_ubo(f, c, light_index, params, iface.COUNT_FOG if fog else iface.COUNT_ZFAIL))
         for name, tex in zip(iface.VOLUME_SAMPLERS, (vm.vertices, vm.signs, vm.triangles, vm.records)):
@@ -229,25 +238,32 @@ def _all_edges_figures(f: VolumeFrame, light_index: int) -> None:
 # -- one pass --------------------------------------------------------------------------------------
 
 
-def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=None) -> None:
+def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=None, channel=None) -> None:
     """Clear ``fb`` and add every caster's volume faces into it (``fog``: the debug fog count).
 
-    ``volumes``: the silhouette method's plan for ``light``; all-edges plans on the GPU."""
+    ``volumes``: the silhouette method's plan for ``light``; all-edges plans on the GPU.  ``channel``: soft
+    shadows' packed target (:data:`PACK`): only that channel is written, and only channel 0's pass clears."""
+    mask = (True,) * 4 if channel is None else tuple(c == channel for c in range(4))
     with fb.bind():
         gpu.state.viewport_set(0, 0, *f.size)
-        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-        if f.silhouette:
-            gpu.state.blend_set("ADDITIVE_PREMULT")
-            try:
-                draw_silhouettes(f, light_index, volumes, fog)
-            finally:
-                if f.can_clip:
-                    gpu.state.clip_distances_set(0)
-        else:
-            draw_all_edges(f, light_index, light, fog)
-            if not fog:
-                _all_edges_figures(f, light_index)
-        gpu.state.blend_set("NONE")
+        if not channel:
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        try:
+            if f.silhouette:
+                gpu.state.blend_set("ADDITIVE_PREMULT")
+                gpu.state.color_mask_set(*mask)
+                try:
+                    draw_silhouettes(f, light_index, volumes, fog)
+                finally:
+                    if f.can_clip:
+                        gpu.state.clip_distances_set(0)
+            else:
+                draw_all_edges(f, light_index, light, fog, mask)
+                if not fog:
+                    _all_edges_figures(f, light_index)
+        finally:
+            gpu.state.color_mask_set(True, True, True, True)
+            gpu.state.blend_set("NONE")
 
 
 _NO_SAMPLES: dict = gpu_util.register_cache("shadow_volume.no_samples", {})
@@ -274,12 +290,19 @@ def sample_block(light, points) -> gpu.types.GPUUniformBuf:
     return gpu.types.GPUUniformBuf(rec.tobytes())
 
 
-def resolve(f: VolumeFrame, counts, target_fb, weight: float, soft: bool, samples=None, index: int = -1) -> None:
+def resolve(
+    f: VolumeFrame, counts, target_fb, weight: float, soft: bool, samples=None, index: int = -1, channels: int = 1
+) -> None:
     """Count != 0 -> shadowed: write (``soft``: add) ``weight`` where lit into the light's layer; with
-    ``samples`` (the light's SampleBlock buffer) the ``index``-th sample's per-pixel share instead."""
+    ``samples`` (the light's SampleBlock buffer) the per-pixel shares of samples ``index`` to
+    ``index + channels - 1``, whose counts are ``counts``' channels 0.. (:data:`PACK`) instead."""
     sh, pcs = f.resolve, iface.RESOLVE_PUSH_CONSTANTS
     sh.bind()
-    gpu_util.set_push_constants(sh, pcs, pcs.values(weight=weight, sample_index=index if samples is not None else -1))
+    gpu_util.set_push_constants(
+        sh,
+        pcs,
+        pcs.values(weight=weight, sample_index=index if samples is not None else -1, channels=channels),
+    )
     sh.uniform_block("sample_data", samples if samples is not None else _no_samples())
     sh.uniform_sampler("counts", counts)
     sh.uniform_sampler("g_position", f.gbuf.position)

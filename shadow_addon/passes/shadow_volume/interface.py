@@ -109,7 +109,8 @@ INSTANCE_TEXELS = 16
 4 columns, the depth row, the light in mesh coordinates, the 6 clip planes (mesh coordinates), 4 unused."""
 RESOLVE_PUSH_CONSTANTS = PushConstants(
     Uniform("FLOAT", "weight", "share of the light this sample stands for where samples are not weighed"),
-    Uniform("INT", "sample_index", "soft shadows: this pass's entry of sample_data, weighed per pixel; -1: weight"),
+    Uniform("INT", "sample_index", "soft shadows: sample_data entry of channel 0, weighed per pixel; -1: weight"),
+    Uniform("INT", "channels", "soft shadows: samples sample_index.. whose counts are channels 0.. of counts (1-4)"),
 )
 
 SAMPLE_KIND = {"direction": 0, "sphere": 1, "area": 2}

@@ -169,6 +169,7 @@ class ShadowVolume(Technique):
         super().__init__(renderer)
         self._size = None
         self._counts = self._count_fb = None
+        self._packed = self._packed_fb = None
         self._layers_tex = self._layers_fb = None
         self._visibility = None
         self._layer_fbs: list = []
@@ -183,7 +184,7 @@ class ShadowVolume(Technique):
         if self._size != (width, height, layers):
             self._counts = gpu_util.new_texture((width, height), "shadow-volume counts", format="R32F")
             self._count_fb = gpu.types.GPUFrameBuffer(color_slots=(self._counts,))
-            self._layers_tex = self._layers_fb = None
+            self._packed = self._packed_fb = self._layers_tex = self._layers_fb = None
             self._visibility = gpu_util.new_texture((width, height), "shadow volumes", layers=layers, format="R16F")
             self._layer_fbs = [
                 gpu.types.GPUFrameBuffer(color_slots=(compat.layer_attachment(self._visibility, i),))
@@ -191,6 +192,14 @@ class ShadowVolume(Technique):
             ]
             self._size = (width, height, layers)
         return self._visibility
+
+    def _packed_target(self):
+        """Soft shadows' count target: RGBA32F, four light samples' counts at once (one per channel)."""
+        if self._packed is None:
+            w, h, _ = self._size
+            self._packed = gpu_util.new_texture((w, h), "shadow-volume sample counts", format="RGBA32F")
+            self._packed_fb = gpu.types.GPUFrameBuffer(color_slots=(self._packed,))
+        return self._packed, self._packed_fb
 
     def _debug_target(self):
         if self._layers_tex is None:
@@ -216,6 +225,7 @@ class ShadowVolume(Technique):
 
     def free(self) -> None:
         self._counts = self._count_fb = self._layers_tex = self._layers_fb = self._visibility = None
+        self._packed = self._packed_fb = None
         self._layer_fbs = []
         self._ubos = {}
         self._template = None
@@ -352,6 +362,8 @@ class ShadowVolume(Technique):
                 self._layer_fbs[i].clear(color=(0.0, 0.0, 0.0, 0.0))
         volumes = None
         samples = counting.sample_block(light, points) if soft else None
+        counts, fb = self._packed_target() if soft else (self._counts, self._count_fb)
+        pack = counting.PACK if soft else 1
         for k, sample in enumerate(points):
             if f.silhouette:
                 volumes = self._plan(f, sample)
@@ -359,14 +371,21 @@ class ShadowVolume(Technique):
                     f.figures.quads[i] += v.quads
                     f.figures.caps[i] += v.caps
                     f.figures.counting[i].update(v.countings)
-            counting.count_pass(f, self._count_fb, i, sample, False, volumes)
-            counting.resolve(f, self._counts, self._layer_fbs[i], 1.0 / len(points), soft, samples, k)
+            counting.count_pass(f, fb, i, sample, False, volumes, channel=k % pack if soft else None)
+            if k % pack == pack - 1 or k == len(points) - 1:
+                first = k - k % pack
+                counting.resolve(f, counts, self._layer_fbs[i], 1.0 / len(points), soft, samples, first, k - first + 1)
         if f.settings["debug"]:
             self._debug_light(f, i, light, volumes, soft)
 
     def _debug_light(self, f: VolumeFrame, i: int, light, volumes, soft: bool) -> None:
         """debug: read back the light's (last sample's) counts and count its volumes as fog."""
-        f.counts.append(gpu_util.read_framebuffer_layer(self._count_fb, *f.size))
+        if soft:  # the last sample's channel of the packed counts
+            last = f.figures.samples[i] - 1
+            packed = gpu_util.read_framebuffer_layer(self._packed_target()[1], *f.size, channels=4)
+            f.counts.append(np.ascontiguousarray(packed[..., last % counting.PACK]))
+        else:
+            f.counts.append(gpu_util.read_framebuffer_layer(self._count_fb, *f.size))
         fb = self._debug_target()
         if f.silhouette and soft:
             volumes = self._plan(f, light)
