@@ -414,6 +414,7 @@ class ShadowVolume(Technique):
             "gpu_bytes": int(
                 sum(vm.bytes for vm in meshes)
                 + gpu_util.texture_bytes(self._counts)
+                + (gpu_util.texture_bytes(self._packed) if self._packed is not None else 0)
                 + gpu_util.texture_bytes(self._visibility, max(len(f.lights), 1))
             ),
             "warnings": [
