@@ -103,6 +103,9 @@ def _child(zip_path: str, out_dir: str, persistent: str = "0") -> None:
         bpy.ops.render.render()  # the first render reads everything
         rec["first"] = dict(state.RENDER_JOB.last)
         bpy.ops.render.render()
+        for again in ("third", "fourth"):
+            bpy.ops.render.render()
+            rec[again] = dict(state.RENDER_JOB.last)
 
     @check("unchanged")
     def _():
@@ -318,6 +321,9 @@ def test_a_kept_depsgraph_keeps_the_scene_and_places_moved_objects_anew(session)
     rec, _ = session
     jobs = {label: _step(session, label)[0]["job"] for label in STEPS}
     if rec["persistent"]:
+        for again in ("third", "fourth"):  # F12 after unchanged F12: each takes the kept scene, none reads it
+            counts = {k: v for k, v in rec[again].items() if k.startswith("scenes_")}
+            assert counts.get("scenes_kept") == 1 and not counts.get("scenes_read"), (again, counts)
         assert jobs["unchanged"].get("scenes_kept") == 1 and "scenes_read" not in jobs["unchanged"], jobs["unchanged"]
         assert jobs["moved"].get("scenes_patched") == 1 and "scenes_read" not in jobs["moved"], jobs["moved"]
         rest = STEPS[2:]

@@ -121,6 +121,7 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
 
     def _render(self, depsgraph, bl_scene, width, height, result) -> None:
         self.update_stats("Shadow Toolkit", "Syncing scene")
+        cache = None
         try:
             renderer, cache = state.RENDER_JOB.frame(
                 f"{bl_scene.name}/{depsgraph.view_layer.name}",
@@ -133,6 +134,8 @@ class SHADOWTK_RenderEngine(bpy.types.RenderEngine):
             self.update_stats("Shadow Toolkit", f"Rendering {bl_scene.shadow_toolkit.technique} at {width}x{height}")
             frame = req.render(renderer)
         except Exception as exc:  # noqa: BLE001 - reported in the render window / console, no traceback
+            if cache is not None:  # the next F12 reads the scene afresh
+                cache.kept.clear()
             self.report({"ERROR"}, request.first_line(exc))
             return
         self.update_progress(0.9)

@@ -8,7 +8,7 @@ every object instance each time (2,000 objects: a fifth of a warm shadow-map F12
 skips that walk when the updates are only moves of mesh objects the last scene holds once, from no instancer,
 and patches their matrices.  Anything else (a geometry, material, light, camera, world or scene edit, an
 instancer moved, a frame, size or view layer of its own) reads the scene afresh, as does the frame after a
-failed one: the kept scene is taken (and dropped) before each frame and kept again only once a frame was read.
+failed one: the engine drops the kept scene when a frame fails, and a scene is kept only once it was read whole.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class KeptScene:
 
     def take(self, key, updates):
         """The scene for ``key`` after ``updates`` (``depsgraph.updates``), or None: read it afresh (and
-        :meth:`keep` it).  The kept scene is dropped either way until :meth:`keep`."""
+        :meth:`keep` it); the scene taken stays kept for the next F12 (a failed frame clears it)."""
         scene, kept_key, single = self.scene, self.key, self.single
         self.clear()
         if scene is None or kept_key != key:
@@ -58,17 +58,18 @@ class KeptScene:
         moved = moved_objects(updates)
         if moved is None or any(name not in single for name in moved):
             return None
-        if not moved:
-            self.stats["scenes_kept"] += 1
-            return dataclasses.replace(scene, objects=list(scene.objects), warnings=list(scene.warnings))
-        objects = list(scene.objects)
-        for name, ev in moved.items():
-            k = single[name]
-            objects[k] = dataclasses.replace(objects[k], matrix=sync.matrix_np(ev.matrix_world))
-        patched = dataclasses.replace(scene, objects=objects, warnings=list(scene.warnings))
-        sync.frame_scene(patched)
-        self.stats["scenes_patched"] += 1
-        return patched
+        if moved:
+            objects = list(scene.objects)
+            for name, ev in moved.items():
+                k = single[name]
+                objects[k] = dataclasses.replace(objects[k], matrix=sync.matrix_np(ev.matrix_world))
+            scene = dataclasses.replace(scene, objects=objects, warnings=list(scene.warnings))
+            sync.frame_scene(scene)
+        self.stats["scenes_patched" if moved else "scenes_kept"] += 1
+        # kept again at once (its objects are where they were, so ``single`` holds): the next unchanged F12 takes
+        # it too.  The frame gets copies of the lists, so what a frame adds to them is not kept
+        self.scene, self.key, self.single = scene, key, single
+        return dataclasses.replace(scene, objects=list(scene.objects), warnings=list(scene.warnings))
 
     def keep(self, key, scene, origins: list) -> None:
         """Keep ``scene`` (read for ``key``); ``origins``: per object of it ``(original name, from an instancer)``,
