@@ -18,6 +18,7 @@ Nothing here imports Blender or the GPU.
 from __future__ import annotations
 
 import dataclasses
+import operator
 
 import numpy as np
 
@@ -83,3 +84,38 @@ def group_instances(scene, min_count: int | None = None):
         return scene
     out = [first[i] if i in first else o for i, o in enumerate(objs) if i in first or i not in members]
     return dataclasses.replace(scene, objects=out)
+
+
+class InstanceGrouper:
+    """:func:`group_instances` with the last answer kept: a scene whose objects are the very objects of the last
+    call's, in the same order (an unchanged viewport redraw or an F12 on a kept depsgraph,
+    :class:`~shadow_addon.bridge.incremental.KeptScene`), gets the last grouping again without the keys and the
+    matrix stacks being made anew (10,000 instances: about 0.4 s of Python a frame), and the same instanced
+    objects, so what the passes keep per object still holds.  Scene objects are never changed in place (a moved
+    object is a new one), which is what makes identity enough.  ``stats``: ``grouped`` / ``reused``."""
+
+    def __init__(self):
+        self._objects: list = []
+        self._out: list | None = None  # the grouped objects; None: nothing grouped (the scene was returned)
+        self._min: int | None = None
+        self.stats = {"grouped": 0, "reused": 0}
+
+    def clear(self) -> None:
+        self._objects, self._out, self._min = [], None, None
+
+    def __call__(self, scene, min_count: int | None = None):
+        objs = scene.objects
+        same = (
+            self._min == min_count
+            and len(objs) == len(self._objects)
+            and len(objs) > 0
+            and all(map(operator.is_, objs, self._objects))
+        )
+        if same:
+            self.stats["reused"] += 1
+            return scene if self._out is None else dataclasses.replace(scene, objects=list(self._out))
+        out = group_instances(scene, min_count)
+        self.stats["grouped"] += 1
+        self._objects, self._min = list(objs), min_count
+        self._out = None if out is scene else list(out.objects)
+        return out

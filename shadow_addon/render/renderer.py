@@ -97,6 +97,7 @@ class Renderer:
         self._target: composite.Target | None = None
         self._techniques: dict[str, technique_registry.Technique] = {}
         self._factor: composite.FactorTarget | None = None
+        self._group = instancing.InstanceGrouper()
         self.passes_run: Counter = Counter()
         """Passes run (``gbuffer``, each technique, ``composite``, ``factor``); an idle overlay redraw adds none."""
         _LIVE.add(self)
@@ -113,6 +114,7 @@ class Renderer:
         for tech in self._techniques.values():
             tech.free()
         self._techniques.clear()
+        self._group.clear()
         self.resources.free()
         if self._gbuffer is not None:
             self._gbuffer.free()
@@ -188,7 +190,7 @@ class Renderer:
         label = technique_registry.technique_label(names)
         resolved = {n: technique_registry.REGISTRY[n].resolve((settings or {}).get(n)) for n in names}
         warnings = list(getattr(scene, "warnings", []))
-        scene = instancing.group_instances(scene)  # copies of one mesh: one instanced object (one draw per pass)
+        scene = self._group(scene)  # copies of one mesh: one instanced object (one draw per pass; instancing.py)
         if not scene.lights:
             warnings.append("the scene has no lights: rendering ambient light only")
         timer = gpu_util.Timer(enabled=timings)

@@ -17,7 +17,7 @@ from shadow_addon.core.mesh import floor_mesh
 from shadow_addon.core.scene import CameraSpec, Scene, SceneObject
 from shadow_addon.core.synthetic import sphere
 from shadow_addon.core.view import look_at
-from shadow_addon.render.instancing import group_instances
+from shadow_addon.render.instancing import InstanceGrouper, group_instances
 
 
 def _moved(x, y=0.0, mirror=False):
@@ -54,6 +54,27 @@ def test_copies_of_one_mesh_become_one_instanced_object():
     back = expand_instances(grouped)
     assert sorted(o.matrix.tobytes() for o in back.objects) == sorted(o.matrix.tobytes() for o in scene.objects)
     assert all(o.instances is None for o in back.objects)
+
+
+def test_the_grouper_gives_the_same_instanced_objects_for_the_same_objects_and_regroups_a_change():
+    import dataclasses
+
+    scene = _scene()
+    grouper = InstanceGrouper()
+    first = grouper(scene, min_count=3)
+    again = grouper(dataclasses.replace(scene, objects=list(scene.objects)), min_count=3)
+    assert grouper.stats == {"grouped": 1, "reused": 1}
+    assert again.objects is not first.objects and all(a is b for a, b in zip(again.objects, first.objects))
+    assert len(again.objects) == len(first.objects)
+    # one copy moved (a new object, as KeptScene makes it): grouped anew, the moved matrix in the instances
+    objs = list(scene.objects)
+    objs[2] = dataclasses.replace(objs[2], matrix=_moved(2, 9.0))
+    moved = grouper(dataclasses.replace(scene, objects=objs), min_count=3)
+    assert grouper.stats["grouped"] == 2
+    assert moved.objects[0] is not first.objects[0] and moved.objects[0].instances[2][1, 3] == 9.0
+    # another min_count, or a scene that groups nothing, is not taken for the last one
+    assert grouper(scene, min_count=20) is scene and grouper.stats["grouped"] == 3
+    assert grouper(scene, min_count=20) is scene and grouper.stats["reused"] == 2
 
 
 def test_world_positions_and_placements_cover_every_instance():
