@@ -91,31 +91,37 @@ class InstanceGrouper:
     call's, in the same order (an unchanged viewport redraw or an F12 on a kept depsgraph,
     :class:`~shadow_addon.bridge.incremental.KeptScene`), gets the last grouping again without the keys and the
     matrix stacks being made anew (10,000 instances: about 0.4 s of Python a frame), and the same instanced
-    objects, so what the passes keep per object still holds.  Scene objects are never changed in place (a moved
-    object is a new one), which is what makes identity enough.  ``stats``: ``grouped`` / ``reused``."""
+    objects, so what the passes keep per object still holds.  "The very objects" means the same object with the
+    same attribute values (by identity: a matrix, mesh or material list assigned anew, as a test or a script
+    moving ``obj.matrix = ...`` does, groups again; an array edited in place is not seen, as everywhere the core
+    keys on identity).  ``stats``: ``grouped`` / ``reused``."""
 
     def __init__(self):
         self._objects: list = []
+        self._state: list = []  # each object's attribute values when it was grouped
         self._out: list | None = None  # the grouped objects; None: nothing grouped (the scene was returned)
         self._min: int | None = None
         self.stats = {"grouped": 0, "reused": 0}
 
     def clear(self) -> None:
-        self._objects, self._out, self._min = [], None, None
+        self._objects, self._state, self._out, self._min = [], [], None, None
 
     def __call__(self, scene, min_count: int | None = None):
         objs = scene.objects
+        min_count = MIN_INSTANCES if min_count is None else int(min_count)  # (read now: a test may change it)
+        state = [tuple(o.__dict__.values()) for o in objs]
         same = (
             self._min == min_count
             and len(objs) == len(self._objects)
             and len(objs) > 0
             and all(map(operator.is_, objs, self._objects))
+            and all(len(a) == len(b) and all(map(operator.is_, a, b)) for a, b in zip(state, self._state))
         )
         if same:
             self.stats["reused"] += 1
             return scene if self._out is None else dataclasses.replace(scene, objects=list(self._out))
         out = group_instances(scene, min_count)
         self.stats["grouped"] += 1
-        self._objects, self._min = list(objs), min_count
+        self._objects, self._state, self._min = list(objs), state, min_count
         self._out = None if out is scene else list(out.objects)
         return out

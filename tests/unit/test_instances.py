@@ -75,6 +75,11 @@ def test_the_grouper_gives_the_same_instanced_objects_for_the_same_objects_and_r
     # another min_count, or a scene that groups nothing, is not taken for the last one
     assert grouper(scene, min_count=20) is scene and grouper.stats["grouped"] == 3
     assert grouper(scene, min_count=20) is scene and grouper.stats["reused"] == 2
+    # the same object with a matrix assigned anew (a script's ``obj.matrix = ...``) is grouped anew too
+    grouper(scene, min_count=3)
+    scene.objects[4].matrix = _moved(4, -7.0)
+    again = grouper(scene, min_count=3)
+    assert grouper.stats == {"grouped": 5, "reused": 2} and again.objects[0].instances[4][1, 3] == -7.0
 
 
 def test_world_positions_and_placements_cover_every_instance():
