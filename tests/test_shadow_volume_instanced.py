@@ -52,6 +52,18 @@ def _frame(scene, renderer, settings):
             r.free()
 
 
+def _assert_same_where_lit(scene, a, b):
+    """The visibility passes are equal wherever each light lights anything (inside a spot's cone, whatever the
+    normal): an instance out of a spot's reach is culled, and a culled instance may still be drawn inside a run of
+    its neighbours' quads (``instanced.quad_runs``), which darkens only points the spot does not light."""
+    from shadow_addon.core.scene import light_mask
+
+    assert np.any(a.passes["visibility"] != 1.0)
+    for i, light in enumerate(scene.lights):
+        reach = light_mask(light, a.passes["position"], a.passes["normal"], min_ndotl=-2.0)
+        np.testing.assert_array_equal(a.passes["visibility"][i][reach], b.passes["visibility"][i][reach])
+
+
 @pytest.mark.parametrize("camera", [None, "low"])
 @pytest.mark.parametrize("counting", ["auto", "z-fail"])
 @pytest.mark.parametrize("types", [("sun", "spot"), ("point",)])
@@ -70,8 +82,11 @@ def test_instanced_volumes_equal_the_instances_cast_one_by_one(gpu_ready, types,
         assert "mixed" in b["counting_per_light"]
     else:
         assert set(b["counting_per_light"]) == {"z-pass"}
-    assert a["volumes_planned"] == b["volumes_planned"] == 400 * len(types)
-    np.testing.assert_array_equal(inst.passes["visibility"], single.passes["visibility"])
+    # the instanced light space is planned for every instance; one by one, a caster out of the spot's cone is
+    # not planned at all (planning.out_of_reach: it cannot darken what the spot lights)
+    assert b["volumes_planned"] == 400 * len(types)
+    assert (a["volumes_planned"] < b["volumes_planned"]) if "spot" in types else a["volumes_planned"] == 400
+    _assert_same_where_lit(scene, inst, single)
     np.testing.assert_array_equal(inst.color, single.color)
     if camera is None:
         oracle = Oracle(scene)
@@ -95,7 +110,7 @@ def test_camera_only_redraw_of_instances_plans_and_uploads_nothing(gpu_ready, mo
             fresh = _render(scene, 8, monkeypatch)
             np.testing.assert_array_equal(frame.passes["visibility"], fresh.passes["visibility"])
             single = _render(scene, 8, monkeypatch, one_by_one=True)
-            np.testing.assert_array_equal(frame.passes["visibility"], single.passes["visibility"])
+            _assert_same_where_lit(scene, frame, single)
         scene.objects[3].matrix = scene.objects[3].matrix @ np.diag([1.0, 1.0, 1.2, 1.0])
         info = _render(scene, 8, monkeypatch, renderer=r).info[TECH]
         assert info["volumes_planned"] > 0  # a moved instance plans its object again

@@ -207,6 +207,64 @@ def test_zpass_hull_is_conservative():
     assert said_outside > 100 and caught > 20  # the test does say "outside" often, and catches boxes in the way
 
 
+def _lit_points(light, rng, n=300):
+    """Points ``light`` lights (a spot: inside its cone; an area light: in front of its plane), within 8 m."""
+    pts = light.position + rng.uniform(-8.0, 8.0, (20 * n, 3))
+    d = pts - light.position
+    if light.type == "spot":
+        keep = d @ light.direction > np.linalg.norm(d, axis=1) * light.cos_outer
+    else:
+        keep = d @ light.direction > 0.0
+    return pts[keep][:n]
+
+
+def _emitter_points(light, rng, n=40):
+    """Points of the light's shape a shadow ray may end at: a spot's sphere, an area light's rectangle."""
+    if light.type == "spot":
+        u = rng.normal(size=(n, 3))
+        u *= (rng.random((n, 1)) ** (1 / 3)) * light.radius / np.linalg.norm(u, axis=1, keepdims=True)
+        return light.position + u
+    t = light.tangent
+    b = np.cross(light.direction, t)
+    uv = rng.uniform(-0.5, 0.5, (n, 2))
+    return light.position + uv[:, :1] * light.size[0] * t + uv[:, 1:] * light.size[1] * b
+
+
+@pytest.mark.parametrize("kind", ["spot", "area"])
+def test_out_of_reach_leaves_out_only_boxes_no_shadow_ray_of_a_lit_point_meets(kind):
+    """A box said out of the light's reach meets no segment from a point the light lights to a point of its
+    shape (a spot with a radius: its sphere; an area light: its emitter); the test does leave boxes out, and
+    keeps the ones in the way.  Suns and point lights reach everywhere."""
+    rng = np.random.default_rng(11)
+    said_out = kept_in_way = 0
+    for trial in range(120):
+        if kind == "spot":
+            light = Light(
+                "spot", rng.normal(size=3), rng.normal(size=3), spot_angle=rng.uniform(0.3, 2.8),
+                radius=(0.0, 0.3, 1.0)[trial % 3],
+            )  # fmt: skip
+        else:
+            direction = rng.normal(size=3)
+            tangent = np.cross(direction, rng.normal(size=3))
+            light = Light(
+                "area", rng.normal(size=3), direction, size=(1.5, 0.7), tangent=tangent / np.linalg.norm(tangent)
+            )
+        centres = light.position + rng.uniform(-6.0, 6.0, (12, 3))
+        halves = rng.uniform(0.05, 1.0, (12, 3))
+        boxes = [(c - h, c + h) for c, h in zip(centres, halves)]
+        out = planning.out_of_reach(light, np.stack([box_corners(lo, hi, np.eye(4)) for lo, hi in boxes]))
+        lit, ends = _lit_points(light, rng), _emitter_points(light, rng)
+        for (lo, hi), o in zip(boxes, out):
+            hit = any(_segment_hits_box(p, np.append(e, 1.0), lo, hi) for p in lit[:60] for e in ends[:8])
+            assert not (o and hit), (trial, lo, hi)
+            said_out += bool(o)
+            kept_in_way += hit
+    assert said_out > 150 and kept_in_way > 100
+    corners = box_corners(np.full(3, 5.0), np.full(3, 6.0), np.eye(4))[None]
+    for other in (Light("sun", np.zeros(3), (0.0, 0.0, -1.0)), Light("point", np.zeros(3), (0.0, 0.0, -1.0))):
+        assert not planning.out_of_reach(other, corners).any()
+
+
 def test_near_rectangle_and_volume_projection():
     view = _camera()
     quad = near_rectangle(view)

@@ -23,7 +23,7 @@ from ...core import gpu_util
 from . import interface as iface
 from .frame import VolumeFrame
 from .instanced import InstancedVolumes, instance_texels
-from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, light_params
+from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, box_corners, light_params, out_of_reach
 
 PACK = 4
 """Light samples counted into one soft-shadow count target (RGBA32F, a channel each, chosen by the colour
@@ -199,15 +199,19 @@ def face_signs(f: VolumeFrame, caster: Caster, light_index: int, params: LightPa
         vm.sign_points(f.signer).draw(f.signer)
 
 
-def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool, mask=(True,) * 4) -> None:
+def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool, mask=(True,) * 4, reach=None) -> list:
     """Every edge record and caster triangle of every caster, instanced; signs from a GPU pass; ``mask``: the
-    count target's channels written."""
+    count target's channels written; casters :func:`.planning.out_of_reach` of ``reach`` are left out.  Returns
+    the casters drawn."""
     sh, (quad, caps) = f.shader, f.template
     pcs = iface.VOLUME_PUSH_CONSTANTS
-    for c in f.casters:
+    casters = [c for c in f.casters if c.mesh.n_instances]
+    if casters:
+        corners = np.stack([box_corners(c.mesh.lo, c.mesh.hi, c.obj.matrix) for c in casters])
+        dark = out_of_reach(light if reach is None else reach, corners)
+        casters = [c for c, d in zip(casters, dark) if not d]
+    for c in casters:
         vm = c.mesh
-        if vm.n_instances == 0:
-            continue
         params = light_params(vm, c.obj.matrix, light, f.settings["casters"])
         f.figures.modes.add("front" if params.front else "both")
         face_signs(f, c, light_index, params)
@@ -225,10 +229,11 @@ def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool, mask=(Tru
         if vm.n_instances > vm.n_records:
             gpu_util.set_push_constants(sh, pcs, pcs.values(instance_offset=vm.n_records))
             caps.draw_instanced(sh, instance_start=0, instance_count=vm.n_instances - vm.n_records)
+    return casters
 
 
-def _all_edges_figures(f: VolumeFrame, light_index: int) -> None:
-    fig, meshes = f.figures, [c.mesh for c in f.casters]
+def _all_edges_figures(f: VolumeFrame, light_index: int, casters: list) -> None:
+    fig, meshes = f.figures, [c.mesh for c in casters]
     fig.counting[light_index].add("z-fail")
     fig.draws[light_index] += 3 * sum(vm.n_instances > 0 for vm in meshes)
     fig.quads[light_index] += sum(vm.n_records for vm in meshes)
@@ -238,11 +243,13 @@ def _all_edges_figures(f: VolumeFrame, light_index: int) -> None:
 # -- one pass --------------------------------------------------------------------------------------
 
 
-def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=None, channel=None) -> None:
+def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=None, channel=None, reach=None) -> None:
     """Clear ``fb`` and add every caster's volume faces into it (``fog``: the debug fog count).
 
-    ``volumes``: the silhouette method's plan for ``light``; all-edges plans on the GPU.  ``channel``: soft
-    shadows' packed target (:data:`PACK`): only that channel is written, and only channel 0's pass clears."""
+    ``volumes``: the silhouette method's plan for ``light``; all-edges plans on the GPU and leaves out the
+    casters :func:`.planning.out_of_reach` of ``reach`` (the real light of the sample ``light``; None: itself).
+    ``channel``: soft shadows' packed target (:data:`PACK`): only that channel is written, and only channel 0's
+    pass clears."""
     mask = (True,) * 4 if channel is None else tuple(c == channel for c in range(4))
     with fb.bind():
         gpu.state.viewport_set(0, 0, *f.size)
@@ -258,9 +265,9 @@ def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=N
                     if f.can_clip:
                         gpu.state.clip_distances_set(0)
             else:
-                draw_all_edges(f, light_index, light, fog, mask)
+                drawn = draw_all_edges(f, light_index, light, fog, mask, light if reach is None else reach)
                 if not fog:
-                    _all_edges_figures(f, light_index)
+                    _all_edges_figures(f, light_index, drawn)
         finally:
             gpu.state.color_mask_set(True, True, True, True)
             gpu.state.blend_set("NONE")

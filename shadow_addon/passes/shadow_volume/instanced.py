@@ -302,11 +302,16 @@ class InstancedVolumes:
         return {name for name, on in (("front", front.any()), ("both", (~front).any())) if on}
 
 
-def plan_instanced(caster, ls: InstancedLightSpace, light, near_quad, vp, radius: float) -> InstancedVolumes:
-    """The camera's part of one instanced caster's volumes: z-pass or z-fail per instance, culled ones."""
+def plan_instanced(
+    caster, ls: InstancedLightSpace, light, near_quad, vp, radius: float, reach=None
+) -> InstancedVolumes:
+    """The camera's part of one instanced caster's volumes: z-pass or z-fail per instance, culled ones (out of
+    the view, or :func:`~.planning.out_of_reach` of ``reach``, the real light of the sample ``light``)."""
+    from .planning import out_of_reach
+
     corners = instance_corners(ls.mesh, caster.matrices)
     zp = zpass_rows(corners, near_quad, light, radius)
-    seen = reaches_view(corners, vp, light, radius)
+    seen = reaches_view(corners, vp, light, radius) & ~out_of_reach(light if reach is None else reach, corners)
     zpass, zfail = np.flatnonzero(zp & seen), np.flatnonzero(~zp & seen)
     counts = ls.starts[1:] - ls.starts[:-1]
     quads = int(counts[zpass].sum() + counts[zfail].sum())
@@ -331,8 +336,11 @@ def instance_texels(vp, view_matrix, matrices, light_obj, clip, texels: int, wid
     return out.reshape(rows, per_row * texels, 4)
 
 
-def plan_instanced_casters(casters, light, near_quad, vp, radius: float, casters_mode: str, cache=None) -> list:
-    """:class:`InstancedVolumes` of every :class:`InstancedCaster` for one light (sample); ``cache`` (the
+def plan_instanced_casters(
+    casters, light, near_quad, vp, radius: float, casters_mode: str, cache=None, reach=None
+) -> list:
+    """:class:`InstancedVolumes` of every :class:`InstancedCaster` for one light (sample) (``reach``: the real
+    light, see :func:`plan_instanced`); ``cache`` (the
     technique's :class:`.planning.VolumeCache`) keeps each one's :class:`InstancedLightSpace` between frames,
     keyed by the mesh content, every instance's matrix, the light and ``casters``."""
     from .planning import light_key
@@ -348,5 +356,5 @@ def plan_instanced_casters(casters, light, near_quad, vp, radius: float, casters
             ls = InstancedLightSpace(c.mesh, c.matrices, light, casters_mode)
             if cache is not None:
                 cache.put(key, ls)
-        out.append(plan_instanced(c, ls, light, near_quad, vp, radius))
+        out.append(plan_instanced(c, ls, light, near_quad, vp, radius, reach))
     return out

@@ -10,6 +10,7 @@ imports nothing of Blender, so it is tested without a GPU (``tests/unit/test_sha
 - per object and light: :func:`light_params` (front-only, edge-on tolerance, winding),
   every face's sign, the silhouette records with their multiplicities and the volume triangles
   grouped by weight (:meth:`SilhouettePlan.volume_triangles`), gathered by :func:`plan_silhouettes`;
+- casters out of a light's reach: :func:`out_of_reach` (a spot's cone, an area light's back);
 - the z-pass test: the near-plane rectangle (:func:`near_rectangle`), the hull of it and the
   light (:func:`zpass_hull`), the test of a box against it (:func:`outside_hull`), and the clip
   planes of the receivers' box (:func:`receiver_box_planes`);
@@ -189,6 +190,38 @@ def receiver_box_planes(boxes, near_quad: np.ndarray, radius: float, extra=()) -
         return None
     margin = ZPASS_MARGIN * radius
     return clip_box_planes(points.min(axis=0) - margin, points.max(axis=0) + margin)
+
+
+def out_of_reach(light, corners: np.ndarray) -> np.ndarray:
+    """(N,) bool: the box of each row of world ``corners`` (N, 8, 3) lies wholly where ``light`` (the real
+    light, not a sample of its shape) lights nothing, so nothing in it can darken a point the light lights: it
+    casts no volume for the light (nor for any sample of it).
+
+    A spot lights only inside its cone (the composite's smoothstep is 0 at ``cos_outer`` and beyond); a shadow
+    ray runs from such a point to a point of the light's sphere (radius ``r``), so it stays inside the cone of the
+    same axis and angle whose apex lies ``r / sin(half angle)`` behind the light (it holds the sphere and the
+    spot's cone, and is convex): a box whose bounding sphere misses that cone is left out.  An area light lights
+    only in front of its plane, and every shadow ray ends on its emitter, in that plane: a box wholly behind the
+    plane is left out.  Suns and point lights reach everywhere (nothing is left out)."""
+    corners = np.asarray(corners, np.float64)
+    n = len(corners)
+    if light.type == "area":
+        at = (corners - np.asarray(light.position, np.float64)) @ np.asarray(light.direction, np.float64)
+        span = np.linalg.norm(corners.max(axis=1) - corners.min(axis=1), axis=1)
+        return np.all(at < -1e-6 * np.maximum(span, 1e-12)[:, None], axis=1)
+    if light.type != "spot" or n == 0:
+        return np.zeros(n, bool)
+    half = float(light.spot_angle) / 2.0 + 1e-4  # (a margin against rounding at the cone's surface)
+    axis = np.asarray(light.direction, np.float64)
+    apex = np.asarray(light.position, np.float64) - axis * (float(light.radius) / np.sin(half))
+    centre = corners.mean(axis=1)
+    rho = np.linalg.norm(corners - centre[:, None], axis=2).max(axis=1) * (1.0 + 1e-6)
+    v = centre - apex
+    d = np.linalg.norm(v, axis=1)
+    far = d > rho
+    cos_t = np.clip((v @ axis) / np.where(far, d, 1.0), -1.0, 1.0)
+    reach = half + np.arcsin(np.clip(rho / np.where(far, d, 1.0), 0.0, 1.0))
+    return far & (np.arccos(cos_t) > reach)
 
 
 def box_corners(lo, hi, matrix) -> np.ndarray:
@@ -438,8 +471,11 @@ def volume_key(caster: Caster, lkey: tuple, casters_mode: str) -> tuple:
     return (caster.obj.mesh.key, np.asarray(caster.obj.matrix, np.float64).tobytes(), lkey, casters_mode)
 
 
-def plan_silhouettes(casters, light, near_quad, radius: float, casters_mode: str, cache=None) -> list[CasterVolumes]:
-    """Every caster's volume triangles for one light (sample): signs, silhouette, z-pass or z-fail.
+def plan_silhouettes(
+    casters, light, near_quad, radius: float, casters_mode: str, cache=None, reach=None
+) -> list[CasterVolumes]:
+    """Every caster's volume triangles for one light (sample): signs, silhouette, z-pass or z-fail; ``reach``
+    (the real light the sample is of; None: ``light``): casters :func:`out_of_reach` of it are left out.
 
     ``near_quad``: the near-plane rectangle when z-pass may be used (``counting=auto``, perspective),
     else None (z-fail with caps everywhere); ``casters``: :class:`Caster` whose ``mesh`` is a
@@ -448,6 +484,10 @@ def plan_silhouettes(casters, light, near_quad, radius: float, casters_mode: str
     frames; only the z-pass test (the camera's near plane against the light) runs again then."""
     hull = None if near_quad is None else zpass_hull(near_quad, light, ZPASS_MARGIN * radius)
     lkey = light_key(light) if cache is not None else None
+    if casters:
+        corners = np.stack([box_corners(c.mesh.lo, c.mesh.hi, c.obj.matrix) for c in casters])
+        dark = out_of_reach(light if reach is None else reach, corners)
+        casters = [c for c, d in zip(casters, dark) if not d]
     out = []
     for c in casters:
         ls = None

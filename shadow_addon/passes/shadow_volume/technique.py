@@ -337,14 +337,17 @@ class ShadowVolume(Technique):
             instanced=instanced_shader(can_clip) if silhouette else None,
         )
 
-    def _plan(self, f: VolumeFrame, light) -> list[planning.CasterVolumes]:
-        """silhouette: every caster's volume triangles for one light (sample), found with numpy."""
+    def _plan(self, f: VolumeFrame, light, reach=None) -> list[planning.CasterVolumes]:
+        """silhouette: every caster's volume triangles for one light (sample), found with numpy; ``reach``: the
+        real light of the sample (casters out of its reach cast nothing, :func:`.planning.out_of_reach`)."""
         start = time.perf_counter()
         plain = [c for c in f.casters if isinstance(c, Caster)]
         many = [c for c in f.casters if not isinstance(c, Caster)]
         mode = f.settings["casters"]
-        volumes = planning.plan_silhouettes(plain, light, f.near_quad, f.scene.radius, mode, cache=f.cache)
-        volumes += instanced.plan_instanced_casters(many, light, f.near_quad, f.vp, f.scene.radius, mode, f.cache)
+        volumes = planning.plan_silhouettes(plain, light, f.near_quad, f.scene.radius, mode, f.cache, reach)
+        volumes += instanced.plan_instanced_casters(
+            many, light, f.near_quad, f.vp, f.scene.radius, mode, f.cache, reach
+        )
         for v in volumes:
             f.figures.modes.update(v.modes)
         f.figures.cpu_seconds += time.perf_counter() - start
@@ -366,12 +369,12 @@ class ShadowVolume(Technique):
         pack = counting.PACK if soft else 1
         for k, sample in enumerate(points):
             if f.silhouette:
-                volumes = self._plan(f, sample)
+                volumes = self._plan(f, sample, light)
                 for v in volumes:
                     f.figures.quads[i] += v.quads
                     f.figures.caps[i] += v.caps
                     f.figures.counting[i].update(v.countings)
-            counting.count_pass(f, fb, i, sample, False, volumes, channel=k % pack if soft else None)
+            counting.count_pass(f, fb, i, sample, False, volumes, channel=k % pack if soft else None, reach=light)
             if k % pack == pack - 1 or k == len(points) - 1:
                 first = k - k % pack
                 counting.resolve(f, counts, self._layer_fbs[i], 1.0 / len(points), soft, samples, first, k - first + 1)
@@ -389,7 +392,7 @@ class ShadowVolume(Technique):
         fb = self._debug_target()
         if f.silhouette and soft:
             volumes = self._plan(f, light)
-        counting.count_pass(f, fb, i, light, True, volumes)
+        counting.count_pass(f, fb, i, light, True, volumes, reach=light)
         f.layers.append(gpu_util.read_framebuffer_layer(fb, *f.size))
 
     def _info(self, f: VolumeFrame) -> dict:
