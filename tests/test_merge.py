@@ -157,8 +157,10 @@ def test_unchanged_scene_rebuilds_nothing_and_a_move_rebuilds_one_bucket(rendere
         return warnings
 
     both()
-    before = dict(stats)
+    before, memo = dict(stats), renderer._merge_memo.stats
+    made = memo["made"]
     both()
+    assert memo["made"] == made  # every object's merge facts kept (core/memo.ObjectMemo)
     assert stats["merge_bucket_built"] == before.get("merge_bucket_built", 0)
     assert stats["gbuffer_batch_built"] == before.get("gbuffer_batch_built", 0)
     assert stats["sv_adjacency_built"] == before.get("sv_adjacency_built", 0)
@@ -166,6 +168,7 @@ def test_unchanged_scene_rebuilds_nothing_and_a_move_rebuilds_one_bucket(rendere
     moved.matrix = moved.matrix.copy()
     moved.matrix[:3, 3] += (0.004, -0.003, 0.0)
     warnings = both()
+    assert memo["made"] == made + 1  # the moved object's alone
     assert stats["merge_bucket_built"] == before["merge_bucket_built"] + 1
     assert stats["sv_adjacency_built"] == before["sv_adjacency_built"] + 1
     bucket = next(

@@ -17,6 +17,7 @@ import dataclasses
 from collections import Counter
 
 import bpy
+import numpy as np
 
 from . import sync
 
@@ -35,6 +36,35 @@ def moved_objects(updates) -> dict | None:
     return out
 
 
+def world_boxes(objects) -> np.ndarray:
+    """(N, 2, 3): each object's exact world box (``SceneObject.world_box``): ``[k, 0]`` lo, ``[k, 1]`` hi; +inf /
+    -inf where it has no vertices."""
+    out = np.empty((len(objects), 2, 3))
+    out[:, 0], out[:, 1] = np.inf, -np.inf
+    for k, o in enumerate(objects):
+        box = o.world_box(True)
+        if box is not None:
+            out[k, 0], out[k, 1] = box
+    return out
+
+
+def frame_from_boxes(scene, boxes: np.ndarray) -> None:
+    """:func:`~shadow_addon.bridge.sync.frame_scene` from kept per-object boxes (:func:`world_boxes`): the same
+    centre and radius (a min and max of the same boxes), without asking every object for its box again (2,000
+    objects: about 12 ms a moved F12)."""
+    if not scene.objects:
+        return
+    floor = np.array([o.is_floor for o in scene.objects])
+    use = boxes[floor.all() | ~floor]
+    use = use[np.isfinite(use[:, 0, 0])]
+    if len(use):
+        lo, hi = use[:, 0].min(axis=0), use[:, 1].max(axis=0)
+    else:
+        lo, hi = scene.center - scene.radius, scene.center + scene.radius
+    scene.center = (lo + hi) / 2.0
+    scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
+
+
 class KeptScene:
     """The last core scene read for one scene / view layer, under the key of what it was read for
     (``stats``: ``scenes_kept`` / ``scenes_patched`` / ``scenes_read``)."""
@@ -43,15 +73,16 @@ class KeptScene:
         self.scene = None
         self.key = None
         self.single: dict[str, int] = {}  # original name -> index in scene.objects, where it is there once
+        self.boxes = None  # (N, 2, 3) each object's world box (world_boxes), made at the first move
         self.stats: Counter = Counter()
 
     def clear(self) -> None:
-        self.scene, self.key, self.single = None, None, {}
+        self.scene, self.key, self.single, self.boxes = None, None, {}, None
 
     def take(self, key, updates):
         """The scene for ``key`` after ``updates`` (``depsgraph.updates``), or None: read it afresh (and
         :meth:`keep` it); the scene taken stays kept for the next F12 (a failed frame clears it)."""
-        scene, kept_key, single = self.scene, self.key, self.single
+        scene, kept_key, single, boxes = self.scene, self.key, self.single, self.boxes
         self.clear()
         if scene is None or kept_key != key:
             return None
@@ -60,15 +91,17 @@ class KeptScene:
             return None
         if moved:
             objects = list(scene.objects)
+            boxes = world_boxes(objects) if boxes is None else boxes.copy()
             for name, ev in moved.items():
                 k = single[name]
                 objects[k] = dataclasses.replace(objects[k], matrix=sync.matrix_np(ev.matrix_world))
+                boxes[k] = world_boxes(objects[k : k + 1])[0]
             scene = dataclasses.replace(scene, objects=objects, warnings=list(scene.warnings))
-            sync.frame_scene(scene)
+            frame_from_boxes(scene, boxes)
         self.stats["scenes_patched" if moved else "scenes_kept"] += 1
         # kept again at once (its objects are where they were, so ``single`` holds): the next unchanged F12 takes
         # it too.  The frame gets copies of the lists, so what a frame adds to them is not kept
-        self.scene, self.key, self.single = scene, key, single
+        self.scene, self.key, self.single, self.boxes = scene, key, single, boxes
         return dataclasses.replace(scene, objects=list(scene.objects), warnings=list(scene.warnings))
 
     def keep(self, key, scene, origins: list) -> None:

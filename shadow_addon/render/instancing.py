@@ -23,6 +23,7 @@ import operator
 import numpy as np
 
 from ..core.instances import affine, expand_instances, matrix_texels, visible  # noqa: F401  (the passes' side)
+from ..core.memo import ObjectMemo, object_state, same_state
 
 MIN_INSTANCES = 8
 """Fewest objects of one mesh (same materials and flags) that become one instanced object (fewer: drawn one
@@ -43,16 +44,16 @@ def _group_key(o) -> tuple | None:
     )
 
 
-def group_instances(scene, min_count: int | None = None):
+def group_instances(scene, min_count: int | None = None, keys: list | None = None):
     """The scene with every set of at least ``min_count`` (default :data:`MIN_INSTANCES`) interchangeable
     objects (same mesh content, materials, colour, flags and handedness; affine matrices) replaced by one
     instanced object at the place of the first of them; the scene itself when nothing groups.  ``min_count``
-    0 groups nothing."""
+    0 groups nothing; ``keys``: each object's :func:`_group_key` when the caller keeps them."""
     n_min = MIN_INSTANCES if min_count is None else int(min_count)
     objs = scene.objects
     if n_min <= 0 or len(objs) < n_min:
         return scene
-    keys = [_group_key(o) for o in objs]
+    keys = [_group_key(o) for o in objs] if keys is None else keys
     counts: dict = {}
     for k in keys:
         if k is not None:
@@ -90,37 +91,42 @@ class InstanceGrouper:
     """:func:`group_instances` with the last answer kept: a scene whose objects are the very objects of the last
     call's, in the same order (an unchanged viewport redraw or an F12 on a kept depsgraph,
     :class:`~shadow_addon.bridge.incremental.KeptScene`), gets the last grouping again without the keys and the
-    matrix stacks being made anew (10,000 instances: about 0.4 s of Python a frame), and the same instanced
+    matrix stacks being made anew (10,000 instances: 40-60 ms of Python a frame), and the same instanced
     objects, so what the passes keep per object still holds.  "The very objects" means the same object with the
-    same attribute values (by identity: a matrix, mesh or material list assigned anew, as a test or a script
-    moving ``obj.matrix = ...`` does, groups again; an array edited in place is not seen, as everywhere the core
-    keys on identity).  ``stats``: ``grouped`` / ``reused``."""
+    same attribute values (:func:`~shadow_addon.core.memo.object_state`: a matrix, mesh or material assigned
+    anew, as a script moving ``obj.matrix = ...`` does, groups again).  A regrouping works out the group key of
+    new or changed objects only (an :class:`~shadow_addon.core.memo.ObjectMemo`): a moved one of 2,000 objects
+    costs one key, not 2,000.  ``stats``: ``grouped`` / ``reused``."""
 
     def __init__(self):
         self._objects: list = []
-        self._state: list = []  # each object's attribute values when it was grouped
+        self._state: list = []  # each object's attribute values when it was grouped (object_state)
+        self._keys = ObjectMemo()  # each object's _group_key
         self._out: list | None = None  # the grouped objects; None: nothing grouped (the scene was returned)
         self._min: int | None = None
         self.stats = {"grouped": 0, "reused": 0}
 
     def clear(self) -> None:
         self._objects, self._state, self._out, self._min = [], [], None, None
+        self._keys.clear()
 
     def __call__(self, scene, min_count: int | None = None):
         objs = scene.objects
         min_count = MIN_INSTANCES if min_count is None else int(min_count)  # (read now: a test may change it)
-        state = [tuple(o.__dict__.values()) for o in objs]
+        state = [object_state(o) for o in objs]
         same = (
             self._min == min_count
             and len(objs) == len(self._objects)
             and len(objs) > 0
             and all(map(operator.is_, objs, self._objects))
-            and all(len(a) == len(b) and all(map(operator.is_, a, b)) for a, b in zip(state, self._state))
+            and all(map(same_state, state, self._state))
         )
         if same:
             self.stats["reused"] += 1
             return scene if self._out is None else dataclasses.replace(scene, objects=list(self._out))
-        out = group_instances(scene, min_count)
+        keys = [self._keys.get(o, _group_key, st) for o, st in zip(objs, state)]  # (a moved one's alone is made)
+        self._keys.round()
+        out = group_instances(scene, min_count, keys)
         self.stats["grouped"] += 1
         self._objects, self._state, self._min = list(objs), state, min_count
         self._out = None if out is scene else list(out.objects)

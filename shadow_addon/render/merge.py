@@ -37,6 +37,7 @@ import hashlib
 import numpy as np
 
 from ..core import spatial
+from ..core.memo import ObjectMemo
 from ..core.mesh import ManifoldReport, TriMesh
 from ..core.scene import Material, SceneObject
 
@@ -352,38 +353,52 @@ def _build_bucket(members: list, key: str) -> SceneObject:
     return SceneObject(merged, np.eye(4), materials=materials, name=name, holdout=members[0].holdout)
 
 
-def merge_scene(scene, resources):
+def _facts(obj, resources) -> tuple | None:
+    """What :func:`merge_scene` needs of one object, None when it is not :func:`mergeable`: its class, triangle
+    count, mesh centre (mesh coordinates), whether its mesh is finite, and its :func:`_signature`."""
+    if not mergeable(obj):
+        return None
+    closed, finite, centre = resources.cache("merge_mesh", obj.mesh.key, lambda m=obj.mesh: _mesh_info(m))
+    return merge_class(obj, closed), len(obj.mesh.triangles), centre, finite, _signature(obj)
+
+
+def merge_scene(scene, resources, memo: ObjectMemo | None = None):
     """``scene`` with its small static objects merged into cached buckets (see the module docstring), or
     ``scene`` itself when nothing merges.  ``resources`` (:class:`~shadow_addon.core.resources.Resources`)
-    keeps each bucket between frames."""
+    keeps each bucket between frames; ``memo`` (the renderer's :class:`~shadow_addon.core.memo.ObjectMemo`)
+    keeps each object's :func:`_facts`, so a frame of the same objects (or of all but a moved one) works out
+    no signature again: 2,000 objects, about 30 ms of Python a frame."""
     if not ENABLED:
         return scene
-    candidates = [i for i, o in enumerate(scene.objects) if mergeable(o)]
+    memo = ObjectMemo() if memo is None else memo
+    facts = [memo.get(o, lambda o: _facts(o, resources)) for o in scene.objects]
+    memo.round()
+    candidates = [i for i, f in enumerate(facts) if f is not None]
     if len(candidates) < MIN_OBJECTS:
         return scene
     objs = [scene.objects[i] for i in candidates]
-    infos = [resources.cache("merge_mesh", o.mesh.key, lambda m=o.mesh: _mesh_info(m)) for o in objs]
+    info = [facts[i] for i in candidates]
     mats = np.stack([o.matrix for o in objs])
-    finite = np.isfinite(mats).all(axis=(1, 2)) & np.array([info[1] for info in infos])
-    centres = np.einsum("nij,nj->ni", mats[:, :3, :3], np.array([info[2] for info in infos])) + mats[:, :3, 3]
+    finite = np.isfinite(mats).all(axis=(1, 2)) & np.array([f[3] for f in info])
+    centres = np.einsum("nij,nj->ni", mats[:, :3, :3], np.array([f[2] for f in info])) + mats[:, :3, 3]
     classes: dict[tuple, list[int]] = {}
-    for k, obj in enumerate(objs):
+    for k, f in enumerate(info):
         if finite[k]:
-            classes.setdefault(merge_class(obj, infos[k][0]), []).append(k)
+            classes.setdefault(f[0], []).append(k)
     merged: set[int] = set()
     out = []
     for members in classes.values():
         if len(members) < 2:
             continue
         members = np.array(members)
-        counts = np.array([len(objs[k].mesh.triangles) for k in members])
+        counts = np.array([info[k][1] for k in members])
         for group in buckets(centres[members], counts):
             if len(group) < 2:
                 continue
             bucket = [objs[k] for k in members[group]]
             h = hashlib.blake2b(digest_size=16)
-            for o in bucket:
-                h.update(_signature(o))
+            for k in members[group]:
+                h.update(info[k][4])
             key = "merged-" + h.hexdigest()
             out.append(resources.cache("merge_bucket", key, lambda b=bucket, k=key: _build_bucket(b, k)))
             merged.update(candidates[k] for k in members[group])

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core import compat, gpu_util
 from ..core.gpu_context import ensure_gpu
+from ..core.memo import ObjectMemo
 from ..passes import composite, gbuffer, transparent
 from ..passes.technique import TechniqueResult
 from . import instancing, merge
@@ -98,6 +99,7 @@ class Renderer:
         self._techniques: dict[str, technique_registry.Technique] = {}
         self._factor: composite.FactorTarget | None = None
         self._group = instancing.InstanceGrouper()
+        self._merge_memo = ObjectMemo()  # each object's merge facts between frames (merge.merge_scene)
         self.passes_run: Counter = Counter()
         """Passes run (``gbuffer``, each technique, ``composite``, ``factor``); an idle overlay redraw adds none."""
         _LIVE.add(self)
@@ -115,6 +117,7 @@ class Renderer:
             tech.free()
         self._techniques.clear()
         self._group.clear()
+        self._merge_memo.clear()
         self.resources.free()
         if self._gbuffer is not None:
             self._gbuffer.free()
@@ -199,7 +202,7 @@ class Renderer:
         light_ubo = gpu_util.light_block(scene.lights, scene.ambient)
 
         self.resources.begin_frame()
-        scene = merge.merge_scene(scene, self.resources)  # many small static objects -> a few buckets (merge.py)
+        scene = merge.merge_scene(scene, self.resources, self._merge_memo)  # small objects -> buckets (merge.py)
         with timer.section("gbuffer", gbuf.framebuffer):
             gbuffer.run(gbuf, self.resources, scene, view_ubo, view)
         self.passes_run["gbuffer"] += 1

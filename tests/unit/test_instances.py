@@ -69,8 +69,10 @@ def test_the_grouper_gives_the_same_instanced_objects_for_the_same_objects_and_r
     # one copy moved (a new object, as KeptScene makes it): grouped anew, the moved matrix in the instances
     objs = list(scene.objects)
     objs[2] = dataclasses.replace(objs[2], matrix=_moved(2, 9.0))
+    made = grouper._keys.stats["made"]
     moved = grouper(dataclasses.replace(scene, objects=objs), min_count=3)
     assert grouper.stats["grouped"] == 2
+    assert grouper._keys.stats["made"] == made + 1  # the moved copy's group key alone was worked out again
     assert moved.objects[0] is not first.objects[0] and moved.objects[0].instances[2][1, 3] == 9.0
     # another min_count, or a scene that groups nothing, is not taken for the last one
     assert grouper(scene, min_count=20) is scene and grouper.stats["grouped"] == 3
