@@ -5,13 +5,14 @@ from __future__ import annotations
 import copy
 import json
 import os
+import statistics
 import subprocess
 import sys
 
 import pytest
 from conftest import ROOT
 
-from shadow_addon.reference.bench import report, scale
+from shadow_addon.reference.bench import report, scale, scale_child
 
 
 def _section(wb_ms: float, ee_ms: float, ours_ms: float, moved_ms: float, mismatch: float) -> dict:
@@ -163,8 +164,10 @@ def test_bench_scale_quick_run(tmp_path):
     assert instances["mesh_triangles"] == 1984
     assert 18_000 < big["triangles"] < 22_000
     assert set(objects["moved"]) == set(scale.TECHNIQUES)
-    for t, m in objects["moved"].items():
-        assert m["ratio_to_warm"] == pytest.approx(m["median_ms"] / objects["configs"][t]["median_ms"])
+    for m in objects["moved"].values():
+        # the moved F12s over the unchanged F12s they were paired with (not the block's warm F12s)
+        assert len(m["times_s"]) == len(m["paired_warm_s"]) >= scale_child.MOVED_PAIRS
+        assert m["ratio_to_warm"] == pytest.approx(m["median_ms"] / (statistics.median(m["paired_warm_s"]) * 1000))
     field = by_kind["field"]
     assert field["objects"] == 49 and 0 <= field["shadow"]["mismatch"] < 0.05
     assert field["shadow"]["pixels"] > 1000  # the sun lights most of the floor

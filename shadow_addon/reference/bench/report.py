@@ -3,6 +3,8 @@ lines, from the results dict :func:`shadow_addon.reference.bench.run` returns.""
 
 from __future__ import annotations
 
+import statistics
+
 
 def _section(title: str, text: str, *table: str) -> list[str]:
     """A section's lines: its heading, its paragraph and the header lines of its table."""
@@ -215,17 +217,18 @@ def _scale_moved(sc: dict) -> list[str]:
             "",
             "### One object moved, F12 again",
             "",
-            "Each technique's block ends with as many F12s as its warm ones, each after moving one of the objects "
-            "(0.5 m along x, a different object each time).",
+            "Each technique's block ends with pairs of F12s (7, or as many as its warm ones if more): one with "
+            "nothing changed, then one after moving one of the objects (0.5 m along x, a different object each "
+            "time); × warm is the median of the moved F12s over the median of the unchanged ones of the pairs, "
+            "so the machine's drift over the block weighs on both alike.",
             "",
-            "| scene | technique | warm F12 ms | after a move ms | × warm |",
+            "| scene | technique | unchanged F12 ms (pairs) | after a move ms | × warm |",
             "| --- | --- | ---: | ---: | ---: |",
         ]
         for s, t, m in moved:
-            out.append(
-                f"| {s['name']} | {t} | {s['configs'][t]['median_ms']:.0f} | {m['median_ms']:.0f} | "
-                f"{m['ratio_to_warm']:.2f} |"
-            )
+            paired = m.get("paired_warm_s")
+            warm = statistics.median(paired) * 1000 if paired else s["configs"][t]["median_ms"]
+            out.append(f"| {s['name']} | {t} | {warm:.0f} | {m['median_ms']:.0f} | {m['ratio_to_warm']:.2f} |")
     return out
 
 

@@ -294,8 +294,9 @@ def scale_targets(section: dict) -> list[dict]:
         m = ((moved or {}).get("moved") or {}).get(tech) or {}
         warm = _config(moved, tech) if moved else None
         spread = None
-        if m.get("times_s") and warm:
-            spread = (min(m["times_s"]) / max(times(warm)), max(m["times_s"]) / min(times(warm)))
+        base = m.get("paired_warm_s") or (times(warm) if warm else None)
+        if m.get("times_s") and base:
+            spread = (min(m["times_s"]) / max(base), max(m["times_s"]) / min(base))
         add(f"{roles[0][1]}: one moved, F12 / warm F12, {tech}", m.get("ratio_to_warm"), 1.3, False, spread)
     field = next((s for s in section["scenes"] if s["kind"] == "field"), None)
     shadow = (field or {}).get("shadow") or {}

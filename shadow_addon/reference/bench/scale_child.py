@@ -192,6 +192,10 @@ def _configure(bpy, label: str, limit: int = 0) -> None:
         s.shadow_toolkit.max_triangles = limit
 
 
+MOVED_PAIRS = 7
+"""Unchanged / moved F12 pairs timed per technique for the one-moved ratio (at least as many as the warm F12s)."""
+
+
 def _f12(bpy) -> float:
     t = time.perf_counter()
     bpy.ops.render.render()
@@ -204,7 +208,8 @@ def _first_line(exc: BaseException) -> str:
 
 def _time_config(bpy, label: str, frames: int, slow_s: float, move=None, limit: int = 0) -> tuple[dict, dict | None]:
     """One configuration: a warm-up F12, then ``frames`` warm F12s (one when the warm-up took over ``slow_s``);
-    with ``move`` (a callable moving one object), as many F12s after a move; ``limit``: the Triangle Limit (0: the
+    with ``move`` (a callable moving one object), :data:`MOVED_PAIRS` pairs of an unchanged F12 and an F12 after
+    a move; ``limit``: the Triangle Limit (0: the
     default, automatic)."""
     _configure(bpy, label, limit)
     try:
@@ -216,13 +221,14 @@ def _time_config(bpy, label: str, frames: int, slow_s: float, move=None, limit: 
         return {"error": _first_line(exc)}, None
     row = {"times_s": times, "n": len(times), "cold_ms": cold * 1000, "median_ms": statistics.median(times) * 1000}
     moved = None
-    if move is not None:
-        mt = []
-        for k in range(len(times)):
+    if move is not None:  # pairs of an unchanged F12 and an F12 after a move: the ratio of their medians, so the
+        mt, wt = [], []  # machine's drift over the block weighs on both alike
+        for k in range(max(MOVED_PAIRS, len(times))):
+            wt.append(_f12(bpy))
             move(k)
             mt.append(_f12(bpy))
-        moved = {"times_s": mt, "median_ms": statistics.median(mt) * 1000}
-        moved["ratio_to_warm"] = moved["median_ms"] / row["median_ms"]
+        moved = {"times_s": mt, "paired_warm_s": wt, "median_ms": statistics.median(mt) * 1000}
+        moved["ratio_to_warm"] = statistics.median(mt) / statistics.median(wt)
     extra = f"  moved {moved['median_ms']:8.0f} ms x{moved['ratio_to_warm']:.2f}" if moved else ""
     _say(f"{label:20s} {row['median_ms']:9.0f} ms (n {row['n']}, cold {row['cold_ms']:.0f}){extra}")
     return row, moved
