@@ -338,3 +338,26 @@ def test_a_flat_grid_gets_no_caps_quickly():
     start = time.perf_counter()
     assert hole_caps(TriMesh(pos, tris, name="grid")) is None
     assert time.perf_counter() - start < 1.0
+
+
+@pytest.mark.parametrize("shape", ["ball", "slab", "flat", "few"])
+def test_hull_candidates_leave_out_only_points_inside_the_hull(shape):
+    """The points ``hull_candidates`` leaves out lie inside the hull of the ones it keeps (no support value in
+    any direction is lost), it does leave most interior points out, and a flat or tiny set is kept whole."""
+    rng = np.random.default_rng(4)
+    if shape == "ball":
+        pts = rng.normal(size=(5000, 3))
+    elif shape == "slab":  # a merged bucket: small objects over a patch of floor
+        pts = np.column_stack([rng.uniform(-5, 5, 4000), rng.uniform(-5, 5, 4000), rng.uniform(0, 0.7, 4000)])
+    elif shape == "flat":
+        pts = np.column_stack([rng.uniform(-1, 1, (500, 2)), np.zeros(500)]) @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    else:
+        pts = rng.normal(size=(slots.HULL_FILTER_MIN - 1, 3))
+    keep = slots.hull_candidates(pts)
+    assert np.array_equal(keep, np.unique(keep))
+    dirs = rng.normal(size=(4000, 3))
+    np.testing.assert_array_equal((pts @ dirs.T).max(axis=0), (pts[keep] @ dirs.T).max(axis=0))
+    if shape in ("flat", "few"):
+        assert len(keep) == len(pts)
+    else:
+        assert len(keep) < 0.6 * len(pts)

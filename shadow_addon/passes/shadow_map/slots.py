@@ -269,6 +269,58 @@ def sample_slots(light, casters, receivers, size, margin, radius, count: int) ->
     return out
 
 
+_DIRECTIONS = np.array(
+    [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)], np.float64
+)
+"""The 26 directions of :func:`hull_candidates`' inner polytope: the axes, the face and the space diagonals."""
+
+
+HULL_FILTER_MIN = 1024
+"""Fewest points :func:`hull_candidates` filters (fewer: the ``bmesh`` hull of them all costs no more than the
+filter).  Measured (``bmesh`` hull alone -> filter + hull of what it keeps): a bucket of small objects 3,500
+points 9 -> 4 ms, the bunny's 34,834 99 -> 44 ms, the rocker arm's 10,044 17.5 -> 17.7 ms."""
+
+
+def hull_candidates(pts: np.ndarray) -> np.ndarray:
+    """Indices of the points of ``pts`` (N, 3) that may be vertices of their convex hull: every point but those
+    strictly inside the polytope spanned by the extremes along :data:`_DIRECTIONS` (the Akl-Toussaint
+    heuristic), which cannot be.  The hull of what is kept is the hull of all (the points left out lie inside
+    it), so :func:`support_points` hands the (slow, one vertex at a time) ``bmesh`` hull fewer points: a merged
+    bucket of small objects on a floor a tenth of them.  Every facet plane of that polytope is found by trying
+    every triple of its (at most 26) vertices; a point is left out only when it lies inside each of them by 1e-7
+    of the points' extent.  A degenerate set (fewer than 4 extremes, all in one plane) keeps every point."""
+    n = len(pts)
+    every = np.arange(n)
+    if n < HULL_FILTER_MIN:
+        return every
+    ext = np.unique(np.argmax(pts @ _DIRECTIONS.T, axis=0))
+    e = pts[ext]
+    span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    if len(e) < 4 or not np.isfinite(span) or span <= 0.0:
+        return every
+    i, j, k = np.array([(a, b, c) for a in range(len(e)) for b in range(a + 1, len(e)) for c in range(b + 1, len(e))]).T
+    normals = np.cross(e[j] - e[i], e[k] - e[i])
+    length = np.linalg.norm(normals, axis=1)
+    ok = length > 0.0  # (a noisy normal of a near-collinear triple is tested like any: only planes that hold
+    # every extreme on one side are kept, so each keeps the polytope; leaving out none keeps every facet)
+    normals, i = normals[ok] / length[ok, None], i[ok]
+    offsets = np.einsum("fc,fc->f", normals, e[i])
+    side = e @ normals.T - offsets  # (extremes, planes)
+    tol = 1e-9 * span
+    out = np.all(side <= tol, axis=0)
+    inn = np.all(side >= -tol, axis=0)
+    normals = np.concatenate([normals[out], -normals[inn]])
+    offsets = np.concatenate([offsets[out], -offsets[inn]])
+    if len(normals) < 4:  # all in one plane (both sides hold every extreme) or worse: no solid to test against
+        return every
+    # one plane per facet (the triples of one facet give it again and again)
+    _, first = np.unique(np.round(np.column_stack([normals, offsets / span]) * 1e9), axis=0, return_index=True)
+    normals, offsets = normals[first], offsets[first]
+    inside = np.all(pts @ normals.T - offsets < -1e-7 * span, axis=1)
+    inside[ext] = False
+    return np.flatnonzero(~inside)
+
+
 HULL_LIMIT = 200_000
 """Most vertices whose convex hull :func:`support_points` computes (above it, every vertex is kept)."""
 
@@ -292,7 +344,8 @@ def support_points(mesh, convex_hull: Callable[[np.ndarray], np.ndarray]) -> tup
     keep = pts
     if 8 <= len(pts) <= HULL_LIMIT and np.all(np.isfinite(pts)):
         try:
-            idx = np.asarray(convex_hull(pts), np.int64)
+            cand = hull_candidates(pts)
+            idx = cand[np.asarray(convex_hull(pts[cand]), np.int64)]
         except (RuntimeError, ValueError):
             idx = np.zeros(0, np.int64)
         hull = pts[idx] if len(idx) >= 4 else pts
