@@ -121,9 +121,15 @@ def test_one_scene_rerun_replaces_its_figures():
     new["scenes"][0]["configs"]["shadow-map"]["median_ms"] = 2000
     new["scenes"][0]["configs"]["shadow-map"]["times_s"] = [2.0]
     new["duration_s"] = 100.0
+    new["date"] = "2027-01-02 10:00:00 UTC"
+    new["scenes"][0]["date"] = new["date"]
     both = scale.merged(old, new)
     assert [s["name"] for s in both["scenes"]].count("10000 instances") == 1
     assert len(both["scenes"]) == len(old["scenes"]) and both["duration_s"] == 3100.0
+    # the page says how long the last run took and when each scene was measured, not the sum of every run
+    assert both["last_run_s"] == 100.0
+    md = "\n".join(report.scale_markdown(both))
+    assert "run took 100 s" in md and "2027-01-02 10:00:00 UTC" in md and old["date"] in md
     checks = {c["target"]: c for c in both["targets"]}
     assert checks["10000 instances: workbench / shadow-map"]["measured"] == pytest.approx(1.55)
     assert checks["2000 objects: workbench / shadow-map"]["measured"] == pytest.approx(3.1)

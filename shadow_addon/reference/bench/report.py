@@ -124,13 +124,21 @@ def scale_markdown(sc: dict) -> list[str]:
     """The benchmark page's scale section (issue 23): its targets, the scaling table, the moved object, the sun
     over the 60 m floor."""
     w, h = sc["width"], sc["height"]
-    d = sc["duration_s"]
+    d = sc.get("last_run_s", sc["duration_s"])
     took = f"{d:.0f} s (" + (f"about {d / 60:.0f} minutes, " if d > 120 else "")
     took += ("every scene in one Blender process" if sc["quick"] else "each scene in its own Blender process") + ")"
+    dates = sorted({s["date"] for s in sc["scenes"] if s.get("date")})
+    when = (
+        f"; the scenes were measured on {', '.join(dates)} (`--scale-scene` runs put their scenes in place of "
+        "the earlier figures)"
+        if len(dates) > 1
+        else ""
+    )
     out = _section(
         "Scale: F12 on the scenes users build (issue 23)",
-        f"`scripts/bench.py --scale{' --quick' if sc['quick'] else ''}` measured this section in "
+        f"The last `scripts/bench.py --scale{' --quick' if sc['quick'] else ''}` run took "
         + took
+        + when
         + f". Scenes built with `bpy`: distinct small meshes (6 shapes, 12-80 triangles, 8 colours) on a 40 m "
         f"floor, geometry-nodes instances of a 1,984-triangle sphere, one UV sphere; a sun and a spot, {w}x{h}. "
         "Every F12 is `bpy.ops.render.render` with the extension installed from its zip (the toolkit's engine "

@@ -176,7 +176,10 @@ def _section(plan: ScalePlan, machine: dict | None, scenes: list[dict], duration
     section["scaling"] = scaling_rows(section)
     section["targets"] = scale_targets(section)
     section["duration_s"] = duration_s
+    section["last_run_s"] = duration_s
     section["scenes_planned"] = len(plan.scenes())
+    for scene in section["scenes"]:
+        scene.setdefault("date", section["date"])
     return section
 
 
@@ -187,8 +190,10 @@ def merged(old: dict, new: dict) -> dict:
         return new
     names = {s["name"] for s in new["scenes"]}
     section = dict(old, date=new["date"], machine=new.get("machine") or old.get("machine"))
-    section["scenes"] = [s for s in old["scenes"] if s["name"] not in names] + new["scenes"]
-    section["duration_s"] = old.get("duration_s", 0.0) + new["duration_s"]
+    kept = [dict(s, date=s.get("date", old.get("date"))) for s in old["scenes"] if s["name"] not in names]
+    section["scenes"] = kept + new["scenes"]
+    section["duration_s"] = old.get("duration_s", 0.0) + new["duration_s"]  # every run that measured a scene here
+    section["last_run_s"] = new.get("last_run_s", new["duration_s"])
     section["scaling"] = scaling_rows(section)
     section["targets"] = scale_targets(section)
     return section
