@@ -43,7 +43,7 @@ def _section(wb_ms: float, ee_ms: float, ours_ms: float, moved_ms: float, mismat
         "target_triangles": plan.target_big,
         "techniques": list(scale.TECHNIQUES),
         "machine": {"processor": "x86_64", "cpus": 2, "gpu_renderer": "llvmpipe", "blender_version": "5.0"},
-        "date": "today",
+        "date": "2026-12-20 09:00:00 UTC",
         "duration_s": 3000.0,
         "scenes": scenes,
     }
@@ -129,7 +129,7 @@ def test_one_scene_rerun_replaces_its_figures():
     # the page says how long the last run took and when each scene was measured, not the sum of every run
     assert both["last_run_s"] == 100.0
     md = "\n".join(report.scale_markdown(both))
-    assert "run took 100 s" in md and "2027-01-02 10:00:00 UTC" in md and old["date"] in md
+    assert "run took 100 s" in md and f"between {old['date']} and 2027-01-02 10:00:00 UTC" in md
     checks = {c["target"]: c for c in both["targets"]}
     assert checks["10000 instances: workbench / shadow-map"]["measured"] == pytest.approx(1.55)
     assert checks["2000 objects: workbench / shadow-map"]["measured"] == pytest.approx(3.1)

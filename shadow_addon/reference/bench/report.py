@@ -129,8 +129,8 @@ def scale_markdown(sc: dict) -> list[str]:
     took += ("every scene in one Blender process" if sc["quick"] else "each scene in its own Blender process") + ")"
     dates = sorted({s["date"] for s in sc["scenes"] if s.get("date")})
     when = (
-        f"; the scenes were measured on {', '.join(dates)} (`--scale-scene` runs put their scenes in place of "
-        "the earlier figures)"
+        f"; its scenes' figures were measured between {dates[0]} and {dates[-1]} (a `--scale-scene` run puts "
+        "its scenes in place of their earlier figures)"
         if len(dates) > 1
         else ""
     )
@@ -390,10 +390,11 @@ def scale_speed_rows(sc: dict | None) -> list[str]:
     wb, ee = c.get("workbench") or {}, c.get("eevee") or {}
     if not (wb.get("median_ms") and ee.get("median_ms")):
         return []
+    when = s.get("date", sc["date"])  # the scene's own run (a --scale-scene rerun of others leaves it be)
     lines = [
         "",
         f"{s['objects']:,} distinct objects ({s['triangles']} triangles) on a 40 m floor, a sun and a spot, "
-        f"{sc['width']}x{sc['height']}, F12 through the engine (`scripts/bench.py --scale`, {sc['date']}): "
+        f"{sc['width']}x{sc['height']}, F12 through the engine (`scripts/bench.py --scale`, {when}): "
         f"Workbench with shadows {wb['median_ms']:.0f} ms an F12, EEVEE at 1 sample {ee['median_ms']:.0f} ms, "
         "in the same process.",
         "",
