@@ -128,3 +128,41 @@ def test_an_instanced_blended_object_is_drawn_once_per_instance(renderer, monkey
     a, _ = _render(renderer, one_by_one, "shadow-volume", 0, monkeypatch)
     b, _ = _render(renderer, grouped, "shadow-volume", 0, monkeypatch)
     assert float(np.abs(a.color - b.color).max()) < 1e-3
+
+
+def test_direction_bins_leave_the_g_buffer_as_it_was(renderer, monkeypatch):
+    """Closed spheres instanced far from the camera are drawn by direction bins (``gbuffer._instance_bins``): fewer
+    triangles reach the GPU, and the G-buffer (positions, normals) and the picture are the same bit for bit as with
+    every triangle drawn; mirrored and turned instances, and ones near the camera (bin -1), included."""
+    from shadow_addon.core.mesh import floor_mesh
+    from shadow_addon.core.scene import CameraSpec, Light, Scene, SceneObject
+    from shadow_addon.core.synthetic import sphere_for
+    from shadow_addon.core.view import look_at
+    from shadow_addon.passes import gbuffer
+
+    mesh = sphere_for(2000)
+    rng = np.random.default_rng(5)
+    objs = [SceneObject(floor_mesh(40.0), np.eye(4), checker=0.5)]
+    for i in range(300):
+        m = np.eye(4)
+        m[:3, :3] = np.diag(rng.uniform(0.1, 0.3, 3)) @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        m[:3, 3] = (rng.uniform(-12, 12), rng.uniform(-12, 12), 0.3)
+        if i < 3:  # three right before the camera: nearer than BIN_FAR radii
+            m[:3, 3] = (0.3 * i, -14.0, 4.6)
+        objs.append(SceneObject(mesh, m, name=f"s{i}"))
+    scene = Scene(
+        objs, [Light("sun", np.zeros(3), (0.3, 0.2, -1.0))], CameraSpec(look_at(np.array([0.0, -16, 5]), np.zeros(3)))
+    )
+    view = scene.camera.view(W, H)
+    stats = renderer.resources.stats
+    before = stats["gbuffer_bins_drawn"]
+    binned = renderer.render(scene, view, "none", passes=True)
+    drawn = stats["gbuffer_bins_drawn"]
+    assert drawn - before >= 10
+    monkeypatch.setattr(gbuffer, "BIN_TRIANGLES", 10**9)
+    plain = renderer.render(scene, view, "none", passes=True)
+    assert stats["gbuffer_bins_drawn"] == drawn  # every triangle this time
+    for k in ("position", "normal"):
+        np.testing.assert_array_equal(binned.passes[k], plain.passes[k])
+    np.testing.assert_array_equal(binned.color, plain.color)
+    assert np.isfinite(binned.passes["position"]).any()

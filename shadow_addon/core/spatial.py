@@ -106,3 +106,68 @@ def chunk_ranges(keep: np.ndarray, total: int, chunk: int = CONE_TRIANGLES) -> l
         else:
             ranges.append([first, count])
     return ranges
+
+
+# -- direction bins: instanced draws without the triangles that face away from every instance of a bin ------------
+
+BIN_CELLS = 4
+"""Cells per side of each face of the cube of directions: ``6 * BIN_CELLS**2`` bins (96)."""
+BIN_FAR = 16.0
+"""An instance is drawn by its bin only when the eye is at least this many of its mesh's bounding radii from the
+mesh's centre (in mesh coordinates); nearer ones draw every triangle."""
+
+
+def direction_bins(dirs: np.ndarray, cells: int = BIN_CELLS) -> np.ndarray:
+    """(N,) the bin of each direction (N, 3), not necessarily unit: the cube face its largest component picks, then
+    the cell of the other two over it."""
+    d = np.asarray(dirs, np.float64)
+    a = np.abs(d)
+    axis = np.argmax(a, axis=1)
+    rows = np.arange(len(d))
+    major = np.maximum(a[rows, axis], 1e-300)
+    neg = d[rows, axis] < 0
+    u = d[rows, (axis + 1) % 3] / major
+    v = d[rows, (axis + 2) % 3] / major
+    iu = np.clip(((u + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    iv = np.clip(((v + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    return ((axis * 2 + neg) * cells + iu) * cells + iv
+
+
+def bin_cones(cells: int = BIN_CELLS) -> tuple[np.ndarray, np.ndarray]:
+    """``(axes (B, 3), half_angles (B,))``: each bin's central direction and the largest angle from it to a direction
+    of the bin (its cell's corners on the cube face, the widest points of a convex cell)."""
+    b = np.arange(6 * cells * cells)
+    iv, iu, face = b % cells, (b // cells) % cells, b // (cells * cells)
+    axis, neg = face // 2, face % 2 == 1
+
+    def direction(u, v):
+        out = np.zeros((len(b), 3))
+        out[np.arange(len(b)), axis] = np.where(neg, -1.0, 1.0)
+        out[np.arange(len(b)), (axis + 1) % 3] = u
+        out[np.arange(len(b)), (axis + 2) % 3] = v
+        return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+    step = 2.0 / cells
+    lo_u, lo_v = -1.0 + iu * step, -1.0 + iv * step
+    axes = direction(lo_u + step / 2, lo_v + step / 2)
+    corners = [direction(lo_u + du, lo_v + dv) for du in (0.0, step) for dv in (0.0, step)]
+    cos = np.min([np.einsum("bc,bc->b", axes, c) for c in corners], axis=0)
+    return axes, np.arccos(np.clip(cos, -1.0, 1.0)) + 1e-6
+
+
+def bin_triangles(corners: np.ndarray, far: float = BIN_FAR, cells: int = BIN_CELLS) -> np.ndarray:
+    """(B, T) bool: the triangles (corners (T, 3, 3), mesh coordinates) that may face an eye of each bin.
+
+    An eye whose direction from the mesh's centre ``c`` is ``u`` (in bin ``b``: within ``half_angle[b]`` of its axis)
+    at a distance ``D`` of at least ``far`` bounding radii ``r`` sees a triangle of normal ``n`` from behind wherever
+    ``(c + D u - p) . n < 0`` for every point ``p`` of it; that holds when ``D (u . n) + r < 0``, so whenever the angle
+    between ``n`` and the axis exceeds 90 degrees + the half angle + ``asin(1 / far)``: such a triangle is left out
+    of the bin (the GPU, culling back faces, would drop it anyway).  A triangle with no area is always kept."""
+    p = np.asarray(corners, np.float64)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    unit = np.where(length[:, None] > 0, n / np.maximum(length, 1e-300)[:, None], 0.0)
+    axes, half = bin_cones(cells)
+    limit = np.pi / 2 + half + np.arcsin(1.0 / far) + 1e-6
+    angle = np.arccos(np.clip(axes @ unit.T, -1.0, 1.0))  # (B, T)
+    return (angle <= limit[:, None]) | (length[None, :] <= 0)

@@ -197,7 +197,7 @@ def draw_scene(sh, resources, scene, instanced=None, view_proj=None, eye=None, f
     try:
         for obj in scene.objects:
             if obj.instances is not None:
-                _draw_instanced(sh, instanced, resources, obj, view_proj, emitters, eye)
+                _draw_instanced(sh, instanced, resources, obj, view_proj, emitters, eye, facing)
                 continue
             cull = _cullable(resources, obj, eye)
             resources.stats["gbuffer_back_culled"] += int(cull)
@@ -259,6 +259,37 @@ def _facing_ranges(resources, obj, facing) -> dict:
     return out
 
 
+def _welded(mesh, tris) -> tuple[dict, np.ndarray]:
+    """``(attributes, (T, 3) int32 indices)`` of the triangles ``tris``: corners with the same position, normal, UV
+    and colour welded into one vertex."""
+    n = len(tris) * 3
+    corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3)
+    normals = mesh.corner_normals[tris].reshape(-1, 3)
+    uvs = mesh.uvs[tris].reshape(-1, 2) if mesh.uvs is not None else np.zeros((n, 2))
+    if mesh.corner_colors is not None:
+        vcol = mesh.corner_colors[tris].reshape(-1, 3)
+    elif mesh.colors is not None:
+        vcol = mesh.colors[mesh.triangles[tris]].reshape(-1, 3)
+    else:
+        vcol = np.ones((n, 3))
+    rows = np.concatenate([corners, normals, uvs, vcol], axis=1).astype(np.float32)
+    verts, inverse = np.unique(rows, axis=0, return_inverse=True)
+    attrs = {"pos": verts[:, 0:3], "nor": verts[:, 3:6], "uv": verts[:, 6:8], "vcol": verts[:, 8:11]}
+    return {k: np.ascontiguousarray(v) for k, v in attrs.items()}, inverse.reshape(-1, 3).astype(np.int32)
+
+
+def _welded_vertices(sh, mesh, tris) -> tuple:
+    """``(vertex buffer, (T, 3) indices)`` of :func:`_welded` for ``sh``'s vertex format (:func:`bin_batches`)."""
+    attrs, inverse = _welded(mesh, tris)
+    fmt = gpu.types.GPUVertFormat()  # (as gpu_extras.batch_for_shader makes it, but kept apart from the batch)
+    for name, _type in sh.attrs_info_get():
+        fmt.attr_add(id=name, comp_type="F32", len=attrs[name].shape[1], fetch_mode="FLOAT")
+    vbo = gpu.types.GPUVertBuf(fmt, len(attrs["pos"]))
+    for name, values in attrs.items():
+        vbo.attr_fill(name, values)
+    return vbo, inverse
+
+
 def indexed_batches(sh, resources, mesh) -> list:
     """:meth:`Resources.gbuffer_batches` as indexed batches: corners with the same position, normal, UV and
     colour welded into one vertex (kind ``gbuffer_indexed_batch``).  The same triangles with the same corner
@@ -270,21 +301,8 @@ def indexed_batches(sh, resources, mesh) -> list:
         def build(tris=tris):
             from gpu_extras.batch import batch_for_shader
 
-            n = len(tris) * 3
-            corners = mesh.positions[mesh.triangles[tris]].reshape(-1, 3)
-            normals = mesh.corner_normals[tris].reshape(-1, 3)
-            uvs = mesh.uvs[tris].reshape(-1, 2) if mesh.uvs is not None else np.zeros((n, 2))
-            if mesh.corner_colors is not None:
-                vcol = mesh.corner_colors[tris].reshape(-1, 3)
-            elif mesh.colors is not None:
-                vcol = mesh.colors[mesh.triangles[tris]].reshape(-1, 3)
-            else:
-                vcol = np.ones((n, 3))
-            rows = np.concatenate([corners, normals, uvs, vcol], axis=1).astype(np.float32)
-            verts, inverse = np.unique(rows, axis=0, return_inverse=True)
-            attrs = {"pos": verts[:, 0:3], "nor": verts[:, 3:6], "uv": verts[:, 6:8], "vcol": verts[:, 8:11]}
-            attrs = {k: np.ascontiguousarray(v) for k, v in attrs.items()}
-            return batch_for_shader(sh, "TRIS", attrs, indices=inverse.reshape(-1, 3).astype(np.int32))
+            attrs, inverse = _welded(mesh, tris)
+            return batch_for_shader(sh, "TRIS", attrs, indices=inverse)
 
         nbytes = len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4  # at most: float32 attributes per corner, an index each
         out.append((index, resources.cache("gbuffer_indexed_batch", f"{mesh.key}/{index}", build, nbytes)))
@@ -318,7 +336,7 @@ def _draw_object(sh, resources, obj, model: np.ndarray, emitters: dict, draw=Non
             draw(batch)
 
 
-def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None) -> None:
+def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None, facing=None) -> None:
     """Every visible instance of ``obj`` in one draw per material with the instanced shader ``ish`` (its
     instances share one handedness: ``group_instances`` groups by the determinant's sign)."""
     if ish is None:
@@ -328,21 +346,73 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None
     resources.stats["gbuffer_instances_culled"] += obj.count - len(keep)
     if len(keep) == 0:
         return
-    tex = instance_texture(obj.instances[keep])
-    ish.bind()
-    ish.uniform_sampler("instance_mats", tex)
     # a closed mesh seen from outside every instance (the near plane cutting none): its back faces are
     # always behind its front faces, so they are not rasterised (the same pixels, about half the triangles)
     cull = eye is not None and _outward(resources, obj.mesh) and not placed_around(obj, eye[0], eye[1])
-
-    def draw(batch):
-        batch.draw_instanced(ish, instance_start=0, instance_count=len(keep))
-
+    binned = cull and facing is not None and facing[0] is not None and len(obj.mesh.triangles) >= BIN_TRIANGLES
+    sets = _instance_bins(obj, keep, facing[0]) if binned else [(-1, keep)]
     try:
         gpu.state.face_culling_set("BACK" if cull else "NONE")
-        _draw_object(ish, resources, obj, np.eye(4), emitters, draw, indexed_batches(ish, resources, obj.mesh))
+        for b, rows in sets:
+            tex = instance_texture(obj.instances[rows])
+            ish.bind()
+            ish.uniform_sampler("instance_mats", tex)
+            count = len(rows)
+
+            def draw(batch, n=count):
+                batch.draw_instanced(ish, instance_start=0, instance_count=n)
+
+            batches = indexed_batches(ish, resources, obj.mesh) if b < 0 else bin_batches(ish, resources, obj.mesh, b)
+            resources.stats["gbuffer_bins_drawn"] += int(b >= 0)
+            _draw_object(ish, resources, obj, np.eye(4), emitters, draw, batches)
     finally:
         gpu.state.face_culling_set("NONE")
+
+
+BIN_TRIANGLES = 256
+"""An instanced mesh with at least this many triangles, culled, is drawn by direction bins (:func:`_instance_bins`)."""
+
+
+def _instance_bins(obj, rows: np.ndarray, eye) -> list:
+    """``[(bin, instance rows), ...]``: the instances ``rows`` of ``obj`` sorted by the bin of the direction from their
+    mesh's centre to the eye, in mesh coordinates (:func:`~shadow_addon.core.spatial.direction_bins`); those nearer
+    than :data:`~shadow_addon.core.spatial.BIN_FAR` bounding radii go in bin -1 (every triangle).  Each bin draws
+    only the triangles that may face an eye of it (:func:`bin_batches`): 10,000 spheres of 2,000 triangles leave
+    out about a third of them before the GPU's vertex stage and set-up, which drop them anyway."""
+    lo, hi = obj.mesh.bounds
+    c = (lo + hi) / 2.0
+    r = float(np.linalg.norm(obj.mesh.positions - c, axis=1).max())
+    m = obj.instances[rows]
+    local = np.linalg.solve(m[:, :3, :3], (np.asarray(eye, np.float64) - m[:, :3, 3])[..., None])[..., 0] - c
+    far = np.linalg.norm(local, axis=1) >= spatial.BIN_FAR * max(r, 1e-12)
+    bins = np.where(far, spatial.direction_bins(local), -1)
+    order = np.argsort(bins, kind="stable")
+    edges = np.flatnonzero(np.diff(bins[order])) + 1
+    return [(int(bins[order[g[0]]]), rows[order[g]]) for g in np.split(np.arange(len(order)), edges) if len(g)]
+
+
+def bin_batches(sh, resources, mesh, b: int) -> list:
+    """:func:`indexed_batches` of ``mesh`` without the triangles that face away from every eye of bin ``b``
+    (:func:`~shadow_addon.core.spatial.bin_triangles`): the same vertex buffer per material group, an index buffer
+    per bin (kinds ``gbuffer_bin_vertices`` / ``gbuffer_bin_batch``)."""
+    keep = resources.cache(
+        "gbuffer_bin_keep", mesh.key, lambda: [spatial.bin_triangles(mesh.positions[mesh.triangles])]
+    )[0]
+    out = []
+    for index, tris in mesh.material_groups:
+        vbo, inverse = resources.cache(
+            "gbuffer_bin_vertices", f"{mesh.key}/{index}", lambda tris=tris: _welded_vertices(sh, mesh, tris)
+        )
+        sub = np.flatnonzero(keep[b][tris])
+        if len(sub) == 0:
+            continue
+
+        def build(vbo=vbo, inverse=inverse, sub=sub):
+            elem = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(inverse[sub], np.int32))
+            return gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=elem)
+
+        out.append((index, resources.cache("gbuffer_bin_batch", f"{mesh.key}/{index}/{b}", build, len(sub) * 12)))
+    return out
     sh.bind()
 
 

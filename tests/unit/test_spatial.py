@@ -73,3 +73,28 @@ def test_chunk_ranges_merge_neighbours_and_cut_the_last():
     keep = np.array([True, True, False, True, True])
     assert spatial.chunk_ranges(keep, 4 * 100 + 30, 100) == [[0, 200], [300, 130]]
     assert spatial.chunk_ranges(np.zeros(3, bool), 300, 100) == []
+
+
+def test_a_bin_leaves_out_only_triangles_every_eye_of_it_sees_from_behind():
+    """Eyes of every bin, at ``BIN_FAR`` bounding radii or more (in mesh coordinates): each triangle a bin leaves
+    out is seen from behind (all its corners behind its plane), and the bins do leave out about a third."""
+    from shadow_addon.core.synthetic import sphere_for
+
+    mesh = sphere_for(2000)
+    corners = mesh.positions[mesh.triangles]
+    keep = spatial.bin_triangles(corners)
+    lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+    c = (lo + hi) / 2
+    r = np.linalg.norm(mesh.positions - c, axis=1).max()
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    rng = np.random.default_rng(2)
+    dirs = rng.normal(size=(3000, 3))
+    bins = spatial.direction_bins(dirs)
+    assert set(bins.tolist()) == set(range(6 * spatial.BIN_CELLS**2))
+    far = r * spatial.BIN_FAR * rng.uniform(1.0, 3.0, (3000, 1))
+    eyes = c + dirs / np.linalg.norm(dirs, axis=1, keepdims=True) * far
+    for eye, b in zip(eyes, bins):
+        away = ~keep[b]
+        side = np.einsum("tkc,tc->tk", eye - corners[away], n[away])
+        assert np.all(side < 0)
+    assert 0.25 < 1.0 - keep.mean() < 0.5
