@@ -383,8 +383,11 @@ def _instance_bins(obj, rows: np.ndarray, eye) -> list:
     c = (lo + hi) / 2.0
     r = float(np.linalg.norm(obj.mesh.positions - c, axis=1).max())
     m = obj.instances[rows]
-    local = np.linalg.solve(m[:, :3, :3], (np.asarray(eye, np.float64) - m[:, :3, 3])[..., None])[..., 0] - c
-    far = np.linalg.norm(local, axis=1) >= spatial.BIN_FAR * max(r, 1e-12)
+    ok = np.abs(np.linalg.det(m[:, :3, :3])) > 1e-12  # a flattened instance (no inverse) draws every triangle
+    local = np.zeros((len(m), 3))
+    rel = (np.asarray(eye, np.float64) - m[ok, :3, 3])[..., None]
+    local[ok] = np.linalg.solve(m[ok, :3, :3], rel)[..., 0] - c
+    far = ok & (np.linalg.norm(local, axis=1) >= spatial.BIN_FAR * max(r, 1e-12))
     bins = np.where(far, spatial.direction_bins(local), -1)
     order = np.argsort(bins, kind="stable")
     edges = np.flatnonzero(np.diff(bins[order])) + 1
@@ -401,7 +404,10 @@ def bin_batches(sh, resources, mesh, b: int) -> list:
     out = []
     for index, tris in mesh.material_groups:
         vbo, inverse = resources.cache(
-            "gbuffer_bin_vertices", f"{mesh.key}/{index}", lambda tris=tris: _welded_vertices(sh, mesh, tris)
+            "gbuffer_bin_vertices",
+            f"{mesh.key}/{index}",
+            lambda tris=tris: _welded_vertices(sh, mesh, tris),
+            len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4,  # at most (as indexed_batches): the buffer is not seen from Python
         )
         sub = np.flatnonzero(keep[b][tris])
         if len(sub) == 0:
