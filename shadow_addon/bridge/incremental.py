@@ -58,11 +58,9 @@ def frame_from_boxes(scene, boxes: np.ndarray) -> None:
     use = boxes[floor.all() | ~floor]
     use = use[np.isfinite(use[:, 0, 0])]
     if len(use):
-        lo, hi = use[:, 0].min(axis=0), use[:, 1].max(axis=0)
-    else:
-        lo, hi = scene.center - scene.radius, scene.center + scene.radius
-    scene.center = (lo + hi) / 2.0
-    scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
+        sync.set_frame(scene, use[:, 0].min(axis=0), use[:, 1].max(axis=0))
+    else:  # (as Scene.world_bounds gives it: the frame as it is)
+        sync.set_frame(scene, scene.center - scene.radius, scene.center + scene.radius)
 
 
 class KeptScene:

@@ -539,9 +539,13 @@ def _world_and_frame(scene: Scene, bl_scene) -> None:
 def frame_scene(scene: Scene) -> None:
     """The placement frame (center, radius): the meshes' bounding box (the floor's alone when there is nothing else)."""
     if scene.objects:
-        lo, hi = scene.world_bounds(include_floor=all(o.is_floor for o in scene.objects))
-        scene.center = (lo + hi) / 2.0
-        scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
+        set_frame(scene, *scene.world_bounds(include_floor=all(o.is_floor for o in scene.objects)))
+
+
+def set_frame(scene: Scene, lo: np.ndarray, hi: np.ndarray) -> None:
+    """The placement frame of the bounds ``lo`` - ``hi``: their centre and half-diagonal."""
+    scene.center = (lo + hi) / 2.0
+    scene.radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-6)
 
 
 def triangle_count(scene: Scene) -> int:

@@ -48,6 +48,15 @@ def morton_order(points: np.ndarray, levels: int = CONE_GRID_LEVELS) -> np.ndarr
     return np.argsort(morton_codes(cells, levels), kind="stable")
 
 
+def unit_normals(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(unit normals (T, 3), has area (T,))`` of the triangles ``corners`` (T, 3, 3): their winding's normal,
+    zero for a triangle without area."""
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    area = length > 0.0
+    return np.where(area[:, None], n / np.where(area, length, 1.0)[:, None], 0.0), area
+
+
 def chunk_cones(corners: np.ndarray, chunk: int = CONE_TRIANGLES) -> np.ndarray:
     """Per chunk of ``chunk`` consecutive triangles of ``corners`` ``(T, 3, 3)`` (already in spatial order): its
     bounding sphere and the cone of its faces' normals, ``(C, 8)``: centre (3), radius, unit axis (3) and the
@@ -62,10 +71,7 @@ def chunk_cones(corners: np.ndarray, chunk: int = CONE_TRIANGLES) -> np.ndarray:
     hi = np.maximum.reduceat(corners.max(axis=1), starts)
     centre = (lo + hi) / 2.0
     radius = np.linalg.norm(hi - lo, axis=1) / 2.0  # the box's half-diagonal holds every corner
-    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    length = np.linalg.norm(n, axis=1)
-    area = length > 0.0
-    unit = np.where(area[:, None], n / np.where(area, length, 1.0)[:, None], 0.0)
+    unit, area = unit_normals(corners)
     axis = np.add.reduceat(unit, starts)
     axis_len = np.linalg.norm(axis, axis=1)
     axis = axis / np.where(axis_len > 0.0, axis_len, 1.0)[:, None]
@@ -163,11 +169,8 @@ def bin_triangles(corners: np.ndarray, far: float = BIN_FAR, cells: int = BIN_CE
     ``(c + D u - p) . n < 0`` for every point ``p`` of it; that holds when ``D (u . n) + r < 0``, so whenever the angle
     between ``n`` and the axis exceeds 90 degrees + the half angle + ``asin(1 / far)``: such a triangle is left out
     of the bin (the GPU, culling back faces, would drop it anyway).  A triangle with no area is always kept."""
-    p = np.asarray(corners, np.float64)
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    length = np.linalg.norm(n, axis=1)
-    unit = np.where(length[:, None] > 0, n / np.maximum(length, 1e-300)[:, None], 0.0)
+    unit, area = unit_normals(np.asarray(corners, np.float64))
     axes, half = bin_cones(cells)
     limit = np.pi / 2 + half + np.arcsin(1.0 / far) + 1e-6
     angle = np.arccos(np.clip(axes @ unit.T, -1.0, 1.0))  # (B, T)
-    return (angle <= limit[:, None]) | (length[None, :] <= 0)
+    return (angle <= limit[:, None]) | ~area[None, :]

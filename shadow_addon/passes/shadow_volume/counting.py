@@ -23,7 +23,7 @@ from ...core import gpu_util
 from . import interface as iface
 from .frame import VolumeFrame
 from .instanced import InstancedVolumes, instance_texels
-from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, box_corners, light_params, out_of_reach
+from .planning import CLIP_PLANES, Caster, CasterVolumes, LightParams, in_reach, light_params
 
 PACK = 4
 """Light samples counted into one soft-shadow count target (RGBA32F, a channel each, chosen by the colour
@@ -201,15 +201,11 @@ def face_signs(f: VolumeFrame, caster: Caster, light_index: int, params: LightPa
 
 def draw_all_edges(f: VolumeFrame, light_index: int, light, fog: bool, mask=(True,) * 4, reach=None) -> list:
     """Every edge record and caster triangle of every caster, instanced; signs from a GPU pass; ``mask``: the
-    count target's channels written; casters :func:`.planning.out_of_reach` of ``reach`` are left out.  Returns
+    count target's channels written; only the casters :func:`.planning.in_reach` of ``reach`` are drawn.  Returns
     the casters drawn."""
     sh, (quad, caps) = f.shader, f.template
     pcs = iface.VOLUME_PUSH_CONSTANTS
-    casters = [c for c in f.casters if c.mesh.n_instances]
-    if casters:
-        corners = np.stack([box_corners(c.mesh.lo, c.mesh.hi, c.obj.matrix) for c in casters])
-        dark = out_of_reach(light if reach is None else reach, corners)
-        casters = [c for c, d in zip(casters, dark) if not d]
+    casters = in_reach([c for c in f.casters if c.mesh.n_instances], light if reach is None else reach)
     for c in casters:
         vm = c.mesh
         params = light_params(vm, c.obj.matrix, light, f.settings["casters"])
@@ -265,7 +261,7 @@ def count_pass(f: VolumeFrame, fb, light_index: int, light, fog: bool, volumes=N
                     if f.can_clip:
                         gpu.state.clip_distances_set(0)
             else:
-                drawn = draw_all_edges(f, light_index, light, fog, mask, light if reach is None else reach)
+                drawn = draw_all_edges(f, light_index, light, fog, mask, reach)
                 if not fog:
                     _all_edges_figures(f, light_index, drawn)
         finally:

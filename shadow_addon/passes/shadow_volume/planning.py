@@ -10,7 +10,7 @@ imports nothing of Blender, so it is tested without a GPU (``tests/unit/test_sha
 - per object and light: :func:`light_params` (front-only, edge-on tolerance, winding),
   every face's sign, the silhouette records with their multiplicities and the volume triangles
   grouped by weight (:meth:`SilhouettePlan.volume_triangles`), gathered by :func:`plan_silhouettes`;
-- casters out of a light's reach: :func:`out_of_reach` (a spot's cone, an area light's back);
+- casters out of a light's reach: :func:`out_of_reach` (a spot's cone, an area light's back), :func:`in_reach`;
 - the z-pass test: the near-plane rectangle (:func:`near_rectangle`), the hull of it and the
   light (:func:`zpass_hull`), the test of a box against it (:func:`outside_hull`), and the clip
   planes of the receivers' box (:func:`receiver_box_planes`);
@@ -222,6 +222,14 @@ def out_of_reach(light, corners: np.ndarray) -> np.ndarray:
     cos_t = np.clip((v @ axis) / np.where(far, d, 1.0), -1.0, 1.0)
     reach = half + np.arcsin(np.clip(rho / np.where(far, d, 1.0), 0.0, 1.0))
     return far & (np.arccos(cos_t) > reach)
+
+
+def in_reach(casters: list, light) -> list:
+    """The casters (each with ``mesh.lo`` / ``mesh.hi`` and ``obj.matrix``) not :func:`out_of_reach` of ``light``."""
+    if not casters:
+        return []
+    dark = out_of_reach(light, np.stack([box_corners(c.mesh.lo, c.mesh.hi, c.obj.matrix) for c in casters]))
+    return [c for c, d in zip(casters, dark) if not d]
 
 
 def box_corners(lo, hi, matrix) -> np.ndarray:
@@ -484,10 +492,7 @@ def plan_silhouettes(
     frames; only the z-pass test (the camera's near plane against the light) runs again then."""
     hull = None if near_quad is None else zpass_hull(near_quad, light, ZPASS_MARGIN * radius)
     lkey = light_key(light) if cache is not None else None
-    if casters:
-        corners = np.stack([box_corners(c.mesh.lo, c.mesh.hi, c.obj.matrix) for c in casters])
-        dark = out_of_reach(light if reach is None else reach, corners)
-        casters = [c for c, d in zip(casters, dark) if not d]
+    casters = in_reach(casters, light if reach is None else reach)
     out = []
     for c in casters:
         ls = None
