@@ -350,7 +350,7 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None
     # always behind its front faces, so they are not rasterised (the same pixels, about half the triangles)
     cull = eye is not None and _outward(resources, obj.mesh) and not placed_around(obj, eye[0], eye[1])
     binned = cull and facing is not None and facing[0] is not None and len(obj.mesh.triangles) >= BIN_TRIANGLES
-    sets = _instance_bins(obj, keep, facing[0]) if binned else [(-1, keep)]
+    sets = _instance_bins(resources, obj, keep, facing[0]) if binned else [(None, keep)]
     try:
         gpu.state.face_culling_set("BACK" if cull else "NONE")
         for b, rows in sets:
@@ -362,8 +362,11 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None
             def draw(batch, n=count):
                 batch.draw_instanced(ish, instance_start=0, instance_count=n)
 
-            batches = indexed_batches(ish, resources, obj.mesh) if b < 0 else bin_batches(ish, resources, obj.mesh, b)
-            resources.stats["gbuffer_bins_drawn"] += int(b >= 0)
+            if b is None:  # not binned: the mesh's indexed batches
+                batches = indexed_batches(ish, resources, obj.mesh)
+            else:
+                batches = bin_batches(ish, resources, obj.mesh, b)
+                resources.stats["gbuffer_bins_drawn"] += int(b >= 0)
             _draw_object(ish, resources, obj, np.eye(4), emitters, draw, batches)
     finally:
         gpu.state.face_culling_set("NONE")
@@ -373,15 +376,14 @@ BIN_TRIANGLES = 256
 """An instanced mesh with at least this many triangles, culled, is drawn by direction bins (:func:`_instance_bins`)."""
 
 
-def _instance_bins(obj, rows: np.ndarray, eye) -> list:
+def _instance_bins(resources, obj, rows: np.ndarray, eye) -> list:
     """``[(bin, instance rows), ...]``: the instances ``rows`` of ``obj`` sorted by the bin of the direction from their
     mesh's centre to the eye, in mesh coordinates (:func:`~shadow_addon.core.spatial.direction_bins`); those nearer
-    than :data:`~shadow_addon.core.spatial.BIN_FAR` bounding radii go in bin -1 (every triangle).  Each bin draws
-    only the triangles that may face an eye of it (:func:`bin_batches`): 10,000 spheres of 2,000 triangles leave
-    out about a third of them before the GPU's vertex stage and set-up, which drop them anyway."""
-    lo, hi = obj.mesh.bounds
-    c = (lo + hi) / 2.0
-    r = float(np.linalg.norm(obj.mesh.positions - c, axis=1).max())
+    than :data:`~shadow_addon.core.spatial.BIN_FAR` bounding radii go in bin -1 (every triangle, from the bins'
+    vertex buffer too).  Each bin draws only the triangles that may face an eye of it (:func:`bin_batches`):
+    10,000 spheres of 2,000 triangles leave out about a third of them before the GPU's vertex stage and set-up,
+    which drop them anyway."""
+    _, c, r = _bin_keep(resources, obj.mesh)
     m = obj.instances[rows]
     ok = np.abs(np.linalg.det(m[:, :3, :3])) > 1e-12  # a flattened instance (no inverse) draws every triangle
     local = np.zeros((len(m), 3))
@@ -394,13 +396,24 @@ def _instance_bins(obj, rows: np.ndarray, eye) -> list:
     return [(int(bins[order[g[0]]]), rows[order[g]]) for g in np.split(np.arange(len(order)), edges) if len(g)]
 
 
+def _bin_keep(resources, mesh) -> tuple:
+    """``(spatial.bin_triangles of the mesh, its box centre, the bounding radius about it)``, once per mesh content
+    (kind ``gbuffer_bin_keep``)."""
+
+    def build():
+        lo, hi = mesh.bounds
+        c = (lo + hi) / 2.0
+        r = float(np.linalg.norm(mesh.positions - c, axis=1).max())
+        return spatial.bin_triangles(mesh.positions[mesh.triangles]), c, r
+
+    return resources.cache("gbuffer_bin_keep", mesh.key, build)
+
+
 def bin_batches(sh, resources, mesh, b: int) -> list:
     """:func:`indexed_batches` of ``mesh`` without the triangles that face away from every eye of bin ``b``
     (:func:`~shadow_addon.core.spatial.bin_triangles`): the same vertex buffer per material group, an index buffer
-    per bin (kinds ``gbuffer_bin_vertices`` / ``gbuffer_bin_batch``)."""
-    keep = resources.cache(
-        "gbuffer_bin_keep", mesh.key, lambda: [spatial.bin_triangles(mesh.positions[mesh.triangles])]
-    )[0]
+    per bin (kinds ``gbuffer_bin_vertices`` / ``gbuffer_bin_batch``); bin -1: every triangle."""
+    keep = _bin_keep(resources, mesh)[0]
     out = []
     for index, tris in mesh.material_groups:
         vbo, inverse = resources.cache(
@@ -409,7 +422,7 @@ def bin_batches(sh, resources, mesh, b: int) -> list:
             lambda tris=tris: _welded_vertices(sh, mesh, tris),
             len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4,  # at most (as indexed_batches): the buffer is not seen from Python
         )
-        sub = np.flatnonzero(keep[b][tris])
+        sub = np.arange(len(tris)) if b < 0 else np.flatnonzero(keep[b][tris])
         if len(sub) == 0:
             continue
 
