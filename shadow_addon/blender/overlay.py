@@ -18,6 +18,13 @@ matrices and pixel size, builds the same request as F12 and Render Image
 draws the scene-linear frame into the viewport's colour buffer, and Blender colour-manages it
 and draws its overlays on top as for any engine.
 
+Two handlers per 3D view, so the toolkit's passes never wait for Blender's: a ``PRE_VIEW`` handler renders the
+region's frame into the renderer's textures before Blender queues its own drawing of the view (Solid or Material
+Preview shading), and the ``POST_VIEW`` handler only draws that frame over it (``STATE.stats['prepared']``).  On
+llvmpipe a pass that reads a texture another pass drew waits until every queued draw is done: rendered in
+``POST_VIEW``, the overlay's first pass waited for Blender's whole Solid view (the orbit bench: the toolkit's draw
+28.9 ms a redraw there, 13.7 ms rendered in ``PRE_VIEW``; the overlay 1.23x -> 1.09x Solid's redraw interval).
+
 Caching, so an idle redraw costs a blit:
 - frames: :func:`render_key` (size, matrices, technique settings by value, scene generation)
   equal to the region's last one -> the cached textures are drawn again, no pass runs
@@ -229,7 +236,17 @@ def render_view(
 
 
 def _frame_for(
-    bl_scene, depsgraph, width, height, view_matrix, proj_matrix, key, factor=True, visible=None, color=True
+    bl_scene,
+    depsgraph,
+    width,
+    height,
+    view_matrix,
+    proj_matrix,
+    key,
+    factor=True,
+    visible=None,
+    color=True,
+    prepare=False,
 ):
     """The renderer holding this view's frame: the cached one when nothing changed, else a new render.
 
@@ -238,16 +255,21 @@ def _frame_for(
     unchanged view refines it to full size.  ``factor``: the frame needs the shadow factor too (the
     overlay makes it in both modes, so switching the mode is a blit; Rendered shading does not).  ``color``
     False (Shadows over Blender): a reduced frame while the view moves is the factor alone, in one pass (the
-    full-size frame that refines it has the picture too).
+    full-size frame that refines it has the picture too).  ``prepare``: the ``PRE_VIEW`` handler's call, whose
+    frame the redraw's ``POST_VIEW`` draw then takes as it is (a reduced one too: it is this redraw's).
     """
     view_key = (_flat(view_matrix), _flat(proj_matrix), int(width), int(height))
     entry = STATE.views.get(key)
     full_key = render_key(bl_scene, depsgraph, width, height, view_matrix, proj_matrix)
-    if entry is not None and entry.render_key == full_key and entry.scale == 1.0:
+    prepared = entry is not None and entry.prepared and not prepare
+    if entry is not None:
+        entry.prepared = False  # a frame prepared for one redraw only
+    if entry is not None and entry.render_key == full_key and (entry.scale == 1.0 or prepared):
         renderer = STATE.renderers.get(entry.renderer_key)
         if renderer is not None and (renderer.factor_texture if factor else renderer.color_texture) is not None:
             STATE.renderer(entry.renderer_key)  # most recently used
-            STATE.stats["blits"] += 1
+            if not prepare:
+                STATE.stats["prepared" if prepared else "blits"] += 1
             return renderer
     scale = float(bl_scene.shadow_toolkit.navigate_scale)
     moving = entry is not None and entry.view_key != view_key and scale < 1.0
@@ -273,7 +295,7 @@ def _frame_for(
         reuse=(key, scene_key(full_key)),
         color=color or not moving,
     )
-    STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale)
+    STATE.views[key] = ViewEntry(full_key, renderer_key, view_key, scale, prepared=prepare)
     return renderer
 
 
@@ -293,6 +315,7 @@ def draw_view(
     key=0,
     mode: str | None = None,
     visible=None,
+    prepare: bool = False,
 ) -> bool:
     """Draw one view into the framebuffer bound now; False (and ``STATE.error``) on failure.
 
@@ -301,7 +324,8 @@ def draw_view(
     ``overlay_mode``.  A redraw whose :func:`render_key` is unchanged runs no pass: it draws the
     cached frame again (``STATE.stats['blits']``).  This is the whole draw handler (and the
     engine's ``view_draw``) minus reading ``bpy.context``, so tests call it with an offscreen and
-    a camera's matrices.  GPU state the render changes is restored.
+    a camera's matrices.  GPU state the render changes is restored.  ``prepare``: render the frame only (the
+    ``PRE_VIEW`` handler), for the next call of the same view to draw.
     """
     settings = bl_scene.shadow_toolkit
     mode = mode or settings.overlay_mode
@@ -319,7 +343,10 @@ def draw_view(
             factor=mode != "ENGINE",
             visible=visible,
             color=mode != "SHADOWS",
+            prepare=prepare,
         )
+        if prepare:
+            return True
         gpu.state.viewport_set(*saved[0])
         gpu.state.face_culling_set("NONE")
         texture = renderer.factor_texture if mode == "SHADOWS" else renderer.color_texture
@@ -381,18 +408,28 @@ def view_draw(context, depsgraph) -> bool:
     return ok
 
 
-def _draw_callback() -> None:
-    context = bpy.context
+def _overlay_view(context):
+    """``(scene, region, rv3d)`` of the 3D view being drawn when the overlay draws there, else None."""
     scene = context.scene
     settings = getattr(scene, "shadow_toolkit", None)
     if settings is None or not settings.overlay:
-        return
+        return None
     region, rv3d = context.region, context.region_data
     if region is None or rv3d is None or region.width < 1 or region.height < 1:
-        return
+        return None
     space = context.space_data
     if getattr(getattr(space, "shading", None), "type", "") == "RENDERED" and scene.render.engine == ENGINE_ID:
-        return  # Rendered shading through the engine already shows the toolkit's frame
+        return None  # Rendered shading through the engine already shows the toolkit's frame
+    return scene, region, rv3d
+
+
+def _overlay_draw(prepare: bool) -> None:
+    """The overlay's two draw handlers: ``PRE_VIEW`` renders the frame (``prepare``), ``POST_VIEW`` draws it."""
+    context = bpy.context
+    found = _overlay_view(context)
+    if found is None:
+        return
+    scene, region, rv3d = found
     key = region.as_pointer()
     draw_view(
         scene,
@@ -403,9 +440,18 @@ def _draw_callback() -> None:
         rv3d.window_matrix,
         key=key,
         visible=viewport_visibility(context),
+        prepare=prepare,
     )
-    if needs_refine(key):
+    if not prepare and needs_refine(key):
         schedule_refine()
+
+
+def _prepare_callback() -> None:
+    _overlay_draw(prepare=True)
+
+
+def _draw_callback() -> None:
+    _overlay_draw(prepare=False)
 
 
 def viewport_visibility(context):
@@ -508,9 +554,10 @@ _APP_HANDLERS = (
 
 
 def arm() -> None:
-    """Add the draw handler (once)."""
-    if "draw" not in _HANDLES:
-        _HANDLES["draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw_callback, (), "WINDOW", "POST_VIEW")
+    """Add the draw handlers (once)."""
+    for name, callback, stage in (("prepare", _prepare_callback, "PRE_VIEW"), ("draw", _draw_callback, "POST_VIEW")):
+        if name not in _HANDLES:
+            _HANDLES[name] = bpy.types.SpaceView3D.draw_handler_add(callback, (), "WINDOW", stage)
 
 
 def register() -> None:
@@ -520,9 +567,10 @@ def register() -> None:
 
 def unregister() -> None:
     remove_app_handlers(_APP_HANDLERS)
-    handle = _HANDLES.pop("draw", None)
-    if handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
+    for name in ("prepare", "draw"):
+        handle = _HANDLES.pop(name, None)
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
     if bpy.app.timers.is_registered(_refine_timer):
         bpy.app.timers.unregister(_refine_timer)
     STATE.free()

@@ -42,6 +42,7 @@ class ViewEntry:
     renderer_key: object  # the key of :meth:`OverlayState.renderer` whose textures hold the frame
     view_key: tuple  # view matrices and region size: a change is navigation
     scale: float = 1.0  # < 1: a reduced frame drawn while the view moved, refined when it stops
+    prepared: bool = False  # made by the PRE_VIEW handler of the redraw now being drawn (its POST_VIEW draws it)
 
 
 class OverlayState:

@@ -26,11 +26,12 @@ def scenario(d):
     # orbit: a middle-mouse drag across the view
     rot0, renders0 = rv3d.view_rotation.copy(), stats["renders"] + stats["refines"]
     cx, cy = view.x + view.width // 2, view.y + view.height // 2
-    nav0 = stats["navigate_renders"]
+    nav0, prep0 = stats["navigate_renders"], stats["prepared"]
     yield from d.drag(cx, cy, cx + 150, cy, steps=6, area=area)  # turntable: the elevation stays
     angle = math.degrees(rot0.rotation_difference(rv3d.view_rotation).angle)
     d.record("orbit_degrees", angle)
     d.record("orbit_navigate_renders", stats["navigate_renders"] - nav0)
+    d.record("orbit_prepared", stats["prepared"] - prep0)  # frames the PRE_VIEW handler rendered, POST_VIEW drew
     d.check(angle > 5.0, f"the middle-mouse drag turned the view by {angle:.1f} degrees only")
     f1 = yield from d.save_frame("orbit", area)
     d.record("orbit_full_renders", stats["renders"] + stats["refines"] - renders0)

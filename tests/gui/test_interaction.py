@@ -26,6 +26,8 @@ def test_orbit_and_zoom(run):
     assert rec["orbit_degrees"] > 5.0
     assert rec["orbit_navigate_renders"] >= 1, "the drag drew no reduced navigation frame"
     assert rec["orbit_full_renders"] >= 1, "the view was not refined after the drag"
+    # each frame was rendered by the PRE_VIEW handler, before Blender's drawing, and only drawn by POST_VIEW
+    assert rec["orbit_prepared"] >= rec["orbit_navigate_renders"], "POST_VIEW rendered frames PRE_VIEW did not"
     assert rec["orbit_factor_changed"] > 0.001, "the shadows did not follow the orbit"
     assert rec["zoom"][1] < 0.9 * rec["zoom"][0]
 
