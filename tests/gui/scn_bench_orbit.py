@@ -3,10 +3,15 @@ window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws)
 take turns, ``BENCH_ROUNDS`` (3) rounds of ``BENCH_STEPS`` (16) redraws each, so the machine's changing load
 falls on all of them; each round's median is kept for ratios taken within one round.
 
+Each step tags the 3D view's main region for a redraw, as Blender's own orbit does (tagging the area redrew its
+header and toolbar too: Solid 96 against 114-120 ms a redraw here).
+
 Where the toolkit's share of a redraw goes is recorded too: the region's size, the overlay's frame counters of
-each setup (renders, navigation renders, refines, blits) and the median wall time of each redraw spent in
-``overlay.draw_view`` and, inside it, in ``request.build`` (scene sync), the renderer and the blit (wrappers put
-on the module's functions; the GPU work lands wherever llvmpipe finishes it, mostly in the renderer)."""
+each setup (renders, navigation renders, refines, blits, prepared) and the median wall time of each redraw spent in
+the overlay's two draw handlers (``PRE_VIEW`` renders, ``POST_VIEW`` draws), in ``overlay.draw_view`` (``prepare``:
+the ``PRE_VIEW`` call) and, inside it, in ``request.build`` (scene sync), the renderer and the blit (wrappers put
+on the module's functions; the GPU work lands wherever llvmpipe finishes it, mostly in the renderer, and what the
+last pass leaves queued in whatever Blender draws next)."""
 
 import math
 import os
@@ -44,7 +49,11 @@ def _instrument(d, spans: dict) -> None:
     """Time the toolkit's draw and its parts (module attributes: the overlay looks them up at each call)."""
     overlay = d.module("shadow_addon.blender.overlay")
     renderer_mod = d.module("shadow_addon.render.renderer")
-    overlay.draw_view = _timed(spans, "draw_view", overlay.draw_view)
+    draw, prepare = _timed(spans, "draw_view", overlay.draw_view), _timed(spans, "prepare", overlay.draw_view)
+    overlay.draw_view = lambda *a, **k: (prepare if k.get("prepare") else draw)(*a, **k)  # PRE_VIEW: prepare
+    pre = _timed(spans, "PRE_VIEW handler", overlay._overlay_draw)
+    post = _timed(spans, "POST_VIEW handler", overlay._overlay_draw)
+    overlay._overlay_draw = lambda prepare: (pre if prepare else post)(prepare)
     overlay.request.build = _timed(spans, "request.build", overlay.request.build)
     overlay.blit = _timed(spans, "blit", overlay.blit)
     renderer_mod.Renderer.render = _timed(spans, "render", renderer_mod.Renderer.render)
@@ -95,7 +104,7 @@ def scenario(d):
             for _ in range(STEPS):
                 n = len(d.draws.get(key, ()))
                 rv3d.view_rotation = step @ rv3d.view_rotation
-                area.tag_redraw()
+                region.tag_redraw()  # the 3D view's main region alone, as Blender's own orbit redraws
                 while len(d.draws.get(key, ())) == n:
                     yield 0.0
                 times.append(d.draws[key][-1])
