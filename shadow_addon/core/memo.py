@@ -64,10 +64,23 @@ class ObjectMemo:
         if entry is not None and entry[0] is obj and same_state(entry[1], state):
             self.stats["kept"] += 1
         else:
-            entry = (obj, state, make(obj))
+            entry = (obj, state, make(obj), {})
             self.stats["made"] += 1
         self._new[k] = entry
         return entry[2]
+
+    def extra(self, obj, name: str, make):
+        """``make(obj)`` kept beside the value :meth:`get` gave for ``obj`` in this round or the last (made once
+        per entry, so a value only some frames need, such as a merged bucket's member colours, is kept as long as
+        the object is); made afresh for an object the memo does not hold."""
+        k = id(obj)
+        entry = self._new.get(k) or self._old.get(k)
+        if entry is None or entry[0] is not obj:
+            return make(obj)
+        extras = entry[3]
+        if name not in extras:
+            extras[name] = make(obj)
+        return extras[name]
 
     def round(self) -> None:
         """One frame's asking is over: what was not asked for in it is dropped at the next round."""

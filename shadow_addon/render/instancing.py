@@ -101,13 +101,14 @@ class InstanceGrouper:
     def __init__(self):
         self._objects: list = []
         self._state: list = []  # each object's attribute values when it was grouped (object_state)
+        self._key_list: list = []  # each object's _group_key, in the order of _objects
         self._keys = ObjectMemo()  # each object's _group_key
         self._out: list | None = None  # the grouped objects; None: nothing grouped (the scene was returned)
         self._min: int | None = None
         self.stats = {"grouped": 0, "reused": 0}
 
     def clear(self) -> None:
-        self._objects, self._state, self._out, self._min = [], [], None, None
+        self._objects, self._state, self._key_list, self._out, self._min = [], [], [], None, None
         self._keys.clear()
 
     def __call__(self, scene, min_count: int | None = None):
@@ -124,10 +125,17 @@ class InstanceGrouper:
         if same:
             self.stats["reused"] += 1
             return scene if self._out is None else dataclasses.replace(scene, objects=list(self._out))
-        keys = [self._keys.get(o, _group_key, st) for o, st in zip(objs, state)]  # (a moved one's alone is made)
+        if len(objs) == len(self._objects):  # the same list but for a few: their keys alone are looked up
+            keep = list(map(operator.is_, objs, self._objects))
+            keys = [
+                k if kept and same_state(st, was) else self._keys.get(o, _group_key, st)
+                for o, st, was, k, kept in zip(objs, state, self._state, self._key_list, keep)
+            ]
+        else:
+            keys = [self._keys.get(o, _group_key, st) for o, st in zip(objs, state)]  # (a moved one's alone is made)
         self._keys.round()
         out = group_instances(scene, min_count, keys)
         self.stats["grouped"] += 1
-        self._objects, self._state, self._min = list(objs), state, min_count
+        self._objects, self._state, self._key_list, self._min = list(objs), state, keys, min_count
         self._out = None if out is scene else list(out.objects)
         return out

@@ -167,13 +167,14 @@ def bake(parts: list[dict]) -> dict:
     m = np.stack([np.asarray(p["matrix"], np.float64) for p in parts])
     lin = m[:, :3, :3]
     inv_t, det = inverse_transposes(lin)
-    vi, ti = np.repeat(np.arange(len(parts)), n_v), np.repeat(np.arange(len(parts)), n_t)
-    local = np.concatenate([np.asarray(p["positions"], np.float64) for p in parts])
-    positions = np.einsum("vij,vj->vi", lin[vi], local) + m[vi, :3, 3]
+    ti = np.repeat(np.arange(len(parts)), n_t)
+    # one matrix product per part (a gathered (V, 3, 3) einsum took 2 ms a bucket of 8,192 triangles)
+    positions = np.concatenate(
+        [np.asarray(p["positions"], np.float64) @ a.T + b for p, a, b in zip(parts, lin, m[:, :3, 3])]
+    )
     offsets = np.concatenate([[0], np.cumsum(n_v)[:-1]])
     triangles = np.concatenate([np.asarray(p["triangles"], np.int64) for p in parts]) + offsets[ti][:, None]
-    normals = np.concatenate([np.asarray(p["normals"], np.float64) for p in parts])
-    normals = np.einsum("tij,tkj->tki", inv_t[ti], normals)
+    normals = np.concatenate([np.asarray(p["normals"], np.float64) @ a.T for p, a in zip(parts, inv_t)])
     colors = np.concatenate([np.asarray(p["colors"], np.float32) for p in parts])
     material_index = np.concatenate([np.asarray(p["material_index"], np.int32) for p in parts])
     uvs = None
@@ -278,23 +279,27 @@ def _corner_colors(obj) -> np.ndarray:
     return out
 
 
-def member_parts(members: list) -> tuple:
-    """``(signatures, corners)`` of a bucket's members: each one's :func:`_signature` digest and the world corners
-    ``(M, 8, 3)`` of its mesh box under its matrix.  A pass that keeps work per region (the shadow map's partial
+def member_parts(members: list, signatures: list | None = None) -> tuple:
+    """``(signatures, corners)`` of a bucket's members: each one's :func:`_signature` digest (of ``signatures``
+    when given: :func:`merge_scene` has them) and the world corners ``(M, 8, 3)`` of its mesh box under its
+    matrix.  A pass that keeps work per region (the shadow map's partial
     redraw) tells from these which members of a rebuilt bucket changed and where they were or are."""
     from ..core.instances import box_corners
 
-    sigs = tuple(hashlib.blake2b(_signature(o), digest_size=16).digest() for o in members)
+    signatures = [_signature(o) for o in members] if signatures is None else signatures
+    sigs = tuple(hashlib.blake2b(s, digest_size=16).digest() for s in signatures)
     lo = np.array([o.mesh.bounds[0] for o in members])
     hi = np.array([o.mesh.bounds[1] for o in members])
     m = np.array([o.matrix for o in members])
     return sigs, np.einsum("nij,nkj->nki", m[:, :3, :3], box_corners(lo, hi)) + m[:, None, :3, 3]
 
 
-def _build_bucket(members: list, key: str) -> SceneObject:
+def _build_bucket(members: list, key: str, signatures: list | None = None, colors=_corner_colors) -> SceneObject:
     """One merged object from ``members`` (one class, Morton order): a world-space TriMesh whose key is
     ``key``, identity matrix, and a material list: one vertex-colour material per emitted radiance for
-    plain materials, the members' own materials (shared: the class says they are the same) otherwise."""
+    plain materials, the members' own materials (shared: the class says they are the same) otherwise.
+    ``signatures``: the members' :func:`_signature`; ``colors(obj)``: its :func:`_corner_colors` (the caller's
+    memo: a rebuilt bucket works out only its new members')."""
     materials: list[Material] = []
     slots: dict[bytes, int] = {}
     parts = []
@@ -325,7 +330,7 @@ def _build_bucket(members: list, key: str) -> SceneObject:
                 "triangles": mesh.triangles,
                 "normals": mesh.corner_normals,
                 "matrix": obj.matrix,
-                "colors": _corner_colors(obj),
+                "colors": colors(obj),
                 "material_index": local[mi],
                 "uvs": mesh.uvs,
             }
@@ -345,7 +350,8 @@ def _build_bucket(members: list, key: str) -> SceneObject:
         corner_colors=baked["colors"],
     )
     merged.__dict__["key"] = key  # cached_property: the members' hash, never the content
-    merged.__dict__["member_parts"] = member_parts(members)
+    merged.__dict__["member_parts"] = member_parts(members, signatures)
+    merged.__dict__["members"] = [(o.mesh, o.matrix) for o in members]  # what per-mesh work composes from
     reports = [o.mesh.report for o in members]
     merged.__dict__["report"] = ManifoldReport(  # a disjoint union: the members' counts add up
         *(sum(getattr(r, f.name) for r in reports) for f in dataclasses.fields(ManifoldReport))
@@ -373,6 +379,10 @@ def merge_scene(scene, resources, memo: ObjectMemo | None = None):
     memo = ObjectMemo() if memo is None else memo
     facts = [memo.get(o, lambda o: _facts(o, resources)) for o in scene.objects]
     memo.round()
+
+    def colors(o):
+        return memo.extra(o, "corner_colors", _corner_colors)
+
     candidates = [i for i, f in enumerate(facts) if f is not None]
     if len(candidates) < MIN_OBJECTS:
         return scene
@@ -396,11 +406,16 @@ def merge_scene(scene, resources, memo: ObjectMemo | None = None):
             if len(group) < 2:
                 continue
             bucket = [objs[k] for k in members[group]]
+            sigs = [info[k][4] for k in members[group]]
             h = hashlib.blake2b(digest_size=16)
-            for k in members[group]:
-                h.update(info[k][4])
+            for sig in sigs:
+                h.update(sig)
             key = "merged-" + h.hexdigest()
-            out.append(resources.cache("merge_bucket", key, lambda b=bucket, k=key: _build_bucket(b, k)))
+
+            def build(b=bucket, k=key, s=sigs):
+                return _build_bucket(b, k, s, colors)
+
+            out.append(resources.cache("merge_bucket", key, build))
             merged.update(candidates[k] for k in members[group])
     if not merged:
         return scene

@@ -18,7 +18,12 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from shadow_addon.core.mesh import TriMesh, load_obj  # noqa: E402
-from shadow_addon.core.scene import light_from_placement, normalising_matrix, scene_from_mesh  # noqa: E402
+from shadow_addon.core.scene import (  # noqa: E402
+    SceneObject,
+    light_from_placement,
+    normalising_matrix,
+    scene_from_mesh,
+)
 from shadow_addon.passes.shadow_map import chunks, slots  # noqa: E402
 from shadow_addon.passes.shadow_map.settings import MIN_SIZE, SETTINGS, margin_texels  # noqa: E402
 
@@ -237,6 +242,35 @@ def test_hole_caps_close_the_open_box_facing_out():
     assert hole_caps(flipped) is None  # faces pointing inwards
     closed = load_obj(_asset("fandisk.obj"))[0]
     assert len(hole_caps(closed)) == 0
+
+
+def test_a_merged_buckets_caps_are_its_members_caps_placed():
+    """caps.merged_caps (a rebuilt bucket's caps from its members' own) against hole_caps of the baked bucket: the
+    same caps, wound the same way, a mirrored member included; one member that can never be culled: None."""
+    from shadow_addon.passes.shadow_map.caps import hole_caps, merged_caps
+    from shadow_addon.render.merge import _build_bucket
+
+    box = open_box()
+    matrices = []
+    for k, (scale, turn) in enumerate([((1, 1, 1), 0.0), ((2.0, 0.5, 1.5), 0.7), ((-1.0, 1.0, 1.0), 2.1)]):
+        c, s = np.cos(turn), np.sin(turn)
+        m = np.eye(4)
+        m[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag(scale)
+        m[:3, 3] = (3.0 * k, 1.0, 0.5)
+        matrices.append(m)
+    members = [SceneObject(box, m, name=f"box{k}") for k, m in enumerate(matrices)]
+    bucket = _build_bucket(members, "bucket").mesh
+    placed, whole = merged_caps(bucket.__dict__["members"], hole_caps), hole_caps(bucket)
+    assert placed.shape == whole.shape == (3 * len(hole_caps(box)), 3, 3)
+
+    def key(caps):  # each cap by its centroid and its (winding-given) normal, in a fixed order
+        rows = np.column_stack([caps.mean(axis=1), np.cross(caps[:, 1] - caps[:, 0], caps[:, 2] - caps[:, 0])])
+        return rows[np.lexsort(np.round(rows, 9).T[::-1])]
+
+    assert np.allclose(key(placed), key(whole), atol=1e-9)
+    flipped = TriMesh(box.positions, box.triangles[:, ::-1].copy(), name="inside out")
+    members.append(SceneObject(flipped, np.eye(4), name="inwards"))
+    assert merged_caps(_build_bucket(members, "b2").mesh.__dict__["members"], hole_caps) is None
 
 
 def test_face_culling_decisions():

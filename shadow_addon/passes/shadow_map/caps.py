@@ -175,6 +175,28 @@ def hole_caps(mesh) -> np.ndarray | None:
     return caps
 
 
+def merged_caps(members, caps_of) -> np.ndarray | None:
+    """:func:`hole_caps` of a merged bucket from its members' (``members``: ``(mesh, matrix)`` pairs in bucket
+    order, as :func:`~shadow_addon.render.merge.bake` placed them; ``caps_of(mesh)``: the cached caps of one): each
+    member's caps placed by its matrix (corners 1 and 2 swapped for a mirroring one, as the bake swaps its
+    triangles), None when any member's back faces can never be culled.  The members share no vertex, so every
+    test :func:`hole_caps` makes of the bucket holds of it when it holds of each member (a cap of a moved member
+    is its own caps moved), and a moved member costs a matrix product, not the bucket's edges again."""
+    placed = [np.zeros((0, 3, 3))]
+    for mesh, matrix in members:
+        caps = caps_of(mesh)
+        if caps is None:
+            return None
+        if len(caps) == 0:
+            continue
+        m = np.asarray(matrix, np.float64)
+        w = np.einsum("ij,kcj->kci", m[:3, :3], caps) + m[:3, 3]
+        if np.linalg.det(m[:3, :3]) < 0.0:
+            w = w[:, [0, 2, 1]]
+        placed.append(w)
+    return np.concatenate(placed)
+
+
 def outside_bounds(light, obj) -> bool:
     """Whether a light lies outside the world box around an object's mesh box (then outside the mesh)."""
     if light.type == "sun":

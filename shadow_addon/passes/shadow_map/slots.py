@@ -22,6 +22,7 @@ technique.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -275,6 +276,18 @@ _DIRECTIONS = np.array(
 """The 26 directions of :func:`hull_candidates`' inner polytope: the axes, the face and the space diagonals."""
 
 
+@functools.lru_cache(maxsize=32)
+def _triples(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every triple ``a < b < c`` of ``range(n)`` as three index arrays (made once per ``n``: up to 2,600)."""
+    t = np.array([(a, b, c) for a in range(n) for b in range(a + 1, n) for c in range(b + 1, n)], np.int64)
+    t = t.reshape(-1, 3).T.copy()
+    t.flags.writeable = False  # shared by every call
+    return t[0], t[1], t[2]
+
+
+_HULL_BLOCK = 1024
+"""Rows of :func:`hull_candidates`' point-in-polytope test at a time."""
+
 HULL_FILTER_MIN = 1024
 """Fewest points :func:`hull_candidates` filters (fewer: the ``bmesh`` hull of them all costs no more than the
 filter).  Measured (``bmesh`` hull alone -> filter + hull of what it keeps): a bucket of small objects 3,500
@@ -298,7 +311,7 @@ def hull_candidates(pts: np.ndarray) -> np.ndarray:
     span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     if len(e) < 4 or not np.isfinite(span) or span <= 0.0:
         return every
-    i, j, k = np.array([(a, b, c) for a in range(len(e)) for b in range(a + 1, len(e)) for c in range(b + 1, len(e))]).T
+    i, j, k = _triples(len(e))
     normals = np.cross(e[j] - e[i], e[k] - e[i])
     length = np.linalg.norm(normals, axis=1)
     ok = length > 0.0  # (a noisy normal of a near-collinear triple is tested like any: only planes that hold
@@ -316,7 +329,11 @@ def hull_candidates(pts: np.ndarray) -> np.ndarray:
     # one plane per facet (the triples of one facet give it again and again)
     _, first = np.unique(np.round(np.column_stack([normals, offsets / span]) * 1e9), axis=0, return_index=True)
     normals, offsets = normals[first], offsets[first]
-    inside = np.all(pts @ normals.T - offsets < -1e-7 * span, axis=1)
+    # in blocks of rows: one (N, planes) temporary of a few MB cost 3-4 ms here in page faults, the blocks 0.5 ms
+    inside = np.empty(n, bool)
+    for a in range(0, n, _HULL_BLOCK):
+        rows = slice(a, a + _HULL_BLOCK)
+        inside[rows] = np.all(pts[rows] @ normals.T - offsets < -1e-7 * span, axis=1)
     inside[ext] = False
     return np.flatnonzero(~inside)
 

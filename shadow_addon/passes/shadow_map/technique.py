@@ -21,7 +21,7 @@ import numpy as np
 from ...core import gpu_util
 from ...core.lightshape import penumbra_pixels
 from ..technique import Technique, TechniqueResult
-from .caps import caps_facing, face_culling, hole_caps
+from .caps import caps_facing, face_culling, hole_caps, merged_caps
 from .draw import caps_show, changed_rects, dirty_rect, draw_slot, in_frustum
 from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
@@ -135,8 +135,11 @@ class ShadowMap(Targets, Technique):
         )
 
     def _caps(self, mesh):
-        """:func:`.caps.hole_caps` of a mesh, once per mesh content (``None``: its back faces are never culled)."""
-        return self.renderer.resources.cache("shadow_map_caps", mesh.key, lambda: [hole_caps(mesh)])[0]
+        """:func:`.caps.hole_caps` of a mesh, once per mesh content (``None``: its back faces are never culled);
+        a merged bucket's from its members' (:func:`.caps.merged_caps`)."""
+        members = mesh.__dict__.get("members")
+        make = (lambda: [merged_caps(members, self._caps)]) if members is not None else (lambda: [hole_caps(mesh)])
+        return self.renderer.resources.cache("shadow_map_caps", mesh.key, make)[0]
 
     def plan(self, scene, settings: dict, world: dict | None = None, view=None) -> tuple[list, list, list]:
         """Slots of every light: ``(layouts, slots_per_light, casters_per_light)`` (numpy only).
@@ -308,7 +311,8 @@ class ShadowMap(Targets, Technique):
                 if all_faces:
                     continue
                 light = f.scene.lights[li]
-                caps = [caps_facing(light, o, self._caps(o.mesh)) for o, mode in zip(objs, modes) if mode == "BACK"]
+                back = [o for o, mode in zip(objs, modes) if mode == "BACK"]
+                caps = [caps_facing(light, o, c) for o in back if len(c := self._caps(o.mesh))]  # (closed: none)
                 caps = [c for c in caps if len(c)]
                 if caps:
                     checks.append((li, s, np.concatenate(caps)))

@@ -221,11 +221,12 @@ def _scale_moved(sc: dict) -> list[str]:
     out: list[str] = []
     moved = [(s, t, m) for s in sc["scenes"] for t, m in (s.get("moved") or {}).items()]
     if moved:
+        pairs = sorted({len(m["times_s"]) for _, _, m in moved})
         out += [
             "",
             "### One object moved, F12 again",
             "",
-            "Each technique's block ends with pairs of F12s (7, or as many as its warm ones if more): one with "
+            f"Each technique's block ends with pairs of F12s ({'/'.join(map(str, pairs))} in this run): one with "
             "nothing changed, then one after moving one of the objects (0.5 m along x, a different object each "
             "time); × warm is the median of the moved F12s over the median of the unchanged ones of the pairs, "
             "so the machine's drift over the block weighs on both alike.",

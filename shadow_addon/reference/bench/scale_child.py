@@ -192,8 +192,9 @@ def _configure(bpy, label: str, limit: int = 0) -> None:
         s.shadow_toolkit.max_triangles = limit
 
 
-MOVED_PAIRS = 7
-"""Unchanged / moved F12 pairs timed per technique for the one-moved ratio (at least as many as the warm F12s)."""
+MOVED_PAIRS = 15
+"""Unchanged / moved F12 pairs timed per technique for the one-moved ratio (at least as many as the warm F12s).  15:
+with 7 the ratio of one technique moved by 0.1 between two runs of the same code on a busy machine."""
 
 
 def _f12(bpy) -> float:
