@@ -165,7 +165,7 @@ def scale_only(args) -> int:
         if args.json == output_paths(False)[0]:
             write_readme_table(results)
             wrote += " and README.md's speed table"
-    print(f"wrote {wrote} (scale section, {section['duration_s']:.0f} s)")
+    print(f"wrote {wrote} (scale section: this run {section.get('last_run_s', section['duration_s']):.0f} s)")
     print(bench.scale_short(section))
     return 0
 

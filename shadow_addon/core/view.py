@@ -7,6 +7,7 @@ to ``M @ [p, 1]``.  The clip space is OpenGL's (x, y, z in [-1, 1] after the div
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -71,10 +72,25 @@ class View:
     def view_proj(self) -> np.ndarray:
         return self.proj_matrix @ self.view_matrix
 
+    @cached_property
+    def inverse_view(self) -> np.ndarray:
+        """View -> world, worked out once per view (a frame asks for the eye about ten times, and a 4x4
+        ``np.linalg.inv`` cost up to 2 ms a call on the busy 2-core machine).  Views are never changed in place."""
+        inv = np.linalg.inv(self.view_matrix)
+        inv.flags.writeable = False
+        return inv
+
+    @cached_property
+    def inverse_proj(self) -> np.ndarray:
+        """Clip -> view, once per view (as :attr:`inverse_view`)."""
+        inv = np.linalg.inv(self.proj_matrix)
+        inv.flags.writeable = False
+        return inv
+
     @property
     def position(self) -> np.ndarray:
         """Camera position in world space."""
-        return np.linalg.inv(self.view_matrix)[:3, 3]
+        return self.inverse_view[:3, 3].copy()
 
     @property
     def is_perspective(self) -> bool:

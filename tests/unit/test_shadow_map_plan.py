@@ -273,6 +273,31 @@ def test_a_merged_buckets_caps_are_its_members_caps_placed():
     assert merged_caps(_build_bucket(members, "b2").mesh.__dict__["members"], hole_caps) is None
 
 
+def test_the_slot_memo_keeps_each_lights_slots_between_plans(monkeypatch):
+    """memo.SlotMemo: a plan made again (the view moved) takes each light's slots as they were, copies equal to a
+    fresh plan's; a light that moved has its slots worked out again, the other light's are kept."""
+    from shadow_addon.passes.shadow_map import memo as memo_mod
+
+    scene = _scene("fandisk", lights=(("spot", 45.0, 30.0, 4.0), ("point", 30.0, 120.0, 4.0)))
+    world = slots.world_support(scene, lambda mesh: slots.support_points(mesh, lambda pts: np.arange(len(pts))))
+    calls = []
+    real = memo_mod.light_slots
+    monkeypatch.setattr(memo_mod, "light_slots", lambda light, *a: calls.append(light) or real(light, *a))
+    memo = memo_mod.SlotMemo()
+
+    def flat(plan):
+        return [(s.layer, s.view_proj.tobytes(), s.near, s.far) for ls in plan[1] for s in ls if s is not None]
+
+    first = slots.plan_slots(scene, _settings(), world, memo=memo)
+    assert len(calls) == 2
+    again = slots.plan_slots(scene, _settings(), world, memo=memo)
+    assert len(calls) == 2 and flat(again) == flat(first) == flat(slots.plan_slots(scene, _settings(), world))
+    assert again[1][0][0] is not first[1][0][0]  # copies: numbering one plan's layers leaves the other's
+    scene.lights[1].position = scene.lights[1].position + 0.5
+    moved = slots.plan_slots(scene, _settings(), world, memo=memo)
+    assert calls[2:] == [scene.lights[1]] and flat(moved) == flat(slots.plan_slots(scene, _settings(), world))
+
+
 def test_face_culling_decisions():
     from shadow_addon.passes.shadow_map.caps import face_culling
 

@@ -63,9 +63,9 @@ def point_triangle_distance(point: np.ndarray, corners: np.ndarray) -> np.ndarra
 
 def near_reach(view) -> tuple[np.ndarray, float]:
     """``(eye, radius)``: the camera's position and the distance from it to the farthest near-plane corner."""
-    inv_view = np.linalg.inv(np.asarray(view.view_matrix, np.float64))
+    inv_view = view.inverse_view
     ndc = np.array([[x, y, -1.0, 1.0] for x in (-1.0, 1.0) for y in (-1.0, 1.0)])
-    corners = ndc @ np.linalg.inv(np.asarray(view.proj_matrix, np.float64)).T
+    corners = ndc @ view.inverse_proj.T
     corners = corners[:, :3] / corners[:, 3:4]
     return inv_view[:3, 3], float(np.max(np.linalg.norm(corners, axis=1)))
 

@@ -6,7 +6,8 @@ vertex, 0.6 s of min/max reductions per frame.  They depend only on the casters 
 key and placements), the lights, the view, the scene's frame and the settings; :func:`plan_key` is
 all of that, and :class:`PlanMemo` keeps the last frame's results under it.  An F12 again on an
 unchanged scene (and an animation's static frames, a redraw of the same view) plans nothing; any
-change of an input (a moved object, an edited light, another view or setting) plans afresh.
+change of an input (a moved object, an edited light, another view or setting) plans afresh, and
+:class:`SlotMemo` keeps what such a plan can take again: each light's slots, which do not depend on the view.
 
 The casters are kept as indices into ``scene.objects`` (a frame's objects are new Python objects
 each time the scene is read): the same key means the same objects in the same order.
@@ -17,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from .slots import light_slots
 
 
 def _value_key(value):
@@ -77,3 +80,34 @@ def casters_of(scene, indices: list) -> list:
     """:func:`caster_indices` back into this frame's objects."""
     objects = scene.objects
     return [[objects[i] for i in idx] for idx in indices]
+
+
+class SlotMemo:
+    """:func:`.slots.light_slots` answers of the last plan, by their inputs' values: a plan made again because the view
+    moved (screen-matched sizes, cascades and footprints depend on it) takes each light's slots as they were when
+    the light, its casters' points, the scene's box and the size are the same (the demo scene's orbit: the four
+    lights' slots were about a third of the Python of a redraw).  Each plan gets copies, so numbering their
+    layers leaves the kept ones alone."""
+
+    def __init__(self):
+        self._last: dict = {}
+        self._now: dict = {}
+
+    def round(self) -> None:
+        """A new plan begins: what the last one did not ask for is dropped."""
+        self._last, self._now = self._now, {}
+
+    def light_slots(self, light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float):
+        key = (
+            tuple(_value_key(getattr(light, f.name)) for f in dataclasses.fields(light)),
+            _value_key(np.asarray(casters)),
+            _value_key(np.asarray(receivers)),
+            int(size),
+            int(margin),
+            float(radius),
+        )
+        hit = self._last.get(key) or self._now.get(key)
+        if hit is None:
+            hit = light_slots(light, casters, receivers, size, margin, radius)
+        self._now[key] = hit
+        return hit[0], [None if s is None else dataclasses.replace(s) for s in hit[1]]

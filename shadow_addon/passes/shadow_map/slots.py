@@ -534,12 +534,16 @@ def light_size(settings: dict, index: int) -> int:
     return min(size, settings["size_limit"]) if "size_limit" in settings else size
 
 
-def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, list, list]:
+def plan_slots(scene, settings: dict, world: dict, view=None, memo=None) -> tuple[list, list, list]:
     """Slots of every light: ``(layouts, slots_per_light, casters_per_light)``, layers numbered in order.
 
     ``world`` is :func:`world_support` of the scene; with the ``view``, a sun over a scene large
     for what the view sees gets cascades (:func:`sun_cascades`, layout ``"cascade"``); a light large
-    for its distance gets maps from points of its shape (:func:`sample_slots`, layout ``"samples"``)."""
+    for its distance gets maps from points of its shape (:func:`sample_slots`, layout ``"samples"``).
+    ``memo``: the caller's :class:`.memo.SlotMemo` (each light's :func:`light_slots` kept between plans)."""
+    if memo is not None:
+        memo.round()
+    slots_of = light_slots if memo is None else memo.light_slots
     margin = margin_texels(settings["filter"])
     receivers = box_corners(*scene_box(scene, world))
     points = world
@@ -549,7 +553,7 @@ def plan_slots(scene, settings: dict, world: dict, view=None) -> tuple[list, lis
         size = light_size(settings, li)
         objs = light_casters(scene, light) if light.cast_shadow else []  # no slot: the composite ignores it
         pts = np.concatenate([points[id(o)] for o in objs]) if objs else np.zeros((0, 3))
-        layout, light_slots_ = light_slots(light, pts, receivers, size, margin, scene.radius)
+        layout, light_slots_ = slots_of(light, pts, receivers, size, margin, scene.radius)
         sampled, held = None, objs
         if _large_for_its_distance(light, pts, settings.get("light_samples", 1)):
             held = [o for o in objs if not _plane_faces(points[id(o)], light)]  # a floor shadows only behind it

@@ -25,7 +25,7 @@ from .caps import caps_facing, face_culling, hole_caps, merged_caps
 from .draw import caps_show, changed_rects, dirty_rect, draw_slot, in_frustum
 from .enclosure import enclosing, outside_lights
 from .iface import shadow_block, slot_frame_bytes, visibility_push_constants
-from .memo import PlanMemo, caster_indices, casters_of, plan_key
+from .memo import PlanMemo, SlotMemo, caster_indices, casters_of, plan_key
 from .settings import SETTINGS, margin_texels
 from .shaders import copy_shader, depth_shader, fused_visibility_shader, visibility_shader
 from .slots import (
@@ -125,6 +125,7 @@ class ShadowMap(Targets, Technique):
             "plans_reused": 0,
         }
         self._memo = PlanMemo()  # the last frame's map sizes, slots, casters and footprints (.memo)
+        self._slot_memo = SlotMemo()  # each light's slots of the last plan (a plan made again for a moved view)
         self._cap_target = None  # (size, R8 texture, {layer: framebuffer}) of the hole check
 
     # -- per-mesh caches ----------------------------------------------------------------------------
@@ -147,7 +148,7 @@ class ShadowMap(Targets, Technique):
         ``world`` is :func:`.slots.world_support` of the scene (computed here if not given); the
         ``view`` lets a sun over a large scene take cascades."""
         world = world_support(scene, self.support) if world is None else world
-        return plan_slots(scene, settings, world, view)
+        return plan_slots(scene, settings, world, view, self._slot_memo)
 
     @staticmethod
     def light_size(settings: dict, index: int) -> int:
