@@ -90,6 +90,13 @@ def main(argv=None) -> int:
             print(f"bench.py: error: {args.from_json}: cannot read results ({exc})", file=sys.stderr)
             return 2
         wrote = args.markdown
+        if results.get("scale"):  # the real window's orbit figures as scripts/bench_orbit.py saved them last
+            from shadow_addon.reference.bench import scale
+
+            results["scale"] = scale.attach_orbit(results["scale"])
+            if os.path.abspath(args.from_json) == os.path.abspath(args.json):
+                files.write_json(args.json, results)
+                wrote = f"{args.json} and {wrote}"
     else:
         from shadow_addon.output.progress import Progress
 
@@ -154,7 +161,7 @@ def scale_only(args) -> int:
         return 2
     if os.path.exists(partial):
         os.unlink(partial)
-    results["scale"] = section = scale.merged(old, section) if old else section
+    results["scale"] = section = scale.attach_orbit(scale.merged(old, section) if old else section)
     results.setdefault("machine", section["machine"])
     files.write_json(args.json, results)
     with files.atomic_path(args.markdown) as tmp:

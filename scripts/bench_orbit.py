@@ -2,7 +2,8 @@
 
 The demo scene (startup cube removed) in Blender 4.3 of the Debian 13 root (``scripts/gui_env.sh``), the add-on
 installed from the ``make extension`` zip; the view turns 2 degrees per redraw, ``BENCH_STEPS`` (16) redraws per
-setup after a warm-up (EEVEE compiles its shaders), the setups taking turns for ``BENCH_ROUNDS`` (3) rounds, and a
+setup after a warm-up (EEVEE compiles its shaders), the setups taking turns for ``BENCH_ROUNDS`` (5) rounds (each
+round starting one setup later), and a
 ``POST_PIXEL`` draw handler records ``perf_counter`` at each redraw.  Prints the median interval of each setup (all
 its redraws), where the toolkit's share of a redraw goes (scene sync, renderer, blit) and the ratios issue 24 sets
 targets for, over all redraws and within each round:
@@ -19,6 +20,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 GUI = os.path.join(os.path.dirname(HERE), "tests", "gui")
@@ -27,6 +29,9 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 import harness  # noqa: E402
 
+from shadow_addon.output.files import write_json  # noqa: E402
+from shadow_addon.reference.bench.scale import ORBIT_JSON  # noqa: E402
+
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
@@ -34,6 +39,11 @@ def main(argv=None) -> int:
         "(needs the Debian 13 root that scripts/gui_env.sh makes).",
     )
     parser.add_argument("--json", action="store_true", help="also print every setup's figures as one JSON line")
+    parser.add_argument(
+        "--no-save",
+        action="store_true",
+        help="do not write bench/orbit.json (the figures the benchmarks page and the scale targets show)",
+    )
     args = parser.parse_args(argv)
     ready, root, line = harness.env_status()
     if not ready:
@@ -64,10 +74,12 @@ def main(argv=None) -> int:
         "sm": "Rendered: Shadow Toolkit, shadow maps",
         "bare": "Rendered: Shadow Toolkit, bare (no shadows)",
     }
-    m = {k: orbit[v]["median_ms"] for k, v in names.items()}
-    per_round = {k: orbit[v].get("round_medians_ms", [m[k]]) for k, v in names.items()}
+    m = {k: orbit[v]["median_ms"] for k, v in names.items() if v in orbit}  # (BENCH_SKIP leaves setups out)
+    per_round = {k: orbit[v].get("round_medians_ms", [m[k]]) for k, v in names.items() if v in orbit}
 
     def ratio(a: str, b: str) -> str:
+        if a not in m or b not in m:
+            return "not measured (BENCH_SKIP)"
         rounds = sorted(x / y for x, y in zip(per_round[a], per_round[b]))
         within = f"; per round {', '.join(f'{x:.2f}' for x in rounds)}" if len(rounds) > 1 else ""
         return f"{m[a] / m[b]:.2f}x (medians of all redraws{within})"
@@ -78,6 +90,34 @@ def main(argv=None) -> int:
     print(f"toolkit Rendered, shadow maps / bare: {ratio('sm', 'bare')} (camera-only redraws, target <= 1.2)")
     if args.json:
         print(json.dumps(orbit))
+    if not args.no_save:
+        targets = {  # name: (a, b, label, limit, higher is better)
+            "overlay": ("overlay", "solid", "Shadows over Blender / Solid (issue 24)", 1.15, False),
+            "eevee": ("eevee", "ours", "EEVEE Rendered / the toolkit's Rendered (issue 24)", 3.0, True),
+            "solid": ("ours", "solid", "the toolkit's Rendered / Solid (issue 24)", 1.0, False),
+            "camera_only": ("sm", "bare", "Rendered, shadow maps / bare: camera-only redraws (issue 23)", 1.2, False),
+        }
+        ratios = {
+            name: {
+                "label": label,
+                "measured": m[a] / m[b],
+                "rounds": [x / y for x, y in zip(per_round[a], per_round[b])],
+                "limit": limit,
+                "higher_is_better": higher,
+            }
+            for name, (a, b, label, limit, higher) in targets.items()
+            if a in m and b in m
+        }
+        saved = {
+            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+            "blender": run.records.get("blender", "4.3"),
+            "window": f"{harness.SCREEN[0]}x{harness.SCREEN[1]}",
+            "region": f"{region[0]}x{region[1]}" if region else None,
+            "setups": orbit,
+            "ratios": ratios,
+        }
+        write_json(ORBIT_JSON, saved)
+        print(f"wrote {ORBIT_JSON} (scripts/bench.py --from-json bench/results.json puts it on the benchmarks page)")
     return 0
 
 

@@ -49,6 +49,37 @@ def _section(wb_ms: float, ee_ms: float, ours_ms: float, moved_ms: float, mismat
     }
 
 
+def test_the_orbit_benchs_figures_fill_the_viewport_target(tmp_path):
+    """scale.attach_orbit: bench/orbit.json's camera-only ratio is the viewport target's figure (met or not by its
+    limit, its rounds the range) and the page shows the orbit's table; a missing or unreadable file changes nothing."""
+    section = _section(wb_ms=3100, ee_ms=10100, ours_ms=1000, moved_ms=1290, mismatch=0.0019)
+    section["targets"] = scale.scale_targets(section)
+    assert scale.attach_orbit(section, str(tmp_path / "none.json")) is section
+    (tmp_path / "bad.json").write_text("{not json")
+    assert scale.attach_orbit(section, str(tmp_path / "bad.json")) is section
+
+    def saved(camera_only):
+        ratios = {
+            "overlay": {"label": "overlay / Solid", "measured": 1.2, "rounds": [1.1, 1.3], "limit": 1.15,
+                        "higher_is_better": False},
+            "camera_only": {"label": "camera-only", "measured": camera_only, "rounds": [1.0, 1.25], "limit": 1.2,
+                            "higher_is_better": False},
+        }  # fmt: skip
+        path = tmp_path / "orbit.json"
+        path.write_text(json.dumps({"date": "2026-12-25 03:00:00 UTC", "window": "1024x640", "ratios": ratios}))
+        return scale.attach_orbit(section, str(path))
+
+    for value, met in ((1.1, True), (1.3, False)):
+        sec = saved(value)
+        viewport = [c for c in sec["targets"] if "viewport" in c["target"]]
+        assert len(viewport) == 1 and viewport[0]["measured"] == value and viewport[0]["met"] is met
+        assert viewport[0]["range"] == [1.0, 1.25] and viewport[0]["noise_decides"]
+        assert "2026-12-25 03:00:00 UTC" in viewport[0]["target"]
+        page = "\n".join(report.scale_markdown(sec))
+        assert "The real window's orbit" in page
+        assert "| overlay / Solid | 1.20 | 1.10, 1.30 | <= 1.15 | **no** |" in page
+
+
 def test_targets_follow_the_numbers():
     """Met or not is the ratio against the limit: one scene's figures moved across a limit flip its lines only."""
     met = _section(wb_ms=3100, ee_ms=10100, ours_ms=1000, moved_ms=1290, mismatch=0.0019)

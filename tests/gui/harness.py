@@ -142,6 +142,8 @@ def run_blender(
         f"GUI_ZIP={inner}/addon.zip",
         f"GUI_SCENARIO={inner}/scenario.py",
         f"GUI_SCREEN={size[0]}x{size[1]}",
+        # the orbit bench's knobs (BENCH_STEPS, BENCH_ROUNDS, BENCH_SKIP): the root's env -i would drop them
+        *sorted(f"{k}={v}" for k, v in os.environ.items() if k.startswith("BENCH_")),
         "blender",
         "--factory-startup",
         "--enable-event-simulate",

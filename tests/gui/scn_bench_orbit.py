@@ -1,7 +1,8 @@
 """Scenario of scripts/bench_orbit.py: the demo scene orbited 2 degrees per redraw under each shading setup, in one
 window; the redraw intervals (a POST_PIXEL handler's perf_counter, Driver.draws) go to result.json.  The setups
-take turns, ``BENCH_ROUNDS`` (3) rounds of ``BENCH_STEPS`` (16) redraws each, so the machine's changing load
-falls on all of them; each round's median is kept for ratios taken within one round.
+take turns, ``BENCH_ROUNDS`` (5) rounds of ``BENCH_STEPS`` (16) redraws each, so the machine's changing load
+falls on all of them, each round starting one setup later than the last; each round's median is kept for ratios
+taken within one round.  ``BENCH_SKIP``: setups left out (labels, comma-separated).
 
 Each step tags the 3D view's main region for a redraw, as Blender's own orbit does (tagging the area redrew its
 header and toolbar too: Solid 96 against 114-120 ms a redraw here).
@@ -21,7 +22,7 @@ import bpy
 from mathutils import Quaternion
 
 STEPS = int(os.environ.get("BENCH_STEPS", "16"))
-ROUNDS = int(os.environ.get("BENCH_ROUNDS", "3"))
+ROUNDS = int(os.environ.get("BENCH_ROUNDS", "5"))
 SETUPS = [  # label, shading, engine, Workbench's shadow, the overlay, the toolkit's technique (None: the demo's)
     ("Solid", "SOLID", None, False, False, None),
     ("Solid + Workbench shadow", "SOLID", None, True, False, None),
@@ -32,6 +33,7 @@ SETUPS = [  # label, shading, engine, Workbench's shadow, the overlay, the toolk
     ("Rendered: EEVEE", "RENDERED", "BLENDER_EEVEE_NEXT", False, False, None),
     ("Rendered: Workbench", "RENDERED", "BLENDER_WORKBENCH", False, False, None),
 ]
+SETUPS = [s for s in SETUPS if s[0] not in os.environ.get("BENCH_SKIP", "").split(",")]
 
 
 def _timed(spans: dict, name: str, fn):
@@ -90,7 +92,11 @@ def scenario(d):
     frames = {label: {} for label, *_ in SETUPS}
     step = Quaternion((0.0, 0.0, 1.0), math.radians(2.0))
     for r in range(ROUNDS):  # interleaved: a change of the machine's load falls on every setup alike
-        for label, shading, engine, wb_shadow, overlay, technique in SETUPS:
+        # each round starts one setup later: what a setup leaves behind (EEVEE's memory, a shading switch) falls
+        # on a different successor each round, not always on the same one
+        for label, shading, engine, wb_shadow, overlay, technique in (
+            SETUPS[r % len(SETUPS) :] + SETUPS[: r % len(SETUPS)]
+        ):
             settings.technique = technique or demo_technique
             if engine:
                 scene.render.engine = engine
@@ -116,7 +122,8 @@ def scenario(d):
             for k, v in d.state.stats.items():
                 if v - stats0.get(k, 0):
                     frames[label][k] = frames[label].get(k, 0) + v - stats0.get(k, 0)
-            d.log(f"round {r + 1} {label}: median {rounds[label][-1]:.0f} ms")
+            own = _median(spans.get("PRE_VIEW handler", []) + spans.get("draw_view", []))
+            d.log(f"round {r + 1} {label}: median {rounds[label][-1]:.0f} ms (the toolkit's handlers {own:.1f} ms)")
     results = {}
     for label in gaps:
         results[label] = {**_summary(gaps[label]), "round_medians_ms": rounds[label]}
@@ -125,4 +132,5 @@ def scenario(d):
             results[label]["frames"] = frames[label]
     d.record("orbit", results)
     d.record("region", [region.width, region.height])
+    d.record("blender", bpy.app.version_string)
     d.record("overlay_stats", dict(d.state.stats))

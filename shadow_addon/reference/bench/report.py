@@ -153,7 +153,35 @@ def scale_markdown(sc: dict) -> list[str]:
     )
     if sc.get("scenes_planned", len(sc["scenes"])) > len(sc["scenes"]):
         out += ["", f"**Cut short: {len(sc['scenes'])} of the {sc['scenes_planned']} scenes measured.**"]
-    return out + _scale_targets(sc) + _scale_table(sc) + _scale_moved(sc) + _scale_field(sc)
+    return out + _scale_targets(sc) + _orbit_table(sc) + _scale_table(sc) + _scale_moved(sc) + _scale_field(sc)
+
+
+def _orbit_table(sc: dict) -> list[str]:
+    """The real window's orbit (``scripts/bench_orbit.py``, ``bench/orbit.json``): each ratio issues 23 and 24 set a
+    target for, over all redraws and each round's."""
+    orbit = sc.get("orbit") or {}
+    ratios = orbit.get("ratios") or {}
+    if not ratios:
+        return []
+    out = [
+        "",
+        f"### The real window's orbit ({orbit.get('date', '?')})",
+        "",
+        f"`scripts/bench_orbit.py`: the demo scene orbited 2 degrees a redraw in Blender {orbit.get('blender', '4.3')} "
+        f"under Xvfb, {orbit.get('window', '?')} window, 3D view region {orbit.get('region', '?')}, one window and "
+        "one run, the setups taking turns; the median redraw interval of each setup over all its redraws, and of each "
+        "round (per round: the ratio of that round's medians).",
+        "",
+        "| ratio | measured | per round | target | met |",
+        "| --- | ---: | --- | ---: | --- |",
+    ]
+    for r in ratios.values():
+        sign = ">=" if r["higher_is_better"] else "<="
+        met = r["measured"] >= r["limit"] if r["higher_is_better"] else r["measured"] <= r["limit"]
+        rounds = ", ".join(f"{x:.2f}" for x in r.get("rounds") or [])
+        verdict = "yes" if met else "**no**"
+        out.append(f"| {r['label']} | {r['measured']:.2f} | {rounds} | {sign} {r['limit']:g} | {verdict} |")
+    return out
 
 
 def _scale_targets(sc: dict) -> list[str]:
@@ -221,7 +249,7 @@ def _scale_moved(sc: dict) -> list[str]:
     out: list[str] = []
     moved = [(s, t, m) for s in sc["scenes"] for t, m in (s.get("moved") or {}).items()]
     if moved:
-        pairs = sorted({len(m["times_s"]) for _, _, m in moved})
+        pairs = sorted({len(m.get("times_s") or ()) for _, _, m in moved} - {0}) or ["some"]
         out += [
             "",
             "### One object moved, F12 again",

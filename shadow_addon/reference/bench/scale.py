@@ -248,6 +248,26 @@ def scene_by_role(section: dict, kind: str, count: int) -> dict | None:
     return next((s for s in section["scenes"] if s["kind"] == kind and s["count"] == count), None)
 
 
+ORBIT_JSON = os.path.join(ROOT, "bench", "orbit.json")
+"""What ``scripts/bench_orbit.py`` measured last in the real window (its ``ratios``): the scale section's targets
+take the camera-only redraw from it, and the benchmarks page shows its issue-24 figures."""
+
+
+def attach_orbit(section: dict, path: str = ORBIT_JSON) -> dict:
+    """``section`` with the orbit bench's last figures (``path``, when it exists and reads) under ``"orbit"`` and
+    its targets worked out again; unchanged without them."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            orbit = json.load(fh)
+    except (OSError, ValueError):
+        return section
+    if not isinstance(orbit, dict) or not isinstance(orbit.get("ratios"), dict):
+        return section
+    section = dict(section, orbit=orbit)
+    section["targets"] = scale_targets(section)
+    return section
+
+
 def scale_targets(section: dict) -> list[dict]:
     """Issue 23's done-when lines, each ``{"target", "measured", "limit", "higher_is_better", "met"}``; a figure
     this section could not measure (a refused F12, a failed child, the viewport line) has ``measured`` None and
@@ -307,7 +327,12 @@ def scale_targets(section: dict) -> list[dict]:
     shadow = (field or {}).get("shadow") or {}
     add("49 meshes, 60 m floor, sun: shadow-map mismatch", shadow.get("mismatch"), 0.002, False)
     add("49 meshes, 60 m floor, sun: shadow-map interior mismatch", shadow.get("interior_mismatch"), 0.0001, False)
-    add("viewport camera-only redraw / bare render (scripts/bench_orbit.py; not measured here)", None, 1.2, False)
+    cam = ((section.get("orbit") or {}).get("ratios") or {}).get("camera_only") or {}
+    if cam.get("measured") is not None:
+        where = f"scripts/bench_orbit.py, real window, {section['orbit'].get('date', '?')}"
+        add(f"viewport camera-only redraw / bare render ({where})", cam["measured"], 1.2, False, cam.get("rounds"))
+    else:
+        add("viewport camera-only redraw / bare render (scripts/bench_orbit.py; not measured here)", None, 1.2, False)
     return checks
 
 
