@@ -67,7 +67,7 @@ def near_reach(view) -> tuple[np.ndarray, float]:
     ndc = np.array([[x, y, -1.0, 1.0] for x in (-1.0, 1.0) for y in (-1.0, 1.0)])
     corners = ndc @ view.inverse_proj.T
     corners = corners[:, :3] / corners[:, 3:4]
-    return inv_view[:3, 3], float(np.max(np.linalg.norm(corners, axis=1)))
+    return inv_view[:3, 3].copy(), float(np.max(np.linalg.norm(corners, axis=1)))
 
 
 def enclosing(scene, view) -> tuple[object | None, object | None]:

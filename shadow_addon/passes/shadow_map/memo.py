@@ -16,6 +16,7 @@ each time the scene is read): the same key means the same objects in the same or
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 
 import numpy as np
 
@@ -82,6 +83,13 @@ def casters_of(scene, indices: list) -> list:
     return [[objects[i] for i in idx] for idx in indices]
 
 
+def _digest(points) -> tuple:
+    """Shape and a hash of the values of a point array (kept in a key instead of its bytes: a large scene's casters
+    are megabytes)."""
+    a = np.ascontiguousarray(points, np.float64)
+    return a.shape, hashlib.blake2b(a, digest_size=16).digest()
+
+
 class SlotMemo:
     """:func:`.slots.light_slots` answers of the last plan, by their inputs' values: a plan made again because the view
     moved (screen-matched sizes, cascades and footprints depend on it) takes each light's slots as they were when
@@ -100,8 +108,8 @@ class SlotMemo:
     def light_slots(self, light, casters: np.ndarray, receivers: np.ndarray, size: int, margin: int, radius: float):
         key = (
             tuple(_value_key(getattr(light, f.name)) for f in dataclasses.fields(light)),
-            _value_key(np.asarray(casters)),
-            _value_key(np.asarray(receivers)),
+            _digest(casters),
+            _digest(receivers),
             int(size),
             int(margin),
             float(radius),
