@@ -290,22 +290,36 @@ def _welded_vertices(sh, mesh, tris) -> tuple:
     return vbo, inverse
 
 
+def _welded_buffer(sh, resources, mesh, index: int, tris) -> tuple:
+    """:func:`_welded_vertices` of one material group, once per mesh content (kind ``gbuffer_welded_vertices``): the
+    vertex buffer that :func:`indexed_batches` and every direction bin of :func:`bin_batches` index."""
+    return resources.cache(
+        "gbuffer_welded_vertices",
+        f"{mesh.key}/{index}",
+        lambda: _welded_vertices(sh, mesh, tris),
+        len(tris) * 3 * (3 + 3 + 2 + 3) * 4,  # at most: float32 attributes per corner (not seen from Python)
+    )
+
+
+def _index_batch(vbo, indices: np.ndarray):
+    """A triangle batch of ``vbo`` drawing the (K, 3) ``indices``."""
+    elem = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(indices, np.int32))
+    return gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=elem)
+
+
 def indexed_batches(sh, resources, mesh) -> list:
     """:meth:`Resources.gbuffer_batches` as indexed batches: corners with the same position, normal, UV and
-    colour welded into one vertex (kind ``gbuffer_indexed_batch``).  The same triangles with the same corner
-    values, so the same pixels; a smooth mesh runs its vertex stage on about a sixth of the corners, which
-    is what an instanced draw of many copies spends its time on (llvmpipe: seconds at 10,000 copies)."""
+    colour welded into one vertex (kind ``gbuffer_indexed_batch``, over :func:`_welded_buffer`).  The same triangles
+    with the same corner values, so the same pixels; a smooth mesh runs its vertex stage on about a sixth of the
+    corners, which is what an instanced draw of many copies spends its time on (llvmpipe: seconds at 10,000
+    copies)."""
     out = []
     for index, tris in mesh.material_groups:
-
-        def build(tris=tris):
-            from gpu_extras.batch import batch_for_shader
-
-            attrs, inverse = _welded(mesh, tris)
-            return batch_for_shader(sh, "TRIS", attrs, indices=inverse)
-
-        nbytes = len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4  # at most: float32 attributes per corner, an index each
-        out.append((index, resources.cache("gbuffer_indexed_batch", f"{mesh.key}/{index}", build, nbytes)))
+        vbo, inverse = _welded_buffer(sh, resources, mesh, index, tris)
+        batch = resources.cache(
+            "gbuffer_indexed_batch", f"{mesh.key}/{index}", lambda v=vbo, i=inverse: _index_batch(v, i), len(tris) * 12
+        )
+        out.append((index, batch))
     return out
 
 
@@ -370,6 +384,7 @@ def _draw_instanced(sh, ish, resources, obj, view_proj, emitters: dict, eye=None
             _draw_object(ish, resources, obj, np.eye(4), emitters, draw, batches)
     finally:
         gpu.state.face_culling_set("NONE")
+    sh.bind()
 
 
 BIN_TRIANGLES = 256
@@ -412,27 +427,24 @@ def _bin_keep(resources, mesh) -> tuple:
 def bin_batches(sh, resources, mesh, b: int) -> list:
     """:func:`indexed_batches` of ``mesh`` without the triangles that face away from every eye of bin ``b``
     (:func:`~shadow_addon.core.spatial.bin_triangles`): the same vertex buffer per material group, an index buffer
-    per bin (kinds ``gbuffer_bin_vertices`` / ``gbuffer_bin_batch``); bin -1: every triangle."""
+    per bin (kind ``gbuffer_bin_batch``); bin -1: every triangle (the very batches of :func:`indexed_batches`)."""
+    if b < 0:
+        return indexed_batches(sh, resources, mesh)
     keep = _bin_keep(resources, mesh)[0]
     out = []
     for index, tris in mesh.material_groups:
-        vbo, inverse = resources.cache(
-            "gbuffer_bin_vertices",
-            f"{mesh.key}/{index}",
-            lambda tris=tris: _welded_vertices(sh, mesh, tris),
-            len(tris) * 3 * (3 + 3 + 2 + 3 + 1) * 4,  # at most (as indexed_batches): the buffer is not seen from Python
-        )
-        sub = np.arange(len(tris)) if b < 0 else np.flatnonzero(keep[b][tris])
+        vbo, inverse = _welded_buffer(sh, resources, mesh, index, tris)
+        sub = np.flatnonzero(keep[b][tris])
         if len(sub) == 0:
             continue
-
-        def build(vbo=vbo, inverse=inverse, sub=sub):
-            elem = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(inverse[sub], np.int32))
-            return gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=elem)
-
-        out.append((index, resources.cache("gbuffer_bin_batch", f"{mesh.key}/{index}/{b}", build, len(sub) * 12)))
+        batch = resources.cache(
+            "gbuffer_bin_batch",
+            f"{mesh.key}/{index}/{b}",
+            lambda v=vbo, i=inverse, k=sub: _index_batch(v, i[k]),
+            len(sub) * 12,
+        )
+        out.append((index, batch))
     return out
-    sh.bind()
 
 
 def bind_albedo(sh, resources, obj, mat) -> None:
