@@ -84,19 +84,17 @@ def main(argv=None) -> int:
         within = f"; per round {', '.join(f'{x:.2f}' for x in rounds)}" if len(rounds) > 1 else ""
         return f"{m[a] / m[b]:.2f}x (medians of all redraws{within})"
 
-    print(f"overlay / Solid: {ratio('overlay', 'solid')} (target <= 1.15)")
-    print(f"EEVEE Rendered / toolkit Rendered: {ratio('eevee', 'ours')} (target >= 3)")
-    print(f"toolkit Rendered / Solid: {ratio('ours', 'solid')} (target <= 1)")
-    print(f"toolkit Rendered, shadow maps / bare: {ratio('sm', 'bare')} (camera-only redraws, target <= 1.2)")
+    targets = {  # name: (a, b, label, limit, higher is better)
+        "overlay": ("overlay", "solid", "Shadows over Blender / Solid (issue 24)", 1.15, False),
+        "eevee": ("eevee", "ours", "EEVEE Rendered / the toolkit's Rendered (issue 24)", 3.0, True),
+        "solid": ("ours", "solid", "the toolkit's Rendered / Solid (issue 24)", 1.0, False),
+        "camera_only": ("sm", "bare", "Rendered, shadow maps / bare: camera-only redraws (issue 23)", 1.2, False),
+    }
+    for a, b, label, limit, higher in targets.values():
+        print(f"{label}: {ratio(a, b)} (target {'>=' if higher else '<='} {limit:g})")
     if args.json:
         print(json.dumps(orbit))
     if not args.no_save:
-        targets = {  # name: (a, b, label, limit, higher is better)
-            "overlay": ("overlay", "solid", "Shadows over Blender / Solid (issue 24)", 1.15, False),
-            "eevee": ("eevee", "ours", "EEVEE Rendered / the toolkit's Rendered (issue 24)", 3.0, True),
-            "solid": ("ours", "solid", "the toolkit's Rendered / Solid (issue 24)", 1.0, False),
-            "camera_only": ("sm", "bare", "Rendered, shadow maps / bare: camera-only redraws (issue 23)", 1.2, False),
-        }
         ratios = {
             name: {
                 "label": label,
